@@ -1,0 +1,115 @@
+"""Sensor calibration: gyro bias, magnetometer hard iron (min/max) and soft iron.
+
+**Erratum (thesis Glg. 14):** the thesis prints ``Bias = (Max − Min)/2``, which is the
+half-range of an axis (a scale), not its offset. The hard-iron offset is
+``(Max + Min)/2``; yawtune uses that form.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import YawtuneError
+
+BIAS_SAMPLES = 2000  # firmware: gyro bias from 2000 samples at rest (§2.5.2)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Sensor corrections applied before the filter.
+
+    gyro_bias  (3,) deg/s or None — None: mean of the first BIAS_SAMPLES samples of the log
+    hard_iron  (3,) G             — subtracted from the raw field
+    soft_iron  (3, 3)             — applied after the hard-iron subtraction, m = S·(raw − h)
+    """
+
+    gyro_bias: np.ndarray | None = None
+    hard_iron: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    soft_iron: np.ndarray = field(default_factory=lambda: np.eye(3))
+
+    def __post_init__(self) -> None:
+        if self.gyro_bias is not None:
+            object.__setattr__(self, "gyro_bias", _vec3(self.gyro_bias, "gyro_bias"))
+        object.__setattr__(self, "hard_iron", _vec3(self.hard_iron, "hard_iron"))
+        s = np.asarray(self.soft_iron, dtype=np.float64)
+        if s.shape != (3, 3) or not np.all(np.isfinite(s)):
+            raise YawtuneError("calibration soft_iron must be a finite 3×3 matrix")
+        object.__setattr__(self, "soft_iron", s)
+
+    def resolved_gyro_bias(self, gyro: np.ndarray) -> np.ndarray:
+        """The bias to use for ``gyro`` (n, 3) deg/s: the given one, else the start mean."""
+        if self.gyro_bias is not None:
+            return self.gyro_bias
+        return gyro_bias(gyro)
+
+    def to_dict(self) -> dict:
+        d = {"hard_iron": self.hard_iron.tolist(), "soft_iron": self.soft_iron.tolist()}
+        if self.gyro_bias is not None:
+            d["gyro_bias"] = self.gyro_bias.tolist()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict, *, source: str = "calibration") -> "Calibration":
+        unknown = set(d) - {"gyro_bias", "hard_iron", "soft_iron", "method"}
+        if unknown:
+            raise YawtuneError(f"{source}: unknown calibration entry {sorted(unknown)[0]!r}")
+        try:
+            return cls(
+                gyro_bias=d.get("gyro_bias"),
+                hard_iron=d.get("hard_iron", np.zeros(3)),
+                soft_iron=d.get("soft_iron", np.eye(3)),
+            )
+        except (TypeError, ValueError) as exc:
+            raise YawtuneError(f"{source}: bad calibration values ({exc})") from None
+
+    def to_toml(self) -> str:
+        def vec(v):
+            return "[" + ", ".join(repr(float(x)) for x in v) + "]"
+
+        lines = ["[calibration]", f"hard_iron = {vec(self.hard_iron)}  # G",
+                 "soft_iron = [" + ", ".join(vec(r) for r in self.soft_iron) + "]"]
+        if self.gyro_bias is not None:
+            lines.append(f"gyro_bias = {vec(self.gyro_bias)}  # deg/s")
+        return "\n".join(lines) + "\n"
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Calibration":
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise YawtuneError(f"{path}: no such calibration file") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise YawtuneError(f"{path}: not valid TOML ({exc})") from None
+        return cls.from_dict(data.get("calibration", data), source=str(path))
+
+
+def _vec3(v, name: str) -> np.ndarray:
+    a = np.asarray(v, dtype=np.float64).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise YawtuneError(f"calibration {name} must be three finite numbers, got {v!r}")
+    return a
+
+
+def gyro_bias(gyro: np.ndarray, samples: int = BIAS_SAMPLES) -> np.ndarray:
+    """Mean of the first ``samples`` rows of ``gyro`` (n, 3) deg/s (all rows if fewer)."""
+    gyro = np.asarray(gyro, dtype=np.float64).reshape(-1, 3)
+    if gyro.shape[0] == 0:
+        return np.zeros(3)
+    return gyro[:samples].mean(axis=0)
+
+
+def hard_iron_minmax(mag: np.ndarray) -> np.ndarray:
+    """Hard-iron offset (3,) G = (max + min)/2 per axis of a rotation log ``mag`` (n, 3) G."""
+    mag = np.asarray(mag, dtype=np.float64).reshape(-1, 3)
+    return (mag.max(axis=0) + mag.min(axis=0)) / 2.0
+
+
+def half_range_minmax(mag: np.ndarray) -> np.ndarray:
+    """(max − min)/2 per axis: what thesis Glg. 14 prints as the bias (it is a scale)."""
+    mag = np.asarray(mag, dtype=np.float64).reshape(-1, 3)
+    return (mag.max(axis=0) - mag.min(axis=0)) / 2.0

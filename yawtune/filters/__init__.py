@@ -1,0 +1,1 @@
+"""Heading filters: the thesis filter (Konzept II), its baselines and peers."""
