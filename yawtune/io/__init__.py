@@ -1,0 +1,23 @@
+"""Importers and exporters: I8QuatPlay CSV, BROAD HDF5, replay output."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..log import Log
+
+
+def load_log(path: str | Path, *, mapping=None, rate: float | None = None, fix_gaps: bool = False) -> Log:
+    """Read any supported log file into a :class:`~yawtune.log.Log`.
+
+    ``.hdf5``/``.h5`` are read as BROAD benchmark trials; everything else as an
+    I8QuatPlay CSV export (see :func:`yawtune.io.i8quatplay.read_i8quatplay`).
+    """
+    p = Path(path)
+    if p.suffix.lower() in (".hdf5", ".h5"):
+        from .broad import read_broad
+
+        return read_broad(p)
+    from .i8quatplay import read_i8quatplay
+
+    return read_i8quatplay(p, mapping=mapping, rate=rate, fix_gaps=fix_gaps)

@@ -1,0 +1,523 @@
+"""I8QuatPlay CSV exports: a tolerant, explicit reader and an exact writer.
+
+The reader (SPEC §2.1 **Decision**) sniffs the delimiter (``,`` ``;`` or tab) and the
+decimal mark (point or comma, as German Windows exports write), drops ``$``/``#``
+framing fields, matches header names case-insensitively against English, German and
+firmware aliases, honours units in headers (``gyro_z [dps]``, ``mag_x (uT)``), and
+accepts a TOML mapping file for any other layout. It never modifies the file, and every
+problem is a one-line :class:`~yawtune.errors.YawtuneError` naming the file and line.
+
+The writer produces the same layout (firmware names with units in the header, ``;``
+and decimal comma by default, ``dialect="en"`` for ``,`` and a point), with every float
+written in its shortest exact form so that write → read round-trips bit for bit. A JSON
+sidecar ``<name>.json`` beside the CSV carries calibration and firmware parameters.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import re
+import tomllib
+import unicodedata
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.csv as pa_csv
+
+from ..errors import YawtuneError
+from ..log import COLUMNS, Log
+from .units import unit_factor
+
+# firmware / export names the writer uses, with the unit spelled in the header
+FIRMWARE_NAMES: dict[str, str] = {
+    "t": "Zeit", "roll": "roll", "pitch": "pitch",
+    "yaw_unfiltered": "yaw_unfiltered", "yaw_filtered": "yaw_filtered", "mag_angle": "winkel_z_mag",
+    "filter_mode": "yaw_filter_modi", "trust": "yaw_filter_mag_trust_value",
+}
+HEADER_UNITS = {"s": "s", "deg/s": "dps", "G": "G", "g": "g", "deg": "deg", "-": "-"}
+
+_AXES = ("x", "y", "z")
+
+
+def _aliases() -> dict[str, str]:
+    a: dict[str, str] = {}
+
+    def add(canonical: str, *names: str) -> None:
+        for n in names:
+            a[normalise(n)] = canonical
+
+    add("t", "t", "time", "zeit", "timestamp", "time_s", "zeitstempel", "sekunden", "seconds", "sec")
+    for ax in _AXES:
+        add(f"gyro_{ax}", f"gyro_{ax}", f"gyr_{ax}", f"g{ax}", f"gyroscope_{ax}", f"gyroscope {ax}",
+            f"gyro{ax}", f"drehrate_{ax}", f"drehrate {ax}", f"gyro_raw_{ax}", f"omega_{ax}")
+        add(f"mag_{ax}", f"mag_{ax}", f"magn_{ax}", f"m{ax}", f"magnetometer_{ax}", f"magnetometer {ax}",
+            f"mag{ax}", f"magnet_{ax}", f"magnetfeld_{ax}", f"compass_{ax}", f"mag_raw_{ax}")
+        add(f"acc_{ax}", f"acc_{ax}", f"accel_{ax}", f"a{ax}", f"accelerometer_{ax}", f"accelerometer {ax}",
+            f"acc{ax}", f"beschleunigung_{ax}", f"beschleunigung {ax}", f"acc_raw_{ax}")
+    add("roll", "roll", "roll_angle", "rollwinkel", "winkel_x", "phi", "angle_x", "roll_winkel")
+    add("pitch", "pitch", "pitch_angle", "nick", "nickwinkel", "nick_winkel", "winkel_y", "theta", "angle_y")
+    add("yaw_unfiltered", "yaw_unfiltered", "yaw_gyro", "gier_ungefiltert", "gierwinkel_ungefiltert",
+        "yaw_raw", "unfiltered_yaw")
+    add("yaw_filtered", "yaw_filtered", "gier_gefiltert", "gierwinkel_gefiltert", "filtered_yaw", "yaw")
+    add("mag_angle", "winkel_z_mag", "mag_angle", "magnetfeld_winkel", "magnetfeldwinkel", "mag_heading",
+        "magnetic_heading", "heading_mag")
+    add("filter_mode", "yaw_filter_modi", "filter_mode", "modi", "mode", "filter_status", "filterstatus")
+    add("trust", "yaw_filter_mag_trust_value", "trust", "vertrauen", "vertrauensfaktor")
+    add("truth_yaw", "truth_yaw", "true_yaw", "gt_yaw", "ground_truth_yaw")
+    add("truth_pitch", "truth_pitch", "true_pitch", "gt_pitch")
+    add("truth_roll", "truth_roll", "true_roll", "gt_roll")
+    add("truth_disturbed", "truth_disturbed", "disturbed", "gt_disturbed")
+    return a
+
+
+def normalise(name: str) -> str:
+    """Lower case, umlauts spelled out, anything else than letters and digits as '_'."""
+    s = name.strip().lower()
+    for k, v in (("ä", "ae"), ("ö", "oe"), ("ü", "ue"), ("ß", "ss")):
+        s = s.replace(k, v)
+    s = unicodedata.normalize("NFKD", s)
+    s = re.sub(r"[^a-z0-9]+", "_", s)
+    return s.strip("_")
+
+
+ALIASES = _aliases()
+_UNIT_RE = re.compile(r"^(?P<name>.*?)\s*[\[(](?P<unit>[^\])]*)[\])]\s*$")
+
+
+@dataclass
+class ColumnPlan:
+    """How one column of a file is read."""
+
+    index: int          # 0-based position among the file's fields
+    source: str         # header text (or #N)
+    name: str           # canonical name, or the normalised source name for extra columns
+    unit: str           # unit as read ('' when none was given)
+    scale: float        # factor to the canonical unit
+    how: str            # 'header', 'alias', 'mapping', 'assumed', 'extra', 'framing'
+
+    @property
+    def canonical(self) -> bool:
+        return self.name in COLUMNS
+
+
+@dataclass
+class ReadPlan:
+    path: Path
+    delimiter: str
+    decimal: str
+    header_line: int | None      # 1-based line of the header row, None without header
+    first_data_line: int         # 1-based line of the first sample
+    columns: list[ColumnPlan] = field(default_factory=list)
+    rate: float | None = None
+
+    @property
+    def dialect(self) -> str:
+        d = {",": "comma", ";": "semicolon", "\t": "tab"}[self.delimiter]
+        return f"{d}-separated, decimal {'comma' if self.decimal == ',' else 'point'}"
+
+
+# -- mapping files -----------------------------------------------------------------------
+@dataclass
+class Mapping:
+    columns: dict[str, dict] = field(default_factory=dict)   # key: normalised header or '#N'
+    delimiter: str | None = None
+    decimal: str | None = None
+    header: bool | None = None
+    rate: float | None = None
+
+
+def load_mapping(path: str | Path) -> Mapping:
+    """Read a column-mapping TOML::
+
+        [options]                 # all optional
+        delimiter = ";"           # "," ";" or "\\t"
+        decimal = ","             # "." or ","
+        header = true             # false: name columns by position "#1", "#2", …
+        rate = 100                # Hz, for files without a time column
+
+        [columns]
+        "Zeit" = "t"                                  # rename, unit from the header or canonical
+        "GyroZ" = { name = "gyro_z", unit = "rad/s" } # unit conversion
+        "#5" = { name = "mag_x", scale = 0.0025 }     # raw counts × scale → canonical unit
+        "Temp" = "ignore"                             # drop a column
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise YawtuneError(f"{path}: no such mapping file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise YawtuneError(f"{path}: the mapping file does not parse as TOML ({exc})") from None
+    m = Mapping()
+    opts = data.get("options", {})
+    if not isinstance(opts, dict):
+        raise YawtuneError(f"{path}: [options] must be a table")
+    unknown = set(opts) - {"delimiter", "decimal", "header", "rate"}
+    if unknown:
+        raise YawtuneError(f"{path}: unknown option {sorted(unknown)[0]!r} in [options]")
+    if "delimiter" in opts:
+        if opts["delimiter"] not in (",", ";", "\t"):
+            raise YawtuneError(f"{path}: delimiter must be ',', ';' or '\\t'")
+        m.delimiter = opts["delimiter"]
+    if "decimal" in opts:
+        if opts["decimal"] not in (".", ","):
+            raise YawtuneError(f"{path}: decimal must be '.' or ','")
+        m.decimal = opts["decimal"]
+    m.header = opts.get("header")
+    m.rate = opts.get("rate")
+    cols = data.get("columns", {})
+    if not isinstance(cols, dict):
+        raise YawtuneError(f"{path}: [columns] must be a table")
+    for key, spec in cols.items():
+        if isinstance(spec, str):
+            spec = {"name": spec}
+        if not isinstance(spec, dict) or "name" not in spec:
+            raise YawtuneError(f"{path}: column {key!r}: give a name, e.g. {key!r} = \"gyro_z\"")
+        bad = set(spec) - {"name", "unit", "scale"}
+        if bad:
+            raise YawtuneError(f"{path}: column {key!r}: unknown key {sorted(bad)[0]!r} (name, unit, scale)")
+        if spec["name"] != "ignore" and spec["name"] not in COLUMNS:
+            raise YawtuneError(
+                f"{path}: column {key!r}: {spec['name']!r} is not a yawtune column; "
+                f"use one of {', '.join(COLUMNS)} or \"ignore\""
+            )
+        if "scale" in spec and not isinstance(spec["scale"], (int, float)):
+            raise YawtuneError(f"{path}: column {key!r}: scale must be a number")
+        k = key.strip()
+        m.columns[k if re.fullmatch(r"#\d+", k) else normalise(k)] = spec
+    return m
+
+
+# -- sniffing ----------------------------------------------------------------------------
+_NUM_POINT = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+_NUM_COMMA = re.compile(r"^[+-]?(\d+,?\d*|,\d+)([eE][+-]?\d+)?$")
+_FRAMING = {"$", "#"}
+
+
+def _read_head(path: Path, nbytes: int = 65536) -> list[str]:
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(nbytes)
+    except FileNotFoundError:
+        raise YawtuneError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise YawtuneError(f"{path}: is a directory, not a log file") from None
+    except PermissionError:
+        raise YawtuneError(f"{path}: cannot read the file (permission denied)") from None
+    if not raw.strip():
+        raise YawtuneError(f"{path}: the file is empty")
+    if b"\x00" in raw:
+        raise YawtuneError(f"{path}: not a CSV text file (it contains binary data)")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        if exc.start < len(raw) - 4:  # not just a multi-byte character cut at the buffer end
+            try:
+                text = raw.decode("cp1252")
+            except UnicodeDecodeError:
+                raise YawtuneError(f"{path}: not a CSV text file (not UTF-8 or Windows-1252 text)") from None
+        else:
+            text = raw[: exc.start].decode("utf-8-sig")
+    lines = text.splitlines()
+    if len(raw) == nbytes and len(lines) > 1:
+        lines = lines[:-1]  # the last line may be cut
+    return lines
+
+
+def _is_comment(line: str) -> bool:
+    s = line.strip()
+    return not s or s.startswith("//") or s.startswith("%") or (s.startswith("#") and not s.startswith("#,"))
+
+
+def _split(line: str, delim: str) -> list[str]:
+    return [f.strip() for f in next(csv.reader([line], delimiter=delim, skipinitialspace=True))]
+
+
+def _is_number(tok: str, decimal: str) -> bool:
+    return bool((_NUM_COMMA if decimal == "," else _NUM_POINT).match(tok)) or tok.lower() in ("nan", "inf", "-inf")
+
+
+def _sniff(path: Path, lines: list[str], mapping: Mapping) -> tuple[str, str, int, list[str] | None, int]:
+    """Return (delimiter, decimal, index of first content line, header fields or None,
+    index of the first data line)."""
+    start = 0
+    while start < len(lines) and _is_comment(lines[start]):
+        start += 1
+    if start >= len(lines):
+        raise YawtuneError(f"{path}: no data rows (only comments or blank lines)")
+    content = [ln for ln in lines[start:start + 50] if ln.strip()]
+    if mapping.delimiter:
+        delim = mapping.delimiter
+    else:
+        counts = {d: min(ln.count(d) for ln in content) for d in (";", "\t", ",")}
+        delim = next((d for d in (";", "\t") if counts[d] > 0), ",")
+        if counts[delim] == 0:
+            raise YawtuneError(
+                f"{path}: not a CSV file (no ',', ';' or tab separates the fields of line {start + 1})"
+            )
+    first = _split(lines[start], delim)
+    body = [_split(ln, delim) for ln in content[1:20]] or [first]
+    if mapping.decimal:
+        decimal = mapping.decimal
+    else:
+        toks = [t for row in body for t in row if t and t not in _FRAMING]
+        comma = sum(bool(_NUM_COMMA.match(t)) and "," in t for t in toks)
+        decimal = "," if (delim != "," and comma > 0) else "."
+    tokens = [t for t in first if t not in _FRAMING]
+    has_header = mapping.header
+    if has_header is None:
+        has_header = not all(_is_number(t, decimal) for t in tokens if t)
+    if has_header:
+        return delim, decimal, start, first, start + 1
+    return delim, decimal, start, None, start
+
+
+def _plan_column(path: Path, index: int, text: str, mapping: Mapping, taken: dict[str, str]) -> ColumnPlan:
+    m = _UNIT_RE.match(text)
+    base, unit = (m.group("name"), m.group("unit").strip()) if m else (text, "")
+    key = normalise(base)
+    spec = mapping.columns.get(f"#{index + 1}") or mapping.columns.get(key)
+    where = f"{path}: column {text!r}"
+    if spec is not None:
+        name = spec["name"]
+        if name == "ignore":
+            return ColumnPlan(index, text, key or f"col{index + 1}", unit, 1.0, "ignored")
+        unit = spec.get("unit", unit)
+        if "scale" in spec:
+            scale, how = float(spec["scale"]), "mapping (scale)"
+        else:
+            scale, how = (unit_factor(COLUMNS[name][0], unit, where=where) if unit else 1.0), "mapping"
+    elif key in ALIASES:
+        name = ALIASES[key]
+        if unit:
+            scale, how = unit_factor(COLUMNS[name][0], unit, where=where), "header unit"
+        else:
+            scale, how = 1.0, "assumed unit"
+    else:
+        return ColumnPlan(index, text, key or f"col{index + 1}", unit, 1.0, "extra")
+    if name in taken:
+        raise YawtuneError(
+            f"{path}: columns {taken[name]!r} and {text!r} both read as {name!r}; "
+            "map one of them to \"ignore\" in a mapping file"
+        )
+    taken[name] = text
+    return ColumnPlan(index, text, name, unit or COLUMNS[name][1], scale, how)
+
+
+def plan_read(path: str | Path, mapping: Mapping | str | Path | None = None,
+              rate: float | None = None) -> ReadPlan:
+    """Work out how a file would be read, without reading its body."""
+    path = Path(path)
+    mapping = mapping if isinstance(mapping, Mapping) else (load_mapping(mapping) if mapping else Mapping())
+    lines = _read_head(path)
+    delim, decimal, start, header, data_start = _sniff(path, lines, mapping)
+    sample = _split(lines[data_start], delim) if data_start < len(lines) else []
+    fields = header if header is not None else [f"#{i + 1}" for i in range(len(sample))]
+    plan = ReadPlan(path, delim, decimal, header_line=start + 1 if header is not None else None,
+                    first_data_line=data_start + 1, rate=rate or mapping.rate)
+    taken: dict[str, str] = {}
+    for i, text in enumerate(fields):
+        val = sample[i] if i < len(sample) else ""
+        if text in _FRAMING or (val in _FRAMING and (i == 0 or i == len(fields) - 1)):
+            plan.columns.append(ColumnPlan(i, text or val, "", "", 1.0, "framing"))
+            continue
+        plan.columns.append(_plan_column(path, i, text, mapping, taken))
+    if header is None and not any(c.canonical for c in plan.columns):
+        raise YawtuneError(
+            f"{path}: no header row; name the columns by position in a mapping file "
+            "([columns] \"#1\" = \"t\", …) and pass it with --mapping"
+        )
+    return plan
+
+
+def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = None,
+                    rate: float | None = None, fix_gaps: bool = False, max_gap: int = 10) -> Log:
+    """Read an I8QuatPlay CSV export into a :class:`Log` (canonical names and units).
+
+    ``rate`` (Hz) is required when the file has no time column. With ``fix_gaps``,
+    runs of up to ``max_gap`` empty or NaN cells are linearly interpolated (reported in
+    the log's warnings); longer gaps stay an error.
+    """
+    plan = plan_read(path, mapping, rate)
+    path = plan.path
+    used = [c for c in plan.columns if c.how not in ("framing", "ignored")]
+    if not any(c.canonical for c in used):
+        found = ", ".join(c.source for c in used) or "none"
+        raise YawtuneError(
+            f"{path}: no column is recognised (found: {found}); map them with --mapping FILE.toml "
+            "(see `yawtune columns`)"
+        )
+    common = dict(sep=plan.delimiter, decimal=plan.decimal, header=None,
+                  skiprows=plan.first_data_line - 1, usecols=[c.index for c in used],
+                  skip_blank_lines=False, skipinitialspace=True, engine="c",
+                  encoding="utf-8-sig" if _is_utf8(path) else "cp1252", on_bad_lines="error")
+    try:
+        try:
+            # fast path: every used column numeric (the C parser reads repr() floats exactly)
+            frame = pd.read_csv(path, dtype=np.float64, **common)
+            columns = {c.name: frame[c.index].to_numpy(dtype=np.float64) for c in used}
+        except ValueError:
+            columns = _read_checked(path, plan, used, common)
+    except pd.errors.ParserError as exc:
+        m = re.search(r"line (\d+)", str(exc))
+        line = plan.first_data_line - 1 + int(m.group(1)) if m else None
+        where = f" at line {line}" if line else ""
+        raise YawtuneError(f"{path}: a row has more fields than the header{where}; check the delimiter") from None
+    except pd.errors.EmptyDataError:
+        raise YawtuneError(f"{path}: the file has a header but no data rows") from None
+    n = _trim_blank_tail(columns)
+    if n == 0:
+        raise YawtuneError(f"{path}: the file has a header but no data rows")
+    data: dict[str, np.ndarray] = {}
+    gaps: list[str] = []
+    for c in used:
+        values = columns[c.name][:n]
+        if values.dtype.kind == "f" and c.scale != 1.0:
+            values = values * c.scale
+        if c.canonical and np.isnan(values).any() and fix_gaps:
+            values, note = _fill_gaps(values, max_gap, c.source, path, plan.first_data_line)
+            gaps.append(note)
+        data[c.name] = values
+    df = pd.DataFrame(data)
+    if "t" not in df.columns:
+        r = plan.rate
+        if not r:
+            raise YawtuneError(f"{path}: no time column; give the sample rate with --rate HZ")
+        if not (r > 0 and math.isfinite(r)):
+            raise YawtuneError(f"--rate {r!r}: the sample rate must be a positive number of Hz")
+        df.insert(0, "t", np.arange(len(df)) / float(r))
+    elif plan.rate:
+        raise YawtuneError(f"{path}: the file has a time column; --rate is only for files without one")
+    meta = {"first_line": plan.first_data_line, "dialect": plan.dialect, "warnings": gaps,
+            "columns": [c.__dict__ for c in plan.columns]}
+    meta.update(read_sidecar(path))
+    return Log(df, source=str(path), meta=meta)
+
+
+def _read_checked(path: Path, plan: ReadPlan, used: list[ColumnPlan], common: dict) -> dict[str, np.ndarray]:
+    """Slow path: read as text to name the first cell that is not a number."""
+    raw = pd.read_csv(path, dtype=str, keep_default_na=False, **common)
+    out: dict[str, np.ndarray] = {}
+    for c in used:
+        s = raw[c.index]
+        text = s.str.replace(",", ".", regex=False) if plan.decimal == "," else s
+        values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
+        bad = np.isnan(values) & ~s.str.strip().str.lower().isin(["", "nan"]).to_numpy()
+        if bad.any():
+            if not c.canonical:
+                out[c.name] = s.to_numpy()  # an extra text column is kept as text
+                continue
+            r = int(np.flatnonzero(bad)[0])
+            raise YawtuneError(
+                f"{path}: line {plan.first_data_line + r}, column {c.source!r}: {s.iloc[r]!r} is not a number "
+                f"({int(bad.sum())} such cell(s) in this column)"
+            )
+        out[c.name] = values
+    return out
+
+
+def _trim_blank_tail(columns: dict[str, np.ndarray]) -> int:
+    """Number of rows without the blank lines at the end of the file."""
+    arrays = list(columns.values())
+    n = len(arrays[0]) if arrays else 0
+    while n > 0 and all((a[n - 1] != a[n - 1]) if a.dtype.kind == "f" else (str(a[n - 1]).strip() in ("", "nan"))
+                        for a in arrays):
+        n -= 1
+    return n
+
+
+def _is_utf8(path: Path) -> bool:
+    with open(path, "rb") as fh:
+        try:
+            fh.read().decode("utf-8")
+            return True
+        except UnicodeDecodeError:
+            return False
+
+
+def _fill_gaps(values: np.ndarray, max_gap: int, source: str, path: Path, first_line: int):
+    nan = np.isnan(values)
+    idx = np.flatnonzero(nan)
+    # runs of consecutive NaNs
+    starts = idx[np.r_[True, np.diff(idx) > 1]]
+    ends = idx[np.r_[np.diff(idx) > 1, True]]
+    for s, e in zip(starts, ends):
+        if e - s + 1 > max_gap or s == 0 or e == len(values) - 1:
+            raise YawtuneError(
+                f"{path}: column {source!r} has a gap of {e - s + 1} empty cell(s) from line {first_line + s}"
+                f" that --fix-gaps cannot fill (only interior gaps of up to {max_gap} samples)"
+            )
+    good = ~nan
+    values = values.copy()
+    values[nan] = np.interp(np.flatnonzero(nan), np.flatnonzero(good), values[good])
+    return values, f"--fix-gaps: interpolated {int(nan.sum())} cell(s) in {len(starts)} gap(s) of column {source!r}"
+
+
+# -- sidecar -----------------------------------------------------------------------------
+def sidecar_path(path: str | Path) -> Path:
+    return Path(path).with_suffix(".json")
+
+
+def read_sidecar(path: str | Path) -> dict:
+    """Calibration, firmware parameters and scenario data from ``<name>.json`` if present."""
+    p = sidecar_path(path)
+    if not p.exists():
+        return {}
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise YawtuneError(f"{p}: the sidecar is not valid JSON ({exc}); fix or remove it") from None
+    if not isinstance(data, dict) or data.get("format") != "yawtune-sidecar":
+        return {}
+    return {k: v for k, v in data.items() if k != "format"}
+
+
+# -- writer ------------------------------------------------------------------------------
+def header_name(column: str) -> str:
+    """Header text for a canonical column: firmware name with its unit."""
+    name = FIRMWARE_NAMES.get(column, column)
+    unit = COLUMNS[column][1] if column in COLUMNS else ""
+    return f"{name} [{HEADER_UNITS.get(unit, unit)}]" if unit else name
+
+
+def write_i8quatplay(log: Log, path: str | Path, dialect: str = "de", *, sidecar: bool = True) -> Path:
+    """Write ``log`` as an I8QuatPlay CSV (``de``: ``;`` and decimal comma; ``en``: ``,``
+    and point) and, with ``sidecar``, its metadata as ``<name>.json``. Floats are written
+    in their shortest exact form (``repr``), so reading the file back is exact."""
+    if dialect not in ("de", "en"):
+        raise YawtuneError(f"--dialect {dialect!r}: choose de (';' and decimal comma) or en (',' and point)")
+    path = Path(path)
+    delim = ";" if dialect == "de" else ","
+    header = delim.join(header_name(c) for c in log.columns)
+    # Arrow writes each double in its shortest exact form (like repr), so reading back is exact.
+    buf = io.BytesIO()
+    pa_csv.write_csv(pa.Table.from_pandas(log.data, preserve_index=False), buf,
+                     pa_csv.WriteOptions(include_header=False, delimiter=delim, quoting_style="none"))
+    body = buf.getvalue()
+    if dialect == "de":
+        body = body.replace(b".", b",")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes((header + "\n").encode("utf-8") + body)
+    tmp.replace(path)
+    if sidecar:
+        meta = {k: v for k, v in log.meta.items() if k not in ("first_line", "dialect", "warnings", "columns")}
+        if meta:
+            sp = sidecar_path(path)
+            sp.write_text(json.dumps({"format": "yawtune-sidecar", **meta}, indent=2, default=_json_default) + "\n",
+                          encoding="utf-8")
+    return path
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")

@@ -1,0 +1,190 @@
+"""The canonical log: one row per sample, the columns and units of the spec.
+
+Every importer produces a :class:`Log`; everything downstream (replay, scoring,
+optimisation, report) reads only this. Units inside yawtune are fixed: time s,
+angles deg, rates deg/s, acceleration g, magnetic field gauss (1 G = 100 µT).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .calibration import Calibration
+from .errors import YawtuneError
+from .tilt import tilt_from_accelerometer
+
+# canonical column -> (quantity, unit)
+COLUMNS: dict[str, tuple[str, str]] = {
+    "t": ("time", "s"),
+    "gyro_x": ("rate", "deg/s"), "gyro_y": ("rate", "deg/s"), "gyro_z": ("rate", "deg/s"),
+    "mag_x": ("field", "G"), "mag_y": ("field", "G"), "mag_z": ("field", "G"),
+    "acc_x": ("accel", "g"), "acc_y": ("accel", "g"), "acc_z": ("accel", "g"),
+    "roll": ("angle", "deg"), "pitch": ("angle", "deg"),
+    "yaw_unfiltered": ("angle", "deg"), "yaw_filtered": ("angle", "deg"), "mag_angle": ("angle", "deg"),
+    "filter_mode": ("none", "-"), "trust": ("none", "-"),
+    "truth_yaw": ("angle", "deg"), "truth_pitch": ("angle", "deg"), "truth_roll": ("angle", "deg"),
+    "truth_disturbed": ("none", "-"),
+}
+GYRO = ("gyro_x", "gyro_y", "gyro_z")
+MAG = ("mag_x", "mag_y", "mag_z")
+ACC = ("acc_x", "acc_y", "acc_z")
+
+# filter_mode codes written by the emulated firmware ("Modi" of Abb. 37/39)
+MODE_NOT_READY = 0
+MODE_FAILED = 1
+MODE_PASSED = 2
+
+
+def unit_of(column: str) -> str:
+    return COLUMNS[column][1] if column in COLUMNS else ""
+
+
+@dataclass
+class Log:
+    """A validated telemetry log.
+
+    data    DataFrame, one row per sample; canonical columns in canonical units plus
+            any extra columns the file had (kept as read)
+    source  file the log came from (for messages), or a label
+    meta    free metadata: ``calibration`` (dict), ``firmware_params`` (dict),
+            ``scenario``, ``seed``, ``warnings`` (list of str), ``first_line`` (the file
+            line of row 0, so messages can name lines) …
+    """
+
+    data: pd.DataFrame
+    source: str = "<log>"
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.meta.setdefault("warnings", [])
+        self.validate()
+
+    # -- validation -------------------------------------------------------------------
+    def line_of(self, row: int) -> int | None:
+        first = self.meta.get("first_line")
+        return None if first is None else int(first) + int(row)
+
+    def where(self, row: int) -> str:
+        line = self.line_of(row)
+        return f"line {line}" if line is not None else f"row {row}"
+
+    def validate(self) -> None:
+        df = self.data
+        if len(df) == 0:
+            raise YawtuneError(f"{self.source}: the log has no samples")
+        if "t" not in df.columns:
+            raise YawtuneError(f"{self.source}: no time column 't'; give the sample rate with --rate HZ")
+        for col in df.columns:
+            if col in COLUMNS and not pd.api.types.is_numeric_dtype(df[col]):
+                raise YawtuneError(f"{self.source}: column {col!r} is not numeric")
+        for col in [c for c in df.columns if c in COLUMNS]:
+            bad = ~np.isfinite(df[col].to_numpy(dtype=np.float64))
+            if bad.any():
+                rows = np.flatnonzero(bad)
+                first = ", ".join(self.where(r) for r in rows[:3])
+                raise YawtuneError(
+                    f"{self.source}: column {col!r} has {bad.sum()} empty or NaN cell(s), first at {first}; "
+                    "use --fix-gaps to interpolate short gaps"
+                )
+        t = df["t"].to_numpy(dtype=np.float64)
+        dt = np.diff(t)
+        if (dt <= 0).any():
+            i = int(np.flatnonzero(dt <= 0)[0]) + 1
+            what = "repeats" if dt[i - 1] == 0 else "goes backwards"
+            raise YawtuneError(
+                f"{self.source}: time {what} at {self.where(i)} (t = {t[i]!r} s after {t[i - 1]!r} s); "
+                "time stamps must increase"
+            )
+        if dt.size:
+            med = float(np.median(dt))
+            jumps = np.flatnonzero(dt > 1.5 * med)
+            if jumps.size:
+                msg = (f"time jumps by more than 1.5× the median step ({med:g} s) at {jumps.size} place(s), "
+                       f"first at {self.where(int(jumps[0]) + 1)}: samples may be missing")
+                if msg not in self.meta["warnings"]:
+                    self.meta["warnings"].append(msg)
+
+    # -- access -----------------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(self.data)
+
+    @property
+    def columns(self) -> list[str]:
+        return list(self.data.columns)
+
+    def has(self, *cols: str) -> bool:
+        return all(c in self.data.columns for c in cols)
+
+    def array(self, col: str) -> np.ndarray:
+        return np.ascontiguousarray(self.data[col].to_numpy(dtype=np.float64))
+
+    def vector(self, cols: tuple[str, str, str], *, required: bool = True, fill: tuple[str, ...] = ()) -> np.ndarray:
+        """(n, 3) array of three columns; columns named in ``fill`` may be missing (zeros)."""
+        missing = [c for c in cols if c not in self.data.columns and c not in fill]
+        if missing and required:
+            raise YawtuneError(
+                f"{self.source}: missing column(s) {', '.join(missing)}; found {', '.join(self.columns)}. "
+                "Map them with --mapping FILE.toml (see `yawtune columns`)"
+            )
+        out = np.zeros((len(self), 3))
+        for j, c in enumerate(cols):
+            if c in self.data.columns:
+                out[:, j] = self.data[c].to_numpy(dtype=np.float64)
+        return out
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.array("t")
+
+    @property
+    def rate(self) -> float:
+        t = self.t
+        return 1.0 / float(np.median(np.diff(t))) if t.size > 1 else float("nan")
+
+    @property
+    def duration(self) -> float:
+        t = self.t
+        return float(t[-1] - t[0]) if t.size else 0.0
+
+    def gyro(self) -> np.ndarray:
+        """(n, 3) deg/s; gyro_x/gyro_y may be absent (zeros), gyro_z is required."""
+        return self.vector(GYRO, fill=("gyro_x", "gyro_y"))
+
+    def mag(self) -> np.ndarray:
+        """(n, 3) G."""
+        return self.vector(MAG)
+
+    def attitude(self) -> tuple[np.ndarray, np.ndarray, str]:
+        """(roll, pitch, source): onboard roll/pitch columns, else the accelerometer's
+        static tilt, else level (zeros)."""
+        if self.has("roll", "pitch"):
+            return self.array("roll"), self.array("pitch"), "roll/pitch columns"
+        if self.has(*ACC):
+            roll, pitch = tilt_from_accelerometer(self.vector(ACC))
+            return roll, pitch, "accelerometer"
+        z = np.zeros(len(self))
+        return z, z.copy(), "none (level assumed)"
+
+    def calibration(self) -> Calibration:
+        """The calibration that came with the log (sidecar), else none (bias from the start)."""
+        cal = self.meta.get("calibration")
+        return Calibration.from_dict(cal, source=f"{self.source} sidecar") if cal else Calibration()
+
+    def slice(self, start: int, stop: int) -> "Log":
+        meta = dict(self.meta)
+        if meta.get("first_line") is not None:
+            meta["first_line"] = meta["first_line"] + start
+        return Log(self.data.iloc[start:stop].reset_index(drop=True), source=self.source, meta=meta)
+
+
+def log_from_arrays(source: str = "<arrays>", meta: dict | None = None, **columns) -> Log:
+    """Build a log from canonical columns given as arrays, e.g. ``t=…, gyro_z=…``."""
+    unknown = [c for c in columns if c not in COLUMNS]
+    if unknown:
+        raise YawtuneError(f"unknown canonical column(s) {', '.join(unknown)}")
+    df = pd.DataFrame({k: np.asarray(v, dtype=np.float64) for k, v in columns.items()})
+    return Log(df, source=source, meta=dict(meta or {}))
