@@ -1,0 +1,176 @@
+"""Replay: run filters over a log offline and score them (SPEC §4).
+
+>>> from yawtune import load_log, replay
+>>> result = replay(load_log("logs/static_magnet.csv"), filters=["gyro", "thesis"])
+>>> result.runs[1].scores["drift"]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .calibration import Calibration
+from .errors import YawtuneError
+from .filters import DEFAULT_FILTERS, FILTERS, check_filter_names, run_filter
+from .filters.params import FilterParams
+from .filters.thesis import SensorSteps, sensor_steps
+from .log import Log
+from .scoring import Reference, detection_scores, make_reference, score_heading
+
+
+class PreparedLog:
+    """A log with its calibration resolved and the threshold-independent sensor steps
+    cached per tilt mode, so that many parameter sets replay without recomputing them."""
+
+    def __init__(self, log: Log, calibration: Calibration | None = None) -> None:
+        self.log = log
+        self.calibration = calibration if calibration is not None else log.calibration()
+        self.t = log.t
+        self.gyro = log.gyro()
+        self.mag = log.mag()
+        self.roll, self.pitch, self.attitude_source = log.attitude()
+        self.bias = self.calibration.resolved_gyro_bias(self.gyro)
+        self._steps: dict[str, SensorSteps] = {}
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def steps(self, tilt: str) -> SensorSteps:
+        if tilt not in self._steps:
+            self._steps[tilt] = sensor_steps(self.t, self.gyro, self.mag, self.roll, self.pitch,
+                                             self.bias, self.calibration, tilt)
+        return self._steps[tilt]
+
+    def reference(self, kind: str = "auto", clean=None, checkpoints=None) -> Reference:
+        truth = self.log.array("truth_yaw") if self.log.has("truth_yaw") else None
+        mag = self.steps("corrected").mag_heading
+        return make_reference(self.t, kind=kind, truth_yaw=truth, mag_heading=mag, clean=clean,
+                              checkpoints=checkpoints, source=self.log.source)
+
+
+@dataclass
+class FilterRun:
+    """One filter with one parameter set over one log."""
+
+    filter: str
+    params: FilterParams | None
+    outputs: dict[str, np.ndarray]
+    scores: dict
+
+    @property
+    def label(self) -> str:
+        return self.filter if self.params is None else f"{self.filter}[{self.params.name}]"
+
+    def to_json(self) -> dict:
+        return {"filter": self.filter, "label": self.label,
+                "params": None if self.params is None else self.params.to_dict(), "scores": self.scores}
+
+
+@dataclass
+class ReplayResult:
+    log: Log
+    reference: Reference
+    runs: list[FilterRun] = field(default_factory=list)
+
+    def to_json(self) -> dict:
+        return {"log": self.log.source, "samples": len(self.log), "duration": self.log.duration,
+                "reference": self.reference.to_json(), "warnings": list(self.log.meta.get("warnings", [])),
+                "results": [r.to_json() for r in self.runs]}
+
+    def to_frame(self) -> pd.DataFrame:
+        """The logged columns beside every run's per-sample outputs (``<label>.<output>``)."""
+        cols = {c: self.log.data[c].to_numpy() for c in self.log.columns}
+        for r in self.runs:
+            for k, v in r.outputs.items():
+                cols[f"{r.label}.{k}"] = v
+        if self.reference.values is not None:
+            cols["reference"] = self.reference.values
+        return pd.DataFrame(cols)
+
+
+def default_params(log: Log) -> FilterParams:
+    """The firmware's parameters when the log says which ones it ran with, else ``tab4``."""
+    fw = log.meta.get("firmware_params")
+    if fw:
+        p = FilterParams.from_dict({k: v for k, v in fw.items() if k != "name"}, source=f"{log.source} sidecar")
+        return p.replace(name="firmware")
+    return FilterParams.preset("tab4")
+
+
+def score_run(prepared: PreparedLog, name: str, params: FilterParams | None, outputs: dict,
+              reference: Reference) -> dict:
+    """All scores of one run: heading scores, detection scores where the log knows the
+    disturbances, and the difference to the onboard filtered yaw where it was logged."""
+    log = prepared.log
+    scores = score_heading(prepared.t, outputs["yaw"], outputs.get("ready"), reference)
+    scores["reference"] = reference.kind
+    if "failed" in outputs and log.has("truth_disturbed") and params is not None:
+        scores.update(detection_scores(prepared.t, outputs["failed"], outputs["ready"],
+                                       log.array("truth_disturbed"), params.period,
+                                       params.mean_size + params.period))
+    if name == "thesis" and log.has("yaw_filtered"):
+        scores["max_diff_onboard"] = float(np.max(np.abs(outputs["yaw"] - log.array("yaw_filtered"))))
+    return scores
+
+
+def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams | list[FilterParams] | None = None,
+           *, reference: str = "auto", clean=None, checkpoints=None,
+           calibration: Calibration | None = None) -> ReplayResult:
+    """Run ``filters`` over ``log`` with each parameter set and score them.
+
+    params       one set or a list (compared side by side); default: the firmware's
+                 (sidecar) or ``tab4``
+    reference    'auto' (truth if the log has it, else checkpoints if given, else mag),
+                 'truth', 'mag' or 'checkpoint'
+    clean        [(start, end)] s windows known to be undisturbed (restrict scoring)
+    checkpoints  [(t, heading change)] known headings relative to the first scored sample
+    calibration  overrides the log's own calibration
+    """
+    prepared = log if isinstance(log, PreparedLog) else PreparedLog(log, calibration)
+    names = check_filter_names(filters)
+    if params is None:
+        param_sets = [default_params(prepared.log)]
+    elif isinstance(params, FilterParams):
+        param_sets = [params]
+    else:
+        param_sets = list(params)
+    labels = [p.name for p in param_sets]
+    if len(set(labels)) != len(labels):
+        raise YawtuneError(f"parameter sets need distinct names to be compared, got {', '.join(labels)}")
+    ref = prepared.reference(reference, clean, checkpoints)
+    result = ReplayResult(prepared.log, ref)
+    for name in names:
+        sets = param_sets if FILTERS[name].uses_params else [param_sets[0]]
+        for p in sets:
+            outputs = run_filter(name, prepared, p)
+            run_params = p if FILTERS[name].uses_params else None
+            result.runs.append(FilterRun(name, run_params, outputs,
+                                         score_run(prepared, name, run_params, outputs, ref)))
+    return result
+
+
+def write_replay(result: ReplayResult, path: str | Path) -> Path:
+    """Write the per-sample replay (``.csv`` or ``.parquet``); atomic."""
+    path = Path(path)
+    frame = result.to_frame()
+    suffix = path.suffix.lower()
+    if suffix not in (".csv", ".parquet"):
+        raise YawtuneError(f"--out {path}: use a .csv or .parquet file name")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    if suffix == ".csv":
+        from .log import unit_of
+
+        units = {c: unit_of(c.rsplit(".", 1)[-1]) for c in frame.columns}
+        units.update({c: "deg" for c in frame.columns if c.endswith((".yaw", ".yaw_gyro", ".mag_angle", ".offset"))})
+        units["reference"] = "deg"
+        frame.columns = [f"{c} [{units[c]}]" if units.get(c) else c for c in frame.columns]
+        frame.to_csv(tmp, index=False)
+    else:
+        frame.to_parquet(tmp, index=False)
+    tmp.replace(path)
+    return path

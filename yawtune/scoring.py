@@ -1,0 +1,212 @@
+"""Scores of a heading against a reference (SPEC §7).
+
+For a filter heading Ψ(t) and a reference R(t) the error is e(t) = Ψ − R − c, unwrapped
+so that no score jumps by 360° when a heading crosses ±180°:
+
+drift       e at the last scored sample, c = the error at the first ready scored sample
+drift_rate  slope of a straight-line fit of e over time, deg/min
+rmse        RMS of e over the scored samples (c as for drift)
+max_abs     max |e| over the scored samples
+rmse_abs    RMS with c = 0 (north-aligned references such as BROAD or emulator truth)
+
+References: ``truth`` (ground truth columns), ``mag`` (the mean-filtered, tilt-compensated
+magnetic heading — only meaningful where the field is clean, so it is labelled as
+unvalidated unless restricted by ``--clean`` windows) and checkpoints (``T:H``: the true
+heading at T s differed by H deg from the true heading at the first scored sample).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import YawtuneError
+from .tilt import wrap
+
+REFERENCE_MEAN_SIZE = 100  # samples; the mean filter of the magnetic reference (§5.2.1)
+SCORE_NAMES = ("drift", "drift_rate", "rmse", "max_abs", "rmse_abs")
+
+
+@dataclass
+class Reference:
+    """What a heading is scored against.
+
+    kind        'truth', 'mag' or 'checkpoint'
+    label       how tables and JSON name it
+    values      (n,) deg reference heading, or None for checkpoints
+    mask        (n,) bool, samples that may be scored (clean windows)
+    checkpoints list of (t s, heading change deg) for kind 'checkpoint'
+    validated   False for a magnetic reference over a whole log nobody vouched for
+    """
+
+    kind: str
+    label: str
+    values: np.ndarray | None
+    mask: np.ndarray
+    checkpoints: list[tuple[float, float]] = field(default_factory=list)
+    validated: bool = True
+
+    def to_json(self) -> dict:
+        d = {"kind": self.kind, "label": self.label, "validated": self.validated,
+             "scored_samples": int(self.mask.sum())}
+        if self.checkpoints:
+            d["checkpoints"] = [{"t": t, "heading": h} for t, h in self.checkpoints]
+        return d
+
+
+def parse_windows(text: str | None) -> list[tuple[float, float]]:
+    """``"0:120,200:300"`` → [(0, 120), (200, 300)] seconds."""
+    if not text:
+        return []
+    out = []
+    for part in text.split(","):
+        m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*:\s*([0-9.eE+-]+)\s*", part)
+        if not m:
+            raise YawtuneError(f"--clean {text!r}: write windows as START:END seconds, e.g. 0:120,200:300")
+        a, b = float(m.group(1)), float(m.group(2))
+        if not (math.isfinite(a) and math.isfinite(b) and b > a):
+            raise YawtuneError(f"--clean window {part.strip()!r}: END must be after START")
+        out.append((a, b))
+    return out
+
+
+def parse_checkpoints(items: list[str] | None) -> list[tuple[float, float]]:
+    """``["245:0"]`` → [(245.0, 0.0)]: at 245 s the heading was back at its start (+0°)."""
+    out = []
+    for item in items or []:
+        for part in item.split(","):
+            m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*:\s*([0-9.eE+-]+)\s*", part)
+            if not m:
+                raise YawtuneError(f"--checkpoint {part!r}: write it as TIME:HEADING, e.g. 245:0")
+            out.append((float(m.group(1)), float(m.group(2))))
+    return sorted(out)
+
+
+def moving_mean(x: np.ndarray, n: int) -> np.ndarray:
+    """Causal moving average over the last ``n`` samples (fewer at the start)."""
+    c = np.cumsum(np.asarray(x, dtype=np.float64))
+    out = c.copy()
+    out[n:] = c[n:] - c[:-n]
+    counts = np.minimum(np.arange(1, len(x) + 1), n)
+    return out / counts
+
+
+def make_reference(t: np.ndarray, *, kind: str, truth_yaw: np.ndarray | None = None,
+                   mag_heading: np.ndarray | None = None, clean: list[tuple[float, float]] | None = None,
+                   checkpoints: list[tuple[float, float]] | None = None, source: str = "log") -> Reference:
+    """Build a reference. ``kind``: 'auto' (truth if present, else checkpoints if given,
+    else mag), 'truth', 'mag' or 'checkpoint'. ``mag_heading`` (n,) is the raw,
+    unwrapped, tilt-compensated magnetic heading; it is mean-filtered here."""
+    n = len(t)
+    mask = np.ones(n, dtype=bool)
+    if clean:
+        mask[:] = False
+        for a, b in clean:
+            mask |= (t >= a) & (t <= b)
+        if not mask.any():
+            raise YawtuneError(f"{source}: no sample lies in the --clean windows (log spans {t[0]:g}–{t[-1]:g} s)")
+    if kind == "auto":
+        kind = "truth" if truth_yaw is not None else ("checkpoint" if checkpoints else "mag")
+    if kind == "truth":
+        if truth_yaw is None:
+            raise YawtuneError(f"{source}: --reference truth needs a truth_yaw column, and the log has none")
+        return Reference("truth", "truth", np.asarray(truth_yaw, dtype=np.float64), mask)
+    if kind == "checkpoint":
+        if not checkpoints:
+            raise YawtuneError("--reference checkpoint needs at least one --checkpoint TIME:HEADING")
+        for tc, _ in checkpoints:
+            if not (t[0] <= tc <= t[-1]):
+                raise YawtuneError(f"--checkpoint at {tc:g} s lies outside the log ({t[0]:g}–{t[-1]:g} s)")
+        return Reference("checkpoint", "checkpoints", None, mask, list(checkpoints))
+    if kind == "mag":
+        values = moving_mean(mag_heading, REFERENCE_MEAN_SIZE)
+        if clean:
+            label = "mag (clean windows)"
+        else:
+            label = "mag (whole log, not validated: rewards copying the magnetometer)"
+        return Reference("mag", label, values, mask, validated=bool(clean))
+    raise YawtuneError(f"--reference {kind!r}: choose auto, truth, mag or checkpoint")
+
+
+def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref: Reference) -> dict:
+    """Scores of heading ``yaw`` (n,) deg against ``ref``; samples before the first
+    ``ready`` sample are not scored. Undefined scores are None."""
+    t = np.asarray(t, dtype=np.float64)
+    yaw = np.asarray(yaw, dtype=np.float64)
+    start_ok = np.ones(len(t), dtype=bool) if ready is None else np.maximum.accumulate(np.asarray(ready, bool))
+    scored = ref.mask & start_ok
+    out: dict = {name: None for name in SCORE_NAMES}
+    if not scored.any():
+        out["scored_samples"] = 0
+        return out
+    idx = np.flatnonzero(scored)
+    if ref.kind == "checkpoint":
+        i0 = idx[0]
+        tk = np.array([c[0] for c in ref.checkpoints])
+        hk = np.array([c[1] for c in ref.checkpoints])
+        yk = np.interp(tk, t, yaw)
+        e = wrap(yk - yaw[i0] - hk)
+        out.update(drift=float(e[-1]), rmse=float(np.sqrt(np.mean(e * e))), max_abs=float(np.max(np.abs(e))))
+        if len(e) >= 2:
+            out["drift_rate"] = float(np.polyfit(tk, e, 1)[0] * 60.0)
+        out["scored_samples"] = len(e)
+        return out
+    d = np.unwrap(yaw[idx] - ref.values[idx], period=360.0)
+    c = d[0]
+    e = d - c
+    e_abs = d - 360.0 * np.round(c / 360.0)
+    ts = t[idx]
+    out["drift"] = float(e[-1])
+    out["drift_rate"] = float(np.polyfit(ts - ts[0], e, 1)[0] * 60.0) if len(e) >= 2 and ts[-1] > ts[0] else None
+    out["rmse"] = float(np.sqrt(np.mean(e * e)))
+    out["max_abs"] = float(np.max(np.abs(e)))
+    out["rmse_abs"] = float(np.sqrt(np.mean(e_abs * e_abs)))
+    out["scored_samples"] = int(len(e))
+    return out
+
+
+def disturbance_events(disturbed: np.ndarray) -> list[tuple[int, int]]:
+    """[(first, last)] sample ranges where ``disturbed`` (n,) is set."""
+    d = np.asarray(disturbed) > 0.5
+    if not d.any():
+        return []
+    edges = np.diff(np.r_[0, d.astype(np.int8), 0])
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1) - 1
+    return list(zip(starts.tolist(), ends.tolist()))
+
+
+def detection_scores(t: np.ndarray, failed: np.ndarray, ready: np.ndarray, disturbed: np.ndarray,
+                     period: int, lag_samples: int) -> dict:
+    """Precision and recall of the filter's failed tests against disturbance intervals.
+
+    A failed test (a period whose test ran and failed, ``failed`` > 0 at its last
+    sample) counts as a true detection when it falls inside a disturbance interval or
+    within ``lag_samples`` after it (the mean filter holds a disturbance that long).
+    Recall is per interval: detected when at least one failed test falls there.
+    ``not_ready`` is the fraction of samples, from the first ready one, in which the
+    filter was not ready (gyro only)."""
+    n = len(t)
+    ends = np.arange(period - 1, n, period)
+    tests = ends[np.asarray(failed)[ends] > 0]
+    events = disturbance_events(disturbed)
+    window = np.zeros(n, dtype=bool)
+    for a, b in events:
+        window[a:min(n, b + lag_samples + 1)] = True
+    hits = window[tests]
+    detected = sum(bool(np.any((tests >= a) & (tests <= b + lag_samples))) for a, b in events)
+    ready = np.asarray(ready, bool)
+    started = np.maximum.accumulate(ready)
+    not_ready = (~ready) & started
+    dt = np.median(np.diff(t)) if n > 1 else 0.0
+    return {
+        "detections": int(len(tests)),
+        "precision": float(hits.mean()) if len(tests) else None,
+        "recall": float(detected / len(events)) if events else None,
+        "events": len(events),
+        "not_ready": float(not_ready.sum() / max(1, started.sum())),
+        "time_not_ready": float(not_ready.sum() * dt),
+    }
