@@ -14,6 +14,7 @@ from typing import Annotated, Optional
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from . import __version__
@@ -68,6 +69,136 @@ def _root(
 
 # ---- commands: each parses, calls the library, renders ------------------------------------
 # (command functions are added below; keep each one thin)
+
+
+def _fmt(v, digits: int = 3) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.{digits}f}"
+    return str(v)
+
+
+def _load(path: Path, mapping: Optional[Path], rate: Optional[float], fix_gaps: bool):
+    from .io import load_log
+
+    return load_log(path, mapping=mapping, rate=rate, fix_gaps=fix_gaps)
+
+
+LogArg = Annotated[Path, typer.Argument(help="Log file: I8QuatPlay CSV export or BROAD .hdf5.", show_default=False)]
+MappingOpt = Annotated[Optional[Path], typer.Option("--mapping", help="Column-mapping TOML for other export layouts.")]
+RateOpt = Annotated[Optional[float], typer.Option("--rate", help="Sample rate in Hz, for files without a time column.")]
+FixGapsOpt = Annotated[bool, typer.Option("--fix-gaps", help="Interpolate short gaps of empty/NaN cells (≤ 10 samples).")]
+
+
+@app.command()
+def replay(
+    log_path: LogArg,
+    filter: Annotated[Optional[list[str]], typer.Option("--filter", "-f", help="Filter to run (repeatable): gyro, concept1, reject, thesis. Default: all four.")] = None,
+    preset: Annotated[Optional[list[str]], typer.Option("--preset", "-p", help="Thesis preset tab3…tab6 (repeatable, compared side by side).")] = None,
+    params: Annotated[Optional[list[Path]], typer.Option("--params", help="Parameter TOML (repeatable).")] = None,
+    set_: Annotated[Optional[list[str]], typer.Option("--set", help="Override a parameter: name=value (repeatable, applies to every set).")] = None,
+    reference: Annotated[str, typer.Option("--reference", "-r", help="auto, truth, mag or checkpoint.")] = "auto",
+    clean: Annotated[Optional[str], typer.Option("--clean", help="Windows known to be undisturbed, e.g. 0:120,200:300 (s).")] = None,
+    checkpoint: Annotated[Optional[list[str]], typer.Option("--checkpoint", help="Known heading change TIME:DEG, e.g. 245:0 (repeatable).")] = None,
+    calibration: Annotated[Optional[Path], typer.Option("--calibration", help="Calibration TOML (from `yawtune calibrate`).")] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Write per-sample results (.csv or .parquet).")] = None,
+    plot: Annotated[Optional[Path], typer.Option("--plot", help="Write a figure (.png/.pdf/.svg).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")] = False,
+    mapping: MappingOpt = None,
+    rate: RateOpt = None,
+    fix_gaps: FixGapsOpt = False,
+) -> None:
+    """Re-run filters over a logged flight and score the heading drift."""
+    from .calibration import Calibration
+    from .filters.params import FilterParams
+    from .replay import default_params, replay as run_replay, write_replay
+    from .scoring import parse_checkpoints, parse_windows
+
+    log = _load(log_path, mapping, rate, fix_gaps)
+    sets = [FilterParams.preset(p) for p in preset or []] + [FilterParams.from_toml(p) for p in params or []]
+    if not sets:
+        sets = [default_params(log)]
+    sets = [p.with_settings(set_ or []) for p in sets]
+    cal = Calibration.from_toml(calibration) if calibration else None
+    result = run_replay(log, filter or None or ("gyro", "concept1", "reject", "thesis"), sets,
+                        reference=reference, clean=parse_windows(clean), checkpoints=parse_checkpoints(checkpoint),
+                        calibration=cal)
+    if out:
+        write_replay(result, out)
+    if plot:
+        from .report.figures import replay_figure, save_figure
+
+        save_figure(replay_figure(result), plot)
+    if as_json:
+        print_json(result.to_json())
+        return
+    _render_replay(result, out, plot)
+
+
+def _render_replay(result, out, plot) -> None:
+    log = result.log
+    table = Table(title=escape(f"{log.source} — {len(log)} samples, {log.duration:.1f} s, "
+                               f"reference: {result.reference.label}"),
+                  title_justify="left")
+    table.add_column("filter")
+    for col, unit in (("drift", "deg"), ("drift_rate", "deg/min"), ("rmse", "deg"), ("max_abs", "deg"),
+                      ("rmse_abs", "deg")):
+        table.add_column(escape(f"{col}\n[{unit}]"), justify="right")
+    detection = any("precision" in r.scores for r in result.runs)
+    if detection:
+        for col in ("detections", "precision", "recall", "not ready"):
+            table.add_column(col, justify="right")
+    onboard = any("max_diff_onboard" in r.scores for r in result.runs)
+    if onboard:
+        table.add_column(escape("vs onboard\n[deg]"), justify="right")
+    for r in result.runs:
+        s = r.scores
+        row = [r.label] + [_fmt(s.get(k)) for k in ("drift", "drift_rate", "rmse", "max_abs", "rmse_abs")]
+        if detection:
+            nr = s.get("not_ready")
+            row += [_fmt(s.get("detections")), _fmt(s.get("precision"), 2), _fmt(s.get("recall"), 2),
+                    "–" if nr is None else f"{100 * nr:.1f} %"]
+        if onboard:
+            md = s.get("max_diff_onboard")
+            row.append("–" if md is None else f"{md:.1e}")
+        table.add_row(*[escape(c) for c in row])
+    console.print(table)
+    for w in log.meta.get("warnings", []):
+        err_console.print(f"warning: {w}", markup=False, highlight=False)
+    if not result.reference.validated:
+        err_console.print("note: scored against the magnetometer over the whole log; restrict with --clean or "
+                          "--checkpoint where you know the field was undisturbed", markup=False, highlight=False)
+    if out:
+        console.print(f"wrote {out}", markup=False, highlight=False)
+    if plot:
+        console.print(f"wrote {plot}", markup=False, highlight=False)
+
+
+@app.command()
+def columns(
+    log_path: LogArg,
+    mapping: MappingOpt = None,
+    rate: RateOpt = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """Show how each column of a file would be read (name, unit, scale)."""
+    from .io.columns import describe
+
+    info = describe(log_path, mapping=mapping, rate=rate)
+    if as_json:
+        print_json(info)
+        return
+    console.print(f"{info['file']}: {info['format']}", markup=False, highlight=False)
+    table = Table(show_header=True)
+    for c in ("#", "source", "read as", "unit", "scale", "how"):
+        table.add_column(c)
+    for c in info["columns"]:
+        table.add_row(*[escape(x) for x in (str(c["index"] + 1), c["source"], c["name"] or "–", c["unit"] or "–",
+                                             f"{c['scale']:g}", c["how"])])
+    console.print(table)
+    for line in info.get("notes", []):
+        console.print(line, markup=False, highlight=False)
 
 
 def main() -> None:

@@ -1,0 +1,39 @@
+"""`yawtune columns`: how a file would be read, column by column."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..log import COLUMNS
+
+
+def describe(path: str | Path, mapping=None, rate: float | None = None) -> dict:
+    """A JSON-able description: format, each column's source → canonical name, unit,
+    scale and how it was recognised, and notes on what is missing."""
+    path = Path(path)
+    if path.suffix.lower() in (".hdf5", ".h5"):
+        from .broad import describe_broad
+
+        return describe_broad(path)
+    from .i8quatplay import plan_read
+
+    plan = plan_read(path, mapping, rate)
+    cols = [{"index": c.index, "source": c.source, "name": c.name if c.how not in ("framing",) else "",
+             "unit": c.unit, "scale": c.scale, "how": c.how} for c in plan.columns]
+    found = {c.name for c in plan.columns if c.how not in ("framing", "ignored", "extra")}
+    notes = []
+    header = f"header at line {plan.header_line}" if plan.header_line else "no header row"
+    fmt = f"I8QuatPlay CSV, {plan.dialect}, {header}, data from line {plan.first_data_line}"
+    if "t" not in found:
+        notes.append("no time column: pass --rate HZ" + (f" (given: {plan.rate:g} Hz)" if plan.rate else ""))
+    need = {"replay": ["gyro_z", "mag_x", "mag_y", "mag_z"]}
+    missing = [c for c in need["replay"] if c not in found]
+    if missing:
+        notes.append(f"replay needs {', '.join(missing)}: map them with --mapping FILE.toml")
+    if not ({"roll", "pitch"} <= found) and not ({"acc_x", "acc_y", "acc_z"} <= found):
+        notes.append("no roll/pitch or accelerometer columns: the heading is computed as if level")
+    extra = [c.source for c in plan.columns if c.how == "extra"]
+    if extra:
+        notes.append(f"kept as extra columns (not used by the filters): {', '.join(extra)}")
+    known = [c for c in COLUMNS if c in found]
+    return {"file": str(path), "format": fmt, "columns": cols, "canonical": known, "notes": notes}
