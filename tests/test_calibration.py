@@ -1,0 +1,48 @@
+import numpy as np
+import pytest
+
+from yawtune.calibration import Calibration, gyro_bias, half_range_minmax, hard_iron_minmax
+from yawtune.tilt import body_field
+
+
+def rotated_field(n=40000, seed=5, hard=(0.12, -0.07, 0.031)):
+    rng = np.random.default_rng(seed)
+    yaw = rng.uniform(-180, 180, n)
+    pitch = np.degrees(np.arcsin(rng.uniform(-1, 1, n)))
+    roll = rng.uniform(-180, 180, n)
+    return body_field(yaw, pitch, roll, (0.202, 0.0, 0.442)) + np.asarray(hard)
+
+
+def test_minmax_recovers_hard_iron():
+    hard = np.array([0.12, -0.07, 0.031])
+    mag = rotated_field(hard=hard)
+    est = hard_iron_minmax(mag)
+    assert np.max(np.abs(est - hard)) < 2e-4  # G; limited by how close random attitudes reach ±|B|
+
+
+def test_thesis_glg14_gives_half_range_not_offset():
+    hard = np.array([0.12, -0.07, 0.031])
+    mag = rotated_field(hard=hard)
+    half = half_range_minmax(mag)
+    b = np.hypot(0.202, 0.442)
+    # (Max − Min)/2 is |B| on every axis whatever the offset: a scale, not the bias
+    assert np.allclose(half, b, atol=1e-3)
+    assert np.max(np.abs(half - hard)) > 0.3
+
+
+def test_gyro_bias_from_first_2000_samples():
+    rng = np.random.default_rng(1)
+    g = rng.normal(0, 0.2, (5000, 3)) + [0.5, -1.0, 2.0]
+    g[2000:] += 10.0  # motion after the calibration phase must not enter
+    assert np.allclose(gyro_bias(g), [0.5, -1.0, 2.0], atol=0.02)
+    assert np.allclose(gyro_bias(g[:100]), g[:100].mean(axis=0))  # a short log: all samples
+
+
+def test_calibration_toml_round_trip(tmp_path):
+    cal = Calibration(gyro_bias=[0.1, 0.2, 0.3], hard_iron=[0.01, -0.02, 0.03], soft_iron=np.diag([1.1, 0.9, 1.0]))
+    p = tmp_path / "cal.toml"
+    p.write_text(cal.to_toml())
+    back = Calibration.from_toml(p)
+    assert np.array_equal(back.gyro_bias, cal.gyro_bias)
+    assert np.array_equal(back.hard_iron, cal.hard_iron)
+    assert np.array_equal(back.soft_iron, cal.soft_iron)

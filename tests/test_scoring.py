@@ -1,0 +1,95 @@
+import numpy as np
+import pytest
+
+from yawtune.scoring import (detection_scores, disturbance_events, make_reference, moving_mean, parse_checkpoints,
+                             parse_windows, score_heading)
+from yawtune.errors import YawtuneError
+from yawtune.tilt import wrap
+
+
+def test_drift_scores_of_a_linear_drift():
+    t = np.arange(0, 300, 0.01)
+    truth = 40.0 + 10 * np.sin(t / 30)
+    yaw = truth - 40.0 + 0.5 * t / 60 + 3.0   # relative heading: constant offset removed by c
+    ref = make_reference(t, kind="truth", truth_yaw=truth)
+    s = score_heading(t, yaw, None, ref)
+    assert s["drift"] == pytest.approx(0.5 * t[-1] / 60)
+    assert s["drift_rate"] == pytest.approx(0.5)
+    e = 0.5 * t / 60
+    assert s["rmse"] == pytest.approx(np.sqrt(np.mean(e * e)))
+    assert s["max_abs"] == pytest.approx(e[-1])
+    assert s["rmse_abs"] == pytest.approx(np.sqrt(np.mean((e - 37.0) ** 2)))
+
+
+def test_scores_do_not_jump_when_headings_cross_180():
+    t = np.arange(0, 100, 0.01)
+    true = 170 + 0.2 * t               # crosses 180 at t = 50
+    ref = make_reference(t, kind="truth", truth_yaw=wrap(true))  # logged wrapped
+    s = score_heading(t, true + 0.01 * t, None, ref)     # filter output continuous
+    assert s["drift"] == pytest.approx(0.01 * t[-1])
+    assert s["max_abs"] < 1.01
+
+
+def test_scoring_starts_at_first_ready_sample():
+    t = np.arange(0, 10, 0.01)
+    yaw = np.where(t < 1, 50.0, 0.1 * t)
+    ready = t >= 1
+    s = score_heading(t, yaw, ready, make_reference(t, kind="truth", truth_yaw=np.zeros_like(t)))
+    assert s["drift"] == pytest.approx(0.1 * (t[-1] - 1.0))
+    assert s["scored_samples"] == ready.sum()
+
+
+def test_mag_reference_is_labelled_and_clean_windows_restrict_it():
+    t = np.arange(0, 60, 0.01)
+    mag = np.where((t > 20) & (t < 30), 30.0, 0.0)
+    ref = make_reference(t, kind="auto", mag_heading=mag)
+    assert ref.kind == "mag" and not ref.validated and "not validated" in ref.label
+    clean = make_reference(t, kind="mag", mag_heading=mag, clean=parse_windows("0:19,35:60"))
+    assert clean.validated and clean.mask.sum() == ((t <= 19) | ((t >= 35) & (t <= 60))).sum()
+    s = score_heading(t, np.zeros_like(t), None, clean)
+    assert s["max_abs"] < 1e-9  # the disturbance is outside the scored windows
+
+
+def test_checkpoints():
+    t = np.arange(0, 300, 0.01)
+    yaw = 0.01 * t                   # 2.45° at 245 s
+    ref = make_reference(t, kind="auto", checkpoints=parse_checkpoints(["245:0"]))
+    s = score_heading(t, yaw, None, ref)
+    assert ref.kind == "checkpoint"
+    assert s["drift"] == pytest.approx(2.45)
+    with pytest.raises(YawtuneError, match="outside the log"):
+        make_reference(t, kind="checkpoint", checkpoints=[(400.0, 0.0)])
+
+
+def test_detection_precision_recall():
+    n = 1000
+    t = np.arange(n) * 0.01
+    disturbed = np.zeros(n)
+    disturbed[100:200] = 1
+    disturbed[600:650] = 1
+    failed = np.zeros(n, dtype=np.int8)
+    failed[109] = 3      # inside the first event
+    failed[209] = 2      # just after it, within the lag
+    failed[899] = 3      # a false alarm
+    ready = np.ones(n, dtype=bool)
+    ready[109:150] = False
+    s = detection_scores(t, failed, ready, disturbed, period=10, lag_samples=20)
+    assert disturbance_events(disturbed) == [(100, 199), (600, 649)]
+    assert s["detections"] == 3
+    assert s["precision"] == pytest.approx(2 / 3)
+    assert s["recall"] == pytest.approx(0.5)
+    assert s["not_ready"] == pytest.approx(41 / 1000)
+
+
+def test_moving_mean_matches_definition():
+    x = np.arange(10.0)
+    m = moving_mean(x, 3)
+    assert list(m[:3]) == [0.0, 0.5, 1.0]
+    assert m[-1] == pytest.approx(8.0)
+
+
+def test_bad_windows():
+    with pytest.raises(YawtuneError, match="START:END"):
+        parse_windows("0-120")
+    with pytest.raises(YawtuneError, match="after START"):
+        parse_windows("50:10")
