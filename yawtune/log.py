@@ -72,6 +72,13 @@ class Log:
         line = self.line_of(row)
         return f"line {line}" if line is not None else f"row {row}"
 
+    def _source_name(self, col: str) -> str:
+        """The header text a canonical column was read from (for messages), else its name."""
+        for c in self.meta.get("columns") or []:
+            if isinstance(c, dict) and c.get("name") == col and c.get("how") not in ("framing", "ignored"):
+                return str(c.get("source") or col)
+        return col
+
     def validate(self) -> None:
         df = self.data
         if len(df) == 0:
@@ -82,13 +89,17 @@ class Log:
             if col in COLUMNS and not pd.api.types.is_numeric_dtype(df[col]):
                 raise YawtuneError(f"{self.source}: column {col!r} is not numeric")
         for col in [c for c in df.columns if c in COLUMNS]:
-            bad = ~np.isfinite(df[col].to_numpy(dtype=np.float64))
+            values = df[col].to_numpy(dtype=np.float64)
+            bad = ~np.isfinite(values)
             if bad.any():
                 rows = np.flatnonzero(bad)
-                first = ", ".join(self.where(r) for r in rows[:3])
+                where = ", ".join(self.where(r) for r in rows[:3]) + (", …" if len(rows) > 3 else "")
+                n_nan = int(np.isnan(values).sum())
+                what = ("empty or NaN" if n_nan == len(rows) else "infinite" if n_nan == 0
+                        else "empty, NaN or infinite")
+                hint = "; use --fix-gaps to interpolate short gaps" if n_nan else ""
                 raise YawtuneError(
-                    f"{self.source}: column {col!r} has {bad.sum()} empty or NaN cell(s), first at {first}; "
-                    "use --fix-gaps to interpolate short gaps"
+                    f"{self.source}: column {self._source_name(col)!r} has {len(rows)} {what} cell(s), at {where}{hint}"
                 )
         t = df["t"].to_numpy(dtype=np.float64)
         dt = np.diff(t)
@@ -96,7 +107,7 @@ class Log:
             i = int(np.flatnonzero(dt <= 0)[0]) + 1
             what = "repeats" if dt[i - 1] == 0 else "goes backwards"
             raise YawtuneError(
-                f"{self.source}: time {what} at {self.where(i)} (t = {t[i]!r} s after {t[i - 1]!r} s); "
+                f"{self.source}: time {what} at {self.where(i)} (t = {float(t[i])!r} s after {float(t[i - 1])!r} s); "
                 "time stamps must increase"
             )
         if dt.size:
@@ -130,7 +141,7 @@ class Log:
                 f"{self.source}: missing column(s) {', '.join(missing)}; found {', '.join(self.columns)}. "
                 "Map them with --mapping FILE.toml (see `yawtune columns`)"
             )
-        out = np.zeros((len(self), 3))
+        out = np.zeros((len(self), 3), order="F")  # columns contiguous: the filter reads them so
         for j, c in enumerate(cols):
             if c in self.data.columns:
                 out[:, j] = self.data[c].to_numpy(dtype=np.float64)

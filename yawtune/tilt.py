@@ -5,7 +5,8 @@ Yaw is positive clockwise seen from above. Angles are in degrees.
 
 The scalar functions are compiled with numba and inlined into the filter kernel, so
 the kernel and the array helpers below run the same arithmetic (one formula, one
-implementation), sample by sample: a sample's numbers never depend on its neighbours.
+implementation). Their trigonometry is :mod:`yawtune.trig`'s polynomials, so a sample's
+numbers never depend on its neighbours, the chunk it came in, or the machine.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .trig import atan2, sincos
+
 TILT_CORRECTED = 0
 TILT_THESIS = 1
 TILT_OFF = 2
@@ -23,13 +26,13 @@ TILT_CODES = {"corrected": TILT_CORRECTED, "thesis": TILT_THESIS, "off": TILT_OF
 _D2R = math.pi / 180.0
 _R2D = 180.0 / math.pi
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def wrap180(angle):
     """Wrap degrees to [-180, 180)."""
     return angle - 360.0 * math.floor((angle + 180.0) / 360.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def horizontal_field(mx, my, mz, sphi, cphi, sth, cth, mode):
     """Project a body-frame field onto the horizontal plane; returns (X_h, Y_h).
 
@@ -42,42 +45,37 @@ def horizontal_field(mx, my, mz, sphi, cphi, sth, cth, mode):
     Y = my·cosΘ + mz·sinΘ — roll and pitch exchanged (Caruso's symbols), kept to show
     the erratum's effect. ``mode`` TILT_OFF: the vector as is.
     """
-    if mode == TILT_OFF:
-        return mx, my
-    if mode == TILT_THESIS:
-        return mx * cphi + my * sth * sphi - mz * cth * sphi, my * cth + mz * sth
-    return mx * cth + my * sphi * sth + mz * cphi * sth, my * cphi - mz * sphi
+    # all three are computed and one is selected: no branch inside a filter loop
+    x_c = mx * cth + my * sphi * sth + mz * cphi * sth
+    y_c = my * cphi - mz * sphi
+    x_t = mx * cphi + my * sth * sphi - mz * cth * sphi
+    y_t = my * cth + mz * sth
+    xh = x_c if mode == TILT_CORRECTED else (x_t if mode == TILT_THESIS else mx)
+    yh = y_c if mode == TILT_CORRECTED else (y_t if mode == TILT_THESIS else my)
+    return xh, yh
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def tilt_terms(roll, pitch):
-    """(sinΦ, cosΦ, sinΘ, cosΘ) of roll and pitch in degrees (exact 0/1 when level)."""
-    if roll == 0.0:
-        sphi, cphi = 0.0, 1.0
-    else:
-        phi = roll * _D2R
-        sphi, cphi = math.sin(phi), math.cos(phi)
-    if pitch == 0.0:
-        sth, cth = 0.0, 1.0
-    else:
-        theta = pitch * _D2R
-        sth, cth = math.sin(theta), math.cos(theta)
+    """(sinΦ, cosΦ, sinΘ, cosΘ) of roll and pitch in degrees."""
+    sphi, cphi = sincos(roll * _D2R)
+    sth, cth = sincos(pitch * _D2R)
     return sphi, cphi, sth, cth
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def heading_from_horizontal(xh, yh):
     """Glg. 15 done with the quadrant-correct atan2: Ψ = atan2(−Y_h, X_h) in degrees."""
-    return math.atan2(-yh, xh) * _R2D
+    return atan2(-yh, xh) * _R2D
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def yaw_rate_from_terms(q, r, sphi, cphi, cth):
     """Euler yaw rate (q·sinΦ + r·cosΦ)/cosΘ from body rates q (y), r (z)."""
     return (q * sphi + r * cphi) / cth
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _heading_array(mag, roll, pitch, mode):
     out = np.empty(mag.shape[0])
     for i in range(mag.shape[0]):
@@ -87,7 +85,7 @@ def _heading_array(mag, roll, pitch, mode):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _yaw_rate_array(q, r, roll, pitch):
     out = np.empty(q.shape[0])
     for i in range(q.shape[0]):

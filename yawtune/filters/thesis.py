@@ -56,43 +56,60 @@ _S2_SIZE = 17
 OUTPUT_NAMES = ("yaw", "yaw_gyro", "mag_angle", "offset", "alpha", "trust", "ready", "passed", "failed")
 
 
-@njit(cache=True)
-def _sensor_kernel(t, gyro, mag, roll, pitch, bias, hard, soft, tilt_mode, st, out_db, out_psi, out_dpsi):
-    """calculate_mag_angle's data part: calibrate, |ΔB|, tilt, heading, unwrap, ψ̇·dt."""
+@njit(cache=True, error_model="numpy")
+def _sample_kernel(gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, out_b, out_psi, out_rate, tmp):
+    """Per sample, independent of its neighbours: calibrate the field, its magnitude
+    |B|, tilt compensation, the raw heading, the Euler yaw rate. ``gyro3``/``mag3`` are
+    (3, n) with contiguous rows, and the heading's atan2 has a loop of its own: both
+    keep the loops simple enough for LLVM to vectorise them. (The kernels use numba's
+    numpy error model: Python's zero-division checks would also stop vectorisation.)"""
+    h0, h1, h2 = hard[0], hard[1], hard[2]
+    s00, s01, s02 = soft[0, 0], soft[0, 1], soft[0, 2]
+    s10, s11, s12 = soft[1, 0], soft[1, 1], soft[1, 2]
+    s20, s21, s22 = soft[2, 0], soft[2, 1], soft[2, 2]
+    b1, b2 = bias[1], bias[2]
+    mag_x, mag_y, mag_z = mag3[0], mag3[1], mag3[2]
+    gyro_y, gyro_z = gyro3[1], gyro3[2]
+    n = roll.shape[0]
+    for i in range(n):
+        rx = mag_x[i] - h0
+        ry = mag_y[i] - h1
+        rz = mag_z[i] - h2
+        mx = s00 * rx + s01 * ry + s02 * rz
+        my = s10 * rx + s11 * ry + s12 * rz
+        mz = s20 * rx + s21 * ry + s22 * rz
+        out_b[i] = math.sqrt(mx * mx + my * my + mz * mz)
+        sphi, cphi, sth, cth = tilt_terms(roll[i], pitch[i])
+        out_psi[i], tmp[i] = horizontal_field(mx, my, mz, sphi, cphi, sth, cth, tilt_mode)
+        out_rate[i] = yaw_rate_from_terms(gyro_y[i] - b1, gyro_z[i] - b2, sphi, cphi, cth)
+    for i in range(n):
+        out_psi[i] = heading_from_horizontal(out_psi[i], tmp[i])
+
+
+@njit(cache=True, error_model="numpy")
+def _sequence_kernel(t, b, psi, rate, st, out_db, out_psi, out_dpsi):
+    """Sample to sample: |ΔB|, unwrapping of the heading, ψ̇·dt (state carried in ``st``)."""
     started = st[_S1_STARTED] != 0.0
     t_prev = st[_S1_T]
     b_prev = st[_S1_B]
     raw_prev = st[_S1_PSI_RAW]
     u_prev = st[_S1_PSI_UNWRAPPED]
-    h0, h1, h2 = hard[0], hard[1], hard[2]
-    s00, s01, s02 = soft[0, 0], soft[0, 1], soft[0, 2]
-    s10, s11, s12 = soft[1, 0], soft[1, 1], soft[1, 2]
-    s20, s21, s22 = soft[2, 0], soft[2, 1], soft[2, 2]
     for i in range(t.shape[0]):
-        rx = mag[i, 0] - h0
-        ry = mag[i, 1] - h1
-        rz = mag[i, 2] - h2
-        mx = s00 * rx + s01 * ry + s02 * rz
-        my = s10 * rx + s11 * ry + s12 * rz
-        mz = s20 * rx + s21 * ry + s22 * rz
-        b = math.sqrt(mx * mx + my * my + mz * mz)
-        sphi, cphi, sth, cth = tilt_terms(roll[i], pitch[i])
-        xh, yh = horizontal_field(mx, my, mz, sphi, cphi, sth, cth, tilt_mode)
-        psi = heading_from_horizontal(xh, yh)
+        # read sample i before writing it: the outputs may share the inputs' buffers
+        ti, bi, psi_i, rate_i = t[i], b[i], psi[i], rate[i]
         if started:
-            out_db[i] = abs(b - b_prev)
-            rate = yaw_rate_from_terms(gyro[i, 1] - bias[1], gyro[i, 2] - bias[2], sphi, cphi, cth)
-            out_dpsi[i] = rate * (t[i] - t_prev)
-            u_prev = u_prev + wrap180(psi - raw_prev)
+            out_db[i] = abs(bi - b_prev)
+            out_dpsi[i] = rate_i * (ti - t_prev)
+            u_prev = u_prev + wrap180(psi_i - raw_prev)
         else:
             out_db[i] = 0.0
             out_dpsi[i] = 0.0
-            u_prev = psi
+            u_prev = psi_i
             started = True
         out_psi[i] = u_prev
-        t_prev = t[i]
-        b_prev = b
-        raw_prev = psi
+        t_prev = ti
+        b_prev = bi
+        raw_prev = psi_i
     if t.shape[0] > 0:
         st[_S1_STARTED] = 1.0
         st[_S1_T] = t_prev
@@ -101,7 +118,7 @@ def _sensor_kernel(t, gyro, mag, roll, pitch, bias, hard, soft, tilt_mode, st, o
         st[_S1_PSI_UNWRAPPED] = u_prev
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _filter_kernel(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
                    trust_step, absolute, hold, variant, st, ring,
                    o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed):
@@ -257,6 +274,11 @@ def _f64(a, shape=None) -> np.ndarray:
     return a if shape is None else a.reshape(shape)
 
 
+def _rows(a, n: int) -> np.ndarray:
+    """(3, n) C-contiguous view of an (n, 3) array — free when it is Fortran-ordered."""
+    return np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(n, 3).T)
+
+
 def sensor_steps(t, gyro, mag, roll, pitch, bias, calibration: Calibration, tilt: str,
                  state: np.ndarray | None = None) -> SensorSteps:
     """Stage 1 over arrays: t (n,) s, gyro (n, 3) deg/s raw, mag (n, 3) G raw,
@@ -266,9 +288,13 @@ def sensor_steps(t, gyro, mag, roll, pitch, bias, calibration: Calibration, tilt
     n = t.shape[0]
     state = new_sensor_state() if state is None else state
     out = SensorSteps(np.empty(n), np.empty(n), np.empty(n))
-    _sensor_kernel(t, _f64(gyro, (n, 3)), _f64(mag, (n, 3)), _f64(roll), _f64(pitch), _f64(bias),
-                   calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt], state,
-                   out.d_norm, out.mag_heading, out.d_yaw_gyro)
+    b = np.empty(n)
+    # the sample stage writes heading and rate into the output buffers (and uses d_norm
+    # as scratch); the sequence stage then turns them into steps in place
+    _sample_kernel(_rows(gyro, n), _rows(mag, n), _f64(roll), _f64(pitch), _f64(bias),
+                   calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt], b,
+                   out.mag_heading, out.d_yaw_gyro, out.d_norm)
+    _sequence_kernel(t, b, out.mag_heading, out.d_yaw_gyro, state, out.d_norm, out.mag_heading, out.d_yaw_gyro)
     return out
 
 
