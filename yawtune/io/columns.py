@@ -24,6 +24,10 @@ def describe(path: str | Path, mapping=None, rate: float | None = None) -> dict:
     notes = []
     header = f"header at line {plan.header_line}" if plan.header_line else "no header row"
     fmt = f"I8QuatPlay CSV, {plan.dialect}, {header}, data from line {plan.first_data_line}"
+    if plan.header_line is None and not found:
+        from .i8quatplay import NO_HEADER_HINT
+
+        notes.append(NO_HEADER_HINT)
     if "t" not in found:
         notes.append("no time column: pass --rate HZ" + (f" (given: {plan.rate:g} Hz)" if plan.rate else ""))
     need = {"replay": ["gyro_z", "mag_x", "mag_y", "mag_z"]}

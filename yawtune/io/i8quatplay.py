@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.csv as pa_csv
 
 from ..errors import YawtuneError
@@ -152,6 +153,10 @@ def load_mapping(path: str | Path) -> Mapping:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise YawtuneError(f"{path}: no such mapping file") from None
+    except IsADirectoryError:
+        raise YawtuneError(f"{path}: is a directory, not a mapping file") from None
+    except PermissionError:
+        raise YawtuneError(f"{path}: cannot read the mapping file (permission denied)") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise YawtuneError(f"{path}: the mapping file does not parse as TOML ({exc})") from None
     m = Mapping()
@@ -170,7 +175,12 @@ def load_mapping(path: str | Path) -> Mapping:
             raise YawtuneError(f"{path}: decimal must be '.' or ','")
         m.decimal = opts["decimal"]
     m.header = opts.get("header")
+    if m.header is not None and not isinstance(m.header, bool):
+        raise YawtuneError(f"{path}: header must be true or false")
     m.rate = opts.get("rate")
+    if m.rate is not None and (isinstance(m.rate, bool) or not isinstance(m.rate, (int, float))
+                               or not (0 < m.rate < math.inf)):
+        raise YawtuneError(f"{path}: rate must be a positive number of Hz")
     cols = data.get("columns", {})
     if not isinstance(cols, dict):
         raise YawtuneError(f"{path}: [columns] must be a table")
@@ -282,7 +292,8 @@ def _plan_column(path: Path, index: int, text: str, mapping: Mapping, taken: dic
     m = _UNIT_RE.match(text)
     base, unit = (m.group("name"), m.group("unit").strip()) if m else (text, "")
     key = normalise(base)
-    spec = mapping.columns.get(f"#{index + 1}") or mapping.columns.get(key)
+    spec = (mapping.columns.get(f"#{index + 1}") or mapping.columns.get(key)
+            or mapping.columns.get(normalise(text)))  # the key may be the header with its unit
     where = f"{path}: column {text!r}"
     if spec is not None:
         name = spec["name"]
@@ -320,20 +331,29 @@ def plan_read(path: str | Path, mapping: Mapping | str | Path | None = None,
     sample = _split(lines[data_start], delim) if data_start < len(lines) else []
     fields = header if header is not None else [f"#{i + 1}" for i in range(len(sample))]
     plan = ReadPlan(path, delim, decimal, header_line=start + 1 if header is not None else None,
-                    first_data_line=data_start + 1, rate=rate or mapping.rate)
+                    first_data_line=data_start + 1, rate=rate if rate is not None else mapping.rate)
     taken: dict[str, str] = {}
     for i, text in enumerate(fields):
         val = sample[i] if i < len(sample) else ""
         if text in _FRAMING or (val in _FRAMING and (i == 0 or i == len(fields) - 1)):
-            plan.columns.append(ColumnPlan(i, text or val, "", "", 1.0, "framing"))
+            plan.columns.append(ColumnPlan(i, text if header is not None else val, "", "", 1.0, "framing"))
             continue
         plan.columns.append(_plan_column(path, i, text, mapping, taken))
-    if header is None and not any(c.canonical for c in plan.columns):
-        raise YawtuneError(
-            f"{path}: no header row; name the columns by position in a mapping file "
-            "([columns] \"#1\" = \"t\", …) and pass it with --mapping"
-        )
+    # extra columns keep their (normalised) names; two of the same name must not collide
+    names = {c.name for c in plan.columns if c.how not in ("framing", "extra", "ignored")}
+    for c in plan.columns:
+        if c.how in ("extra", "ignored"):
+            if header is None:
+                c.name = f"col{c.index + 1}"
+            base, k = c.name, 2
+            while c.name in names:
+                c.name, k = f"{base}_{k}", k + 1
+            names.add(c.name)
     return plan
+
+
+NO_HEADER_HINT = ("no header row; name the columns by position in a mapping file "
+                  "([columns] \"#1\" = \"t\", …; `yawtune columns` shows the positions) and pass it with --mapping")
 
 
 def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = None,
@@ -347,33 +367,47 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     plan = plan_read(path, mapping, rate)
     path = plan.path
     used = [c for c in plan.columns if c.how not in ("framing", "ignored")]
+    if plan.header_line is None and not any(c.canonical for c in used):
+        raise YawtuneError(f"{path}: {NO_HEADER_HINT}")
     if not any(c.canonical for c in used):
         found = ", ".join(c.source for c in used) or "none"
         raise YawtuneError(
             f"{path}: no column is recognised (found: {found}); map them with --mapping FILE.toml "
             "(see `yawtune columns`)"
         )
-    common = dict(sep=plan.delimiter, decimal=plan.decimal, header=None,
-                  skiprows=plan.first_data_line - 1, usecols=[c.index for c in used],
+    # Every field is named, plus one spare slot: a row with one field more than the
+    # header is accepted only when that field is empty (a trailing delimiter); a row
+    # with more fields is an error (usecols would silently drop them, and a wrong
+    # delimiter or a decimal comma in a ','-separated file would go unnoticed).
+    nfields = len(plan.columns)
+    skip = {c.index for c in plan.columns if c.how in ("framing", "ignored")}
+    first_row = "header" if plan.header_line else "first row"
+    common = dict(sep=plan.delimiter, decimal=plan.decimal, header=None, names=list(range(nfields + 1)),
+                  index_col=False, skiprows=plan.first_data_line - 1,
                   skip_blank_lines=False, skipinitialspace=True, engine="c",
                   encoding="utf-8-sig" if _is_utf8(path) else "cp1252", on_bad_lines="error")
     try:
         try:
             # fast path: every used column numeric (the C parser reads repr() floats exactly)
-            frame = pd.read_csv(path, dtype=np.float64, **common)
+            frame = pd.read_csv(path, dtype={i: (str if i in skip else np.float64) for i in range(nfields + 1)},
+                                **common)
             columns = {c.name: frame[c.index].to_numpy(dtype=np.float64) for c in used}
+            spare = frame[nfields].notna().to_numpy()
         except ValueError:
-            columns = _read_checked(path, plan, used, common)
+            columns, spare = _read_checked(path, plan, used, common)
     except pd.errors.ParserError as exc:
-        m = re.search(r"line (\d+)", str(exc))
-        line = plan.first_data_line - 1 + int(m.group(1)) if m else None
-        where = f" at line {line}" if line else ""
-        raise YawtuneError(f"{path}: a row has more fields than the header{where}; check the delimiter") from None
+        m = re.search(r"line (\d+), saw (\d+)", str(exc))
+        row = f"line {m.group(1)} has {m.group(2)} fields" if m else "a row has more fields"
+        raise YawtuneError(f"{path}: {row}, more than the {nfields} of the {first_row}; check the delimiter") from None
     except pd.errors.EmptyDataError:
         raise YawtuneError(f"{path}: the file has a header but no data rows") from None
     n = _trim_blank_tail(columns)
     if n == 0:
         raise YawtuneError(f"{path}: the file has a header but no data rows")
+    if spare[:n].any():
+        r = int(np.flatnonzero(spare[:n])[0])
+        raise YawtuneError(f"{path}: line {plan.first_data_line + r} has {nfields + 1} fields, more than the {nfields} "
+                           f"of the {first_row}; check the delimiter")
     data: dict[str, np.ndarray] = {}
     gaps: list[str] = []
     for c in used:
@@ -387,12 +421,12 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     df = pd.DataFrame(data)
     if "t" not in df.columns:
         r = plan.rate
-        if not r:
+        if r is None:
             raise YawtuneError(f"{path}: no time column; give the sample rate with --rate HZ")
-        if not (r > 0 and math.isfinite(r)):
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not (r > 0 and math.isfinite(r)):
             raise YawtuneError(f"--rate {r!r}: the sample rate must be a positive number of Hz")
         df.insert(0, "t", np.arange(len(df)) / float(r))
-    elif plan.rate:
+    elif plan.rate is not None:
         raise YawtuneError(f"{path}: the file has a time column; --rate is only for files without one")
     meta = {"first_line": plan.first_data_line, "dialect": plan.dialect, "warnings": gaps,
             "columns": [c.__dict__ for c in plan.columns]}
@@ -400,9 +434,12 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     return Log(df, source=str(path), meta=meta)
 
 
-def _read_checked(path: Path, plan: ReadPlan, used: list[ColumnPlan], common: dict) -> dict[str, np.ndarray]:
-    """Slow path: read as text to name the first cell that is not a number."""
+def _read_checked(path: Path, plan: ReadPlan, used: list[ColumnPlan],
+                  common: dict) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Slow path: read as text to name the first cell that is not a number. Returns the
+    columns and, per row, whether the spare field after the last column is filled."""
     raw = pd.read_csv(path, dtype=str, keep_default_na=False, **common)
+    spare = (raw[len(plan.columns)].str.strip() != "").to_numpy()
     out: dict[str, np.ndarray] = {}
     for c in used:
         s = raw[c.index]
@@ -419,7 +456,7 @@ def _read_checked(path: Path, plan: ReadPlan, used: list[ColumnPlan], common: di
                 f"({int(bad.sum())} such cell(s) in this column)"
             )
         out[c.name] = values
-    return out
+    return out, spare
 
 
 def _trim_blank_tail(columns: dict[str, np.ndarray]) -> int:
@@ -495,24 +532,54 @@ def write_i8quatplay(log: Log, path: str | Path, dialect: str = "de", *, sidecar
     path = Path(path)
     delim = ";" if dialect == "de" else ","
     header = delim.join(header_name(c) for c in log.columns)
-    # Arrow writes each double in its shortest exact form (like repr), so reading back is exact.
+    # Arrow writes each double in its shortest exact form (like repr), so reading back is
+    # exact. Booleans are written as 0/1 (the reader reads numbers only); for the German
+    # dialect the point becomes a comma in the numbers only, never inside a text column.
+    table = pa.Table.from_pandas(log.data, preserve_index=False)
+    text = any(pa.types.is_string(t) or pa.types.is_large_string(t) for t in table.schema.types)
+    arrays = []
+    for name, col in zip(table.column_names, table.columns):
+        if pa.types.is_boolean(col.type):
+            col = pc.cast(col, pa.int8())
+        elif pa.types.is_floating(col.type):
+            col = pc.cast(col, pa.float64())  # a float32 keeps its exact value
+            if dialect == "de" and text:
+                col = pc.replace_substring(pc.cast(col, pa.string()), ".", ",")
+        elif pa.types.is_string(col.type) or pa.types.is_large_string(col.type):
+            bad = pc.any(pc.match_substring_regex(col, f"[{re.escape(delim)}\"\r\n]")).as_py()
+            if bad:
+                raise YawtuneError(f"{path}: column {name!r} has text with {delim!r}, a quote or a line break, "
+                                   "which this CSV layout cannot hold")
+        arrays.append(col)
     buf = io.BytesIO()
-    pa_csv.write_csv(pa.Table.from_pandas(log.data, preserve_index=False), buf,
+    pa_csv.write_csv(pa.table(arrays, names=table.column_names), buf,
                      pa_csv.WriteOptions(include_header=False, delimiter=delim, quoting_style="none"))
     body = buf.getvalue()
-    if dialect == "de":
-        body = body.replace(b".", b",")
+    if dialect == "de" and not text:
+        body = body.replace(b".", b",")  # numbers only: one pass over the bytes
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_bytes((header + "\n").encode("utf-8") + body)
     tmp.replace(path)
     if sidecar:
         meta = {k: v for k, v in log.meta.items() if k not in ("first_line", "dialect", "warnings", "columns")}
+        sp = sidecar_path(path)
         if meta:
-            sp = sidecar_path(path)
-            sp.write_text(json.dumps({"format": "yawtune-sidecar", **meta}, indent=2, default=_json_default) + "\n",
-                          encoding="utf-8")
+            tmp = sp.with_name(sp.name + ".tmp")
+            tmp.write_text(json.dumps({"format": "yawtune-sidecar", **meta}, indent=2, default=_json_default) + "\n",
+                           encoding="utf-8")
+            tmp.replace(sp)
+        elif sp.exists() and _is_own_sidecar(sp):
+            sp.unlink()  # a sidecar of an earlier log would otherwise be read with this one
     return path
+
+
+def _is_own_sidecar(p: Path) -> bool:
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and data.get("format") == "yawtune-sidecar"
 
 
 def _json_default(o):
