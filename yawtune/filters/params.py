@@ -7,6 +7,7 @@ accumulated between two runs of ``correct_yaw``.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -48,10 +49,11 @@ class FilterParams:
     name: str = field(default="custom", compare=False)
 
     def __post_init__(self) -> None:
+        # finite: an infinite threshold would also make every score table unprintable as JSON
         checks = [
-            ("th_gyro", self.th_gyro > 0, "> 0"),
-            ("th_norm", self.th_norm > 0, "> 0"),
-            ("th_diff", self.th_diff > 0, "> 0"),
+            ("th_gyro", 0 < self.th_gyro < math.inf, "a finite number > 0 (1e9 disables the criterion)"),
+            ("th_norm", 0 < self.th_norm < math.inf, "a finite number > 0 (1e9 disables the criterion)"),
+            ("th_diff", 0 < self.th_diff < math.inf, "a finite number > 0 (1e9 disables the criterion)"),
             ("mean_size", 1 <= self.mean_size <= 100_000, "an integer from 1 to 100000"),
             ("period", 1 <= self.period <= 100_000, "an integer from 1 to 100000"),
             ("alpha_max", 0 <= self.alpha_max <= 1, "between 0 and 1"),
@@ -84,14 +86,18 @@ class FilterParams:
     def with_settings(self, settings: list[str]) -> "FilterParams":
         """Apply ``name=value`` strings as given to ``--set``."""
         changes: dict[str, Any] = {}
+        out = self
         for item in settings:
             name, sep, value = item.partition("=")
             if not sep or not name.strip():
                 raise YawtuneError(f"--set {item!r}: write it as name=value, e.g. --set th_diff=0.3")
             changes[name.strip()] = value.strip()
+            try:  # one at a time, so that the message names the offending --set
+                out = out.replace(**{name.strip(): value.strip()})
+            except YawtuneError as exc:
+                raise YawtuneError(f"--set {item.strip()}: {exc}") from None
         if not changes:
             return self
-        out = self.replace(**changes)
         return dataclasses.replace(out, name=f"{self.name}+set" if "name" not in changes else out.name)
 
     # -- TOML -------------------------------------------------------------------------
@@ -126,13 +132,21 @@ class FilterParams:
             data = tomllib.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise YawtuneError(f"{path}: no such parameter file") from None
+        except IsADirectoryError:
+            raise YawtuneError(f"{path}: is a directory, not a parameter file") from None
+        except PermissionError:
+            raise YawtuneError(f"{path}: cannot read the parameter file (permission denied)") from None
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise YawtuneError(f"{path}: not valid TOML ({exc})") from None
         table = data.get("filter", data)
         if not isinstance(table, dict):
             raise YawtuneError(f"{path}: expected a [filter] table of parameters")
         table = {k: v for k, v in table.items() if not isinstance(v, dict)}
-        params = cls.from_dict(table, source=str(path))
+        try:
+            params = cls.from_dict(table, source=str(path))
+        except YawtuneError as exc:
+            msg = str(exc)
+            raise YawtuneError(msg if msg.startswith(f"{path}:") else f"{path}: {msg}") from None
         if "name" not in table:
             params = dataclasses.replace(params, name=path.stem)
         return params
