@@ -88,7 +88,8 @@ class Log:
         for col in df.columns:
             if col in COLUMNS and not pd.api.types.is_numeric_dtype(df[col]):
                 raise YawtuneError(f"{self.source}: column {col!r} is not numeric")
-        for col in [c for c in df.columns if c in COLUMNS]:
+        # ground truth may have gaps (optical dropouts): scoring leaves them out
+        for col in [c for c in df.columns if c in COLUMNS and not c.startswith("truth_")]:
             values = df[col].to_numpy(dtype=np.float64)
             bad = ~np.isfinite(values)
             if bad.any():

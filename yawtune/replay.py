@@ -48,8 +48,14 @@ class PreparedLog:
     def reference(self, kind: str = "auto", clean=None, checkpoints=None) -> Reference:
         truth = self.log.array("truth_yaw") if self.log.has("truth_yaw") else None
         mag = self.steps("corrected").mag_heading
-        return make_reference(self.t, kind=kind, truth_yaw=truth, mag_heading=mag, clean=clean,
-                              checkpoints=checkpoints, source=self.log.source)
+        ref = make_reference(self.t, kind=kind, truth_yaw=truth, mag_heading=mag, clean=clean,
+                             checkpoints=checkpoints, source=self.log.source)
+        mask_col = self.log.meta.get("score_mask")
+        if mask_col and self.log.has(mask_col):
+            ref.mask &= self.log.array(mask_col) > 0.5  # e.g. BROAD: score the movement phase only
+        if ref.values is not None:
+            ref.mask &= np.isfinite(ref.values)
+        return ref
 
 
 @dataclass
