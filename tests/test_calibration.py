@@ -46,3 +46,29 @@ def test_calibration_toml_round_trip(tmp_path):
     assert np.array_equal(back.gyro_bias, cal.gyro_bias)
     assert np.array_equal(back.hard_iron, cal.hard_iron)
     assert np.array_equal(back.soft_iron, cal.soft_iron)
+
+
+def test_ellipsoid_fit_recovers_hard_and_soft_iron():
+    from yawtune.calibration import calibrate, fit_ellipsoid
+
+    rng = np.random.default_rng(7)
+    hard = np.array([0.05, -0.11, 0.02])
+    distortion = np.array([[1.15, 0.05, 0.0], [0.05, 0.9, 0.03], [0.0, 0.03, 1.05]])
+    true = rotated_field(20000, hard=(0, 0, 0))
+    mag = true @ distortion.T + hard + rng.normal(0, 0.001, true.shape)
+    centre, soft, radius = fit_ellipsoid(mag)
+    assert np.max(np.abs(centre - hard)) < 1e-3
+    corrected = (mag - centre) @ soft.T
+    # the corrected field lies on a sphere: its magnitude is as constant as the noise allows
+    assert np.std(np.linalg.norm(corrected, axis=1)) < 0.002
+    res = calibrate(mag)
+    assert res["spread_ellipsoid"] < res["spread_minmax"] / 5
+
+
+def test_ellipsoid_fit_refuses_a_log_without_rotation():
+    from yawtune.calibration import calibrate
+    from yawtune.errors import YawtuneError
+
+    mag = np.tile([0.2, 0.0, 0.44], (500, 1)) + np.random.default_rng(0).normal(0, 0.001, (500, 3))
+    res = calibrate(mag)
+    assert res["ellipsoid"] is None and "rotate" in res["ellipsoid_error"]

@@ -113,3 +113,79 @@ def half_range_minmax(mag: np.ndarray) -> np.ndarray:
     """(max − min)/2 per axis: what thesis Glg. 14 prints as the bias (it is a scale)."""
     mag = np.asarray(mag, dtype=np.float64).reshape(-1, 3)
     return (mag.max(axis=0) - mag.min(axis=0)) / 2.0
+
+
+def fit_ellipsoid(mag: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Hard and soft iron from a rotation log ``mag`` (n, 3) G by a least-squares ellipsoid.
+
+    Fits the quadric xᵀAx + bᵀx = 1, takes its centre as the hard-iron offset and the
+    symmetric matrix W with Wᵀ W ∝ A (scaled so that the corrected field keeps the
+    ellipsoid's mean radius) as the soft-iron correction. Returns (hard_iron (3,) G,
+    soft_iron (3, 3), radius G). Beyond the thesis: its outlook (§6.2) asks for a better
+    calibration than min/max.
+    """
+    m = np.asarray(mag, dtype=np.float64).reshape(-1, 3)
+    if len(m) < 50:
+        raise YawtuneError(f"an ellipsoid fit needs a rotation log; {len(m)} samples are too few")
+    centre0 = m.mean(axis=0)
+    scale = np.std(m - centre0) or 1.0
+    x, y, z = ((m - centre0) / scale).T  # conditioning
+    d = np.column_stack([x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z, 2 * x, 2 * y, 2 * z])
+    v, *_ = np.linalg.lstsq(d, np.ones(len(m)), rcond=None)
+    a = np.array([[v[0], v[3], v[4]], [v[3], v[1], v[5]], [v[4], v[5], v[2]]])
+    b = v[6:9]
+    try:
+        centre = -np.linalg.solve(a, b)
+    except np.linalg.LinAlgError:
+        raise YawtuneError("the ellipsoid fit is singular: rotate the sensor through all orientations") from None
+    k = 1.0 + centre @ a @ centre
+    evals, evecs = np.linalg.eigh(a / k)
+    if np.any(evals <= 0) or not np.all(np.isfinite(evals)):
+        raise YawtuneError("the ellipsoid fit did not find an ellipsoid: rotate the sensor through all orientations")
+    radii = 1.0 / np.sqrt(evals)
+    r_mean = float(np.prod(radii) ** (1.0 / 3.0))
+    soft = evecs @ np.diag(np.sqrt(evals) * r_mean) @ evecs.T
+    centre = centre * scale + centre0
+    # A fit is only as good as the orientations it saw: the corrected directions must
+    # reach across the sphere along every principal axis, not lie on a cap or a circle.
+    u = (m - centre) @ soft.T
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    _, axes = np.linalg.eigh(np.cov(u.T))
+    proj = u @ axes
+    reach = float(np.min(proj.max(axis=0) - proj.min(axis=0)))
+    if not reach >= 1.0:
+        raise YawtuneError(
+            f"the log does not rotate through enough orientations for an ellipsoid fit (the field directions "
+            f"span {reach:.2f} of 2 along their narrowest axis): rotate the sensor about all axes"
+        )
+    radius = r_mean * scale
+    if not 0.1 <= radius <= 2.0:
+        raise YawtuneError(
+            f"the ellipsoid fit gives a field of {radius:.3f} G, not an Earth field (0.25–0.65 G): "
+            "the log must rotate the sensor about all axes"
+        )
+    return centre, soft, radius
+
+
+def calibrate(mag: np.ndarray, gyro: np.ndarray | None = None) -> dict:
+    """Both calibrations of a rotation log: min/max (corrected Glg. 14) and ellipsoid.
+
+    Returns a dict with ``minmax`` and ``ellipsoid`` :class:`Calibration` objects (the
+    ellipsoid one is None when the log does not rotate enough), the thesis's printed
+    half-range, and for each the spread of the corrected field magnitude (G) — the
+    smaller, the better the calibration explains the data.
+    """
+    m = np.asarray(mag, dtype=np.float64).reshape(-1, 3)
+    bias = gyro_bias(gyro) if gyro is not None else None
+    hard = hard_iron_minmax(m)
+    out = {"minmax": Calibration(gyro_bias=bias, hard_iron=hard), "half_range": half_range_minmax(m),
+           "spread_raw": float(np.std(np.linalg.norm(m, axis=1))),
+           "spread_minmax": float(np.std(np.linalg.norm(m - hard, axis=1)))}
+    try:
+        centre, soft, radius = fit_ellipsoid(m)
+        ell = Calibration(gyro_bias=bias, hard_iron=centre, soft_iron=soft)
+        out.update(ellipsoid=ell, radius=radius,
+                   spread_ellipsoid=float(np.std(np.linalg.norm((m - centre) @ soft.T, axis=1))))
+    except YawtuneError as exc:
+        out.update(ellipsoid=None, ellipsoid_error=str(exc))
+    return out
