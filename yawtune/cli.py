@@ -176,6 +176,56 @@ def _render_replay(result, out, plot) -> None:
 
 
 @app.command()
+def calibrate(
+    log_path: LogArg,
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Write the calibration TOML that `replay --calibration` reads.")] = None,
+    method: Annotated[str, typer.Option("--method", help="Which one goes into the TOML: ellipsoid or minmax.")] = "ellipsoid",
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    mapping: MappingOpt = None,
+    rate: RateOpt = None,
+) -> None:
+    """Magnetometer hard/soft iron (min/max and ellipsoid) and gyro bias from a rotation log."""
+    from .calibration import calibrate as run_calibration
+
+    if method not in ("ellipsoid", "minmax"):
+        fail(f"--method {method!r}: choose ellipsoid or minmax")
+    log = _load(log_path, mapping, rate, False)
+    res = run_calibration(log.mag(), log.gyro())
+    chosen = res["ellipsoid"] if method == "ellipsoid" else res["minmax"]
+    if chosen is None:
+        fail(f"{log_path}: {res['ellipsoid_error']}; use --method minmax for a log without full rotations")
+    if out:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(f"# yawtune calibration from {log_path} ({method})\n" + chosen.to_toml(), encoding="utf-8")
+    mm, ell = res["minmax"], res["ellipsoid"]
+    if as_json:
+        print_json({"log": str(log_path), "gyro_bias": mm.gyro_bias, "minmax": mm.to_dict(),
+                    "thesis_glg14_half_range": res["half_range"], "ellipsoid": ell.to_dict() if ell else None,
+                    "ellipsoid_error": res.get("ellipsoid_error"),
+                    "spread": {"raw": res["spread_raw"], "minmax": res["spread_minmax"],
+                               "ellipsoid": res.get("spread_ellipsoid")}, "written": str(out) if out else None})
+        return
+    table = Table(title=escape(f"{log_path}: {len(log)} samples"), title_justify="left")
+    table.add_column("")
+    for c in ("x", "y", "z", "|B| spread [G]"):
+        table.add_column(escape(c), justify="right")
+    v = lambda a: [f"{x:+.4f}" for x in a]  # noqa: E731
+    table.add_row("gyro bias [deg/s]", *v(mm.gyro_bias), "")
+    table.add_row("raw field", "", "", "", f"{res['spread_raw']:.4f}")
+    table.add_row("hard iron, min/max (Max+Min)/2 [G]", *v(mm.hard_iron), f"{res['spread_minmax']:.4f}")
+    table.add_row("thesis Glg. 14 (Max−Min)/2 [G] (erratum: a scale)", *v(res["half_range"]), "")
+    if ell is not None:
+        table.add_row("hard iron, ellipsoid [G]", *v(ell.hard_iron), f"{res['spread_ellipsoid']:.4f}")
+        for i, row in enumerate(ell.soft_iron):
+            table.add_row("soft iron, ellipsoid" if i == 0 else "", *[f"{x:.4f}" for x in row], "")
+    console.print(table)
+    if ell is None:
+        err_console.print(f"note: no ellipsoid fit: {res['ellipsoid_error']}", markup=False, highlight=False)
+    if out:
+        console.print(f"wrote {out} ({method})", markup=False, highlight=False)
+
+
+@app.command()
 def columns(
     log_path: LogArg,
     mapping: MappingOpt = None,
