@@ -41,7 +41,7 @@ def horizontal_field(mx, my, mz, sphi, cphi, sth, cth, mode):
 
     ``mode`` TILT_CORRECTED: X_h = mx·cosΘ + my·sinΦ·sinΘ + mz·cosΦ·sinΘ,
     Y_h = my·cosΦ − mz·sinΦ (correct for the body frame above).
-    ``mode`` TILT_THESIS: Glg. 16/17 as printed, X = mx·cosΦ + my·sinΘ·sinΦ − mz·cosΘ·sinΦ,
+    **Erratum** ``mode`` TILT_THESIS: Glg. 16/17 as printed, X = mx·cosΦ + my·sinΘ·sinΦ − mz·cosΘ·sinΦ,
     Y = my·cosΘ + mz·sinΘ — roll and pitch exchanged (Caruso's symbols), kept to show
     the erratum's effect. ``mode`` TILT_OFF: the vector as is.
     """

@@ -15,6 +15,22 @@ Both stages take and return a small state, so a log can be processed in chunks
 (the emulator's firmware does that inside its control loop) with results identical
 to one pass. :class:`ThesisFilter` wraps both stages with their state.
 
+Where the thesis leaves the filter open, these readings are taken (switchable where
+a user may want the other one):
+
+* **Decision** ΣΔB sums the *absolute* change |B_i − B_{i−1}|, so a disturbance that
+  comes and goes within one filter period is not cancelled out.
+* **Decision** the filter period T_f (its own sample time in ``yaw_filter.h``, not given
+  in the thesis) defaults to 100 ms = 10 samples: ``FilterParams.period``.
+* **Decision** the heading starts at 0 (the thesis plots relative heading);
+  ``heading="absolute"`` starts from the first magnetic heading (offset 0).
+* **Decision** between two periods the output heading is propagated with the gyro
+  (Ψ + ΣΔΨ_gyro so far); ``hold=True`` gives the held value of the last period.
+* **Decision** a failed test makes the status not ready until ``mean_size`` new samples
+  have entered the mean filter; a not-ready period does not restart that wait.
+* **Erratum** the tilt compensation is the corrected formula by default
+  (``tilt="corrected"``); ``tilt="thesis"`` is Glg. 16/17 as printed (see yawtune.tilt).
+
 Variants share the kernel (same status logic, same test):
 ``thesis`` (Konzept II), ``reject`` (a failed test only ignores the magnetometer; the
 offset is never changed), ``concept1`` (Konzept I: trust the magnetic change unless it
