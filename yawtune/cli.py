@@ -111,6 +111,7 @@ def replay(
 ) -> None:
     """Re-run filters over a logged flight and score the heading drift."""
     from .calibration import Calibration
+    from .filters import DEFAULT_FILTERS
     from .filters.params import FilterParams
     from .replay import default_params, replay as run_replay, write_replay
     from .scoring import parse_checkpoints, parse_windows
@@ -121,7 +122,7 @@ def replay(
         sets = [default_params(log)]
     sets = [p.with_settings(set_ or []) for p in sets]
     cal = Calibration.from_toml(calibration) if calibration else None
-    result = run_replay(log, filter or None or ("gyro", "concept1", "reject", "thesis"), sets,
+    result = run_replay(log, filter or DEFAULT_FILTERS, sets,
                         reference=reference, clean=parse_windows(clean), checkpoints=parse_checkpoints(checkpoint),
                         calibration=cal)
     if out:
