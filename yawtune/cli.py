@@ -252,6 +252,205 @@ def columns(
         console.print(line, markup=False, highlight=False)
 
 
+# ---- optimise / study (SPEC §9; the work is in yawtune.tuning) ------------------------------
+
+
+def _seeds(text: Optional[str], option: str) -> Optional[list[int]]:
+    if text is None:
+        return None
+    try:
+        return [int(s) for s in text.replace(" ", "").split(",") if s]
+    except ValueError:
+        fail(f"{option} {text!r}: give integer seeds separated by commas, e.g. 1,2,3")
+
+
+@app.command()
+def optimise(
+    logs: Annotated[Optional[list[Path]], typer.Argument(help="Training logs (CSV or .hdf5). Default: the thesis suite.", show_default=False)] = None,
+    suite: Annotated[Optional[str], typer.Option("--suite", help="Emulated suite to tune on: thesis (the default without LOGS).")] = None,
+    trials: Annotated[int, typer.Option("--trials", "-n", help="Finished trials the study should have (a rerun continues; raise it to extend).")] = 100,
+    objective: Annotated[str, typer.Option("--objective", help="rmse, drift (|drift|) or max_abs, mean over the logs.")] = "rmse",
+    second_objective: Annotated[Optional[str], typer.Option("--second-objective", help="not_ready or lag: a second objective, for a Pareto front.")] = None,
+    param: Annotated[Optional[list[str]], typer.Option("--param", help="name=LOW:HIGH to search a range, name=VALUE to fix (repeatable).")] = None,
+    period: Annotated[Optional[int], typer.Option("--period", help="Filter period in samples (fixed; default 10).")] = None,
+    filter_name: Annotated[str, typer.Option("--filter", help="Filter to tune: thesis, reject or concept1.")] = "thesis",
+    holdout: Annotated[Optional[list[str]], typer.Option("--holdout", help="Suite: scenario held out entirely. LOGS: a held-out log file (repeatable).")] = None,
+    scenario: Annotated[Optional[list[str]], typer.Option("--scenario", help="Suite: use only these scenarios (repeatable).")] = None,
+    train_seeds: Annotated[Optional[str], typer.Option("--train-seeds", help="Suite: training seeds, e.g. 1,2,3.")] = None,
+    heldout_seeds: Annotated[Optional[str], typer.Option("--heldout-seeds", help="Suite: held-out seeds, e.g. 101,102.")] = None,
+    duration: Annotated[Optional[float], typer.Option("--duration", help="Suite: seconds per emulated log (default: each scenario's own).")] = None,
+    clean: Annotated[Optional[str], typer.Option("--clean", help="Windows known to be undisturbed, for logs without truth, e.g. 0:120,200:300.")] = None,
+    checkpoint: Annotated[Optional[list[str]], typer.Option("--checkpoint", help="Known heading change TIME:DEG for logs without truth (repeatable).")] = None,
+    storage: Annotated[Optional[str], typer.Option("--storage", help="reports/yawtune.db (SQLite, default), a .log/journal:PATH journal file, or a database URL.")] = None,
+    study: Annotated[Optional[str], typer.Option("--study", help="Study name; an existing study is resumed.")] = None,
+    workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes on the one study.")] = 1,
+    sampler: Annotated[str, typer.Option("--sampler", help="tpe, gp, cmaes or random.")] = "tpe",
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Sampler seed (worker i uses seed+i).")] = None,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Best parameters as TOML (replay --params reads it).")] = Path("reports/best_params.toml"),
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON summary object.")] = False,
+    no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
+) -> None:
+    """Tune the thresholds and the mean-filter size with Optuna, with held-out scores."""
+    from . import tuning
+    from .scoring import parse_checkpoints, parse_windows
+
+    space = tuning.parse_space(param, period)
+    windows, checkpoints = parse_windows(clean), parse_checkpoints(checkpoint)
+    suite_def = None
+    if logs and suite:
+        fail("give either LOGS or --suite, not both")
+    if logs:
+        for opt, v in (("--scenario", scenario), ("--train-seeds", train_seeds), ("--heldout-seeds", heldout_seeds),
+                       ("--duration", duration)):
+            if v:
+                fail(f"{opt} belongs to --suite; with LOGS, hold logs out with --holdout FILE")
+        train = tuning.file_logs(logs, tuning.SPLIT_TRAIN, clean=windows, checkpoints=checkpoints)
+        held = tuning.file_logs(holdout or [], tuning.SPLIT_HELDOUT, clean=windows, checkpoints=checkpoints)
+    else:
+        suite_def = tuning.get_suite(suite or "thesis").with_changes(
+            scenarios=scenario, train_seeds=_seeds(train_seeds, "--train-seeds"),
+            heldout_seeds=_seeds(heldout_seeds, "--heldout-seeds"), holdout=holdout, duration=duration)
+        if not as_json:
+            console.print(suite_def.describe(), markup=False, highlight=False)
+        train, held = tuning.suite_logs(suite_def)
+    if not as_json:
+        console.print(f"search: {space.describe()}", markup=False, highlight=False)
+        console.print(f"storage: {tuning.describe_storage(storage)}; {len(train)} training and {len(held)} "
+                      f"held-out logs; {workers} worker(s), sampler {sampler}", markup=False, highlight=False)
+    summary = tuning.optimise(train, held, trials=trials, space=space, filter_name=filter_name, objective=objective,
+                              second=second_objective, storage=storage, study_name=study, workers=workers,
+                              sampler=sampler, seed=seed, out=out, suite=suite_def,
+                              console=None if (as_json or no_progress) else err_console)
+    if as_json:
+        print_json(summary)
+    else:
+        _render_optimise(summary)
+    if summary["interrupted"]:
+        raise typer.Exit(130)
+
+
+def _render_optimise(s: dict) -> None:
+    unit = s["unit"]
+    obj = s["objective"] + (" (|drift|)" if s["objective"] == "drift" else "")
+    n = s["trials"]
+    title = (f"study {s['study']}: {n['finished']} finished trials ({n['this_run']} this run"
+             + (f", {n['failed']} failed" if n["failed"] else "") + f"); {obj} [{unit}], mean over the logs")
+    table = Table(title=escape(title), title_justify="left", title_style="bold",
+                  caption="thresholds per filter period: th_gyro deg, th_norm G, th_diff deg; mean_size in samples; "
+                          "gap = held-out − train", caption_justify="left")
+    table.add_column("set", no_wrap=True)
+    for c in ("th_gyro", "th_norm", "th_diff", "mean_size"):
+        table.add_column(c, justify="right", no_wrap=True)
+    splits = [k for k in (s["table"][0]["by_split"] if s["table"] else {}) if k != "train"]
+    table.add_column("train", justify="right")
+    table.add_column("held-out", justify="right")
+    if len(splits) > 1:
+        for k in splits:
+            table.add_column(escape(k), justify="right")
+    table.add_column("gap", justify="right")
+    second = s["second_objective"]
+    if second:
+        table.add_column(escape(f"{second} train"), justify="right")
+    for r in s["table"]:
+        p = r["params"]
+        row = [r["name"], f"{p['th_gyro']:.4g}", f"{p['th_norm']:.4g}", f"{p['th_diff']:.4g}", str(p["mean_size"]),
+               _fmt(r["train"]), _fmt(r["heldout"])]
+        if len(splits) > 1:
+            row += [_fmt(r["by_split"].get(k)) for k in splits]
+        row.append("–" if r["gap"] is None else f"{r['gap']:+.3f}")
+        if second:
+            row.append(_fmt((r.get("second_by_split") or {}).get("train")))
+        table.add_row(*[escape(c) for c in row])
+    console.print(table)
+    g = s.get("heldout_gain")
+    if g:
+        pct = "" if g["gain_pct"] is None else f" ({g['gain_pct']:+.1f} %)"
+        console.print(f"held-out gain over the best thesis preset ({g['best_preset']}): {g['gain']:+.3f} {unit}{pct}",
+                      markup=False, highlight=False)
+    imp = s.get("importances")
+    if isinstance(imp, dict):
+        console.print("importances: " + ", ".join(f"{k} {v:.2f}" for k, v in imp.items()), markup=False, highlight=False)
+    elif imp:
+        console.print(f"importances: {imp}", markup=False, highlight=False)
+    if s.get("pareto_front"):
+        console.print(f"Pareto front ({s['objective']}, {second}): " + "; ".join(
+            f"#{t['trial']} {t['values'][0]:.3f}/{t['values'][1]:.3g}" for t in s["pareto_front"][:10]),
+            markup=False, highlight=False)
+    if s.get("params_file"):
+        console.print(f"wrote {s['params_file']} (yawtune replay LOG --params {s['params_file']})",
+                      markup=False, highlight=False)
+    if s["trials_per_s"]:
+        console.print(f"{n['this_run']} trials in {s['elapsed_s']:.1f} s ({s['trials_per_s']:.1f} trials/s)",
+                      markup=False, highlight=False)
+    more = "continue" if s["interrupted"] else "extend"
+    console.print(f"to {more} it: yawtune optimise … --study {s['study']} --trials N"
+                  + ("" if s["storage"] == "reports/yawtune.db" else f" --storage {s['storage']}"),
+                  markup=False, highlight=False)
+    if s["interrupted"]:
+        err_console.print("interrupted: finished trials are kept in the study", markup=False, highlight=False)
+
+
+study_app = typer.Typer(help="Read optimisation studies back (list, show).", no_args_is_help=True)
+app.add_typer(study_app, name="study")
+StorageOpt = Annotated[Optional[str], typer.Option("--storage", help="Study storage (default reports/yawtune.db).")]
+
+
+@study_app.command("list")
+def study_list(storage: StorageOpt = None,
+               as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False) -> None:
+    """List the studies in a storage."""
+    from .tuning import describe_storage, list_studies
+
+    studies = list_studies(storage)
+    if as_json:
+        print_json(studies)
+        return
+    table = Table(title=escape(f"studies in {describe_storage(storage)}"), title_justify="left")
+    for c in ("study", "objective", "trials", "best", "started"):
+        table.add_column(c)
+    for st in studies:
+        obj = st["objective"] or "(not yawtune)"
+        if st["second_objective"]:
+            obj += f" + {st['second_objective']}"
+        best = "–" if not st["best"] else " / ".join(f"{v:.4g}" for v in st["best"])
+        table.add_row(*[escape(str(x)) for x in (st["study"], obj, st["trials"], best, st["started"] or "–")])
+    console.print(table)
+
+
+@study_app.command("show")
+def study_show(name: Annotated[str, typer.Argument(help="Study name.")],
+               storage: StorageOpt = None,
+               top: Annotated[int, typer.Option("--top", help="How many of the best trials to list.")] = 10,
+               as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False) -> None:
+    """Show one study: configuration, trial counts, best trials, importances."""
+    from .tuning import show_study
+
+    s = show_study(name, storage, top)
+    if as_json:
+        print_json(s)
+        return
+    cfg = s["config"]
+    console.print(f"study {s['study']} in {s['storage']}: " + ", ".join(f"{k} {v}" for k, v in s["counts"].items()),
+                  markup=False, highlight=False)
+    if cfg:
+        console.print(f"filter {cfg.get('filter')}, objective {cfg.get('objective')}"
+                      + (f" + {cfg['second_objective']}" if cfg.get("second_objective") else "")
+                      + f", {len(cfg.get('train', []))} training logs"
+                      + (f", suite {cfg['suite']['name']}" if cfg.get("suite") else ""), markup=False, highlight=False)
+    table = Table(title="best trials", title_justify="left")
+    names = list(s["top"][0]["params"]) if s["top"] else []
+    for c in ["trial", "value(s)"] + names:
+        table.add_column(escape(c), justify="right")
+    for t in s["top"]:
+        table.add_row(str(t["trial"]), " / ".join(f"{v:.4g}" for v in t["values"]),
+                      *[f"{t['params'][k]:.4g}" if isinstance(t["params"].get(k), float) else str(t["params"].get(k))
+                        for k in names])
+    console.print(table)
+    imp = s["importances"]
+    console.print("importances: " + (", ".join(f"{k} {v:.2f}" for k, v in imp.items()) if isinstance(imp, dict)
+                                     else imp), markup=False, highlight=False)
+
+
 def main() -> None:
     """Console-script entry point."""
     try:
