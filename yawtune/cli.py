@@ -79,6 +79,23 @@ def _fmt(v, digits: int = 3) -> str:
     return str(v)
 
 
+def _print_table(table: Table) -> None:
+    """Print ``table`` at least at its natural width: a narrow console (80 columns when the
+    output is piped) would otherwise cut numbers short ("-10.…")."""
+    import io
+
+    from rich.cells import cell_len
+
+    probe = Console(width=10_000, file=io.StringIO(), color_system=None)
+    probe.print(table)
+    natural = max((cell_len(line.rstrip()) for line in probe.file.getvalue().splitlines()), default=0)
+    if natural <= console.width:
+        console.print(table)
+    else:  # Console.print(width=…) cannot go beyond the console's own width
+        Console(width=natural, file=console.file, color_system=console.color_system,
+                force_terminal=console.is_terminal, no_color=console.no_color).print(table)
+
+
 def _load(path: Path, mapping: Optional[Path], rate: Optional[float], fix_gaps: bool):
     from .io import load_log
 
@@ -164,7 +181,7 @@ def _render_replay(result, out, plot) -> None:
             md = s.get("max_diff_onboard")
             row.append("–" if md is None else f"{md:.1e}")
         table.add_row(*[escape(c) for c in row])
-    console.print(table)
+    _print_table(table)
     for w in log.meta.get("warnings", []):
         err_console.print(f"warning: {w}", markup=False, highlight=False)
     if not result.reference.validated:
@@ -247,7 +264,7 @@ def columns(
     for c in info["columns"]:
         table.add_row(*[escape(x) for x in (str(c["index"] + 1), c["source"], c["name"] or "–", c["unit"] or "–",
                                              f"{c['scale']:g}", c["how"])])
-    console.print(table)
+    _print_table(table)
     for line in info.get("notes", []):
         console.print(line, markup=False, highlight=False)
 
