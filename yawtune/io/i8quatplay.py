@@ -17,11 +17,13 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import json
 import math
 import re
 import tomllib
 import unicodedata
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -386,28 +388,17 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
                   index_col=False, skiprows=plan.first_data_line - 1,
                   skip_blank_lines=False, skipinitialspace=True, engine="c",
                   encoding="utf-8-sig" if _is_utf8(path) else "cp1252", on_bad_lines="error")
-    try:
-        try:
-            # fast path: every used column numeric (the C parser reads repr() floats exactly)
-            frame = pd.read_csv(path, dtype={i: (str if i in skip else np.float64) for i in range(nfields + 1)},
-                                **common)
-            columns = {c.name: frame[c.index].to_numpy(dtype=np.float64) for c in used}
-            spare = frame[nfields].notna().to_numpy()
-        except ValueError:
-            columns, spare = _read_checked(path, plan, used, common)
-    except pd.errors.ParserError as exc:
-        m = re.search(r"line (\d+), saw (\d+)", str(exc))
-        row = f"line {m.group(1)} has {m.group(2)} fields" if m else "a row has more fields"
-        raise YawtuneError(f"{path}: {row}, more than the {nfields} of the {first_row}; check the delimiter") from None
-    except pd.errors.EmptyDataError:
-        raise YawtuneError(f"{path}: the file has a header but no data rows") from None
+    with warnings.catch_warnings():
+        # a first row longer than the header: pandas warns; the spare field reports it below
+        warnings.simplefilter("ignore", pd.errors.ParserWarning)
+        columns, spare = _read_table(path, plan, used, common, nfields, skip, first_row)
     n = _trim_blank_tail(columns)
     if n == 0:
         raise YawtuneError(f"{path}: the file has a header but no data rows")
     if spare[:n].any():
-        r = int(np.flatnonzero(spare[:n])[0])
-        raise YawtuneError(f"{path}: line {plan.first_data_line + r} has {nfields + 1} fields, more than the {nfields} "
-                           f"of the {first_row}; check the delimiter")
+        line = plan.first_data_line + int(np.flatnonzero(spare[:n])[0])
+        raise YawtuneError(f"{path}: line {line} has {_count_fields(path, line, plan.delimiter, common['encoding'])} "
+                           f"fields, more than the {nfields} of the {first_row}; check the delimiter")
     data: dict[str, np.ndarray] = {}
     gaps: list[str] = []
     for c in used:
@@ -432,6 +423,33 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
             "columns": [c.__dict__ for c in plan.columns]}
     meta.update(read_sidecar(path))
     return Log(df, source=str(path), meta=meta)
+
+
+def _read_table(path: Path, plan: ReadPlan, used: list[ColumnPlan], common: dict, nfields: int, skip: set,
+                first_row: str) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Parse the body: the fast all-numeric path, else the checked path that names bad cells."""
+    try:
+        try:
+            # fast path: every used column numeric (the C parser reads repr() floats exactly)
+            frame = pd.read_csv(path, dtype={i: (str if i in skip else np.float64) for i in range(nfields + 1)},
+                                **common)
+            columns = {c.name: frame[c.index].to_numpy(dtype=np.float64) for c in used}
+            return columns, frame[nfields].notna().to_numpy()
+        except ValueError:
+            return _read_checked(path, plan, used, common)
+    except pd.errors.ParserError as exc:
+        m = re.search(r"line (\d+), saw (\d+)", str(exc))
+        row = f"line {m.group(1)} has {m.group(2)} fields" if m else "a row has more fields"
+        raise YawtuneError(f"{path}: {row}, more than the {nfields} of the {first_row}; check the delimiter") from None
+    except pd.errors.EmptyDataError:
+        raise YawtuneError(f"{path}: the file has a header but no data rows") from None
+
+
+def _count_fields(path: Path, line: int, delim: str, encoding: str) -> int:
+    """Number of fields on (1-based) ``line`` of the file, for messages."""
+    with open(path, encoding=encoding, newline="") as fh:
+        text = next(itertools.islice(fh, line - 1, None), "")
+    return len(_split(text.rstrip("\r\n"), delim))
 
 
 def _read_checked(path: Path, plan: ReadPlan, used: list[ColumnPlan],
