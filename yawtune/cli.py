@@ -183,14 +183,15 @@ def _render_replay(result, out, plot) -> None:
         table.add_row(*[escape(c) for c in row])
     _print_table(table)
     for w in log.meta.get("warnings", []):
-        err_console.print(f"warning: {w}", markup=False, highlight=False)
+        err_console.print(f"warning: {w}", markup=False, highlight=False, soft_wrap=True)
     if not result.reference.validated:
         err_console.print("note: scored against the magnetometer over the whole log; restrict with --clean or "
-                          "--checkpoint where you know the field was undisturbed", markup=False, highlight=False)
+                          "--checkpoint where you know the field was undisturbed", markup=False, highlight=False,
+                          soft_wrap=True)
     if out:
-        console.print(f"wrote {out}", markup=False, highlight=False)
+        console.print(f"wrote {out}", markup=False, highlight=False, soft_wrap=True)
     if plot:
-        console.print(f"wrote {plot}", markup=False, highlight=False)
+        console.print(f"wrote {plot}", markup=False, highlight=False, soft_wrap=True)
 
 
 @app.command()
@@ -257,7 +258,7 @@ def columns(
     if as_json:
         print_json(info)
         return
-    console.print(f"{info['file']}: {info['format']}", markup=False, highlight=False)
+    console.print(f"{info['file']}: {info['format']}", markup=False, highlight=False, soft_wrap=True)
     table = Table(show_header=True)
     for c in ("#", "source", "read as", "unit", "scale", "how"):
         table.add_column(c)
@@ -266,7 +267,7 @@ def columns(
                                              f"{c['scale']:g}", c["how"])])
     _print_table(table)
     for line in info.get("notes", []):
-        console.print(line, markup=False, highlight=False)
+        console.print(line, markup=False, highlight=False, soft_wrap=True)
 
 
 # ---- optimise / study (SPEC §9; the work is in yawtune.tuning) ------------------------------
