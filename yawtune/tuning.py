@@ -53,6 +53,7 @@ import os
 import queue as _queue
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -671,6 +672,13 @@ def open_storage(spec: str | None = None, *, create: bool = True):
     engine_kwargs: dict[str, Any] = {}
     heartbeat: dict[str, Any] = {}
     backend = parsed.get_backend_name()
+    if parsed.drivername == "postgresql":
+        # SQLAlchemy ≥ 2.1 reads a bare postgresql:// as psycopg 3; yawtune depends on
+        # psycopg2, so take that one unless psycopg 3 is installed.
+        import importlib.util
+
+        if importlib.util.find_spec("psycopg") is None and importlib.util.find_spec("psycopg2") is not None:
+            url = parsed.set(drivername="postgresql+psycopg2").render_as_string(hide_password=False)
     if backend == "sqlite":
         db = parsed.database
         if not create and db and db != ":memory:" and not Path(db).is_file():
@@ -685,9 +693,13 @@ def open_storage(spec: str | None = None, *, create: bool = True):
         # heartbeat Optuna marks it FAIL once it has been silent for the grace period.
         heartbeat = {"heartbeat_interval": 60, "grace_period": 180}
     try:
-        storage = optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, **heartbeat)
-    except ModuleNotFoundError as exc:
-        raise YawtuneError(f"--storage {shown}: the database driver is not installed ({exc.name})") from None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeat_interval
+            storage = optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, **heartbeat)
+    except ImportError as exc:
+        cause = exc.__cause__ if isinstance(exc.__cause__, ImportError) else exc
+        raise YawtuneError(f"--storage {shown}: the database driver is not installed "
+                           f"({getattr(cause, 'name', None) or _one_line(cause)})") from None
     except Exception as exc:  # noqa: BLE001 - SQLAlchemy/driver errors of every kind
         raise YawtuneError(f"cannot connect to storage {shown}: {_one_line(exc)}") from None
     if backend == "sqlite":
@@ -857,6 +869,7 @@ class _Progress:
         self.objective = objective
         self.n_objectives = n_objectives
         self.values: list[list[float]] = []
+        self.completed = 0  # trials finished by this process and its workers
         self.bar = None
         if console is None:
             return
@@ -877,6 +890,8 @@ class _Progress:
         return f"best {self.objective} {self.best[0]:.4g} (front of {len(_pareto(self.values)) or '–'})"
 
     def update(self, state: str, values: list[float] | None) -> None:
+        if state == "COMPLETE":
+            self.completed += 1
         if state == "COMPLETE" and values is not None and all(math.isfinite(v) for v in values):
             self.values.append(values)
             if self.best is None or values[0] < self.best[0]:
@@ -1037,11 +1052,10 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
         summary = _summarise(study, evaluator, train, heldout, space, suite, out, storage)
     finally:
         close_storage(st)
-    summary["trials"].update(target=trials, before=done_before,
-                             this_run=summary["trials"]["finished"] - done_before)
+    # this_run: finished by this command's workers (other processes on the study not counted)
+    summary["trials"].update(target=trials, before=done_before, this_run=progress.completed)
     summary.update(elapsed_s=round(elapsed, 3), workers=workers, sampler=sampler, seed=seed,
-                   trials_per_s=(round((summary["trials"]["finished"] - done_before) / elapsed, 2)
-                                 if elapsed > 0 and remaining else None),
+                   trials_per_s=(round(progress.completed / elapsed, 2) if elapsed > 0 and remaining else None),
                    interrupted=interrupted)
     return finite(summary)
 
