@@ -1,0 +1,100 @@
+"""Golden-file tests of the command line (in the style of pyulog's tests).
+
+Each case runs ``python -m yawtune …`` on a small committed log from ``tests/data/``
+(written by ``tests/data/make_data.py``) and compares what it prints — exactly, after
+replacing the repository path by ``<repo>`` and stripping trailing blanks — with the
+file of the same name in ``tests/golden/``. The filter is deterministic, so every float
+in the JSON must match to the last digit; a change of any number is a change of
+behaviour that has to be looked at and then accepted by regenerating:
+
+    python tests/test_golden.py            # or: YAWTUNE_REGEN_GOLDEN=1 pytest tests/test_golden.py
+
+and reviewing ``git diff tests/golden``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+GOLDEN = REPO / "tests" / "golden"
+REGEN = os.environ.get("YAWTUNE_REGEN_GOLDEN") == "1"
+
+# golden file name -> command line (paths relative to the repository)
+CASES: dict[str, list[str]] = {
+    "columns_small_de.txt": ["columns", "tests/data/small_de.csv"],
+    "columns_framed_en.txt": ["columns", "tests/data/framed_en.csv"],
+    "columns_headerless.txt": ["columns", "tests/data/headerless.csv", "--mapping", "tests/data/headerless.toml"],
+    "columns_framed_en.json": ["columns", "tests/data/framed_en.csv", "--json"],
+    "replay_small_de.txt": ["replay", "tests/data/small_de.csv"],
+    "replay_small_de.json": ["replay", "tests/data/small_de.csv", "--json"],
+    "replay_framed_en.json": ["replay", "tests/data/framed_en.csv", "--json", "-f", "thesis", "-f", "concept1",
+                              "--preset", "tab5", "--preset", "tab6", "--set", "mean_size=50"],
+    "replay_headerless_clean.json": ["replay", "tests/data/headerless.csv", "--mapping", "tests/data/headerless.toml",
+                                     "--json", "-f", "thesis", "-f", "gyro", "--clean", "0:1,2:3"],
+}
+
+
+def run_cli(args: list[str]) -> tuple[int, str, str]:
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("FORCE_COLOR", "NO_COLOR", "TTY_COMPATIBLE", "TTY_INTERACTIVE", "COLUMNS", "LINES")}
+    env.update(PYTHONPATH=str(REPO) + os.pathsep + env.get("PYTHONPATH", ""), COLUMNS="100", LINES="40")
+    p = subprocess.run([sys.executable, "-m", "yawtune", *args], cwd=REPO, env=env, capture_output=True,
+                       text=True, encoding="utf-8", timeout=120)
+    return p.returncode, p.stdout, p.stderr
+
+
+def normalise(text: str) -> str:
+    text = text.replace(str(REPO) + os.sep, "<repo>/").replace(str(REPO), "<repo>")
+    return "\n".join(line.rstrip() for line in text.splitlines()) + "\n"
+
+
+def render(name: str, args: list[str]) -> str:
+    """What the golden file holds: the output, and for text cases a header and stderr."""
+    code, out, err = run_cli(args)
+    assert "Traceback" not in err, err
+    if name.endswith(".json"):
+        assert code == 0 and err == "", (code, err)
+        return normalise(out)
+    text = f"$ yawtune {' '.join(args)}\n{out}"
+    if err:
+        text += f"--- stderr\n{err}"
+    return normalise(text + f"--- exit {code}\n")
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_golden(name):
+    got = render(name, CASES[name])
+    path = GOLDEN / name
+    if REGEN:
+        GOLDEN.mkdir(exist_ok=True)
+        path.write_text(got, encoding="utf-8")
+    assert path.exists(), f"{path} is missing: run `python tests/test_golden.py` to create it"
+    want = path.read_text(encoding="utf-8")
+    assert got == want, f"output of `yawtune {' '.join(CASES[name])}` changed; if intended, regenerate (see module doc)"
+    if name.endswith(".json"):
+        obj = json.loads(want)
+        assert obj  # the golden file is a real result, not an empty object
+        if name.startswith("replay_"):
+            assert all(isinstance(r["scores"]["rmse"], float) for r in obj["results"])
+
+
+def test_every_golden_file_has_a_case():
+    """A golden file without a command is a stale leftover."""
+    assert sorted(p.name for p in GOLDEN.iterdir()) == sorted(CASES)
+
+
+if __name__ == "__main__":
+    GOLDEN.mkdir(exist_ok=True)
+    for stale in set(p.name for p in GOLDEN.iterdir()) - set(CASES):
+        (GOLDEN / stale).unlink()
+        print(f"removed tests/golden/{stale}")
+    for name, args in CASES.items():
+        (GOLDEN / name).write_text(render(name, args), encoding="utf-8")
+        print(f"wrote tests/golden/{name}")
