@@ -339,6 +339,25 @@ def test_replay_json_is_one_object_with_the_documented_keys(run):
     assert by["thesis"]["scores"]["recall"] == 1.0
 
 
+def test_replay_with_rate_for_a_file_without_time(run, tmp_path):
+    body = "\n".join(",".join(line.split(",")[1:]) for line in good_csv(250).splitlines()) + "\n"
+    path = tmp_path / "notime.csv"
+    path.write_text(body, encoding="utf-8")
+    before = snapshot(tmp_path)
+    assert_one_line_error(*run("replay", path), names=path, match=r"no time column; give the sample rate with --rate")
+    out_path = tmp_path.parent / "notime_replayed.parquet"
+    code, out, err = run("replay", path, "--rate", "50", "-f", "gyro", "--json", "--out", out_path)
+    assert code == 0, err
+    obj = json.loads(out)
+    assert obj["samples"] == 250 and obj["duration"] == 249 / 50
+    assert np.array_equal(pd.read_parquet(out_path)["t"].to_numpy(), np.arange(250) / 50.0)
+    code, out, _ = run("columns", path, "--rate", "50")
+    assert code == 0 and "no time column: pass --rate HZ (given: 50 Hz)" in out
+    assert_one_line_error(*run("replay", path, "--rate", "0"), names=None,
+                          match=r"--rate 0\.0: the sample rate must be a positive number of Hz")
+    assert snapshot(tmp_path) == before
+
+
 def test_replay_presets_params_and_set_side_by_side(run, tmp_path, log_csv):
     p = tmp_path / "mine.toml"
     p.write_text("[filter]\nth_gyro = 0.3\nmean_size = 20\n", encoding="utf-8")
