@@ -301,6 +301,18 @@ def test_mapping_options_header_false_and_rate(tmp_path):
     assert log.array("mag_x").tolist() == [2.5 * 1e-3, 4.5 * 1e-3, 6.5 * 1e-3]
 
 
+def test_mapping_entries_that_match_nothing_are_reported(tmp_path):
+    p = write(tmp_path, "m.csv", "Zeit [s];GyroZ;Temp\n0;1;20\n0,01;2;20\n")
+    m = write(tmp_path, "m.toml", '[columns]\n"GyroZZ" = "gyro_z"\n"#7" = "ignore"\n"Zeit [s]" = "t"\n'
+                                   '"GyroZ" = "gyro_z"\n')
+    log = read_untouched(p, mapping=m)
+    assert log.array("gyro_z").tolist() == [1.0, 2.0]
+    assert log.meta["warnings"] == ["the mapping's column 'gyrozz' matches no column of the file",
+                                    "the mapping's column '#7' matches no column of the file"]
+    notes = describe(p, mapping=m)["notes"]
+    assert "the mapping's column 'gyrozz' matches no column of the file" in notes
+
+
 @pytest.mark.parametrize("text, match", [
     ("[columns\n\"a\" = \n", r"does not parse as TOML \(.*line 1"),
     ("[options]\nsep = ';'\n", r"unknown option 'sep' in \[options\]"),

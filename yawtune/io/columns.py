@@ -24,6 +24,8 @@ def describe(path: str | Path, mapping=None, rate: float | None = None) -> dict:
     notes = []
     header = f"header at line {plan.header_line}" if plan.header_line else "no header row"
     fmt = f"I8QuatPlay CSV, {plan.dialect}, {header}, data from line {plan.first_data_line}"
+    for k in plan.unused_mapping:
+        notes.append(f"the mapping's column {k!r} matches no column of the file")
     if plan.header_line is None and not found:
         from .i8quatplay import NO_HEADER_HINT
 

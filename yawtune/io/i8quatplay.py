@@ -118,6 +118,7 @@ class ReadPlan:
     first_data_line: int         # 1-based line of the first sample
     columns: list[ColumnPlan] = field(default_factory=list)
     rate: float | None = None
+    unused_mapping: list[str] = field(default_factory=list)  # mapping keys that match no column
 
     @property
     def dialect(self) -> str:
@@ -341,6 +342,14 @@ def plan_read(path: str | Path, mapping: Mapping | str | Path | None = None,
             plan.columns.append(ColumnPlan(i, text if header is not None else val, "", "", 1.0, "framing"))
             continue
         plan.columns.append(_plan_column(path, i, text, mapping, taken))
+    # a mapping entry that matches nothing is most likely a typo: say so (not an error, as
+    # one mapping may serve several variants of an export)
+    def keys(i: int, text: str) -> set[str]:
+        m = _UNIT_RE.match(text)
+        return {f"#{i + 1}", normalise(m.group("name") if m else text), normalise(text)}
+
+    matched = set().union(*(keys(i, text) for i, text in enumerate(fields))) if fields else set()
+    plan.unused_mapping = [k for k in mapping.columns if k not in matched]
     # extra columns keep their (normalised) names; two of the same name must not collide
     names = {c.name for c in plan.columns if c.how not in ("framing", "extra", "ignored")}
     for c in plan.columns:
@@ -400,7 +409,7 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
         raise YawtuneError(f"{path}: line {line} has {_count_fields(path, line, plan.delimiter, common['encoding'])} "
                            f"fields, more than the {nfields} of the {first_row}; check the delimiter")
     data: dict[str, np.ndarray] = {}
-    gaps: list[str] = []
+    gaps: list[str] = [f"the mapping's column {k!r} matches no column of the file" for k in plan.unused_mapping]
     for c in used:
         values = columns[c.name][:n]
         if values.dtype.kind == "f" and c.scale != 1.0:
