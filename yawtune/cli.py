@@ -133,6 +133,11 @@ def replay(
     from .replay import default_params, replay as run_replay, write_replay
     from .scoring import parse_checkpoints, parse_windows
 
+    # check output names before the work, so a bad one does not leave the other written
+    if out and out.suffix.lower() not in (".csv", ".parquet"):
+        fail(f"--out {out}: use a .csv or .parquet file name")
+    if plot and plot.suffix.lower() not in (".png", ".pdf", ".svg"):
+        fail(f"--plot {plot}: use a .png, .pdf or .svg file name")
     log = _load(log_path, mapping, rate, fix_gaps)
     sets = [FilterParams.preset(p) for p in preset or []] + [FilterParams.from_toml(p) for p in params or []]
     if not sets:
