@@ -83,9 +83,14 @@ class Calibration:
             data = tomllib.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise YawtuneError(f"{path}: no such calibration file") from None
+        except (IsADirectoryError, PermissionError) as exc:
+            raise YawtuneError(f"{path}: cannot read the calibration file ({exc.strerror})") from None
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise YawtuneError(f"{path}: not valid TOML ({exc})") from None
-        return cls.from_dict(data.get("calibration", data), source=str(path))
+        table = data.get("calibration", data)
+        if not isinstance(table, dict):
+            raise YawtuneError(f"{path}: expected a [calibration] table")
+        return cls.from_dict(table, source=str(path))
 
 
 def _vec3(v, name: str) -> np.ndarray:
