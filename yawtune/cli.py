@@ -71,6 +71,69 @@ def _root(
 # (command functions are added below; keep each one thin)
 
 
+def _thesis_numbers(numbers: dict) -> str:
+    return "; ".join(f"{k.replace('_', ' ')}: {v}" for k, v in numbers.items())
+
+
+@app.command()
+def scenarios(
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
+) -> None:
+    """List the emulated experiments of the thesis (one scenario per figure)."""
+    from .emulator import list_scenarios
+
+    items = [s.summary() for s in list_scenarios()]
+    if as_json:
+        print_json(items)
+        return
+    table = Table(title="Emulated experiments of the thesis — yawtune emulate NAME [--seed S]", show_lines=True)
+    table.add_column("name", no_wrap=True, style="bold")
+    table.add_column("figure", no_wrap=True)
+    table.add_column("duration", justify="right", no_wrap=True)
+    table.add_column("what happens")
+    table.add_column("thesis reports")
+    for s in items:
+        table.add_row(s["name"], f"{s['figure']}\n{s['section']}\n{s['preset']}", f"{s['duration']:g} s",
+                      escape(s["description"]), escape(_thesis_numbers(s["thesis"])))
+    console.print(table)
+
+
+@app.command()
+def emulate(
+    name: Annotated[Optional[str], typer.Argument(help="Scenario (see `yawtune scenarios`).", show_default=False)] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Random seed: the same seed gives the same file.")] = 0,
+    duration: Annotated[Optional[float], typer.Option("--duration", help="Seconds (default: the scenario's own, as in the thesis).")] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="CSV to write (default: NAME.csv); the JSON sidecar goes beside it.")] = None,
+    dialect: Annotated[str, typer.Option("--dialect", help="de: ';' and decimal comma; en: ',' and decimal point.")] = "de",
+    all_dir: Annotated[Optional[Path], typer.Option("--all", help="Write every scenario into this directory (the short durations of logs/).")] = None,
+    full: Annotated[bool, typer.Option("--full", help="With --all: each scenario's full thesis duration.")] = False,
+) -> None:
+    """Emulate an experiment of the thesis: an I8QuatPlay CSV with ground truth and a sidecar."""
+    from .emulator import get_scenario, write_all, write_log
+    from .emulator import emulate as run_emulation
+
+    if dialect not in ("de", "en"):
+        raise YawtuneError(f"--dialect {dialect!r}: choose de (';' and decimal comma) or en (',' and point)")
+    if all_dir is not None:
+        if name is not None or out is not None or duration is not None:
+            raise YawtuneError("--all DIR writes every scenario with its own duration; give no NAME, --out or --duration")
+        paths = write_all(all_dir, seed=seed, dialect=dialect, short=not full)
+        console.print(f"wrote {len(paths)} logs (CSV + JSON sidecar) to {all_dir}", markup=False, highlight=False)
+        return
+    if full:
+        raise YawtuneError("--full goes with --all DIR; for one scenario use --duration")
+    if name is None:
+        raise YawtuneError("give a scenario NAME (see `yawtune scenarios`) or --all DIR")
+    sc = get_scenario(name)
+    out = out if out is not None else Path(f"{name}.csv")
+    if out.is_dir():
+        raise YawtuneError(f"--out {out}: is a directory; give a file name such as {out / (name + '.csv')}")
+    log = run_emulation(name, seed=seed, duration=duration)
+    path = write_log(log, out, dialect=dialect)
+    console.print(f"wrote {path} and {path.with_suffix('.json').name}: {sc.name} ({sc.figure}, {sc.section}), "
+                  f"seed {seed}, {len(log) / log.rate:g} s, {len(log)} samples", markup=False, highlight=False)
+
+
 def _fmt(v, digits: int = 3) -> str:
     if v is None:
         return "–"

@@ -31,12 +31,12 @@ from ..log import Log
 from ._params import document, sources
 from .fields import WUERZBURG_2014, external_field, motor_fields
 from .firmware import OUTPUT_DECIMALS, AttitudeFilter, Firmware, calibrate, filter_mode
-from .scenarios import SCENARIOS, Scenario, get_scenario
+from .scenarios import ASSUMPTIONS, SCENARIOS, Scenario, get_scenario
 from .sensors import (SPEC_SOURCE_OVERRIDES, acc_error, gyro_error, mag_reading, mag_sample_lag, quantise_acc,
                       quantise_gyro, temperature_rise)
 from . import sensors as _sensors
-from .vehicle import (TEST_BOARD, VEHICLE_SOURCES, Moves, Plant, Vehicle, YawControl, calibration_tumble,
-                      euler_rates_to_body, ou_process, specific_force_body)
+from .vehicle import (HAND_DAMPING, HAND_STIFFNESS, TEST_BOARD, VEHICLE_SOURCES, Moves, Plant, Vehicle, YawControl,
+                      calibration_tumble, euler_rates_to_body, ou_process, specific_force_body)
 
 DT = 0.01                    # s, firmware SAMPLE_TIME 10 (SPEC §2.1)
 RATE = 100                   # Hz
@@ -105,13 +105,21 @@ def _emulator_meta(vehicle: Vehicle, run: dict, ideal: bool) -> dict:
                     src[key] = f"{unit} — {v}"
     for k, v in VEHICLE_SOURCES.items():
         if k.startswith(vehicle.name + "."):
-            src["vehicle." + k.split(".", 1)[1]] = v
+            src["vehicle." + k.split(".", 1)[1]] = f"G (hard), – (soft) — {v}"
     src.update({f"earth.{k}": v for k, v in sources(WUERZBURG_2014).items()})
     src.update({f"firmware.attitude.{k}": v for k, v in sources(AttitudeFilter()).items()})
-    src["timing"] = "SPEC §2.1: SAMPLE_TIME 10 ms, BIAS_SAMPLES 2000 (the calibration precedes the log)"
+    src["timing"] = "s — SPEC §2.1: SAMPLE_TIME 10 ms, BIAS_SAMPLES 2000 (the calibration precedes the log)"
+    src["tumble_plane_error_deg"] = ("deg — assumption: by hand, the min/max calibration turns miss the "
+                                     "magnetic meridian by up to this (on the vehicle more, §6.2)")
+    src["hand"] = f"{HAND_STIFFNESS:g} 1/s², {HAND_DAMPING:g} 1/s — assumption: a hand overpowers the yaw control"
+    layout = {}
+    for k, (value, unit, source) in ASSUMPTIONS.items():
+        layout[k] = value
+        src[f"layout.{k}"] = f"{unit} — {source}"
     return {"format": FORMAT, "ideal": ideal, "sample_time": DT, "vehicle": document(vehicle),
             "earth": document(WUERZBURG_2014), "attitude_filter": document(AttitudeFilter()),
             "disturbed_threshold_G": DISTURBED_THRESHOLD, "tumble_plane_error_deg": TUMBLE_PLANE_ERROR,
+            "hand": {"stiffness": HAND_STIFFNESS, "damping": HAND_DAMPING}, "layout": layout,
             "run": run, "sources": src}
 
 

@@ -27,6 +27,26 @@ from .fields import (PLIERS, SMALL_MAGNET_MOMENT, FixedDipole, Keyframes, Magnet
 from .vehicle import FLIGHT_QUAD, QUAD_TEST, TEST_BOARD, Moves, Vehicle, ou_process
 
 G = 9.80665  # m/s²
+FLIGHT_HEIGHT = 1.5  # m above the floor
+FLIGHT_DRAG = 0.5    # 1/s, linear drag of a small quadrocopter
+
+#: The layout assumptions of the scenarios (value, unit, source), for the sidecar.
+ASSUMPTIONS = {
+    "magnet_moment": (SMALL_MAGNET_MOMENT, "A·m²", "assumption: N35 disc 5 mm × 2 mm (\"small commercial "
+                                                  "permanent magnet\", §2.8.1/§5.2.3)"),
+    "magnet_distance": (0.05, "m", "thesis §5.2.3/§5.2.5: ≈5 cm (±10 % per visit, assumption)"),
+    "magnet_far": (1.5, "m", "assumption: where the magnet comes from and goes to"),
+    "pliers": (PLIERS, "-", "assumption: 150 g steel pliers, 160 mm (demagnetising factors of an elongated "
+                            "body); held broadside at 6 cm ± 15 %"),
+    "flight_height": (FLIGHT_HEIGHT, "m", "assumption: indoor flight height"),
+    "flight_drag": (FLIGHT_DRAG, "1/s", "assumption: linear drag of a small quadrocopter"),
+    "flight_hops": ("0.5–2.5 m in 3–6 s, hold 0.5–4 s", "-", "assumption: gentle indoor flight, tilt ≤ ≈10°"),
+    "hall_floor": ("10 dipoles, 0.1–0.3 m deep, 0.05–0.3 A·m²", "-",
+                   "assumption: floor reinforcement of the flight hall (fixed layout)"),
+    "hand_alignment_error": (0.2, "deg", "assumption: aligning by eye at 245 s (§5.4.2: magnetic angle 0.2°)"),
+    "calibration_creep": (1.0, "deg", "assumption: the board turned ±1° (±20 %) during the bias measurement "
+                                      "(static_strong_drift, §5.2.2)"),
+}
 
 
 @dataclass
@@ -323,7 +343,7 @@ def _build_quad_external_turns(t, rng, psi0):
         s.hand_on |= on
         target = np.where(on, d * minjerk((t - t0) / dur), target)
         # the hand also tilts it on the ball joint (≤ ±30°), the controller levels it after
-        rd, pd = rng.uniform(-20.0, 20.0), rng.uniform(-15.0, 15.0)
+        rd, pd = rng.uniform(-25.0, 25.0), rng.uniform(-20.0, 20.0)
         roll_moves += [(t0, 1.0, rd), (t1, 1.0, -rd)]
         pitch_moves += [(t0 + 0.3, 1.0, pd), (t1, 1.0, -pd)]
         s.events.append(("turned (and tilted) by hand", t0, t1))
@@ -363,7 +383,7 @@ def _build_flight_static(t, rng, psi0):
     return s
 
 
-def _flight_path(t, rng, t_up: float, t_down: float, height: float = 1.5):
+def _flight_path(t, rng, t_up: float, t_down: float, height: float = FLIGHT_HEIGHT):
     """Position (n, 3) m of a flight in the hall (heading frame, z down): take off at
     t_up, hop between random waypoints within ±4 m, come back and land at the start
     (±0.1 m) at t_down. (The heading frame is taken as the world frame turned by the
@@ -406,8 +426,7 @@ def _build_flight(t, rng, psi0):
     v = np.gradient(p, dt, axis=0)
     a = np.gradient(v, dt, axis=0)
     airborne = (t >= t_up) & (t < t_down)
-    drag = 0.5  # 1/s, assumption: linear drag of a small quadrocopter
-    a_req = a + drag * v
+    a_req = a + FLIGHT_DRAG * v
     a_req[:, 2] -= G  # thrust must hold gravity: a − g with g = (0, 0, +G)
     norm = np.linalg.norm(a_req, axis=1)
     zb = -a_req / norm[:, None]
@@ -519,7 +538,7 @@ _add(name="quad_tools", figure="Abb. 39", section="§5.3.3",
              "note": "disturbances detected and compensated; small drift compared with the unfiltered yaw"},
      build=_build_quad_tools)
 _add(name="quad_external_turns", figure="Abb. 40", section="§5.3.4",
-     description="tethered quadrocopter, filtered control; turned (and tilted up to ±20°) by hand several "
+     description="tethered quadrocopter, filtered control; turned (and tilted up to ±25°) by hand several "
                  "times, the control turns it back",
      duration=120.0, short_duration=60.0, preset="tab5", vehicle="quad_test", control_yaw="filtered",
      thesis={"note": "the filter does not disturb the attitude control when the vehicle is turned from "

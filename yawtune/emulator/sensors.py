@@ -261,17 +261,6 @@ def quantise_acc(f, spec: AccSpec) -> np.ndarray:
     return np.round(digits * spec.lsb_num / spec.lsb_den, ACC_DECIMALS)
 
 
-def spec_sources(spec, overrides: dict[str, str] | None = None) -> dict[str, str]:
-    """Sources of a spec's parameters, with per-instance corrections for derived specs."""
-    from ._params import sources
-
-    out = sources(spec)
-    for k, v in (overrides or {}).items():
-        unit = out.get(k, " — ").split(" — ")[0]
-        out[k] = f"{unit} — {v}"
-    return out
-
-
 SPEC_SOURCE_OVERRIDES = {
     "L3G4200D_ON_QUAD": {"vibration_bias": _QUAD_VIB_SOURCE,
                          "vibration_noise": "assumption: 0.5 dps RMS with the motors at the reference throttle"},

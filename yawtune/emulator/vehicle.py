@@ -33,6 +33,8 @@ from .sensors import (GYRO_DECIMALS, L3G4200D, L3G4200D_ON_QUAD, LSM303DLHC_ACC,
                       MPU6050_ACC, MPU6050_GYRO, AccSpec, GyroSpec, MagSpec, Warmup)
 
 _D2R = math.pi / 180.0
+HAND_STIFFNESS = 200.0  # 1/s², assumption: a hand turning the vehicle overpowers its yaw control
+HAND_DAMPING = 30.0     # 1/s, assumption
 
 
 # ---- motion profiles ---------------------------------------------------------------------
@@ -68,12 +70,6 @@ def ou_process(n: int, dt: float, sigma: float, tau: float, rng: np.random.Gener
     x0 = rng.standard_normal() * sigma
     drive = rng.standard_normal(n) * sigma * math.sqrt(1.0 - a * a)
     return lfilter([1.0], [1.0, -a], drive, zi=[a * x0])[0]
-
-
-def smooth_gate(t, t_on: float, t_off: float, ramp: float = 1.0) -> np.ndarray:
-    """(n,) 0..1: rises over ``ramp`` s from t_on, falls over ``ramp`` s from t_off."""
-    t = np.asarray(t, dtype=np.float64)
-    return minjerk((t - t_on) / ramp) * (1.0 - minjerk((t - t_off) / ramp))
 
 
 # ---- vehicles ----------------------------------------------------------------------------
@@ -316,8 +312,8 @@ class Plant:
     torque: np.ndarray              # (n,) deg/s², yaw disturbance
     vehicle: Vehicle
     quantise: bool = True
-    hand_k: float = 200.0           # 1/s², hand stiffness (assumption: a hand overpowers the control)
-    hand_d: float = 30.0            # 1/s, hand damping (assumption)
+    hand_k: float = HAND_STIFFNESS  # 1/s²
+    hand_d: float = HAND_DAMPING    # 1/s
     state: np.ndarray = field(default_factory=lambda: np.zeros(5))
     out_psi: np.ndarray | None = None
     out_gyro: np.ndarray | None = None
