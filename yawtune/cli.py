@@ -397,12 +397,12 @@ def optimise(
             scenarios=scenario, train_seeds=_seeds(train_seeds, "--train-seeds"),
             heldout_seeds=_seeds(heldout_seeds, "--heldout-seeds"), holdout=holdout, duration=duration)
         if not as_json:
-            console.print(suite_def.describe(), markup=False, highlight=False)
+            console.print(suite_def.describe(), markup=False, highlight=False, soft_wrap=True)
         train, held = tuning.suite_logs(suite_def)
     if not as_json:
-        console.print(f"search: {space.describe()}", markup=False, highlight=False)
+        console.print(f"search: {space.describe()}", markup=False, highlight=False, soft_wrap=True)
         console.print(f"storage: {tuning.describe_storage(storage)}; {len(train)} training and {len(held)} "
-                      f"held-out logs; {workers} worker(s), sampler {sampler}", markup=False, highlight=False)
+                      f"held-out logs; {workers} worker(s), sampler {sampler}", markup=False, highlight=False, soft_wrap=True)
     summary = tuning.optimise(train, held, trials=trials, space=space, filter_name=filter_name, objective=objective,
                               second=second_objective, storage=storage, study_name=study, workers=workers,
                               sampler=sampler, seed=seed, out=out, suite=suite_def,
@@ -447,33 +447,34 @@ def _render_optimise(s: dict) -> None:
         if second:
             row.append(_fmt((r.get("second_by_split") or {}).get("train")))
         table.add_row(*[escape(c) for c in row])
-    console.print(table)
+    _print_table(table)
     g = s.get("heldout_gain")
     if g:
         pct = "" if g["gain_pct"] is None else f" ({g['gain_pct']:+.1f} %)"
         console.print(f"held-out gain over the best thesis preset ({g['best_preset']}): {g['gain']:+.3f} {unit}{pct}",
-                      markup=False, highlight=False)
+                      markup=False, highlight=False, soft_wrap=True)
     imp = s.get("importances")
     if isinstance(imp, dict):
-        console.print("importances: " + ", ".join(f"{k} {v:.2f}" for k, v in imp.items()), markup=False, highlight=False)
+        console.print("importances: " + ", ".join(f"{k} {v:.2f}" for k, v in imp.items()), markup=False, highlight=False, soft_wrap=True)
     elif imp:
-        console.print(f"importances: {imp}", markup=False, highlight=False)
+        console.print(f"importances: {imp}", markup=False, highlight=False, soft_wrap=True)
     if s.get("pareto_front"):
         console.print(f"Pareto front ({s['objective']}, {second}): " + "; ".join(
             f"#{t['trial']} {t['values'][0]:.3f}/{t['values'][1]:.3g}" for t in s["pareto_front"][:10]),
-            markup=False, highlight=False)
+            markup=False, highlight=False, soft_wrap=True)
     if s.get("params_file"):
         console.print(f"wrote {s['params_file']} (yawtune replay LOG --params {s['params_file']})",
-                      markup=False, highlight=False)
+                      markup=False, highlight=False, soft_wrap=True)
     if s["trials_per_s"]:
         console.print(f"{n['this_run']} trials in {s['elapsed_s']:.1f} s ({s['trials_per_s']:.1f} trials/s)",
-                      markup=False, highlight=False)
-    more = "continue" if s["interrupted"] else "extend"
-    console.print(f"to {more} it: yawtune optimise … --study {s['study']} --trials N"
+                      markup=False, highlight=False, soft_wrap=True)
+    more = f"continue it: yawtune optimise … --study {s['study']} --trials {n['target']}" if s["interrupted"] else \
+        f"extend it: yawtune optimise … --study {s['study']} --trials N (N > {n['finished']})"
+    console.print(f"to {more}"
                   + ("" if s["storage"] == "reports/yawtune.db" else f" --storage {s['storage']}"),
-                  markup=False, highlight=False)
+                  markup=False, highlight=False, soft_wrap=True)
     if s["interrupted"]:
-        err_console.print("interrupted: finished trials are kept in the study", markup=False, highlight=False)
+        err_console.print("interrupted: finished trials are kept in the study", markup=False, highlight=False, soft_wrap=True)
 
 
 study_app = typer.Typer(help="Read optimisation studies back (list, show).", no_args_is_help=True)
@@ -500,7 +501,7 @@ def study_list(storage: StorageOpt = None,
             obj += f" + {st['second_objective']}"
         best = "–" if not st["best"] else " / ".join(f"{v:.4g}" for v in st["best"])
         table.add_row(*[escape(str(x)) for x in (st["study"], obj, st["trials"], best, st["started"] or "–")])
-    console.print(table)
+    _print_table(table)
 
 
 @study_app.command("show")
@@ -517,12 +518,12 @@ def study_show(name: Annotated[str, typer.Argument(help="Study name.")],
         return
     cfg = s["config"]
     console.print(f"study {s['study']} in {s['storage']}: " + ", ".join(f"{k} {v}" for k, v in s["counts"].items()),
-                  markup=False, highlight=False)
+                  markup=False, highlight=False, soft_wrap=True)
     if cfg:
         console.print(f"filter {cfg.get('filter')}, objective {cfg.get('objective')}"
                       + (f" + {cfg['second_objective']}" if cfg.get("second_objective") else "")
                       + f", {len(cfg.get('train', []))} training logs"
-                      + (f", suite {cfg['suite']['name']}" if cfg.get("suite") else ""), markup=False, highlight=False)
+                      + (f", suite {cfg['suite']['name']}" if cfg.get("suite") else ""), markup=False, highlight=False, soft_wrap=True)
     table = Table(title="best trials", title_justify="left")
     names = list(s["top"][0]["params"]) if s["top"] else []
     for c in ["trial", "value(s)"] + names:
@@ -531,10 +532,10 @@ def study_show(name: Annotated[str, typer.Argument(help="Study name.")],
         table.add_row(str(t["trial"]), " / ".join(f"{v:.4g}" for v in t["values"]),
                       *[f"{t['params'][k]:.4g}" if isinstance(t["params"].get(k), float) else str(t["params"].get(k))
                         for k in names])
-    console.print(table)
+    _print_table(table)
     imp = s["importances"]
     console.print("importances: " + (", ".join(f"{k} {v:.2f}" for k, v in imp.items()) if isinstance(imp, dict)
-                                     else imp), markup=False, highlight=False)
+                                     else imp), markup=False, highlight=False, soft_wrap=True)
 
 
 def main() -> None:

@@ -868,7 +868,7 @@ class _Progress:
         self.best = best
         self.objective = objective
         self.n_objectives = n_objectives
-        self.values: list[list[float]] = []
+        self.front: list[list[float]] = []  # Pareto front of this run's trials (two objectives)
         self.completed = 0  # trials finished by this process and its workers
         self.bar = None
         if console is None:
@@ -887,13 +887,14 @@ class _Progress:
             return "best: –"
         if self.n_objectives == 1:
             return f"best {self.objective} {self.best[0]:.4g} {OBJECTIVE_UNITS[self.objective]}"
-        return f"best {self.objective} {self.best[0]:.4g} (front of {len(_pareto(self.values)) or '–'})"
+        return f"best {self.objective} {self.best[0]:.4g} (front of {len(self.front) or '–'} this run)"
 
     def update(self, state: str, values: list[float] | None) -> None:
         if state == "COMPLETE":
             self.completed += 1
         if state == "COMPLETE" and values is not None and all(math.isfinite(v) for v in values):
-            self.values.append(values)
+            if self.n_objectives > 1 and not any(_dominates(f, values) or f == values for f in self.front):
+                self.front = [f for f in self.front if not _dominates(values, f)] + [values]
             if self.best is None or values[0] < self.best[0]:
                 self.best = values
             if self.bar is not None:
@@ -904,12 +905,9 @@ class _Progress:
             self.bar.stop()
 
 
-def _pareto(values: list[list[float]]) -> list[list[float]]:
-    front = []
-    for v in values:
-        if not any(all(o[i] <= v[i] for i in range(len(v))) and o != v for o in values):
-            front.append(v)
-    return front
+def _dominates(a: list[float], b: list[float]) -> bool:
+    """``a`` is no worse than ``b`` in every objective and better in one (minimising)."""
+    return all(x <= y for x, y in zip(a, b)) and any(x < y for x, y in zip(a, b))
 
 
 def _config_of(space: SearchSpace, filter_name: str, objective: str, second: str | None,
