@@ -406,7 +406,9 @@ def optimise(
     summary = tuning.optimise(train, held, trials=trials, space=space, filter_name=filter_name, objective=objective,
                               second=second_objective, storage=storage, study_name=study, workers=workers,
                               sampler=sampler, seed=seed, out=out, suite=suite_def,
-                              console=None if (as_json or no_progress) else err_console)
+                              console=None if (as_json or no_progress) else err_console,
+                              build=tuning.TrainingSource(tuple(map(str, logs or ())), None if logs else suite_def,
+                                                          tuple(windows), tuple(checkpoints)))
     if as_json:
         print_json(summary)
     else:

@@ -406,6 +406,23 @@ def suite_logs(suite: SuiteDefinition) -> tuple[list[TuningLog], list[TuningLog]
     return train, held
 
 
+@dataclass(frozen=True)
+class TrainingSource:
+    """Where the training logs come from, so that a worker started with the *spawn*
+    method (platforms without fork) can build them once itself. Picklable."""
+
+    paths: tuple[str, ...] = ()
+    suite: SuiteDefinition | None = None
+    clean: tuple[tuple[float, float], ...] = ()
+    checkpoints: tuple[tuple[float, float], ...] = ()
+
+    def __call__(self) -> list[TuningLog]:
+        if self.suite is not None:
+            return suite_logs(self.suite)[0]
+        return file_logs(self.paths, SPLIT_TRAIN, clean=list(self.clean) or None,
+                         checkpoints=list(self.checkpoints) or None)
+
+
 def file_logs(paths, split: str, *, clean=None, checkpoints=None) -> list[TuningLog]:
     """Load log files (any format :func:`yawtune.io.load_log` reads) as tuning logs."""
     from .io import load_log
@@ -951,7 +968,7 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
              storage: str | None = None, study_name: str | None = None, workers: int = 1, sampler: str = "tpe",
              seed: int | None = None, out: str | Path | None = "reports/best_params.toml",
              suite: SuiteDefinition | None = None, console=None,
-             build: Callable[[], list[TuningLog]] | None = None) -> dict:
+             build: Callable[[], list[TuningLog]] | None = None, start_method: str | None = None) -> dict:
     """Create or resume a study and run it until it has ``trials`` finished trials.
 
     train, heldout  tuning logs (held-out logs are never seen by the study; they are
@@ -963,8 +980,10 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
     out             where the best parameters go as TOML (``replay --params`` reads it);
                     None: not written
     console         a rich Console for the progress bar, or None
-    build           re-creates the training logs in a spawned worker (platforms without
-                    fork); not needed on Linux
+    build           re-creates the training logs in a spawned worker (e.g. a
+                    :class:`TrainingSource`); needed only where workers are spawned
+    start_method    'fork' or 'spawn' for the workers; default fork where the platform
+                    has it (the workers then share the parent's prepared logs)
 
     Returns the summary dict that ``yawtune optimise --json`` prints. Raises
     :class:`YawtuneError` for bad input before the study is touched.
@@ -1035,7 +1054,7 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
             _run_trials(0, setup, evaluator, remaining, lambda tr: progress.update(
                 tr.state.name, None if tr.values is None else list(tr.values)))
         elif remaining:
-            errors, interrupted = _run_workers(setup, evaluator, remaining, workers, progress)
+            errors, interrupted = _run_workers(setup, evaluator, remaining, workers, progress, start_method)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -1070,13 +1089,15 @@ def finite(obj):
 
 
 def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: int,
-                 progress: _Progress) -> tuple[list[str], bool]:
+                 progress: _Progress, start_method: str | None = None) -> tuple[list[str], bool]:
     """Run ``workers`` processes on the study; returns (errors, interrupted)."""
     global _INHERITED_EVALUATOR
-    methods = multiprocessing.get_all_start_methods()
-    ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-    if ctx.get_start_method() != "fork" and setup.build is None:
-        raise YawtuneError("--workers needs the fork start method on this platform (or a log builder)")
+    if start_method is None:
+        start_method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    ctx = multiprocessing.get_context(start_method)
+    if start_method != "fork" and setup.build is None:
+        raise YawtuneError("worker processes here are spawned, and they need to know where the training logs "
+                           "come from (pass build=TrainingSource(...))")
     events = ctx.Queue()
     shares = [remaining // workers + (1 if i < remaining % workers else 0) for i in range(workers)]
     procs = []
