@@ -421,9 +421,10 @@ def _render_optimise(s: dict) -> None:
     unit = s["unit"]
     obj = s["objective"] + (" (|drift|)" if s["objective"] == "drift" else "")
     n = s["trials"]
-    title = (f"study {s['study']}: {n['finished']} finished trials ({n['this_run']} this run"
-             + (f", {n['failed']} failed" if n["failed"] else "") + f"); {obj} [{unit}], mean over the logs")
-    table = Table(title=escape(title), title_justify="left", title_style="bold",
+    console.print(f"study {s['study']}: {n['finished']} finished trials ({n['this_run']} this run"
+                  + (f", {n['failed']} failed" if n["failed"] else "") + ")", markup=False, highlight=False,
+                  soft_wrap=True)
+    table = Table(title=escape(f"{obj} [{unit}], mean over the logs"), title_justify="left", title_style="bold",
                   caption="thresholds per filter period: th_gyro deg, th_norm G, th_diff deg; mean_size in samples; "
                           "gap = held-out − train", caption_justify="left")
     table.add_column("set", no_wrap=True)
