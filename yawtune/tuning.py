@@ -47,14 +47,14 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import functools
+import hashlib
 import math
 import multiprocessing
 import os
 import queue as _queue
-import sys
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -364,6 +364,17 @@ class TuningLog:
     prepared: PreparedLog
     reference: Reference
     rate: np.ndarray | None = None
+
+    def fingerprint(self) -> str:
+        """A hash of what the filter and the score see (time, sensors, attitude, bias,
+        reference), so a study is not resumed on logs that changed under the same name."""
+        h = hashlib.sha1()
+        pl = self.prepared
+        for a in (pl.t, pl.gyro, pl.mag, pl.roll, pl.pitch, np.asarray(pl.bias, dtype=np.float64),
+                  self.reference.mask, self.reference.values if self.reference.values is not None else np.zeros(0),
+                  np.asarray(self.reference.checkpoints, dtype=np.float64)):
+            h.update(np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()
 
     def to_json(self) -> dict:
         return {"label": self.label, "split": self.split, "samples": len(self.prepared),
@@ -930,12 +941,15 @@ def _dominates(a: list[float], b: list[float]) -> bool:
 def _config_of(space: SearchSpace, filter_name: str, objective: str, second: str | None,
                train: list[TuningLog], suite: SuiteDefinition | None) -> dict:
     """What defines a study: resuming with anything else here is refused."""
+    data = hashlib.sha1("".join(tl.fingerprint() for tl in train).encode()).hexdigest()[:16]
     return {"filter": filter_name, "objective": objective, "second_objective": second,
-            "space": space.to_json(), "train": [tl.label for tl in train],
+            "space": space.to_json(), "train": [tl.label for tl in train], "train_data": data,
             "suite": None if suite is None else suite.to_json()}
 
 
-_RESUME_KEYS = ("filter", "objective", "second_objective", "space", "train")
+_RESUME_KEYS = ("filter", "objective", "second_objective", "space", "train", "train_data")
+_RESUME_WHAT = {"train": "training logs", "train_data": "training data (the logs changed under the same names: "
+                                                      "other files, or another emulator version)"}
 
 
 def _check_resume(study, config: dict) -> None:
@@ -947,10 +961,13 @@ def _check_resume(study, config: dict) -> None:
         return
     for key in _RESUME_KEYS:
         if stored.get(key) != config.get(key):
-            raise YawtuneError(
-                f"study {study.study_name!r} was made with another {key.replace('_', ' ')} "
-                f"({_short(stored.get(key))}, now {_short(config.get(key))}); resume it with the same options "
-                "or choose another --study name")
+            if key in _RESUME_WHAT:
+                what = f"other {_RESUME_WHAT[key]}"
+            else:
+                what = (f"another {key.replace('_', ' ')} ({_short(stored.get(key))}, "
+                        f"now {_short(config.get(key))})")
+            raise YawtuneError(f"study {study.study_name!r} was made with {what}; resume it with the same "
+                               "options or choose another --study name")
 
 
 def _short(v) -> str:
