@@ -165,7 +165,7 @@ def test_two_worker_processes_on_one_journal_file_add_up(tmp_path, log_files):
     yawtune(*common, "--trials", "1", check=True)   # the study exists before the workers race
     env = dict(os.environ, PYTHONPATH=str(REPO))
     # two independent commands on the one journal file, the first with two worker processes
-    cmds = [[*common, "--trials", "200", "--workers", "2", "--seed", "1"], [*common, "--trials", "200", "--seed", "2"]]
+    cmds = [[*common, "--trials", "400", "--workers", "2", "--seed", "1"], [*common, "--trials", "400", "--seed", "2"]]
     procs = [subprocess.Popen([sys.executable, "-m", "yawtune", *map(str, c)], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True, env=env) for c in cmds]
     outs = [p.communicate(timeout=300) for p in procs]
@@ -175,7 +175,7 @@ def test_two_worker_processes_on_one_journal_file_add_up(tmp_path, log_files):
     total = finished(storage, "shared")
     assert a["trials"]["this_run"] > 0 and b["trials"]["this_run"] > 0
     assert 1 + a["trials"]["this_run"] + b["trials"]["this_run"] == len(total)
-    assert 200 <= len(total) <= 200 + 2                    # running trials are finished, never dropped
+    assert 400 <= len(total) <= 400 + 2                    # running trials are finished, never dropped
 
 
 # ---- PostgreSQL -----------------------------------------------------------------------------
