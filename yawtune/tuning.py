@@ -823,6 +823,8 @@ class OptimiseSetup:
     build: Callable[[], list[TuningLog]] | None = None
 
 
+_MARGIN = 64          # trials: always count the finished ones this close to the target
+_CHECK_EVERY = 0.5    # s: and at least this often
 _INHERITED_EVALUATOR: Evaluator | None = None  # set in the parent right before forking
 
 
@@ -851,11 +853,22 @@ def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials
     study = optuna.load_study(study_name=setup.study_name, storage=storage,
                               sampler=make_sampler(setup.sampler, seed, evaluator.n_objectives))
 
+    last_check = [time.monotonic()]
+
     def callback(study, trial):
         on_trial(trial)
         if parent_pid is not None and os.getppid() != parent_pid:
             study.stop()
             return
+        # Count the study's finished trials (all workers, all machines) — a storage round
+        # trip, so skipped while it cannot matter: the trial's number counts every trial
+        # of the study at its start, and one that took less than _CHECK_EVERY s cannot have
+        # seen _MARGIN others finish meanwhile. Near the target, or after a slow trial,
+        # always count.
+        now = time.monotonic()
+        if trial.number + 1 + _MARGIN < setup.target and now - last_check[0] < _CHECK_EVERY:
+            return
+        last_check[0] = now
         done = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
         if done >= setup.target:
             study.stop()
