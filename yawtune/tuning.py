@@ -37,6 +37,8 @@ Decisions (SPEC §9 leaves them open; each is documented where it is made):
 - ``lag`` is measured, not assumed: the least-squares time shift τ (s) of the heading
   behind the reference during turns, τ = −Σ e·ω / Σ ω² pooled over the training logs
   (e the scored heading error, ω the reference's yaw rate); the objective is |τ|.
+- A new study starts with the four thesis presets as its first trials (enqueued), so it
+  never ends worse than the best of them on its training logs.
 - The thesis presets in the result table keep their thresholds and ``mean_size`` and
   take the study's fixed settings (``period``, ``tilt``, ``alpha_max`` …), so the table
   compares threshold sets and nothing else.
@@ -601,7 +603,11 @@ def score_sets(sets: list[FilterParams], logs: list[TuningLog], filter_name: str
         if second is not None:
             for split in by_split:
                 sub = [tl for tl in logs if tl.split == split]
-                entry.setdefault("second_by_split", {})[split] = Evaluator(sub, filter_name, objective, second).values(p)[1]
+                try:
+                    value = Evaluator(sub, filter_name, objective, second).values(p)[1]
+                except YawtuneError:  # e.g. no turns in a held-out split: no lag to measure
+                    value = None
+                entry.setdefault("second_by_split", {})[split] = value
         out.append(entry)
     return out
 
