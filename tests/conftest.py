@@ -1,4 +1,5 @@
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -17,3 +18,22 @@ def broad_dir():
 
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+@pytest.fixture
+def run(capsys, monkeypatch):
+    """run("replay", "x.csv", …) -> (exit status, stdout, stderr), through cli.main()."""
+    from yawtune import cli
+
+    def _run(*args):
+        monkeypatch.setattr(sys, "argv", ["yawtune", *map(str, args)])
+        capsys.readouterr()
+        code = 0
+        try:
+            cli.main()
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return _run

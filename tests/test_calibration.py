@@ -1,5 +1,4 @@
 import numpy as np
-import pytest
 
 from yawtune.calibration import Calibration, gyro_bias, half_range_minmax, hard_iron_minmax
 from yawtune.tilt import body_field
@@ -67,7 +66,6 @@ def test_ellipsoid_fit_recovers_hard_and_soft_iron():
 
 def test_ellipsoid_fit_refuses_a_log_without_rotation():
     from yawtune.calibration import calibrate
-    from yawtune.errors import YawtuneError
 
     mag = np.tile([0.2, 0.0, 0.44], (500, 1)) + np.random.default_rng(0).normal(0, 0.001, (500, 3))
     res = calibrate(mag)

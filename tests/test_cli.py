@@ -25,7 +25,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from yawtune import cli
 from yawtune.io import load_log
 from yawtune.io.columns import describe
 from yawtune.replay import replay as run_replay
@@ -39,24 +38,6 @@ SCORES = ("drift", "drift_rate", "rmse", "max_abs", "rmse_abs")
 def snapshot(directory: Path) -> dict[str, str]:
     return {str(p.relative_to(directory)): hashlib.sha256(p.read_bytes()).hexdigest()
             for p in sorted(directory.rglob("*")) if p.is_file()}
-
-
-@pytest.fixture
-def run(capsys, monkeypatch):
-    """run("replay", "x.csv", …) -> (exit status, stdout, stderr), through cli.main()."""
-
-    def _run(*args: str | Path):
-        monkeypatch.setattr(sys, "argv", ["yawtune", *map(str, args)])
-        capsys.readouterr()
-        code = 0
-        try:
-            cli.main()
-        except SystemExit as exc:
-            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-        out, err = capsys.readouterr()
-        return code, out, err
-
-    return _run
 
 
 def run_process(*args: str | Path, cwd: Path = REPO):
@@ -236,7 +217,7 @@ BAD_SIDE_FILES = [
     ("mapping is binary", "--mapping", "map.toml", PNG, r"the mapping file does not parse as TOML"),
     ("mapping is a directory", "--mapping", "", None, r"is a directory, not a mapping file"),
     ("mapping missing", "--mapping", "none.toml", None, r"no such mapping file"),
-    ("params do not parse", "--params", "p.toml", b"th_gyro = = 1\n", r"not valid TOML"),
+    ("params do not parse", "--params", "p.toml", b"th_gyro = = 1\n", r"the parameter file does not parse as TOML"),
     ("params unknown name", "--params", "p.toml", b"[filter]\nth_foo = 1\n", r"unknown parameter 'th_foo'"),
     ("params out of range", "--params", "p.toml", b"[filter]\nmean_size = 0\n",
      r"p\.toml: parameter mean_size = 0 is out of range"),

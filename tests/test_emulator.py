@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import functools
 import math
-import sys
 
 import numpy as np
 import pytest
 
-from yawtune import cli
 from yawtune.calibration import Calibration
 from yawtune.errors import YawtuneError
 from yawtune.filters.params import FilterParams
@@ -25,7 +23,7 @@ from yawtune.log import COLUMNS, MODE_FAILED, MODE_NOT_READY, MODE_PASSED
 from yawtune.tilt import tilt_compensated_heading, wrap
 from yawtune.emulator import SCENARIOS, emulate, list_scenarios, write_log
 from yawtune.emulator import scenarios as S
-from yawtune.emulator.fields import (MU0, PLIERS, SMALL_MAGNET_MOMENT, WUERZBURG_2014, dipole_field,
+from yawtune.emulator.fields import (MU0, PLIERS, WUERZBURG_2014, dipole_field,
                                      external_field)
 from yawtune.emulator.sensors import LSM303DLHC_MAG, mag_reading
 from yawtune.emulator.vehicle import QUAD_TEST
@@ -420,22 +418,6 @@ def test_unknown_scenario_and_bad_seed():
 
 
 # ---- CLI --------------------------------------------------------------------------------
-@pytest.fixture
-def run(capsys, monkeypatch):
-    def _run(*args):
-        monkeypatch.setattr(sys, "argv", ["yawtune", *map(str, args)])
-        capsys.readouterr()
-        code = 0
-        try:
-            cli.main()
-        except SystemExit as exc:
-            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-        out, err = capsys.readouterr()
-        return code, out, err
-
-    return _run
-
-
 def test_cli_scenarios(run):
     import json
 

@@ -7,13 +7,12 @@ half-range of an axis (a scale), not its offset. The hard-iron offset is
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .errors import YawtuneError
+from .errors import YawtuneError, read_toml
 
 BIAS_SAMPLES = 2000  # firmware: gyro bias from 2000 samples at rest (§2.5.2)
 
@@ -79,14 +78,7 @@ class Calibration:
     @classmethod
     def from_toml(cls, path: str | Path) -> "Calibration":
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise YawtuneError(f"{path}: no such calibration file") from None
-        except (IsADirectoryError, PermissionError) as exc:
-            raise YawtuneError(f"{path}: cannot read the calibration file ({exc.strerror})") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise YawtuneError(f"{path}: not valid TOML ({exc})") from None
+        data = read_toml(path, "calibration")
         table = data.get("calibration", data)
         if not isinstance(table, dict):
             raise YawtuneError(f"{path}: expected a [calibration] table")

@@ -8,3 +8,22 @@ with status 2; anything else that escapes is a bug and keeps its traceback.
 
 class YawtuneError(Exception):
     """Bad input: a file, an option or a parameter. The message is shown as is."""
+
+
+def read_toml(path, what: str) -> dict:
+    """Parse a TOML file that the user named, as a ``what`` file ("parameter",
+    "mapping", "calibration"); every way it can fail is a one-line YawtuneError."""
+    import tomllib
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise YawtuneError(f"{path}: no such {what} file") from None
+    except IsADirectoryError:
+        raise YawtuneError(f"{path}: is a directory, not a {what} file") from None
+    except PermissionError:
+        raise YawtuneError(f"{path}: cannot read the {what} file (permission denied)") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise YawtuneError(f"{path}: the {what} file does not parse as TOML ({exc})") from None

@@ -248,7 +248,7 @@ def _build_static_magnet(t, rng, psi0):
         t_arrive = t0 + rng.uniform(-3.0, 3.0)
         hold = rng.uniform(2.0, 4.0)
         s.magnets.append(_magnet_visit(rng, t_arrive, t_arrive + hold, label=f"magnet {k + 1}"))
-        s.events.append((f"magnet in/out at 5 cm", t_arrive - 1.2, t_arrive + hold + 1.2))
+        s.events.append(("magnet in/out at 5 cm", t_arrive - 1.2, t_arrive + hold + 1.2))
     s.magnets.append(_magnet_visit(rng, 240.0, 260.0, label="magnet held 20 s"))
     s.events.append(("magnet held at 5 cm", 238.8, 261.2))
     return s

@@ -8,12 +8,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from ..errors import YawtuneError
+from ..errors import YawtuneError, read_toml
 
 TILT_MODES = ("corrected", "thesis", "off")
 HEADING_MODES = ("relative", "absolute")
@@ -128,16 +127,7 @@ class FilterParams:
     @classmethod
     def from_toml(cls, path: str | Path) -> "FilterParams":
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise YawtuneError(f"{path}: no such parameter file") from None
-        except IsADirectoryError:
-            raise YawtuneError(f"{path}: is a directory, not a parameter file") from None
-        except PermissionError:
-            raise YawtuneError(f"{path}: cannot read the parameter file (permission denied)") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise YawtuneError(f"{path}: not valid TOML ({exc})") from None
+        data = read_toml(path, "parameter")
         table = data.get("filter", data)
         if not isinstance(table, dict):
             raise YawtuneError(f"{path}: expected a [filter] table of parameters")

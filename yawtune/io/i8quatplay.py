@@ -21,7 +21,6 @@ import itertools
 import json
 import math
 import re
-import tomllib
 import unicodedata
 import warnings
 from dataclasses import dataclass, field
@@ -33,7 +32,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.csv as pa_csv
 
-from ..errors import YawtuneError
+from ..errors import YawtuneError, read_toml
 from ..log import COLUMNS, Log
 from .units import unit_factor
 
@@ -152,16 +151,7 @@ def load_mapping(path: str | Path) -> Mapping:
         "Temp" = "ignore"                             # drop a column
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise YawtuneError(f"{path}: no such mapping file") from None
-    except IsADirectoryError:
-        raise YawtuneError(f"{path}: is a directory, not a mapping file") from None
-    except PermissionError:
-        raise YawtuneError(f"{path}: cannot read the mapping file (permission denied)") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise YawtuneError(f"{path}: the mapping file does not parse as TOML ({exc})") from None
+    data = read_toml(path, "mapping")
     m = Mapping()
     opts = data.get("options", {})
     if not isinstance(opts, dict):
