@@ -61,8 +61,8 @@ def version_callback(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: Annotated[Optional[bool], typer.Option("--version", callback=version_callback, is_eager=True,
-                                                    help="Show the version and exit.")] = None,
+    version: Annotated[bool, typer.Option("--version", callback=version_callback, is_eager=True,
+                                          help="Show the version and exit.")] = False,
 ) -> None:
     """Replay, score, tune and emulate the AQopter18 magnetic yaw-drift compensation filter."""
 
@@ -165,25 +165,25 @@ def _load(path: Path, mapping: Optional[Path], rate: Optional[float], fix_gaps: 
     return load_log(path, mapping=mapping, rate=rate, fix_gaps=fix_gaps)
 
 
-LogArg = Annotated[Path, typer.Argument(help="Log file: I8QuatPlay CSV export or BROAD .hdf5.", show_default=False)]
-MappingOpt = Annotated[Optional[Path], typer.Option("--mapping", help="Column-mapping TOML for other export layouts.")]
-RateOpt = Annotated[Optional[float], typer.Option("--rate", help="Sample rate in Hz, for files without a time column.")]
+LogArg = Annotated[Path, typer.Argument(metavar="LOG", help="Log file: I8QuatPlay CSV export or BROAD .hdf5.", show_default=False)]
+MappingOpt = Annotated[Optional[Path], typer.Option("--mapping", metavar="FILE", help="Column-mapping TOML for other export layouts.")]
+RateOpt = Annotated[Optional[float], typer.Option("--rate", metavar="HZ", help="Sample rate in Hz, for files without a time column.")]
 FixGapsOpt = Annotated[bool, typer.Option("--fix-gaps", help="Interpolate short gaps of empty/NaN cells (≤ 10 samples).")]
 
 
 @app.command()
 def replay(
     log_path: LogArg,
-    filter: Annotated[Optional[list[str]], typer.Option("--filter", "-f", help="Filter to run (repeatable): gyro, concept1, reject, thesis. Default: all four.")] = None,
-    preset: Annotated[Optional[list[str]], typer.Option("--preset", "-p", help="Thesis preset tab3…tab6 (repeatable, compared side by side).")] = None,
-    params: Annotated[Optional[list[Path]], typer.Option("--params", help="Parameter TOML (repeatable).")] = None,
-    set_: Annotated[Optional[list[str]], typer.Option("--set", help="Override a parameter: name=value (repeatable, applies to every set).")] = None,
-    reference: Annotated[str, typer.Option("--reference", "-r", help="auto, truth, mag or checkpoint.")] = "auto",
-    clean: Annotated[Optional[str], typer.Option("--clean", help="Windows known to be undisturbed, e.g. 0:120,200:300 (s).")] = None,
-    checkpoint: Annotated[Optional[list[str]], typer.Option("--checkpoint", help="Known heading change TIME:DEG, e.g. 245:0 (repeatable).")] = None,
-    calibration: Annotated[Optional[Path], typer.Option("--calibration", help="Calibration TOML (from `yawtune calibrate`).")] = None,
-    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Write per-sample results (.csv or .parquet).")] = None,
-    plot: Annotated[Optional[Path], typer.Option("--plot", help="Write a figure (.png/.pdf/.svg).")] = None,
+    filter: Annotated[Optional[list[str]], typer.Option("--filter", "-f", metavar="NAME", help="Filter to run (repeatable): gyro, concept1, reject, thesis. Default: all four.")] = None,
+    preset: Annotated[Optional[list[str]], typer.Option("--preset", "-p", metavar="NAME", help="Thesis preset tab3…tab6 (repeatable, compared side by side).")] = None,
+    params: Annotated[Optional[list[Path]], typer.Option("--params", metavar="FILE", help="Parameter TOML (repeatable).")] = None,
+    set_: Annotated[Optional[list[str]], typer.Option("--set", metavar="NAME=VALUE", help="Override a parameter: name=value (repeatable, applies to every set).")] = None,
+    reference: Annotated[str, typer.Option("--reference", "-r", metavar="KIND", help="auto, truth, mag or checkpoint.")] = "auto",
+    clean: Annotated[Optional[str], typer.Option("--clean", metavar="WINDOWS", help="Windows known to be undisturbed, e.g. 0:120,200:300 (s).")] = None,
+    checkpoint: Annotated[Optional[list[str]], typer.Option("--checkpoint", metavar="T:DEG", help="Known heading change TIME:DEG, e.g. 245:0 (repeatable).")] = None,
+    calibration: Annotated[Optional[Path], typer.Option("--calibration", metavar="FILE", help="Calibration TOML (from `yawtune calibrate`).")] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", metavar="FILE", help="Write per-sample results (.csv or .parquet).")] = None,
+    plot: Annotated[Optional[Path], typer.Option("--plot", metavar="FILE", help="Write a figure (.png/.pdf/.svg).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")] = False,
     mapping: MappingOpt = None,
     rate: RateOpt = None,
@@ -265,8 +265,8 @@ def _render_replay(result, out, plot) -> None:
 @app.command()
 def calibrate(
     log_path: LogArg,
-    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Write the calibration TOML that `replay --calibration` reads.")] = None,
-    method: Annotated[str, typer.Option("--method", help="Which one goes into the TOML: ellipsoid or minmax.")] = "ellipsoid",
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", metavar="FILE", help="Write the calibration TOML that `replay --calibration` reads.")] = None,
+    method: Annotated[str, typer.Option("--method", metavar="NAME", help="Which one goes into the TOML: ellipsoid or minmax.")] = "ellipsoid",
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     mapping: MappingOpt = None,
     rate: RateOpt = None,
@@ -365,8 +365,8 @@ def optimise(
     train_seeds: Annotated[Optional[str], typer.Option("--train-seeds", help="Suite: training seeds, e.g. 1,2,3.")] = None,
     heldout_seeds: Annotated[Optional[str], typer.Option("--heldout-seeds", help="Suite: held-out seeds, e.g. 101,102.")] = None,
     duration: Annotated[Optional[float], typer.Option("--duration", help="Suite: seconds per emulated log (default: each scenario's own).")] = None,
-    clean: Annotated[Optional[str], typer.Option("--clean", help="Windows known to be undisturbed, for logs without truth, e.g. 0:120,200:300.")] = None,
-    checkpoint: Annotated[Optional[list[str]], typer.Option("--checkpoint", help="Known heading change TIME:DEG for logs without truth (repeatable).")] = None,
+    clean: Annotated[Optional[str], typer.Option("--clean", metavar="WINDOWS", help="Windows known to be undisturbed, for logs without truth, e.g. 0:120,200:300.")] = None,
+    checkpoint: Annotated[Optional[list[str]], typer.Option("--checkpoint", metavar="T:DEG", help="Known heading change TIME:DEG for logs without truth (repeatable).")] = None,
     storage: Annotated[Optional[str], typer.Option("--storage", help="reports/yawtune.db (SQLite, default), a .log/journal:PATH journal file, or a database URL.")] = None,
     study: Annotated[Optional[str], typer.Option("--study", help="Study name; an existing study is resumed.")] = None,
     workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes on the one study.")] = 1,
