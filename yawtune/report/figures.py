@@ -44,9 +44,16 @@ def replay_figure(result):
     for r in result.runs:
         ax.plot(t, r.outputs["yaw"], lw=1.0, label=r.label)
     if ref.values is not None:
-        start = r.outputs["yaw"][0] if ref.kind == "mag" else None
-        base = ref.values - (ref.values[0] - start) if start is not None else ref.values
-        ax.plot(t, base if ref.kind == "mag" else ref.values, "k--", lw=0.8, label=f"reference: {ref.kind}")
+        # drawn in the filters' frame: shifted to the first run's heading at the first
+        # sample both have (a relative heading starts at 0, the reference need not)
+        ok = np.isfinite(ref.values)
+        if ok.any():
+            i0 = int(np.argmax(ok))
+            shown = np.full_like(ref.values, np.nan)
+            shown[ok] = np.unwrap(ref.values[ok], period=360.0)
+            shown -= shown[i0] - result.runs[0].outputs["yaw"][i0]
+            ax.plot(t, shown,
+                    "k--", lw=0.8, label=f"reference: {ref.kind} (aligned at the start)")
     ax.set_ylabel("heading [deg]")
     ax.legend(loc="upper left", fontsize=8, ncol=2)
     ax.set_title(f"{Path(log.source).name}: reference {ref.label}", fontsize=10)
