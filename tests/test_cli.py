@@ -153,8 +153,8 @@ def test_bad_log_file(run, tmp_path, name, content, extra, match):
 
 def test_missing_file(run, tmp_path):
     path = tmp_path / "no_such_log.csv"
-    assert_one_line_error(*run("replay", path), names=path, match=r"no_such_log\.csv: no such file$")
-    assert_one_line_error(*run("columns", path), names=path, match=r"no such file$")
+    assert_one_line_error(*run("replay", path), names=path, match=r"no_such_log\.csv: no such log file$")
+    assert_one_line_error(*run("columns", path), names=path, match=r"no such log file$")
     assert_one_line_error(*run("replay", tmp_path), names=tmp_path, match=r"is a directory, not a log file")
     assert snapshot(tmp_path) == {}
 
@@ -249,7 +249,7 @@ def test_bad_input_at_the_process_boundary(tmp_path):
     assert_one_line_error(*run_process("replay", text), names=text,
                           match=r"line 3, column 'Drehrate_z': 'eins' is not a number")
     assert_one_line_error(*run_process("replay", tmp_path / "missing.csv"), names=tmp_path / "missing.csv",
-                          match="no such file")
+                          match="no such log file")
     good = tmp_path / "good.csv"
     good.write_text(good_csv(), encoding="utf-8")
     before = snapshot(tmp_path)

@@ -474,7 +474,7 @@ def test_bad_input_is_one_line_naming_the_file(tmp_path, content, kw, match):
 
 
 def test_missing_file_and_directory(tmp_path):
-    with pytest.raises(YawtuneError, match=r"none\.csv: no such file$"):
+    with pytest.raises(YawtuneError, match=r"none\.csv: no such log file$"):
         read_i8quatplay(tmp_path / "none.csv")
     with pytest.raises(YawtuneError, match=r"is a directory, not a log file"):
         read_i8quatplay(tmp_path)

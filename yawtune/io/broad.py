@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..errors import YawtuneError
+from ..errors import YawtuneError, reading
 from ..log import Log
 
 G = 9.80665
@@ -56,8 +56,8 @@ def euler_from_matrix(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
 def _open(path: Path):
     import h5py
 
-    if not path.exists():
-        raise YawtuneError(f"{path}: no such file")
+    with reading(path, "log"), open(path, "rb"):
+        pass  # the same one-line errors as every other file a user names
     try:
         return h5py.File(path, "r")
     except OSError as exc:

@@ -32,7 +32,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.csv as pa_csv
 
-from ..errors import YawtuneError, read_toml
+from ..errors import YawtuneError, read_toml, reading
 from ..log import COLUMNS, Log
 from .units import unit_factor
 
@@ -204,15 +204,8 @@ _FRAMING = {"$", "#"}
 
 
 def _read_head(path: Path, nbytes: int = 65536) -> list[str]:
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read(nbytes)
-    except FileNotFoundError:
-        raise YawtuneError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise YawtuneError(f"{path}: is a directory, not a log file") from None
-    except PermissionError:
-        raise YawtuneError(f"{path}: cannot read the file (permission denied)") from None
+    with reading(path, "log"), open(path, "rb") as fh:
+        raw = fh.read(nbytes)
     if not raw.strip():
         raise YawtuneError(f"{path}: the file is empty")
     if b"\x00" in raw:
