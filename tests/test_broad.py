@@ -32,3 +32,10 @@ def test_replay_scores_only_the_movement_phase(broad_dir):
     moving = (log.array("movement") > 0.5) & np.isfinite(log.array("truth_yaw"))
     assert r.reference.kind == "truth"
     assert r.runs[0].scores["scored_samples"] == moving.sum()
+
+
+def test_csv_options_are_refused_for_hdf5(broad_dir):
+    from yawtune.errors import YawtuneError
+
+    with pytest.raises(YawtuneError, match="--rate is for CSV exports"):
+        load_log(broad_dir / f"{TRIALS[0]}.hdf5", rate=100.0)

@@ -15,7 +15,14 @@ def load_log(path: str | Path, *, mapping=None, rate: float | None = None, fix_g
     """
     p = Path(path)
     if p.suffix.lower() in (".hdf5", ".h5"):
+        from ..errors import YawtuneError
         from .broad import read_broad
+
+        # an HDF5 trial carries its own names, units and rate: an option meant for a CSV
+        # would otherwise be ignored without a word
+        for given, option in ((mapping, "--mapping"), (rate, "--rate"), (fix_gaps, "--fix-gaps")):
+            if given:
+                raise YawtuneError(f"{p}: {option} is for CSV exports; a BROAD .hdf5 file needs none")
 
         return read_broad(p)
     from .i8quatplay import read_i8quatplay
