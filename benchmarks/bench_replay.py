@@ -102,12 +102,12 @@ def main() -> None:
     arrays = [gyro[:, 0], gyro[:, 1], gyro[:, 2], mag[:, 0], mag[:, 1], mag[:, 2], acc[:, 0], acc[:, 1], acc[:, 2],
               roll, pitch, np.cumsum(gyro[:, 2]) * 0.01, np.cumsum(gyro[:, 2]) * 0.01, roll + pitch,
               np.zeros(n), np.ones(n), np.cumsum(gyro[:, 2]) * 0.01, pitch, roll]
-    cols.update(dict(zip(names, arrays)))
+    cols.update(dict(zip(names, arrays, strict=True)))
     with tempfile.TemporaryDirectory() as d:
         for dialect in ("de", "en"):
             path = Path(d) / f"hour_{dialect}.csv"
             write_i8quatplay(Log(pd.DataFrame(cols)), path, dialect)
-            sec = best(lambda: read_i8quatplay(path), max(1, args.repeat // 2))
+            sec = best(lambda path=path: read_i8quatplay(path), max(1, args.repeat // 2))
             size = path.stat().st_size / 1e6
             print(f"  import of a 1 h, 20-column CSV ({dialect}, {size:.0f} MB): {sec:.2f} s")
 

@@ -23,15 +23,14 @@ from yawtune.log import COLUMNS, MODE_FAILED, MODE_NOT_READY, MODE_PASSED
 from yawtune.tilt import tilt_compensated_heading, wrap
 from yawtune.emulator import SCENARIOS, emulate, list_scenarios, write_log
 from yawtune.emulator import scenarios as S
-from yawtune.emulator.fields import (MU0, PLIERS, WUERZBURG_2014, dipole_field,
-                                     external_field)
+from yawtune.emulator.fields import MU0, PLIERS, WUERZBURG_2014, dipole_field, external_field
 from yawtune.emulator.sensors import LSM303DLHC_MAG, mag_reading
 from yawtune.emulator.vehicle import QUAD_TEST
 
 SEEDS = (0, 1, 2, 3, 4)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def emu(name: str, seed: int = 0, duration: float | None = None, ideal: bool = False):
     return emulate(name, seed=seed, duration=duration, ideal=ideal)
 
@@ -150,16 +149,16 @@ def test_dipole_field_equals_the_analytic_formula():
     m, r = 0.04, 0.05
     k = MU0 / (4 * math.pi) * 1e4  # gauss per (A·m²/m³)
     axial = dipole_field([0, 0, m], [0, 0, r])[0]
-    assert axial == pytest.approx([0, 0, 2 * k * m / r ** 3], rel=1e-12, abs=1e-15)
+    assert axial == pytest.approx([0, 0, 2 * k * m / r**3], rel=1e-12, abs=1e-15)
     equatorial = dipole_field([0, 0, m], [r, 0, 0])[0]
-    assert equatorial == pytest.approx([0, 0, -k * m / r ** 3], rel=1e-12, abs=1e-15)
-    assert 2 * k * m / r ** 3 == pytest.approx(0.64)  # 0.64 G at 5 cm on the axis
+    assert equatorial == pytest.approx([0, 0, -k * m / r**3], rel=1e-12, abs=1e-15)
+    assert 2 * k * m / r**3 == pytest.approx(0.64)  # 0.64 G at 5 cm on the axis
     rng = np.random.default_rng(7)
     mm = rng.normal(size=(50, 3))
     rr = rng.normal(size=(50, 3)) * 0.1
-    for mi, ri, b in zip(mm, rr, dipole_field(mm, rr)):
+    for mi, ri, b in zip(mm, rr, dipole_field(mm, rr), strict=True):
         d = np.linalg.norm(ri)
-        expect = 1e-7 * (3 * np.dot(mi, ri) * ri / d ** 5 - mi / d ** 3) * 1e4
+        expect = 1e-7 * (3 * np.dot(mi, ri) * ri / d**5 - mi / d**3) * 1e4
         assert b == pytest.approx(expect, rel=1e-10, abs=1e-14)
     # the field falls off with r³
     assert np.linalg.norm(dipole_field([0, 0, m], [0, 0, 2 * r])) == pytest.approx(0.08)
@@ -177,19 +176,23 @@ def test_saturation_reads_minus_4096():
     r = mag_reading(b, LSM303DLHC_MAG)
     assert r[0, 0] * 400 == -4096 and r[0, 2] * 355 == pytest.approx(-4096)
     assert r[0, 1] == 0.1
-    assert r[1, 0] == 4.6 and r[1, 1] == pytest.approx(-4.69, abs=1.3e-3)   # inside ±4.7 G: no overflow
-    assert r[2, 0] * 400 == -4096                                         # either sign overflows to −4096
+    assert r[1, 0] == 4.6 and r[1, 1] == pytest.approx(-4.69, abs=1.3e-3)  # inside ±4.7 G: no overflow
+    assert r[2, 0] * 400 == -4096  # either sign overflows to −4096
     # a magnet at 1.5 cm saturates the sensor through the whole chain fields → reading
-    b_mag = external_field(np.zeros(1), np.zeros((1, 3)), WUERZBURG_2014,
-                           magnets=[S.Magnet(moment=(0.04, 0.0, 0.0), path=lambda t: np.tile([-0.015, 0, 0], (len(t), 1)))])
+    b_mag = external_field(
+        np.zeros(1),
+        np.zeros((1, 3)),
+        WUERZBURG_2014,
+        magnets=[S.Magnet(moment=(0.04, 0.0, 0.0), path=lambda t: np.tile([-0.015, 0, 0], (len(t), 1)))],
+    )
     reading = mag_reading(WUERZBURG_2014.ned + b_mag, LSM303DLHC_MAG)
     assert reading[0, 0] == -4096 / 400
 
 
 def tool_and_magnet(seed):
     rng = np.random.default_rng(seed)
-    tool = S._tool_visit(rng, PLIERS, 16.0, 17.2, distance=0.06)      # as quad_tools places the pliers
-    magnet = S._magnet_visit(rng, 21.0, 22.3)                            # and the magnet at 5 cm
+    tool = S._tool_visit(rng, PLIERS, 16.0, 17.2, distance=0.06)  # as quad_tools places the pliers
+    magnet = S._magnet_visit(rng, 21.0, 22.3)  # and the magnet at 5 cm
     p = np.zeros((1, 3))
     bt = external_field(np.array([16.6]), p, WUERZBURG_2014, tools=[tool])[0]
     bm = external_field(np.array([21.6]), p, WUERZBURG_2014, magnets=[magnet])[0]
@@ -209,11 +212,11 @@ def effect(b):
 def test_magnet_changes_the_field_far_more_than_a_tool_and_a_tool_bends_it(seed):
     bt, bm = tool_and_magnet(seed)
     assert np.linalg.norm(bm) > 8 * np.linalg.norm(bt), (bm, bt)
-    assert np.linalg.norm(bm) > 0.3                # a magnet at 5 cm: comparable to the Earth field
+    assert np.linalg.norm(bm) > 0.3  # a magnet at 5 cm: comparable to the Earth field
     angle, rel, heading = effect(bt)
-    assert angle > rel, (angle, rel)               # direction (rad) changes more than |B| (relative)
-    assert heading > 2 * rel, (heading, rel)       # the heading most of all
-    assert math.degrees(heading) > 2.0             # and visibly
+    assert angle > rel, (angle, rel)  # direction (rad) changes more than |B| (relative)
+    assert heading > 2 * rel, (heading, rel)  # the heading most of all
+    assert math.degrees(heading) > 2.0  # and visibly
 
 
 def test_tool_field_is_induced_by_the_earth_field():
@@ -228,7 +231,7 @@ def test_static_magnet_disturbance_is_labelled():
     log = emu("static_magnet", 0)
     d = log.array("truth_disturbed")
     t = log.t
-    assert d[(t > 245) & (t < 255)].all()              # held at 5 cm from 240 s for 20 s
+    assert d[(t > 245) & (t < 255)].all()  # held at 5 cm from 240 s for 20 s
     assert not d[t < 20].any() and not d[t > 265].any()
     assert 0.05 < d.mean() < 0.3
     assert (log.array("filter_mode") == MODE_FAILED).any()
@@ -248,7 +251,7 @@ def test_quad_tools_timeline():
 def test_corrected_tilt_compensation_returns_the_true_heading(name, seed):
     log = emu(name, seed, ideal=True)
     roll, pitch = log.array("truth_roll"), log.array("truth_pitch")
-    assert max(np.abs(roll).max(), np.abs(pitch).max()) > 5.0    # really tilted
+    assert max(np.abs(roll).max(), np.abs(pitch).max()) > 5.0  # really tilted
     h = tilt_compensated_heading(log.mag(), roll, pitch, "corrected")
     assert np.abs(wrap(h - log.array("truth_yaw"))).max() < 1e-3
     wrong = tilt_compensated_heading(log.mag(), roll, pitch, "thesis")
@@ -327,7 +330,8 @@ def test_calibration_old_versus_current():
     dev = {}
     for which in ("old", "current"):
         out = ThesisFilter(params, Calibration.from_dict(cals[which])).update(
-            log.t, log.gyro(), log.mag(), log.array("roll"), log.array("pitch"))
+            log.t, log.gyro(), log.mag(), log.array("roll"), log.array("pitch")
+        )
         dev[which] = np.abs(wrap(out["mag_angle"] - out["mag_angle"][0] - out["yaw_gyro"])).max()
     assert dev["old"] > 50.0 and dev["current"] < 0.6 * dev["old"], dev
     true_hard = np.asarray(QUAD_TEST.iron.hard)
@@ -352,15 +356,28 @@ def test_same_seed_same_file_other_seed_other_noise(tmp_path):
 def test_shorter_duration_is_a_prefix_of_the_run():
     short, full = emulate("static_magnet", seed=2, duration=60), emu("static_magnet", 2)
     for col in ("truth_yaw", "truth_disturbed"):
-        assert np.array_equal(short.array(col), full.array(col)[:len(short)])
+        assert np.array_equal(short.array(col), full.array(col)[: len(short)])
 
 
 def test_catalogue():
     names = [s.name for s in list_scenarios()]
-    assert set(names) == {"noise_mean_filter", "static", "static_strong_drift", "static_magnet", "rotations",
-                          "rotations_magnet", "quad_unfiltered_control", "quad_static", "quad_tools",
-                          "quad_external_turns", "quad_calibration", "flight_static", "flight", "gyro_drift",
-                          "motor_noise"}
+    assert set(names) == {
+        "noise_mean_filter",
+        "static",
+        "static_strong_drift",
+        "static_magnet",
+        "rotations",
+        "rotations_magnet",
+        "quad_unfiltered_control",
+        "quad_static",
+        "quad_tools",
+        "quad_external_turns",
+        "quad_calibration",
+        "flight_static",
+        "flight",
+        "gyro_drift",
+        "motor_noise",
+    }
     for s in list_scenarios():
         assert s.figure.startswith("Abb.") and s.section.startswith("§") and s.description and s.thesis
         preset = {"§5.2": "tab4", "§5.3": "tab5", "§5.4": "tab6"}.get(s.section[:4])
@@ -384,12 +401,22 @@ def test_sidecar_contract():
     assert m["declination"] == 2.3 and m["seed"] == 0
     src = m["emulator"]["sources"]
     assert all(" — " in v and v.split(" — ", 1)[1] for v in src.values())
-    for key in ("vehicle.gyro.noise_density", "vehicle.mag.gain_xy", "vehicle.mag.noise", "vehicle.gyro.temp_coeff",
-                "vehicle.gyro.vibration_bias", "vehicle.motors.ac_noise_increase", "earth.total", "layout.magnet_moment"):
+    for key in (
+        "vehicle.gyro.noise_density",
+        "vehicle.mag.gain_xy",
+        "vehicle.mag.noise",
+        "vehicle.gyro.temp_coeff",
+        "vehicle.gyro.vibration_bias",
+        "vehicle.motors.ac_noise_increase",
+        "earth.total",
+        "layout.magnet_moment",
+    ):
         assert key in src, key
     assert "thesis §5.3.1" in src["vehicle.gyro.vibration_bias"]
     assert set(log.columns) <= set(COLUMNS)
-    assert {"truth_yaw", "truth_pitch", "truth_roll", "truth_disturbed", "yaw_filtered", "filter_mode"} <= set(log.columns)
+    assert {"truth_yaw", "truth_pitch", "truth_roll", "truth_disturbed", "yaw_filtered", "filter_mode"} <= set(
+        log.columns
+    )
 
 
 def test_readings_are_sensor_digits():
@@ -445,14 +472,17 @@ def test_cli_emulate_writes_a_readable_log(run, tmp_path):
     assert np.array_equal(log.array("yaw_filtered"), ref.array("yaw_filtered"))
 
 
-@pytest.mark.parametrize("args,match", [
-    (("emulate", "nonsense"), "unknown scenario 'nonsense'"),
-    (("emulate", "static", "--duration", "0"), "--duration"),
-    (("emulate", "static", "--dialect", "fr"), "--dialect 'fr'"),
-    (("emulate",), "give a scenario NAME"),
-    (("emulate", "static", "--all", "x"), "--all DIR"),
-    (("emulate", "static", "--seed", "-2"), "seed"),
-])
+@pytest.mark.parametrize(
+    "args,match",
+    [
+        (("emulate", "nonsense"), "unknown scenario 'nonsense'"),
+        (("emulate", "static", "--duration", "0"), "--duration"),
+        (("emulate", "static", "--dialect", "fr"), "--dialect 'fr'"),
+        (("emulate",), "give a scenario NAME"),
+        (("emulate", "static", "--all", "x"), "--all DIR"),
+        (("emulate", "static", "--seed", "-2"), "seed"),
+    ],
+)
 def test_cli_emulate_bad_input(run, tmp_path, monkeypatch, args, match):
     monkeypatch.chdir(tmp_path)
     code, out, err = run(*args)

@@ -34,8 +34,11 @@ def write(tmp_path: Path, name: str, content: str | bytes, encoding: str = "utf-
 
 def snapshot(directory: Path) -> dict[str, str]:
     """Every file below ``directory`` with the SHA-256 of its bytes."""
-    return {str(p.relative_to(directory)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(directory.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(directory)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(directory.rglob("*"))
+        if p.is_file()
+    }
 
 
 def read_untouched(path: Path, **kw) -> Log:
@@ -54,10 +57,14 @@ def bits(a) -> np.ndarray:
 
 # -- dialects and sniffing -----------------------------------------------------------------
 def test_german_decimal_comma_semicolon(tmp_path):
-    p = write(tmp_path, "de.csv", "Zeit;gyro_z;mag_x;mag_y;mag_z\n"
-                                  "0,00;1,5;0,202;-0,001;0,442\n"
-                                  "0,01;-2,25;0,2;1,5e-3;0,44\n"
-                                  "0,02;,5;-,25;-2,5E+2;0\n")
+    p = write(
+        tmp_path,
+        "de.csv",
+        "Zeit;gyro_z;mag_x;mag_y;mag_z\n"
+        "0,00;1,5;0,202;-0,001;0,442\n"
+        "0,01;-2,25;0,2;1,5e-3;0,44\n"
+        "0,02;,5;-,25;-2,5E+2;0\n",
+    )
     log = read_untouched(p)
     assert log.meta["dialect"] == "semicolon-separated, decimal comma"
     assert log.columns == ["t", "gyro_z", "mag_x", "mag_y", "mag_z"]
@@ -92,8 +99,9 @@ def test_english_comma_point(tmp_path):
 
 
 def test_comments_bom_crlf_quotes_trailing_delimiter(tmp_path):
-    text = ("\ufeff# exported by I8QuatPlay\r\n// firmware 1.2\r\n\r\n"
-            '"Zeit";"gyro_z";\r\n"0";"1,5";\r\n"0,01";"2";\r\n\r\n')
+    text = (
+        '\ufeff# exported by I8QuatPlay\r\n// firmware 1.2\r\n\r\n"Zeit";"gyro_z";\r\n"0";"1,5";\r\n"0,01";"2";\r\n\r\n'
+    )
     log = read_untouched(write(tmp_path, "x.csv", text))
     assert log.meta["first_line"] == 5
     assert log.t.tolist() == [0.0, 0.01]
@@ -101,8 +109,9 @@ def test_comments_bom_crlf_quotes_trailing_delimiter(tmp_path):
 
 
 def test_windows_1252_header(tmp_path):
-    p = write(tmp_path, "cp.csv", "Zeit;Drehrate_z [°/s];Magnetfeld_x [µT]\n0;1,5;20,2\n0,01;2;-48,6\n",
-              encoding="cp1252")
+    p = write(
+        tmp_path, "cp.csv", "Zeit;Drehrate_z [°/s];Magnetfeld_x [µT]\n0;1,5;20,2\n0,01;2;-48,6\n", encoding="cp1252"
+    )
     log = read_untouched(p)
     assert log.array("gyro_z").tolist() == [1.5, 2.0]
     assert log.array("mag_x").tolist() == [20.2 * 0.01, -48.6 * 0.01]
@@ -131,9 +140,18 @@ def test_framed_debug_lines_without_header_need_a_mapping(tmp_path):
     # the positions count every field: '$' is #1
     plan = plan_read(p)
     assert [(c.index, c.source, c.how) for c in plan.columns] == [
-        (0, "$", "framing"), (1, "#2", "extra"), (2, "#3", "extra"), (3, "#4", "extra"), (4, "#", "framing")]
-    m = write(tmp_path, "dbg.toml", '[options]\nrate = 50\n[columns]\n"#2" = "gyro_z"\n'
-                                     '"#3" = { name = "mag_x", scale = 0.0025 }\n"#4" = "ignore"\n')
+        (0, "$", "framing"),
+        (1, "#2", "extra"),
+        (2, "#3", "extra"),
+        (3, "#4", "extra"),
+        (4, "#", "framing"),
+    ]
+    m = write(
+        tmp_path,
+        "dbg.toml",
+        '[options]\nrate = 50\n[columns]\n"#2" = "gyro_z"\n'
+        '"#3" = { name = "mag_x", scale = 0.0025 }\n"#4" = "ignore"\n',
+    )
     log = read_untouched(p, mapping=m)
     assert log.columns == ["t", "gyro_z", "mag_x"]
     assert log.t.tolist() == [0.0, 0.02]
@@ -151,20 +169,43 @@ def test_headerless_data_file_with_its_mapping():
 
 
 # -- aliases ---------------------------------------------------------------------------------
-@pytest.mark.parametrize("header, canonical", [
-    ("Zeit", "t"), ("ZEIT", "t"), ("time", "t"), ("Timestamp", "t"), ("Zeitstempel", "t"), ("t", "t"),
-    ("Drehrate_z", "gyro_z"), ("Drehrate Z", "gyro_z"), ("gyroZ", "gyro_z"), ("Gyroscope Z", "gyro_z"),
-    ("GYRO_X", "gyro_x"), ("gyr_y", "gyro_y"),
-    ("Magnetfeld_x", "mag_x"), ("Magnetometer Y", "mag_y"), ("mz", "mag_z"),
-    ("Beschleunigung_z", "acc_z"), ("accel_x", "acc_x"),
-    ("Rollwinkel", "roll"), ("Nickwinkel", "pitch"), ("Nick", "pitch"),
-    ("winkel_z_mag", "mag_angle"), ("Magnetfeldwinkel", "mag_angle"),
-    ("yaw_filter_modi", "filter_mode"), ("Modi", "filter_mode"),
-    ("yaw_filter_mag_trust_value", "trust"), ("Vertrauen", "trust"),
-    ("yaw_unfiltered", "yaw_unfiltered"), ("Gier_ungefiltert", "yaw_unfiltered"),
-    ("YAW_FILTERED", "yaw_filtered"), ("Gierwinkel gefiltert", "yaw_filtered"),
-    ("truth_yaw", "truth_yaw"), ("gt_disturbed", "truth_disturbed"),
-])
+@pytest.mark.parametrize(
+    "header, canonical",
+    [
+        ("Zeit", "t"),
+        ("ZEIT", "t"),
+        ("time", "t"),
+        ("Timestamp", "t"),
+        ("Zeitstempel", "t"),
+        ("t", "t"),
+        ("Drehrate_z", "gyro_z"),
+        ("Drehrate Z", "gyro_z"),
+        ("gyroZ", "gyro_z"),
+        ("Gyroscope Z", "gyro_z"),
+        ("GYRO_X", "gyro_x"),
+        ("gyr_y", "gyro_y"),
+        ("Magnetfeld_x", "mag_x"),
+        ("Magnetometer Y", "mag_y"),
+        ("mz", "mag_z"),
+        ("Beschleunigung_z", "acc_z"),
+        ("accel_x", "acc_x"),
+        ("Rollwinkel", "roll"),
+        ("Nickwinkel", "pitch"),
+        ("Nick", "pitch"),
+        ("winkel_z_mag", "mag_angle"),
+        ("Magnetfeldwinkel", "mag_angle"),
+        ("yaw_filter_modi", "filter_mode"),
+        ("Modi", "filter_mode"),
+        ("yaw_filter_mag_trust_value", "trust"),
+        ("Vertrauen", "trust"),
+        ("yaw_unfiltered", "yaw_unfiltered"),
+        ("Gier_ungefiltert", "yaw_unfiltered"),
+        ("YAW_FILTERED", "yaw_filtered"),
+        ("Gierwinkel gefiltert", "yaw_filtered"),
+        ("truth_yaw", "truth_yaw"),
+        ("gt_disturbed", "truth_disturbed"),
+    ],
+)
 def test_aliases(tmp_path, header, canonical):
     text = f"{header}\n0\n1\n" if canonical == "t" else f"Zeit;{header}\n0;7,5\n1;-2\n"
     if canonical == "t":
@@ -177,9 +218,11 @@ def test_aliases(tmp_path, header, canonical):
 
 
 def test_firmware_state_fields_kept_as_extra_columns(tmp_path):
-    text = ("Zeit;winkel_z_mag;winkel_z_mag_offset;mag_vector_length;yaw_filter_modi;"
-            "yaw_filter_mag_trust_value;MAG_THRESHOLD_VALUE;filter_ready\n"
-            "0;12,5;-3,25;0,486;2;0,4;0,1;1\n0,01;13;-3;0,49;1;0;0,1;0\n")
+    text = (
+        "Zeit;winkel_z_mag;winkel_z_mag_offset;mag_vector_length;yaw_filter_modi;"
+        "yaw_filter_mag_trust_value;MAG_THRESHOLD_VALUE;filter_ready\n"
+        "0;12,5;-3,25;0,486;2;0,4;0,1;1\n0,01;13;-3;0,49;1;0;0,1;0\n"
+    )
     log = read_untouched(write(tmp_path, "fw.csv", text))
     assert log.array("mag_angle").tolist() == [12.5, 13.0]
     assert log.array("filter_mode").tolist() == [2.0, 1.0]
@@ -205,10 +248,12 @@ def test_extra_columns_with_the_same_name_stay_apart(tmp_path):
 
 # -- units in headers --------------------------------------------------------------------------
 def test_units_in_headers_are_converted(tmp_path):
-    text = ("Zeit [ms];gyro_z [rad/s];gyro_x [mdps];gyro_y [°/s];mag_x (uT);mag_y [mG];mag_z [nT];"
-            "acc_x [m/s^2];acc_z [mg];acc_y (g);roll [rad];pitch [deg]\n"
-            "0;1;1000;2,5;48,6;202;44200;9,80665;-1000;0,5;3,141592653589793;10\n"
-            "10;-0,5;-500;0;-20,2;-202;0;-19,6133;500;0;0;-10\n")
+    text = (
+        "Zeit [ms];gyro_z [rad/s];gyro_x [mdps];gyro_y [°/s];mag_x (uT);mag_y [mG];mag_z [nT];"
+        "acc_x [m/s^2];acc_z [mg];acc_y (g);roll [rad];pitch [deg]\n"
+        "0;1;1000;2,5;48,6;202;44200;9,80665;-1000;0,5;3,141592653589793;10\n"
+        "10;-0,5;-500;0;-20,2;-202;0;-19,6133;500;0;0;-10\n"
+    )
     log = read_untouched(write(tmp_path, "u.csv", text))
     d = log.data
     # exactly the file's number times the factor …
@@ -238,11 +283,17 @@ def test_units_in_headers_are_converted(tmp_path):
     assert plan["mag_x (uT)"]["unit"] == "uT" and plan["mag_x (uT)"]["scale"] == 0.01
 
 
-@pytest.mark.parametrize("header, match", [
-    ("gyro_z [furlong/s]", r"column 'gyro_z \[furlong/s\]': unknown unit 'furlong/s' for a rate column; known: .*rad/s"),
-    ("mag_x [deg/s]", r"unknown unit 'deg/s' for a field column; known: .*ut"),
-    ("Zeit [h]", r"unknown unit 'h' for a time column"),
-])
+@pytest.mark.parametrize(
+    "header, match",
+    [
+        (
+            "gyro_z [furlong/s]",
+            r"column 'gyro_z \[furlong/s\]': unknown unit 'furlong/s' for a rate column; known: .*rad/s",
+        ),
+        ("mag_x [deg/s]", r"unknown unit 'deg/s' for a field column; known: .*ut"),
+        ("Zeit [h]", r"unknown unit 'h' for a time column"),
+    ],
+)
 def test_unknown_unit_is_an_error_naming_the_column(tmp_path, header, match):
     p = write(tmp_path, "u.csv", f"{header},t2\n0,1\n")
     with pytest.raises(YawtuneError, match=match) as exc:
@@ -269,9 +320,13 @@ decimal = ","
 
 
 def test_mapping_rename_unit_scale_position_ignore(tmp_path):
-    p = write(tmp_path, "m.csv", "Stamp;W;MX;MY;MZ [counts];Gier;Heading [rad];Temp;Batt\n"
-                                 "0;0,5;80;-4;158;1,5;0,1;21,5;11,1\n"
-                                 "10;-1;81;0;157;2;-3,141592653589793;21,6;11,0\n")
+    p = write(
+        tmp_path,
+        "m.csv",
+        "Stamp;W;MX;MY;MZ [counts];Gier;Heading [rad];Temp;Batt\n"
+        "0;0,5;80;-4;158;1,5;0,1;21,5;11,1\n"
+        "10;-1;81;0;157;2;-3,141592653589793;21,6;11,0\n",
+    )
     m = write(tmp_path, "m.toml", MAPPING)
     log = read_untouched(p, mapping=m)
     assert log.columns == ["t", "gyro_z", "mag_x", "mag_y", "mag_z", "yaw_filtered", "mag_angle", "batt"]
@@ -286,15 +341,26 @@ def test_mapping_rename_unit_scale_position_ignore(tmp_path):
     assert d["mag_angle"].tolist() == [0.1 * RAD, -math.pi * RAD]
     assert d["batt"].tolist() == [11.1, 11.0]
     hows = {c["source"]: c["how"] for c in log.meta["columns"]}
-    assert hows == {"Stamp": "mapping", "W": "mapping", "MX": "mapping (scale)", "MY": "mapping (scale)",
-                    "MZ [counts]": "mapping (scale)", "Gier": "mapping", "Heading [rad]": "mapping",
-                    "Temp": "ignored", "Batt": "extra"}
+    assert hows == {
+        "Stamp": "mapping",
+        "W": "mapping",
+        "MX": "mapping (scale)",
+        "MY": "mapping (scale)",
+        "MZ [counts]": "mapping (scale)",
+        "Gier": "mapping",
+        "Heading [rad]": "mapping",
+        "Temp": "ignored",
+        "Batt": "extra",
+    }
 
 
 def test_mapping_options_header_false_and_rate(tmp_path):
     p = write(tmp_path, "n.csv", "1;2,5\n3;4,5\n5;6,5\n")
-    m = write(tmp_path, "n.toml", '[options]\nheader = false\nrate = 20\n'
-                                   '[columns]\n"#1" = "gyro_z"\n"#2" = { name = "mag_x", unit = "mG" }\n')
+    m = write(
+        tmp_path,
+        "n.toml",
+        '[options]\nheader = false\nrate = 20\n[columns]\n"#1" = "gyro_z"\n"#2" = { name = "mag_x", unit = "mG" }\n',
+    )
     log = read_untouched(p, mapping=m)
     assert log.t.tolist() == [0.0, 0.05, 0.1]
     assert log.array("gyro_z").tolist() == [1.0, 3.0, 5.0]
@@ -303,31 +369,37 @@ def test_mapping_options_header_false_and_rate(tmp_path):
 
 def test_mapping_entries_that_match_nothing_are_reported(tmp_path):
     p = write(tmp_path, "m.csv", "Zeit [s];GyroZ;Temp\n0;1;20\n0,01;2;20\n")
-    m = write(tmp_path, "m.toml", '[columns]\n"GyroZZ" = "gyro_z"\n"#7" = "ignore"\n"Zeit [s]" = "t"\n'
-                                   '"GyroZ" = "gyro_z"\n')
+    m = write(
+        tmp_path, "m.toml", '[columns]\n"GyroZZ" = "gyro_z"\n"#7" = "ignore"\n"Zeit [s]" = "t"\n"GyroZ" = "gyro_z"\n'
+    )
     log = read_untouched(p, mapping=m)
     assert log.array("gyro_z").tolist() == [1.0, 2.0]
-    assert log.meta["warnings"] == ["the mapping's column 'gyrozz' matches no column of the file",
-                                    "the mapping's column '#7' matches no column of the file"]
+    assert log.meta["warnings"] == [
+        "the mapping's column 'gyrozz' matches no column of the file",
+        "the mapping's column '#7' matches no column of the file",
+    ]
     notes = describe(p, mapping=m)["notes"]
     assert "the mapping's column 'gyrozz' matches no column of the file" in notes
 
 
-@pytest.mark.parametrize("text, match", [
-    ("[columns\n\"a\" = \n", r"does not parse as TOML \(.*line 1"),
-    ("[options]\nsep = ';'\n", r"unknown option 'sep' in \[options\]"),
-    ("[options]\ndelimiter = '|'\n", r"delimiter must be ',', ';' or '\\t'"),
-    ("[options]\ndecimal = ':'\n", r"decimal must be '.' or ','"),
-    ("[options]\nheader = 'yes'\n", r"header must be true or false"),
-    ("[options]\nrate = 0\n", r"rate must be a positive number of Hz"),
-    ("[options]\nrate = 'fast'\n", r"rate must be a positive number of Hz"),
-    ("options = 3\n", r"\[options\] must be a table"),
-    ("columns = 3\n", r"\[columns\] must be a table"),
-    ("[columns]\n\"Gz\" = \"gyroz\"\n", r"column 'Gz': 'gyroz' is not a yawtune column; use one of t, gyro_x"),
-    ("[columns]\n\"Gz\" = 3\n", r"column 'Gz': give a name"),
-    ("[columns]\n\"Gz\" = { name = \"gyro_z\", factor = 2 }\n", r"unknown key 'factor' \(name, unit, scale\)"),
-    ("[columns]\n\"Gz\" = { name = \"gyro_z\", scale = \"x\" }\n", r"scale must be a number"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ('[columns\n"a" = \n', r"does not parse as TOML \(.*line 1"),
+        ("[options]\nsep = ';'\n", r"unknown option 'sep' in \[options\]"),
+        ("[options]\ndelimiter = '|'\n", r"delimiter must be ',', ';' or '\\t'"),
+        ("[options]\ndecimal = ':'\n", r"decimal must be '.' or ','"),
+        ("[options]\nheader = 'yes'\n", r"header must be true or false"),
+        ("[options]\nrate = 0\n", r"rate must be a positive number of Hz"),
+        ("[options]\nrate = 'fast'\n", r"rate must be a positive number of Hz"),
+        ("options = 3\n", r"\[options\] must be a table"),
+        ("columns = 3\n", r"\[columns\] must be a table"),
+        ('[columns]\n"Gz" = "gyroz"\n', r"column 'Gz': 'gyroz' is not a yawtune column; use one of t, gyro_x"),
+        ('[columns]\n"Gz" = 3\n', r"column 'Gz': give a name"),
+        ('[columns]\n"Gz" = { name = "gyro_z", factor = 2 }\n', r"unknown key 'factor' \(name, unit, scale\)"),
+        ('[columns]\n"Gz" = { name = "gyro_z", scale = "x" }\n', r"scale must be a number"),
+    ],
+)
 def test_mapping_errors(tmp_path, text, match):
     m = write(tmp_path, "bad.toml", text)
     before = snapshot(tmp_path)
@@ -377,8 +449,11 @@ def _gap_file(tmp_path, gaps: dict[int, str], n: int = 30, name: str = "g.csv") 
 
 def test_nan_and_empty_cells_are_reported_with_lines(tmp_path):
     p = _gap_file(tmp_path, {4: "", 5: "NaN", 6: "nan", 20: ""})
-    with pytest.raises(YawtuneError, match=r"column 'gyro_z' has 4 empty or NaN cell\(s\), at line 6, line 7, "
-                                           r"line 8, …; use --fix-gaps") as exc:
+    with pytest.raises(
+        YawtuneError,
+        match=r"column 'gyro_z' has 4 empty or NaN cell\(s\), at line 6, line 7, "
+        r"line 8, …; use --fix-gaps",
+    ) as exc:
         read_untouched(p)
     assert str(exc.value).startswith(f"{p}: ")
 
@@ -394,11 +469,14 @@ def test_fix_gaps_interpolates_short_gaps_exactly(tmp_path):
     assert ten.array("gyro_z").tolist() == [float(i) for i in range(30)]
 
 
-@pytest.mark.parametrize("gaps, match", [
-    ({i: "" for i in range(5, 16)}, r"column 'gyro_z' has a gap of 11 empty cell\(s\) from line 7"),
-    ({0: "", 1: ""}, r"gap of 2 empty cell\(s\) from line 2"),
-    ({29: ""}, r"gap of 1 empty cell\(s\) from line 31"),
-])
+@pytest.mark.parametrize(
+    "gaps, match",
+    [
+        ({i: "" for i in range(5, 16)}, r"column 'gyro_z' has a gap of 11 empty cell\(s\) from line 7"),
+        ({0: "", 1: ""}, r"gap of 2 empty cell\(s\) from line 2"),
+        ({29: ""}, r"gap of 1 empty cell\(s\) from line 31"),
+    ],
+)
 def test_fix_gaps_refuses_long_and_edge_gaps(tmp_path, gaps, match):
     p = _gap_file(tmp_path, gaps)
     with pytest.raises(YawtuneError, match=match + r" that --fix-gaps cannot fill"):
@@ -426,39 +504,73 @@ def test_time_backwards_repeats_and_jumps(tmp_path):
     with pytest.raises(YawtuneError, match=r"time repeats at line 4 \(t = 0\.01 s after 0\.01 s\)"):
         read_untouched(rep)
     jump = read_untouched(write(tmp_path, "j.csv", "t,gyro_z\n0,1\n0.01,1\n0.02,1\n0.05,1\n0.06,1\n"))
-    assert jump.meta["warnings"] == ["time jumps by more than 1.5× the median step (0.01 s) at 1 place(s), "
-                                     "first at line 5: samples may be missing"]
+    assert jump.meta["warnings"] == [
+        "time jumps by more than 1.5× the median step (0.01 s) at 1 place(s), first at line 5: samples may be missing"
+    ]
 
 
 # -- bad input: every one a one-line YawtuneError naming the file, the file untouched --------------
-PNG = (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\x00\x00\x00\x01\x00\x00\x00\x01\x08\x06\x00\x00\x00\x1f\x15\xc4"
-       b"\x89\x00\x00\x00\rIDATx\x9cc\xf8\x0f\x00\x00\x01\x01\x00\x05\x18\xd8N\x00\x00\x00\x00IEND\xaeB`\x82")
+PNG = (
+    b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\x00\x00\x00\x01\x00\x00\x00\x01\x08\x06\x00\x00\x00\x1f\x15\xc4"
+    b"\x89\x00\x00\x00\rIDATx\x9cc\xf8\x0f\x00\x00\x01\x01\x00\x05\x18\xd8N\x00\x00\x00\x00IEND\xaeB`\x82"
+)
 BAD_INPUTS = [
     ("empty", b"", {}, r"the file is empty"),
     ("blank lines", b"\n \n\t\n", {}, r"the file is empty"),
     ("binary", bytes(range(256)) * 4, {}, r"not a CSV text file \(it contains binary data\)"),
     ("png", PNG, {}, r"not a CSV text file"),
     ("not text", b"t,gyro_z\n0,\x81\x8d\x8f\x90\n" * 3, {}, r"not a CSV text file \(not UTF-8 or Windows-1252"),
-    ("one field per line", b"hello\nworld\nfoo\n", {}, r"not a CSV file \(no ',', ';' or tab separates the fields of line 1\)"),
+    (
+        "one field per line",
+        b"hello\nworld\nfoo\n",
+        {},
+        r"not a CSV file \(no ',', ';' or tab separates the fields of line 1\)",
+    ),
     ("numbers one per line", b"1\n2\n3\n", {}, r"not a CSV file"),
     ("only comments", b"# I8QuatPlay\n// nothing\n", {}, r"no data rows \(only comments or blank lines\)"),
     ("header only", b"t;gyro_z;mag_x\n", {}, r"the file has a header but no data rows"),
-    ("nothing recognised", b"foo,bar\n1,2\n", {}, r"no column is recognised \(found: foo, bar\); map them with --mapping"),
-    ("text in a number column", b"# c\nt;gyro_z;mag_x\n0;1;0,2\n0,01;abc;0,2\n0,02;x;0,2\n", {},
-     r"line 4, column 'gyro_z': 'abc' is not a number \(2 such cell\(s\) in this column\)"),
+    (
+        "nothing recognised",
+        b"foo,bar\n1,2\n",
+        {},
+        r"no column is recognised \(found: foo, bar\); map them with --mapping",
+    ),
+    (
+        "text in a number column",
+        b"# c\nt;gyro_z;mag_x\n0;1;0,2\n0,01;abc;0,2\n0,02;x;0,2\n",
+        {},
+        r"line 4, column 'gyro_z': 'abc' is not a number \(2 such cell\(s\) in this column\)",
+    ),
     ("thousands separator", b"t;gyro_z\n0;1.000,5\n1;2\n", {}, r"line 2, column 'gyro_z': '1.000,5' is not a number"),
-    ("a row too long", b"t,gyro_z,mag_x\n0,1,2\n0.01,1,2,3,4\n", {},
-     r"line 3 has 5 fields, more than the 3 of the header; check the delimiter"),
-    ("one field too many", b"t,gyro_z,mag_x\n0,1,2\n0.01,1,2,3\n", {},
-     r"line 3 has 4 fields, more than the 3 of the header"),
+    (
+        "a row too long",
+        b"t,gyro_z,mag_x\n0,1,2\n0.01,1,2,3,4\n",
+        {},
+        r"line 3 has 5 fields, more than the 3 of the header; check the delimiter",
+    ),
+    (
+        "one field too many",
+        b"t,gyro_z,mag_x\n0,1,2\n0.01,1,2,3\n",
+        {},
+        r"line 3 has 4 fields, more than the 3 of the header",
+    ),
     ("decimal comma in a comma file", b"t,gyro_z\n0,1,5\n0,01,2,5\n", {}, r"more than the 2 of the header"),
     ("unknown unit", b"t [s],gyro_z [furlong/s]\n0,1\n", {}, r"unknown unit 'furlong/s'"),
     ("no time", b"gyro_z\t\tmag_x\n1\t\t2\n", {}, r"no time column; give the sample rate with --rate HZ"),
-    ("nan", b"t,gyro_z\n0,1\n0.01,nan\n0.02,\n", {}, r"column 'gyro_z' has 2 empty or NaN cell\(s\), at line 3, line 4"),
+    (
+        "nan",
+        b"t,gyro_z\n0,1\n0.01,nan\n0.02,\n",
+        {},
+        r"column 'gyro_z' has 2 empty or NaN cell\(s\), at line 3, line 4",
+    ),
     ("backwards", b"t,gyro_z\n0,1\n0.02,1\n0.01,1\n", {}, r"time goes backwards at line 4"),
     ("repeats", b"t,gyro_z\n0,1\n0,1\n", {}, r"time repeats at line 3"),
-    ("long gap", b"t,gyro_z\n0,1\n" + b"".join(b"%d,\n" % i for i in range(1, 13)) + b"13,1\n",
-     {"fix_gaps": True}, r"gap of 12 empty cell\(s\) from line 3 that --fix-gaps cannot fill"),
+    (
+        "long gap",
+        b"t,gyro_z\n0,1\n" + b"".join(b"%d,\n" % i for i in range(1, 13)) + b"13,1\n",
+        {"fix_gaps": True},
+        r"gap of 12 empty cell\(s\) from line 3 that --fix-gaps cannot fill",
+    ),
     ("headerless", b"1,2,3\n4,5,6\n", {}, r"no header row; name the columns by position"),
 ]
 
@@ -490,8 +602,17 @@ def test_broken_sidecar_is_an_error_and_left_alone(tmp_path):
 
 # -- writer: layout --------------------------------------------------------------------------------------
 def _small_log(**meta) -> Log:
-    return log_from_arrays(source="mem", meta=meta, t=[0.0, 0.01], gyro_z=[1.5, -0.25], mag_x=[0.2, 0.1],
-                           mag_angle=[10.0, 11.0], filter_mode=[0, 2], trust=[0.0, 0.2], yaw_filtered=[1.0, 2.0])
+    return log_from_arrays(
+        source="mem",
+        meta=meta,
+        t=[0.0, 0.01],
+        gyro_z=[1.5, -0.25],
+        mag_x=[0.2, 0.1],
+        mag_angle=[10.0, 11.0],
+        filter_mode=[0, 2],
+        trust=[0.0, 0.2],
+        yaw_filtered=[1.0, 2.0],
+    )
 
 
 def test_writer_dialects_layout(tmp_path):
@@ -501,12 +622,14 @@ def test_writer_dialects_layout(tmp_path):
         "Zeit [s];gyro_z [dps];mag_x [G];winkel_z_mag [deg];yaw_filter_modi [-];yaw_filter_mag_trust_value [-];"
         "yaw_filtered [deg]\n"
         "0;1,5;0,2;10;0;0;1\n"
-        "0,01;-0,25;0,1;11;2;0,2;2\n")
+        "0,01;-0,25;0,1;11;2;0,2;2\n"
+    )
     assert en.read_text(encoding="utf-8") == (
         "Zeit [s],gyro_z [dps],mag_x [G],winkel_z_mag [deg],yaw_filter_modi [-],yaw_filter_mag_trust_value [-],"
         "yaw_filtered [deg]\n"
         "0,1.5,0.2,10,0,0,1\n"
-        "0.01,-0.25,0.1,11,2,0.2,2\n")
+        "0.01,-0.25,0.1,11,2,0.2,2\n"
+    )
     assert read_untouched(de).meta["dialect"] == "semicolon-separated, decimal comma"
     assert read_untouched(en).meta["dialect"] == "comma-separated, decimal point"
     assert not (tmp_path / "de.json").exists()  # no metadata, no sidecar
@@ -515,9 +638,32 @@ def test_writer_dialects_layout(tmp_path):
 
 
 # -- writer → reader round trip, bit for bit ----------------------------------------------------------------
-AWKWARD = [0.1 + 0.2, 1e-300, -0.0, 0.0, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308, -1e300,
-           123456789012345.67, 1 / 3, 2.0 ** 53 + 2, 1e22, 1e21, 1e16, 1e-5, 1e-7, -123.456, math.pi, math.e,
-           0.30000000000000004, 9.80665, 4.35e-10, 1e15 + 0.5, -2.0 ** -1074]
+AWKWARD = [
+    0.1 + 0.2,
+    1e-300,
+    -0.0,
+    0.0,
+    5e-324,
+    2.2250738585072014e-308,
+    1.7976931348623157e308,
+    -1e300,
+    123456789012345.67,
+    1 / 3,
+    2.0**53 + 2,
+    1e22,
+    1e21,
+    1e16,
+    1e-5,
+    1e-7,
+    -123.456,
+    math.pi,
+    math.e,
+    0.30000000000000004,
+    9.80665,
+    4.35e-10,
+    1e15 + 0.5,
+    -(2.0**-1074),
+]
 
 
 def _awkward_log(n: int, seed: int) -> Log:
@@ -527,18 +673,21 @@ def _awkward_log(n: int, seed: int) -> Log:
     cols["t"] = t
     for i, c in enumerate(c for c in COLUMNS if c != "t"):
         # random bit patterns (every finite double is fair game), with the awkward values spliced in
-        raw = rng.integers(0, 2 ** 64 - 1, size=n, dtype=np.uint64, endpoint=True).view(np.float64)
+        raw = rng.integers(0, 2**64 - 1, size=n, dtype=np.uint64, endpoint=True).view(np.float64)
         raw[~np.isfinite(raw)] = 1.0
         k = (i * 7) % n
         take = AWKWARD[: max(0, min(len(AWKWARD), n - k))]
-        raw[k:k + len(take)] = take
+        raw[k : k + len(take)] = take
         cols[c] = raw
     df = pd.DataFrame(cols)
     df["temp_board"] = rng.normal(25.0, 3.0, n)
     df["note"] = pd.array([f"v{i}.{i % 7}" for i in range(n)], dtype="string")
-    meta = {"calibration": {"gyro_bias": [0.1 + 0.2, -1e-300, 0.5], "hard_iron": [0.01, -0.02, 0.03]},
-            "firmware_params": {"th_gyro": 0.5, "th_norm": 0.1, "th_diff": 0.2, "mean_size": 100},
-            "scenario": "static_magnet", "seed": 42}
+    meta = {
+        "calibration": {"gyro_bias": [0.1 + 0.2, -1e-300, 0.5], "hard_iron": [0.01, -0.02, 0.03]},
+        "firmware_params": {"th_gyro": 0.5, "th_norm": 0.1, "th_diff": 0.2, "mean_size": 100},
+        "scenario": "static_magnet",
+        "seed": 42,
+    }
     return Log(df, source="awkward", meta=meta)
 
 
@@ -581,10 +730,15 @@ def test_awkward_values_survive_each_dialect(tmp_path):
 
 
 def test_round_trip_of_int_bool_float32_and_text_columns(tmp_path):
-    df = pd.DataFrame({"t": [0.0, 0.01, 0.02], "filter_mode": np.array([0, 1, 2]),
-                       "truth_disturbed": np.array([True, False, True]),
-                       "temp": np.array([0.1, 0.2, 1e-5], dtype=np.float32),
-                       "note": pd.array(["a.b", "c", "d,e"], dtype="string")})
+    df = pd.DataFrame(
+        {
+            "t": [0.0, 0.01, 0.02],
+            "filter_mode": np.array([0, 1, 2]),
+            "truth_disturbed": np.array([True, False, True]),
+            "temp": np.array([0.1, 0.2, 1e-5], dtype=np.float32),
+            "note": pd.array(["a.b", "c", "d,e"], dtype="string"),
+        }
+    )
     log = Log(df, source="mixed")
     for dialect in ("de", "en"):
         if dialect == "en":

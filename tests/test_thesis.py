@@ -13,8 +13,16 @@ import pytest
 
 from yawtune.calibration import Calibration
 from yawtune.filters.params import FilterParams
-from yawtune.filters.thesis import (FAILED_DIFF, FAILED_GYRO, FAILED_NONE, FAILED_NORM, SensorSteps, ThesisFilter,
-                                    filter_steps, sensor_steps)
+from yawtune.filters.thesis import (
+    FAILED_DIFF,
+    FAILED_GYRO,
+    FAILED_NONE,
+    FAILED_NORM,
+    SensorSteps,
+    ThesisFilter,
+    filter_steps,
+    sensor_steps,
+)
 from yawtune.tilt import body_field
 
 TAB4 = FilterParams.preset("tab4")
@@ -23,8 +31,11 @@ TAB4 = FilterParams.preset("tab4")
 def steps(psi, dpsi=None, db=None):
     psi = np.asarray(psi, dtype=float)
     n = len(psi)
-    return SensorSteps(np.zeros(n) if db is None else np.asarray(db, float), psi,
-                       np.zeros(n) if dpsi is None else np.asarray(dpsi, float))
+    return SensorSteps(
+        np.zeros(n) if db is None else np.asarray(db, float),
+        psi,
+        np.zeros(n) if dpsi is None else np.asarray(dpsi, float),
+    )
 
 
 def run(psi, dpsi=None, db=None, **kw):
@@ -48,9 +59,9 @@ def test_pass_branch_exponential_filter():
 @pytest.mark.parametrize(
     "psi1, dpsi1, db1, code",
     [
-        (10.6, 0.6, 0.0, FAILED_GYRO),   # a fast turn: |ΣΔΨ_gyro| = 0.6 ≥ 0.5
-        (10.0, 0.0, 0.2, FAILED_NORM),   # a strong field: Σ|ΔB| = 0.2 ≥ 0.1
-        (11.0, 0.0, 0.0, FAILED_DIFF),   # a ferromagnetic body: |ΔΨ_gm| = 1.0 ≥ 0.2
+        (10.6, 0.6, 0.0, FAILED_GYRO),  # a fast turn: |ΣΔΨ_gyro| = 0.6 ≥ 0.5
+        (10.0, 0.0, 0.2, FAILED_NORM),  # a strong field: Σ|ΔB| = 0.2 ≥ 0.1
+        (11.0, 0.0, 0.0, FAILED_DIFF),  # a ferromagnetic body: |ΔΨ_gm| = 1.0 ≥ 0.2
     ],
 )
 def test_each_criterion_failing_alone(psi1, dpsi1, db1, code):
@@ -72,8 +83,8 @@ def test_not_ready_until_mean_filter_full_and_after_a_failure():
     psi = np.full(n, 30.0)
     psi[5:] = 31.0  # a step at sample 5 fails criterion 3
     o = run(psi, mean_size=3)
-    assert list(o["ready"][:4]) == [False, False, True, True]   # ready from i = N−1 = 2
-    assert o["failed"][5] == FAILED_DIFF                      # ΔΨ_mag = 1/3 ≥ 0.2
+    assert list(o["ready"][:4]) == [False, False, True, True]  # ready from i = N−1 = 2
+    assert o["failed"][5] == FAILED_DIFF  # ΔΨ_mag = 1/3 ≥ 0.2
     # after the failure at 5: samples 6, 7, 8 enter; ready again at 8
     assert list(o["ready"][5:10]) == [True, False, False, True, True]
     # a not-ready period is gyro only and does not restart the wait
@@ -92,7 +103,7 @@ def test_offset_compensates_a_step_in_the_magnetic_angle():
     # absorbs the step, and the heading stays where the gyro says it is
     psi = np.r_[np.full(20, 0.0), np.full(40, 40.0)]
     o = run(psi, mean_size=5)
-    assert o["failed"][20] == FAILED_DIFF          # Ψ_mag jumps to 8 (1 of 5 samples at 40)
+    assert o["failed"][20] == FAILED_DIFF  # Ψ_mag jumps to 8 (1 of 5 samples at 40)
     assert o["offset"][20] == pytest.approx(-8.0)
     # not ready while the mean filter fills (16, 24, 32, 40): the offset follows it
     assert list(np.round(o["offset"][20:26], 9)) == [-8.0, -16.0, -24.0, -32.0, -40.0, -40.0]
@@ -180,8 +191,14 @@ def random_log(n=3000, seed=0):
     return t, gyro, mag, roll, pitch
 
 
-@pytest.mark.parametrize("variant, tilt, heading, hold", list(itertools.product(
-    ["thesis", "reject", "concept1"], ["corrected", "thesis", "off"], ["relative", "absolute"], [False, True])))
+@pytest.mark.parametrize(
+    "variant, tilt, heading, hold",
+    list(
+        itertools.product(
+            ["thesis", "reject", "concept1"], ["corrected", "thesis", "off"], ["relative", "absolute"], [False, True]
+        )
+    ),
+)
 def test_chunked_equals_one_pass(variant, tilt, heading, hold):
     t, gyro, mag, roll, pitch = random_log()
     params = FilterParams(mean_size=37, period=7, tilt=tilt, heading=heading, hold=hold, th_diff=0.5)
@@ -189,7 +206,9 @@ def test_chunked_equals_one_pass(variant, tilt, heading, hold):
     one = ThesisFilter(params, cal, variant).update(t, gyro, mag, roll, pitch)
     f = ThesisFilter(params, cal, variant)
     cuts = [0, 1, 5, 6, 100, 777, 778, 1500, 2999, 3000]
-    parts = [f.update(t[a:b], gyro[a:b], mag[a:b], roll[a:b], pitch[a:b]) for a, b in zip(cuts[:-1], cuts[1:])]
+    parts = [
+        f.update(t[a:b], gyro[a:b], mag[a:b], roll[a:b], pitch[a:b]) for a, b in zip(cuts[:-1], cuts[1:], strict=True)
+    ]
     for name, v in one.items():
         assert np.array_equal(np.concatenate([p[name] for p in parts]), v), name
     # the magnet at 1200–1300 is caught (criterion 2 or 3) by the thesis variants

@@ -169,7 +169,7 @@ def test_two_worker_processes_on_one_journal_file_add_up(tmp_path, log_files):
     procs = [subprocess.Popen([sys.executable, "-m", "yawtune", *map(str, c)], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True, env=env) for c in cmds]
     outs = [p.communicate(timeout=300) for p in procs]
-    for p, (_, err) in zip(procs, outs):
+    for p, (_, err) in zip(procs, outs, strict=True):
         assert p.returncode == 0, err
     a, b = (json.loads(out) for out, _ in outs)
     total = finished(storage, "shared")

@@ -52,7 +52,7 @@ class Calibration:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict, *, source: str = "calibration") -> "Calibration":
+    def from_dict(cls, d: dict, *, source: str = "calibration") -> Calibration:
         unknown = set(d) - {"gyro_bias", "hard_iron", "soft_iron", "method"}
         if unknown:
             raise YawtuneError(f"{source}: unknown calibration entry {sorted(unknown)[0]!r}")
@@ -76,7 +76,7 @@ class Calibration:
         return "\n".join(lines) + "\n"
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> "Calibration":
+    def from_toml(cls, path: str | Path) -> Calibration:
         path = Path(path)
         data = read_toml(path, "calibration")
         table = data.get("calibration", data)

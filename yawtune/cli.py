@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -61,8 +61,9 @@ def version_callback(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: Annotated[bool, typer.Option("--version", callback=version_callback, is_eager=True,
-                                          help="Show the version and exit.")] = False,
+    version: Annotated[
+        bool, typer.Option("--version", callback=version_callback, is_eager=True, help="Show the version and exit.")
+    ] = False,
 ) -> None:
     """Replay, score, tune and emulate the AQopter18 magnetic yaw-drift compensation filter."""
 
@@ -93,19 +94,34 @@ def scenarios(
     table.add_column("what happens")
     table.add_column("thesis reports")
     for s in items:
-        table.add_row(s["name"], f"{s['figure']}\n{s['section']}\n{s['preset']}", f"{s['duration']:g} s",
-                      escape(s["description"]), escape(_thesis_numbers(s["thesis"])))
+        table.add_row(
+            s["name"],
+            f"{s['figure']}\n{s['section']}\n{s['preset']}",
+            f"{s['duration']:g} s",
+            escape(s["description"]),
+            escape(_thesis_numbers(s["thesis"])),
+        )
     console.print(table)
 
 
 @app.command()
 def emulate(
-    name: Annotated[Optional[str], typer.Argument(help="Scenario (see `yawtune scenarios`).", show_default=False)] = None,
+    name: Annotated[str | None, typer.Argument(help="Scenario (see `yawtune scenarios`).", show_default=False)] = None,
     seed: Annotated[int, typer.Option("--seed", help="Random seed: the same seed gives the same file.")] = 0,
-    duration: Annotated[Optional[float], typer.Option("--duration", help="Seconds (default: the scenario's own, as in the thesis).")] = None,
-    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="CSV to write (default: NAME.csv); the JSON sidecar goes beside it.")] = None,
-    dialect: Annotated[str, typer.Option("--dialect", help="de: ';' and decimal comma; en: ',' and decimal point.")] = "de",
-    all_dir: Annotated[Optional[Path], typer.Option("--all", help="Write every scenario into this directory (the short durations of logs/).")] = None,
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="Seconds (default: the scenario's own, as in the thesis).")
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="CSV to write (default: NAME.csv); the JSON sidecar goes beside it."),
+    ] = None,
+    dialect: Annotated[
+        str, typer.Option("--dialect", help="de: ';' and decimal comma; en: ',' and decimal point.")
+    ] = "de",
+    all_dir: Annotated[
+        Path | None,
+        typer.Option("--all", help="Write every scenario into this directory (the short durations of logs/)."),
+    ] = None,
     full: Annotated[bool, typer.Option("--full", help="With --all: each scenario's full thesis duration.")] = False,
 ) -> None:
     """Emulate an experiment of the thesis: an I8QuatPlay CSV with ground truth and a sidecar."""
@@ -116,7 +132,9 @@ def emulate(
         raise YawtuneError(f"--dialect {dialect!r}: choose de (';' and decimal comma) or en (',' and point)")
     if all_dir is not None:
         if name is not None or out is not None or duration is not None:
-            raise YawtuneError("--all DIR writes every scenario with its own duration; give no NAME, --out or --duration")
+            raise YawtuneError(
+                "--all DIR writes every scenario with its own duration; give no NAME, --out or --duration"
+            )
         paths = write_all(all_dir, seed=seed, dialect=dialect, short=not full)
         console.print(f"wrote {len(paths)} logs (CSV + JSON sidecar) to {all_dir}", markup=False, highlight=False)
         return
@@ -130,8 +148,12 @@ def emulate(
         raise YawtuneError(f"--out {out}: is a directory; give a file name such as {out / (name + '.csv')}")
     log = run_emulation(name, seed=seed, duration=duration)
     path = write_log(log, out, dialect=dialect)
-    console.print(f"wrote {path} and {path.with_suffix('.json').name}: {sc.name} ({sc.figure}, {sc.section}), "
-                  f"seed {seed}, {len(log) / log.rate:g} s, {len(log)} samples", markup=False, highlight=False)
+    console.print(
+        f"wrote {path} and {path.with_suffix('.json').name}: {sc.name} ({sc.figure}, {sc.section}), "
+        f"seed {seed}, {len(log) / log.rate:g} s, {len(log)} samples",
+        markup=False,
+        highlight=False,
+    )
 
 
 def _fmt(v, digits: int = 3) -> str:
@@ -155,35 +177,82 @@ def _print_table(table: Table) -> None:
     if natural <= console.width:
         console.print(table)
     else:  # Console.print(width=…) cannot go beyond the console's own width
-        Console(width=natural, file=console.file, color_system=console.color_system,
-                force_terminal=console.is_terminal, no_color=console.no_color).print(table)
+        Console(
+            width=natural,
+            file=console.file,
+            color_system=console.color_system,
+            force_terminal=console.is_terminal,
+            no_color=console.no_color,
+        ).print(table)
 
 
-def _load(path: Path, mapping: Optional[Path], rate: Optional[float], fix_gaps: bool):
+def _load(path: Path, mapping: Path | None, rate: float | None, fix_gaps: bool):
     from .io import load_log
 
     return load_log(path, mapping=mapping, rate=rate, fix_gaps=fix_gaps)
 
 
-LogArg = Annotated[Path, typer.Argument(metavar="LOG", help="Log file: I8QuatPlay CSV export or BROAD .hdf5.", show_default=False)]
-MappingOpt = Annotated[Optional[Path], typer.Option("--mapping", metavar="FILE", help="Column-mapping TOML for other export layouts.")]
-RateOpt = Annotated[Optional[float], typer.Option("--rate", metavar="HZ", help="Sample rate in Hz, for files without a time column.")]
-FixGapsOpt = Annotated[bool, typer.Option("--fix-gaps", help="Interpolate short gaps of empty/NaN cells (≤ 10 samples).")]
+LogArg = Annotated[
+    Path, typer.Argument(metavar="LOG", help="Log file: I8QuatPlay CSV export or BROAD .hdf5.", show_default=False)
+]
+MappingOpt = Annotated[
+    Path | None, typer.Option("--mapping", metavar="FILE", help="Column-mapping TOML for other export layouts.")
+]
+RateOpt = Annotated[
+    float | None, typer.Option("--rate", metavar="HZ", help="Sample rate in Hz, for files without a time column.")
+]
+FixGapsOpt = Annotated[
+    bool, typer.Option("--fix-gaps", help="Interpolate short gaps of empty/NaN cells (≤ 10 samples).")
+]
 
 
 @app.command()
 def replay(
     log_path: LogArg,
-    filter: Annotated[Optional[list[str]], typer.Option("--filter", "-f", metavar="NAME", help="Filter to run (repeatable): gyro, concept1, reject, thesis. Default: all four.")] = None,
-    preset: Annotated[Optional[list[str]], typer.Option("--preset", "-p", metavar="NAME", help="Thesis preset tab3…tab6 (repeatable, compared side by side).")] = None,
-    params: Annotated[Optional[list[Path]], typer.Option("--params", metavar="FILE", help="Parameter TOML (repeatable).")] = None,
-    set_: Annotated[Optional[list[str]], typer.Option("--set", metavar="NAME=VALUE", help="Override a parameter: name=value (repeatable, applies to every set).")] = None,
-    reference: Annotated[str, typer.Option("--reference", "-r", metavar="KIND", help="auto, truth, mag or checkpoint.")] = "auto",
-    clean: Annotated[Optional[str], typer.Option("--clean", metavar="WINDOWS", help="Windows known to be undisturbed, e.g. 0:120,200:300 (s).")] = None,
-    checkpoint: Annotated[Optional[list[str]], typer.Option("--checkpoint", metavar="T:DEG", help="Known heading change TIME:DEG, e.g. 245:0 (repeatable).")] = None,
-    calibration: Annotated[Optional[Path], typer.Option("--calibration", metavar="FILE", help="Calibration TOML (from `yawtune calibrate`).")] = None,
-    out: Annotated[Optional[Path], typer.Option("--out", "-o", metavar="FILE", help="Write per-sample results (.csv or .parquet).")] = None,
-    plot: Annotated[Optional[Path], typer.Option("--plot", metavar="FILE", help="Write a figure (.png/.pdf/.svg).")] = None,
+    filter: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--filter",
+            "-f",
+            metavar="NAME",
+            help="Filter to run (repeatable): gyro, concept1, reject, thesis. Default: all four.",
+        ),
+    ] = None,
+    preset: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--preset", "-p", metavar="NAME", help="Thesis preset tab3…tab6 (repeatable, compared side by side)."
+        ),
+    ] = None,
+    params: Annotated[
+        list[Path] | None, typer.Option("--params", metavar="FILE", help="Parameter TOML (repeatable).")
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set", metavar="NAME=VALUE", help="Override a parameter: name=value (repeatable, applies to every set)."
+        ),
+    ] = None,
+    reference: Annotated[
+        str, typer.Option("--reference", "-r", metavar="KIND", help="auto, truth, mag or checkpoint.")
+    ] = "auto",
+    clean: Annotated[
+        str | None,
+        typer.Option("--clean", metavar="WINDOWS", help="Windows known to be undisturbed, e.g. 0:120,200:300 (s)."),
+    ] = None,
+    checkpoint: Annotated[
+        list[str] | None,
+        typer.Option("--checkpoint", metavar="T:DEG", help="Known heading change TIME:DEG, e.g. 245:0 (repeatable)."),
+    ] = None,
+    calibration: Annotated[
+        Path | None, typer.Option("--calibration", metavar="FILE", help="Calibration TOML (from `yawtune calibrate`).")
+    ] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", metavar="FILE", help="Write per-sample results (.csv or .parquet).")
+    ] = None,
+    plot: Annotated[
+        Path | None, typer.Option("--plot", metavar="FILE", help="Write a figure (.png/.pdf/.svg).")
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")] = False,
     mapping: MappingOpt = None,
     rate: RateOpt = None,
@@ -207,9 +276,15 @@ def replay(
         sets = [default_params(log)]
     sets = [p.with_settings(set_ or []) for p in sets]
     cal = Calibration.from_toml(calibration) if calibration else None
-    result = run_replay(log, filter or DEFAULT_FILTERS, sets,
-                        reference=reference, clean=parse_windows(clean), checkpoints=parse_checkpoints(checkpoint),
-                        calibration=cal)
+    result = run_replay(
+        log,
+        filter or DEFAULT_FILTERS,
+        sets,
+        reference=reference,
+        clean=parse_windows(clean),
+        checkpoints=parse_checkpoints(checkpoint),
+        calibration=cal,
+    )
     if out:
         write_replay(result, out)
     if plot:
@@ -224,12 +299,18 @@ def replay(
 
 def _render_replay(result, out, plot) -> None:
     log = result.log
-    table = Table(title=escape(f"{log.source} — {len(log)} samples, {log.duration:.1f} s, "
-                               f"reference: {result.reference.label}"),
-                  title_justify="left")
+    table = Table(
+        title=escape(f"{log.source} — {len(log)} samples, {log.duration:.1f} s, reference: {result.reference.label}"),
+        title_justify="left",
+    )
     table.add_column("filter")
-    for col, unit in (("drift", "deg"), ("drift_rate", "deg/min"), ("rmse", "deg"), ("max_abs", "deg"),
-                      ("rmse_abs", "deg")):
+    for col, unit in (
+        ("drift", "deg"),
+        ("drift_rate", "deg/min"),
+        ("rmse", "deg"),
+        ("max_abs", "deg"),
+        ("rmse_abs", "deg"),
+    ):
         table.add_column(escape(f"{col}\n[{unit}]"), justify="right")
     detection = any("precision" in r.scores for r in result.runs)
     if detection:
@@ -243,8 +324,12 @@ def _render_replay(result, out, plot) -> None:
         row = [r.label] + [_fmt(s.get(k)) for k in ("drift", "drift_rate", "rmse", "max_abs", "rmse_abs")]
         if detection:
             nr = s.get("not_ready")
-            row += [_fmt(s.get("detections")), _fmt(s.get("precision"), 2), _fmt(s.get("recall"), 2),
-                    "–" if nr is None else f"{100 * nr:.1f} %"]
+            row += [
+                _fmt(s.get("detections")),
+                _fmt(s.get("precision"), 2),
+                _fmt(s.get("recall"), 2),
+                "–" if nr is None else f"{100 * nr:.1f} %",
+            ]
         if onboard:
             md = s.get("max_diff_onboard")
             row.append("–" if md is None else f"{md:.1e}")
@@ -253,9 +338,13 @@ def _render_replay(result, out, plot) -> None:
     for w in log.meta.get("warnings", []):
         err_console.print(f"warning: {w}", markup=False, highlight=False, soft_wrap=True)
     if not result.reference.validated:
-        err_console.print("note: scored against the magnetometer over the whole log; restrict with --clean or "
-                          "--checkpoint where you know the field was undisturbed", markup=False, highlight=False,
-                          soft_wrap=True)
+        err_console.print(
+            "note: scored against the magnetometer over the whole log; restrict with --clean or "
+            "--checkpoint where you know the field was undisturbed",
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
     if out:
         console.print(f"wrote {out}", markup=False, highlight=False, soft_wrap=True)
     if plot:
@@ -265,8 +354,15 @@ def _render_replay(result, out, plot) -> None:
 @app.command()
 def calibrate(
     log_path: LogArg,
-    out: Annotated[Optional[Path], typer.Option("--out", "-o", metavar="FILE", help="Write the calibration TOML that `replay --calibration` reads.")] = None,
-    method: Annotated[str, typer.Option("--method", metavar="NAME", help="Which one goes into the TOML: ellipsoid or minmax.")] = "ellipsoid",
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", "-o", metavar="FILE", help="Write the calibration TOML that `replay --calibration` reads."
+        ),
+    ] = None,
+    method: Annotated[
+        str, typer.Option("--method", metavar="NAME", help="Which one goes into the TOML: ellipsoid or minmax.")
+    ] = "ellipsoid",
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     mapping: MappingOpt = None,
     rate: RateOpt = None,
@@ -286,11 +382,22 @@ def calibrate(
         out.write_text(f"# yawtune calibration from {log_path} ({method})\n" + chosen.to_toml(), encoding="utf-8")
     mm, ell = res["minmax"], res["ellipsoid"]
     if as_json:
-        print_json({"log": str(log_path), "gyro_bias": mm.gyro_bias, "minmax": mm.to_dict(),
-                    "thesis_glg14_half_range": res["half_range"], "ellipsoid": ell.to_dict() if ell else None,
-                    "ellipsoid_error": res.get("ellipsoid_error"),
-                    "spread": {"raw": res["spread_raw"], "minmax": res["spread_minmax"],
-                               "ellipsoid": res.get("spread_ellipsoid")}, "written": str(out) if out else None})
+        print_json(
+            {
+                "log": str(log_path),
+                "gyro_bias": mm.gyro_bias,
+                "minmax": mm.to_dict(),
+                "thesis_glg14_half_range": res["half_range"],
+                "ellipsoid": ell.to_dict() if ell else None,
+                "ellipsoid_error": res.get("ellipsoid_error"),
+                "spread": {
+                    "raw": res["spread_raw"],
+                    "minmax": res["spread_minmax"],
+                    "ellipsoid": res.get("spread_ellipsoid"),
+                },
+                "written": str(out) if out else None,
+            }
+        )
         return
     table = Table(title=escape(f"{log_path}: {len(log)} samples"), title_justify="left")
     table.add_column("")
@@ -331,8 +438,19 @@ def columns(
     for c in ("#", "source", "read as", "unit", "scale", "how"):
         table.add_column(c)
     for c in info["columns"]:
-        table.add_row(*[escape(x) for x in (str(c["index"] + 1), c["source"], c["name"] or "–", c["unit"] or "–",
-                                             f"{c['scale']:g}", c["how"])])
+        table.add_row(
+            *[
+                escape(x)
+                for x in (
+                    str(c["index"] + 1),
+                    c["source"],
+                    c["name"] or "–",
+                    c["unit"] or "–",
+                    f"{c['scale']:g}",
+                    c["how"],
+                )
+            ]
+        )
     _print_table(table)
     for line in info.get("notes", []):
         console.print(line, markup=False, highlight=False, soft_wrap=True)
@@ -341,7 +459,7 @@ def columns(
 # ---- optimise / study (SPEC §9; the work is in yawtune.tuning) ------------------------------
 
 
-def _seeds(text: Optional[str], option: str) -> Optional[list[int]]:
+def _seeds(text: str | None, option: str) -> list[int] | None:
     if text is None:
         return None
     try:
@@ -352,27 +470,77 @@ def _seeds(text: Optional[str], option: str) -> Optional[list[int]]:
 
 @app.command()
 def optimise(
-    logs: Annotated[Optional[list[Path]], typer.Argument(help="Training logs (CSV or .hdf5). Default: the thesis suite.", show_default=False)] = None,
-    suite: Annotated[Optional[str], typer.Option("--suite", help="Emulated suite to tune on: thesis (the default without LOGS).")] = None,
-    trials: Annotated[int, typer.Option("--trials", "-n", help="Finished trials the study should have (a rerun continues; raise it to extend).")] = 100,
-    objective: Annotated[str, typer.Option("--objective", help="rmse, drift (|drift|) or max_abs, mean over the logs.")] = "rmse",
-    second_objective: Annotated[Optional[str], typer.Option("--second-objective", help="not_ready or lag: a second objective, for a Pareto front.")] = None,
-    param: Annotated[Optional[list[str]], typer.Option("--param", help="name=LOW:HIGH to search a range, name=VALUE to fix (repeatable).")] = None,
-    period: Annotated[Optional[int], typer.Option("--period", help="Filter period in samples (fixed; default 10).")] = None,
-    filter_name: Annotated[str, typer.Option("--filter", help="Filter to tune: thesis, reject or concept1.")] = "thesis",
-    holdout: Annotated[Optional[list[str]], typer.Option("--holdout", help="Suite: scenario held out entirely. LOGS: a held-out log file (repeatable).")] = None,
-    scenario: Annotated[Optional[list[str]], typer.Option("--scenario", help="Suite: use only these scenarios (repeatable).")] = None,
-    train_seeds: Annotated[Optional[str], typer.Option("--train-seeds", help="Suite: training seeds, e.g. 1,2,3.")] = None,
-    heldout_seeds: Annotated[Optional[str], typer.Option("--heldout-seeds", help="Suite: held-out seeds, e.g. 101,102.")] = None,
-    duration: Annotated[Optional[float], typer.Option("--duration", help="Suite: seconds per emulated log (default: each scenario's own).")] = None,
-    clean: Annotated[Optional[str], typer.Option("--clean", metavar="WINDOWS", help="Windows known to be undisturbed, for logs without truth, e.g. 0:120,200:300.")] = None,
-    checkpoint: Annotated[Optional[list[str]], typer.Option("--checkpoint", metavar="T:DEG", help="Known heading change TIME:DEG for logs without truth (repeatable).")] = None,
-    storage: Annotated[Optional[str], typer.Option("--storage", help="reports/yawtune.db (SQLite, default), a .log/journal:PATH journal file, or a database URL.")] = None,
-    study: Annotated[Optional[str], typer.Option("--study", help="Study name; an existing study is resumed.")] = None,
+    logs: Annotated[
+        list[Path] | None,
+        typer.Argument(help="Training logs (CSV or .hdf5). Default: the thesis suite.", show_default=False),
+    ] = None,
+    suite: Annotated[
+        str | None, typer.Option("--suite", help="Emulated suite to tune on: thesis (the default without LOGS).")
+    ] = None,
+    trials: Annotated[
+        int,
+        typer.Option(
+            "--trials", "-n", help="Finished trials the study should have (a rerun continues; raise it to extend)."
+        ),
+    ] = 100,
+    objective: Annotated[
+        str, typer.Option("--objective", help="rmse, drift (|drift|) or max_abs, mean over the logs.")
+    ] = "rmse",
+    second_objective: Annotated[
+        str | None, typer.Option("--second-objective", help="not_ready or lag: a second objective, for a Pareto front.")
+    ] = None,
+    param: Annotated[
+        list[str] | None,
+        typer.Option("--param", help="name=LOW:HIGH to search a range, name=VALUE to fix (repeatable)."),
+    ] = None,
+    period: Annotated[
+        int | None, typer.Option("--period", help="Filter period in samples (fixed; default 10).")
+    ] = None,
+    filter_name: Annotated[
+        str, typer.Option("--filter", help="Filter to tune: thesis, reject or concept1.")
+    ] = "thesis",
+    holdout: Annotated[
+        list[str] | None,
+        typer.Option("--holdout", help="Suite: scenario held out entirely. LOGS: a held-out log file (repeatable)."),
+    ] = None,
+    scenario: Annotated[
+        list[str] | None, typer.Option("--scenario", help="Suite: use only these scenarios (repeatable).")
+    ] = None,
+    train_seeds: Annotated[str | None, typer.Option("--train-seeds", help="Suite: training seeds, e.g. 1,2,3.")] = None,
+    heldout_seeds: Annotated[
+        str | None, typer.Option("--heldout-seeds", help="Suite: held-out seeds, e.g. 101,102.")
+    ] = None,
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="Suite: seconds per emulated log (default: each scenario's own).")
+    ] = None,
+    clean: Annotated[
+        str | None,
+        typer.Option(
+            "--clean",
+            metavar="WINDOWS",
+            help="Windows known to be undisturbed, for logs without truth, e.g. 0:120,200:300.",
+        ),
+    ] = None,
+    checkpoint: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--checkpoint", metavar="T:DEG", help="Known heading change TIME:DEG for logs without truth (repeatable)."
+        ),
+    ] = None,
+    storage: Annotated[
+        str | None,
+        typer.Option(
+            "--storage",
+            help="reports/yawtune.db (SQLite, default), a .log/journal:PATH journal file, or a database URL.",
+        ),
+    ] = None,
+    study: Annotated[str | None, typer.Option("--study", help="Study name; an existing study is resumed.")] = None,
     workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes on the one study.")] = 1,
     sampler: Annotated[str, typer.Option("--sampler", help="tpe, gp, cmaes or random.")] = "tpe",
-    seed: Annotated[Optional[int], typer.Option("--seed", help="Sampler seed (worker i uses seed+i).")] = None,
-    out: Annotated[Path, typer.Option("--out", "-o", help="Best parameters as TOML (replay --params reads it).")] = Path("reports/best_params.toml"),
+    seed: Annotated[int | None, typer.Option("--seed", help="Sampler seed (worker i uses seed+i).")] = None,
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Best parameters as TOML (replay --params reads it).")
+    ] = Path("reports/best_params.toml"),
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON summary object.")] = False,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
 ) -> None:
@@ -386,29 +554,56 @@ def optimise(
     if logs and suite:
         fail("give either LOGS or --suite, not both")
     if logs:
-        for opt, v in (("--scenario", scenario), ("--train-seeds", train_seeds), ("--heldout-seeds", heldout_seeds),
-                       ("--duration", duration)):
+        for opt, v in (
+            ("--scenario", scenario),
+            ("--train-seeds", train_seeds),
+            ("--heldout-seeds", heldout_seeds),
+            ("--duration", duration),
+        ):
             if v:
                 fail(f"{opt} belongs to --suite; with LOGS, hold logs out with --holdout FILE")
         train = tuning.file_logs(logs, tuning.SPLIT_TRAIN, clean=windows, checkpoints=checkpoints)
         held = tuning.file_logs(holdout or [], tuning.SPLIT_HELDOUT, clean=windows, checkpoints=checkpoints)
     else:
         suite_def = tuning.get_suite(suite or "thesis").with_changes(
-            scenarios=scenario, train_seeds=_seeds(train_seeds, "--train-seeds"),
-            heldout_seeds=_seeds(heldout_seeds, "--heldout-seeds"), holdout=holdout, duration=duration)
+            scenarios=scenario,
+            train_seeds=_seeds(train_seeds, "--train-seeds"),
+            heldout_seeds=_seeds(heldout_seeds, "--heldout-seeds"),
+            holdout=holdout,
+            duration=duration,
+        )
         if not as_json:
             console.print(suite_def.describe(), markup=False, highlight=False, soft_wrap=True)
         train, held = tuning.suite_logs(suite_def)
     if not as_json:
         console.print(f"search: {space.describe()}", markup=False, highlight=False, soft_wrap=True)
-        console.print(f"storage: {tuning.describe_storage(storage)}; {len(train)} training and {len(held)} "
-                      f"held-out logs; {workers} worker(s), sampler {sampler}", markup=False, highlight=False, soft_wrap=True)
-    summary = tuning.optimise(train, held, trials=trials, space=space, filter_name=filter_name, objective=objective,
-                              second=second_objective, storage=storage, study_name=study, workers=workers,
-                              sampler=sampler, seed=seed, out=out, suite=suite_def,
-                              console=None if (as_json or no_progress) else err_console,
-                              build=tuning.TrainingSource(tuple(map(str, logs or ())), None if logs else suite_def,
-                                                          tuple(windows), tuple(checkpoints)))
+        console.print(
+            f"storage: {tuning.describe_storage(storage)}; {len(train)} training and {len(held)} "
+            f"held-out logs; {workers} worker(s), sampler {sampler}",
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
+    summary = tuning.optimise(
+        train,
+        held,
+        trials=trials,
+        space=space,
+        filter_name=filter_name,
+        objective=objective,
+        second=second_objective,
+        storage=storage,
+        study_name=study,
+        workers=workers,
+        sampler=sampler,
+        seed=seed,
+        out=out,
+        suite=suite_def,
+        console=None if (as_json or no_progress) else err_console,
+        build=tuning.TrainingSource(
+            tuple(map(str, logs or ())), None if logs else suite_def, tuple(windows), tuple(checkpoints)
+        ),
+    )
     if as_json:
         print_json(summary)
     else:
@@ -421,12 +616,22 @@ def _render_optimise(s: dict) -> None:
     unit = s["unit"]
     obj = s["objective"] + (" (|drift|)" if s["objective"] == "drift" else "")
     n = s["trials"]
-    console.print(f"study {s['study']}: {n['finished']} finished trials ({n['this_run']} this run"
-                  + (f", {n['failed']} failed" if n["failed"] else "") + ")", markup=False, highlight=False,
-                  soft_wrap=True)
-    table = Table(title=escape(f"{obj} [{unit}], mean over the logs"), title_justify="left", title_style="bold",
-                  caption="thresholds per filter period: th_gyro deg, th_norm G, th_diff deg; mean_size in samples; "
-                          "gap = held-out − train", caption_justify="left")
+    console.print(
+        f"study {s['study']}: {n['finished']} finished trials ({n['this_run']} this run"
+        + (f", {n['failed']} failed" if n["failed"] else "")
+        + ")",
+        markup=False,
+        highlight=False,
+        soft_wrap=True,
+    )
+    table = Table(
+        title=escape(f"{obj} [{unit}], mean over the logs"),
+        title_justify="left",
+        title_style="bold",
+        caption="thresholds per filter period: th_gyro deg, th_norm G, th_diff deg; mean_size in samples; "
+        "gap = held-out − train",
+        caption_justify="left",
+    )
     table.add_column("set", no_wrap=True)
     for c in ("th_gyro", "th_norm", "th_diff", "mean_size"):
         table.add_column(c, justify="right", no_wrap=True)
@@ -442,8 +647,15 @@ def _render_optimise(s: dict) -> None:
         table.add_column(escape(f"{second} train"), justify="right")
     for r in s["table"]:
         p = r["params"]
-        row = [r["name"], f"{p['th_gyro']:.4g}", f"{p['th_norm']:.4g}", f"{p['th_diff']:.4g}", str(p["mean_size"]),
-               _fmt(r["train"]), _fmt(r["heldout"])]
+        row = [
+            r["name"],
+            f"{p['th_gyro']:.4g}",
+            f"{p['th_norm']:.4g}",
+            f"{p['th_diff']:.4g}",
+            str(p["mean_size"]),
+            _fmt(r["train"]),
+            _fmt(r["heldout"]),
+        ]
         if len(splits) > 1:
             row += [_fmt(r["by_split"].get(k)) for k in splits]
         row.append("–" if r["gap"] is None else f"{r['gap']:+.3f}")
@@ -454,40 +666,70 @@ def _render_optimise(s: dict) -> None:
     g = s.get("heldout_gain")
     if g:
         pct = "" if g["gain_pct"] is None else f" ({g['gain_pct']:+.1f} %)"
-        console.print(f"held-out gain over the best thesis preset ({g['best_preset']}): {g['gain']:+.3f} {unit}{pct}",
-                      markup=False, highlight=False, soft_wrap=True)
+        console.print(
+            f"held-out gain over the best thesis preset ({g['best_preset']}): {g['gain']:+.3f} {unit}{pct}",
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
     imp = s.get("importances")
     if isinstance(imp, dict):
-        console.print("importances: " + ", ".join(f"{k} {v:.2f}" for k, v in imp.items()), markup=False, highlight=False, soft_wrap=True)
+        console.print(
+            "importances: " + ", ".join(f"{k} {v:.2f}" for k, v in imp.items()),
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
     elif imp:
         console.print(f"importances: {imp}", markup=False, highlight=False, soft_wrap=True)
     if s.get("pareto_front"):
-        console.print(f"Pareto front ({s['objective']}, {second}): " + "; ".join(
-            f"#{t['trial']} {t['values'][0]:.3f}/{t['values'][1]:.3g}" for t in s["pareto_front"][:10]),
-            markup=False, highlight=False, soft_wrap=True)
+        console.print(
+            f"Pareto front ({s['objective']}, {second}): "
+            + "; ".join(f"#{t['trial']} {t['values'][0]:.3f}/{t['values'][1]:.3g}" for t in s["pareto_front"][:10]),
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
     if s.get("params_file"):
-        console.print(f"wrote {s['params_file']} (yawtune replay LOG --params {s['params_file']})",
-                      markup=False, highlight=False, soft_wrap=True)
+        console.print(
+            f"wrote {s['params_file']} (yawtune replay LOG --params {s['params_file']})",
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
     if s["trials_per_s"]:
-        console.print(f"{n['this_run']} trials in {s['elapsed_s']:.1f} s ({s['trials_per_s']:.1f} trials/s)",
-                      markup=False, highlight=False, soft_wrap=True)
-    more = f"continue it: yawtune optimise … --study {s['study']} --trials {n['target']}" if s["interrupted"] else \
-        f"extend it: yawtune optimise … --study {s['study']} --trials N (N > {n['finished']})"
-    console.print(f"to {more}"
-                  + ("" if s["storage"] == "reports/yawtune.db" else f" --storage {s['storage']}"),
-                  markup=False, highlight=False, soft_wrap=True)
+        console.print(
+            f"{n['this_run']} trials in {s['elapsed_s']:.1f} s ({s['trials_per_s']:.1f} trials/s)",
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
+    more = (
+        f"continue it: yawtune optimise … --study {s['study']} --trials {n['target']}"
+        if s["interrupted"]
+        else f"extend it: yawtune optimise … --study {s['study']} --trials N (N > {n['finished']})"
+    )
+    console.print(
+        f"to {more}" + ("" if s["storage"] == "reports/yawtune.db" else f" --storage {s['storage']}"),
+        markup=False,
+        highlight=False,
+        soft_wrap=True,
+    )
     if s["interrupted"]:
-        err_console.print("interrupted: finished trials are kept in the study", markup=False, highlight=False, soft_wrap=True)
+        err_console.print(
+            "interrupted: finished trials are kept in the study", markup=False, highlight=False, soft_wrap=True
+        )
 
 
 study_app = typer.Typer(help="Read optimisation studies back (list, show).", no_args_is_help=True)
 app.add_typer(study_app, name="study")
-StorageOpt = Annotated[Optional[str], typer.Option("--storage", help="Study storage (default reports/yawtune.db).")]
+StorageOpt = Annotated[str | None, typer.Option("--storage", help="Study storage (default reports/yawtune.db).")]
 
 
 @study_app.command("list")
-def study_list(storage: StorageOpt = None,
-               as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False) -> None:
+def study_list(
+    storage: StorageOpt = None, as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False
+) -> None:
     """List the studies in a storage."""
     from .tuning import describe_storage, list_studies
 
@@ -508,10 +750,12 @@ def study_list(storage: StorageOpt = None,
 
 
 @study_app.command("show")
-def study_show(name: Annotated[str, typer.Argument(help="Study name.")],
-               storage: StorageOpt = None,
-               top: Annotated[int, typer.Option("--top", help="How many of the best trials to list.")] = 10,
-               as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False) -> None:
+def study_show(
+    name: Annotated[str, typer.Argument(help="Study name.")],
+    storage: StorageOpt = None,
+    top: Annotated[int, typer.Option("--top", help="How many of the best trials to list.")] = 10,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
     """Show one study: configuration, trial counts, best trials, importances."""
     from .tuning import show_study
 
@@ -520,25 +764,43 @@ def study_show(name: Annotated[str, typer.Argument(help="Study name.")],
         print_json(s)
         return
     cfg = s["config"]
-    console.print(f"study {s['study']} in {s['storage']}: " + ", ".join(f"{k} {v}" for k, v in s["counts"].items()),
-                  markup=False, highlight=False, soft_wrap=True)
+    console.print(
+        f"study {s['study']} in {s['storage']}: " + ", ".join(f"{k} {v}" for k, v in s["counts"].items()),
+        markup=False,
+        highlight=False,
+        soft_wrap=True,
+    )
     if cfg:
-        console.print(f"filter {cfg.get('filter')}, objective {cfg.get('objective')}"
-                      + (f" + {cfg['second_objective']}" if cfg.get("second_objective") else "")
-                      + f", {len(cfg.get('train', []))} training logs"
-                      + (f", suite {cfg['suite']['name']}" if cfg.get("suite") else ""), markup=False, highlight=False, soft_wrap=True)
+        console.print(
+            f"filter {cfg.get('filter')}, objective {cfg.get('objective')}"
+            + (f" + {cfg['second_objective']}" if cfg.get("second_objective") else "")
+            + f", {len(cfg.get('train', []))} training logs"
+            + (f", suite {cfg['suite']['name']}" if cfg.get("suite") else ""),
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
     table = Table(title="best trials", title_justify="left")
     names = list(s["top"][0]["params"]) if s["top"] else []
     for c in ["trial", "value(s)"] + names:
         table.add_column(escape(c), justify="right")
     for t in s["top"]:
-        table.add_row(str(t["trial"]), " / ".join(f"{v:.4g}" for v in t["values"]),
-                      *[f"{t['params'][k]:.4g}" if isinstance(t["params"].get(k), float) else str(t["params"].get(k))
-                        for k in names])
+        table.add_row(
+            str(t["trial"]),
+            " / ".join(f"{v:.4g}" for v in t["values"]),
+            *[
+                f"{t['params'][k]:.4g}" if isinstance(t["params"].get(k), float) else str(t["params"].get(k))
+                for k in names
+            ],
+        )
     _print_table(table)
     imp = s["importances"]
-    console.print("importances: " + (", ".join(f"{k} {v:.2f}" for k, v in imp.items()) if isinstance(imp, dict)
-                                     else imp), markup=False, highlight=False, soft_wrap=True)
+    console.print(
+        "importances: " + (", ".join(f"{k} {v:.2f}" for k, v in imp.items()) if isinstance(imp, dict) else imp),
+        markup=False,
+        highlight=False,
+        soft_wrap=True,
+    )
 
 
 def main() -> None:

@@ -186,7 +186,7 @@ class Log:
         cal = self.meta.get("calibration")
         return Calibration.from_dict(cal, source=f"{self.source} sidecar") if cal else Calibration()
 
-    def slice(self, start: int, stop: int) -> "Log":
+    def slice(self, start: int, stop: int) -> Log:
         meta = dict(self.meta)
         if meta.get("first_line") is not None:
             meta["first_line"] = meta["first_line"] + start

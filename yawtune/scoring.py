@@ -123,10 +123,7 @@ def make_reference(t: np.ndarray, *, kind: str, truth_yaw: np.ndarray | None = N
         return Reference("checkpoint", "checkpoints", None, mask, list(checkpoints))
     if kind == "mag":
         values = moving_mean(mag_heading, REFERENCE_MEAN_SIZE)
-        if clean:
-            label = "mag (clean windows)"
-        else:
-            label = "mag (whole log, not validated: rewards copying the magnetometer)"
+        label = "mag (clean windows)" if clean else "mag (whole log, not validated: rewards copying the magnetometer)"
         return Reference("mag", label, values, mask, validated=bool(clean))
     raise YawtuneError(f"--reference {kind!r}: choose auto, truth, mag or checkpoint")
 
@@ -176,7 +173,7 @@ def disturbance_events(disturbed: np.ndarray) -> list[tuple[int, int]]:
     edges = np.diff(np.r_[0, d.astype(np.int8), 0])
     starts = np.flatnonzero(edges == 1)
     ends = np.flatnonzero(edges == -1) - 1
-    return list(zip(starts.tolist(), ends.tolist()))
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
 
 
 def detection_scores(t: np.ndarray, failed: np.ndarray, ready: np.ndarray, disturbed: np.ndarray,

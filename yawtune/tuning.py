@@ -58,7 +58,8 @@ import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 import numpy as np
 from numba import njit
@@ -271,7 +272,7 @@ class SuiteDefinition:
         return "\n".join(lines)
 
     def with_changes(self, *, scenarios=None, train_seeds=None, heldout_seeds=None, holdout=None,
-                     duration=None) -> "SuiteDefinition":
+                     duration=None) -> SuiteDefinition:
         s = self
         if scenarios:
             s = dataclasses.replace(s, scenarios=tuple(scenarios))
@@ -329,7 +330,7 @@ def get_suite(name: str) -> SuiteDefinition:
         raise YawtuneError(f"unknown suite {name!r}: choose {', '.join(SUITES)}") from None
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def emulated_log(scenario: str, seed: int, duration: float | None) -> Log:
     """The emulated log of one scenario and seed, built once per process (cached).
 
@@ -954,7 +955,7 @@ class _Progress:
 
 def _dominates(a: list[float], b: list[float]) -> bool:
     """``a`` is no worse than ``b`` in every objective and better in one (minimising)."""
-    return all(x <= y for x, y in zip(a, b)) and any(x < y for x, y in zip(a, b))
+    return all(x <= y for x, y in zip(a, b, strict=True)) and any(x < y for x, y in zip(a, b, strict=True))
 
 
 def _config_of(space: SearchSpace, filter_name: str, objective: str, second: str | None,

@@ -54,7 +54,7 @@ def _streams(seed: int, name: str) -> dict[str, np.random.Generator]:
     does not reshuffle the others."""
     keys = ("run", "scenario", "gyro", "acc", "mag", "motors", "calibration", "control")
     root = np.random.SeedSequence([int(seed), zlib.crc32(name.encode("utf-8"))])
-    return {k: np.random.default_rng(s) for k, s in zip(keys, root.spawn(len(keys)))}
+    return {k: np.random.default_rng(s) for k, s in zip(keys, root.spawn(len(keys)), strict=True)}
 
 
 def _check_seed(seed) -> int:

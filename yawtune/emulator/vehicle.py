@@ -29,12 +29,24 @@ from scipy.signal import lfilter
 
 from ._params import P
 from .fields import MotorSpec, VehicleIron, minjerk, minjerk_rate
-from .sensors import (GYRO_DECIMALS, L3G4200D, L3G4200D_ON_QUAD, LSM303DLHC_ACC, LSM303DLHC_MAG, MAG_DECIMALS,
-                      MPU6050_ACC, MPU6050_GYRO, AccSpec, GyroSpec, MagSpec, Warmup)
+from .sensors import (
+    GYRO_DECIMALS,
+    L3G4200D,
+    L3G4200D_ON_QUAD,
+    LSM303DLHC_ACC,
+    LSM303DLHC_MAG,
+    MAG_DECIMALS,
+    MPU6050_ACC,
+    MPU6050_GYRO,
+    AccSpec,
+    GyroSpec,
+    MagSpec,
+    Warmup,
+)
 
 _D2R = math.pi / 180.0
 HAND_STIFFNESS = 200.0  # 1/s², assumption: a hand turning the vehicle overpowers its yaw control
-HAND_DAMPING = 30.0     # 1/s, assumption
+HAND_DAMPING = 30.0  # 1/s, assumption
 
 
 # ---- motion profiles ---------------------------------------------------------------------
@@ -81,8 +93,9 @@ class YawControl:
     k_rate: float = P(8.0, "1/s", "assumption: rate loop gain (per unit of inertia)")
     damping: float = P(1.0, "1/s", "assumption: aerodynamic yaw damping")
     max_rate: float = P(60.0, "deg/s", "assumption: commanded yaw rate limit")
-    torque_noise: float = P(4.0, "deg/s²", "assumption: RMS yaw disturbance (prop wash, motor asymmetry) "
-                                           "with the motors on")
+    torque_noise: float = P(
+        4.0, "deg/s²", "assumption: RMS yaw disturbance (prop wash, motor asymmetry) with the motors on"
+    )
     torque_tau: float = P(0.3, "s", "assumption: its correlation time")
     ground_damping: float = P(50.0, "1/s", "assumption: friction holding the yaw with the motors off")
 
@@ -97,8 +110,9 @@ class Vehicle:
     acc: AccSpec
     mag: MagSpec
     iron: VehicleIron
-    acc_offset: tuple[float, float, float] = P((0.0, 0.0, 0.0), "g", "assumption: residual accelerometer "
-                                                                  "offset of this hardware after calibration")
+    acc_offset: tuple[float, float, float] = P(
+        (0.0, 0.0, 0.0), "g", "assumption: residual accelerometer offset of this hardware after calibration"
+    )
     level: tuple[float, float] = P((0.0, 0.0), "deg", "assumption: (roll, pitch) at rest on its support")
     motors: MotorSpec | None = None
     yaw_control: YawControl | None = None
@@ -111,9 +125,10 @@ class Vehicle:
 TEST_BOARD = Vehicle(
     name="test_board",
     description="Atmel EVK1100 with the Pololu MinIMU-9 v2 on the desk (thesis §4.3, Abb. 26–28)",
-    gyro=L3G4200D, acc=LSM303DLHC_ACC, mag=LSM303DLHC_MAG,
-    iron=VehicleIron(hard=(0.035, -0.022, 0.048),
-                     soft=((1.01, 0.004, 0.0), (0.004, 0.99, 0.002), (0.0, 0.002, 1.0))),
+    gyro=L3G4200D,
+    acc=LSM303DLHC_ACC,
+    mag=LSM303DLHC_MAG,
+    iron=VehicleIron(hard=(0.035, -0.022, 0.048), soft=((1.01, 0.004, 0.0), (0.004, 0.99, 0.002), (0.0, 0.002, 1.0))),
     acc_offset=(0.003, -0.002, 0.004),
     level=(0.3, -0.4),
     sensor_height=0.8,
@@ -122,32 +137,39 @@ TEST_BOARD = Vehicle(
 QUAD_TEST = Vehicle(
     name="quad_test",
     description="test quadrocopter on a ball joint (±30° roll/pitch, free yaw), MinIMU-9 v2, firmware on "
-                "the test board (thesis §5.3, Abb. 36)",
-    gyro=L3G4200D_ON_QUAD, acc=LSM303DLHC_ACC, mag=LSM303DLHC_MAG,
+    "the test board (thesis §5.3, Abb. 36)",
+    gyro=L3G4200D_ON_QUAD,
+    acc=LSM303DLHC_ACC,
+    mag=LSM303DLHC_MAG,
     # the board's own offset plus the frame's (motor magnets, screws): the calibration of
     # §5.2 (without the frame) leaves ≈0.16 G horizontally, i.e. heading errors > 50° (Abb. 41)
-    iron=VehicleIron(hard=(0.035 + 0.120, -0.022 - 0.110, 0.048 + 0.060),
-                     soft=((1.04, 0.02, 0.01), (0.02, 0.97, 0.015), (0.01, 0.015, 1.02))),
+    iron=VehicleIron(
+        hard=(0.035 + 0.120, -0.022 - 0.110, 0.048 + 0.060),
+        soft=((1.04, 0.02, 0.01), (0.02, 0.97, 0.015), (0.01, 0.015, 1.02)),
+    ),
     acc_offset=(0.004, 0.003, -0.003),
     level=(0.0, 0.0),
     motors=MotorSpec(),
     yaw_control=YawControl(),
-    wobble=0.4, wobble_tau=1.0,
+    wobble=0.4,
+    wobble_tau=1.0,
     sensor_height=0.9,
 )
 
 FLIGHT_QUAD = Vehicle(
     name="flight_quad",
     description="flight-ready quadrocopter (thesis §5.4, Abb. 43): LSM303DLHC magnetometer, gyro and "
-                "accelerometer of another manufacturer (assumed MPU-6050), telemetry via Bluetooth/WLAN",
-    gyro=MPU6050_GYRO, acc=MPU6050_ACC, mag=LSM303DLHC_MAG,
-    iron=VehicleIron(hard=(-0.060, 0.085, -0.045),
-                     soft=((1.03, -0.015, 0.0), (-0.015, 0.98, 0.01), (0.0, 0.01, 1.01))),
+    "accelerometer of another manufacturer (assumed MPU-6050), telemetry via Bluetooth/WLAN",
+    gyro=MPU6050_GYRO,
+    acc=MPU6050_ACC,
+    mag=LSM303DLHC_MAG,
+    iron=VehicleIron(hard=(-0.060, 0.085, -0.045), soft=((1.03, -0.015, 0.0), (-0.015, 0.98, 0.01), (0.0, 0.01, 1.01))),
     acc_offset=(-0.003, 0.002, 0.003),
     level=(0.6, -0.5),
     motors=MotorSpec(kv=900.0, current_full=12.0, reference_throttle=0.5),
     yaw_control=YawControl(k_heading=1.2, torque_noise=6.0),
-    wobble=0.6, wobble_tau=0.5,
+    wobble=0.6,
+    wobble_tau=0.5,
     sensor_height=0.15,
 )
 
@@ -155,7 +177,7 @@ VEHICLES = {v.name: v for v in (TEST_BOARD, QUAD_TEST, FLIGHT_QUAD)}
 VEHICLE_SOURCES = {
     "test_board.iron": "assumption: LSM303DLHC offset and the board's parts (≈0.06 G)",
     "quad_test.iron": "hard: board + frame, set so that the §5.2 calibration leaves ≈0.16 G horizontally "
-                      "(heading errors > 50°, thesis §5.3.5, Abb. 41); soft: assumption (±4 %)",
+    "(heading errors > 50°, thesis §5.3.5, Abb. 41); soft: assumption (±4 %)",
     "flight_quad.iron": "assumption",
 }
 
@@ -187,13 +209,54 @@ def specific_force_body(roll, pitch, accel_level) -> np.ndarray:
 
 # ---- the compiled physics step -----------------------------------------------------------
 @njit(cache=True)
-def _advance(i0, i1, dt, dynamic, ctrl_on, hand_on, hand_target, hand_rel, psi_start, hand_k, hand_d,
-             k_head, k_rate, damp, max_rate, ground_damp, torque,
-             prescribed, prescribed_rate,
-             roll, pitch, droll, dpitch, roll_m, pitch_m, lag_frac,
-             gyro_err, g_num, g_den, g_full, g_scale, quantise,
-             b_world, soft, hard, b_motor, mag_noise, gains, m_range, m_overflow, m_scale,
-             bias_z, state, out_psi, out_gyro, out_mag):
+def _advance(
+    i0,
+    i1,
+    dt,
+    dynamic,
+    ctrl_on,
+    hand_on,
+    hand_target,
+    hand_rel,
+    psi_start,
+    hand_k,
+    hand_d,
+    k_head,
+    k_rate,
+    damp,
+    max_rate,
+    ground_damp,
+    torque,
+    prescribed,
+    prescribed_rate,
+    roll,
+    pitch,
+    droll,
+    dpitch,
+    roll_m,
+    pitch_m,
+    lag_frac,
+    gyro_err,
+    g_num,
+    g_den,
+    g_full,
+    g_scale,
+    quantise,
+    b_world,
+    soft,
+    hard,
+    b_motor,
+    mag_noise,
+    gains,
+    m_range,
+    m_overflow,
+    m_scale,
+    bias_z,
+    state,
+    out_psi,
+    out_gyro,
+    out_mag,
+):
     psi = state[0]
     rate = state[1]
     psi_hat = state[2]
@@ -246,10 +309,7 @@ def _advance(i0, i1, dt, dynamic, ctrl_on, hand_on, hand_target, hand_rel, psi_s
         for k in range(3):
             v = soft[k, 0] * bx + soft[k, 1] * by + soft[k, 2] * bz + hard[k] + b_motor[i, k] + mag_noise[i, k]
             if quantise:
-                if abs(v) > m_range:
-                    v = m_overflow / gains[k]
-                else:
-                    v = np.rint(v * gains[k]) / gains[k]
+                v = m_overflow / gains[k] if abs(v) > m_range else np.rint(v * gains[k]) / gains[k]
                 v = np.rint(v * m_scale) / m_scale
             out_mag[i, k] = v
         if dynamic == 0:
@@ -292,28 +352,28 @@ class Plant:
 
     dt: float
     dynamic: bool
-    prescribed: np.ndarray          # (n,) deg, true yaw (magnetic)
-    prescribed_rate: np.ndarray     # (n,) deg/s
-    roll: np.ndarray                # (n,) deg, truth
-    pitch: np.ndarray               # (n,) deg, truth
-    droll: np.ndarray               # (n,) deg/s
-    dpitch: np.ndarray              # (n,) deg/s
-    roll_m: np.ndarray              # (n,) deg, truth at the magnetometer's sample instants
-    pitch_m: np.ndarray             # (n,) deg
-    lag_frac: np.ndarray            # (n,) magnetometer sample age / dt
-    gyro_err: np.ndarray            # (n, 3) dps
-    b_world: np.ndarray             # (n, 3) G, Earth + external bodies at the sensor (NED)
-    b_motor: np.ndarray             # (n, 3) G, motor AC + DC (body)
-    mag_noise: np.ndarray           # (n, 3) G
-    ctrl_on: np.ndarray             # (n,) bool, yaw controller active
-    hand_on: np.ndarray             # (n,) bool, a hand holds the vehicle
-    hand_target: np.ndarray         # (n,) deg, the change the hand turns it by
-    hand_relative: bool             # changes from the heading at the grab, else from the start
-    torque: np.ndarray              # (n,) deg/s², yaw disturbance
+    prescribed: np.ndarray  # (n,) deg, true yaw (magnetic)
+    prescribed_rate: np.ndarray  # (n,) deg/s
+    roll: np.ndarray  # (n,) deg, truth
+    pitch: np.ndarray  # (n,) deg, truth
+    droll: np.ndarray  # (n,) deg/s
+    dpitch: np.ndarray  # (n,) deg/s
+    roll_m: np.ndarray  # (n,) deg, truth at the magnetometer's sample instants
+    pitch_m: np.ndarray  # (n,) deg
+    lag_frac: np.ndarray  # (n,) magnetometer sample age / dt
+    gyro_err: np.ndarray  # (n, 3) dps
+    b_world: np.ndarray  # (n, 3) G, Earth + external bodies at the sensor (NED)
+    b_motor: np.ndarray  # (n, 3) G, motor AC + DC (body)
+    mag_noise: np.ndarray  # (n, 3) G
+    ctrl_on: np.ndarray  # (n,) bool, yaw controller active
+    hand_on: np.ndarray  # (n,) bool, a hand holds the vehicle
+    hand_target: np.ndarray  # (n,) deg, the change the hand turns it by
+    hand_relative: bool  # changes from the heading at the grab, else from the start
+    torque: np.ndarray  # (n,) deg/s², yaw disturbance
     vehicle: Vehicle
     quantise: bool = True
     hand_k: float = HAND_STIFFNESS  # 1/s²
-    hand_d: float = HAND_DAMPING    # 1/s
+    hand_d: float = HAND_DAMPING  # 1/s
     state: np.ndarray = field(default_factory=lambda: np.zeros(5))
     out_psi: np.ndarray | None = None
     out_gyro: np.ndarray | None = None
@@ -345,14 +405,54 @@ class Plant:
         c = self._ctrl
         g = self.vehicle.gyro
         m = self.vehicle.mag
-        _advance(i0, i1, self.dt, 1 if self.dynamic else 0, self.ctrl_on, self.hand_on, self.hand_target,
-                 self.hand_relative, float(self.prescribed[0]), self.hand_k, self.hand_d, c.k_heading, c.k_rate, c.damping, c.max_rate, c.ground_damping,
-                 self.torque, self.prescribed, self.prescribed_rate, self.roll, self.pitch, self.droll,
-                 self.dpitch, self.roll_m, self.pitch_m, self.lag_frac, self.gyro_err, float(g.lsb_num),
-                 float(g.lsb_den), self._g_full, 10.0 ** GYRO_DECIMALS, self.quantise, self.b_world, self._soft,
-                 self._hard, self.b_motor, self.mag_noise, self._gains, float(m.range), float(m.overflow),
-                 10.0 ** MAG_DECIMALS, float(bias_z),
-                 self.state, self.out_psi, self.out_gyro, self.out_mag)
+        _advance(
+            i0,
+            i1,
+            self.dt,
+            1 if self.dynamic else 0,
+            self.ctrl_on,
+            self.hand_on,
+            self.hand_target,
+            self.hand_relative,
+            float(self.prescribed[0]),
+            self.hand_k,
+            self.hand_d,
+            c.k_heading,
+            c.k_rate,
+            c.damping,
+            c.max_rate,
+            c.ground_damping,
+            self.torque,
+            self.prescribed,
+            self.prescribed_rate,
+            self.roll,
+            self.pitch,
+            self.droll,
+            self.dpitch,
+            self.roll_m,
+            self.pitch_m,
+            self.lag_frac,
+            self.gyro_err,
+            float(g.lsb_num),
+            float(g.lsb_den),
+            self._g_full,
+            10.0**GYRO_DECIMALS,
+            self.quantise,
+            self.b_world,
+            self._soft,
+            self._hard,
+            self.b_motor,
+            self.mag_noise,
+            self._gains,
+            float(m.range),
+            float(m.overflow),
+            10.0**MAG_DECIMALS,
+            float(bias_z),
+            self.state,
+            self.out_psi,
+            self.out_gyro,
+            self.out_mag,
+        )
 
 
 # ---- the calibration tumble ----------------------------------------------------------------
@@ -374,8 +474,9 @@ def _axis_angle(axis, angle) -> np.ndarray:
     return r
 
 
-def calibration_tumble(rng: np.random.Generator, plane_error: float, seconds_per_axis: float = 20.0,
-                       dt: float = 0.01) -> np.ndarray:
+def calibration_tumble(
+    rng: np.random.Generator, plane_error: float, seconds_per_axis: float = 20.0, dt: float = 0.01
+) -> np.ndarray:
     """Orientations (n, 3, 3) body→NED of the min/max calibration of §2.5.1: each body
     axis in turn is brought parallel to gravity and the sensor is turned a full circle
     about a horizontal axis, so that axis sweeps a vertical plane; by hand that plane's

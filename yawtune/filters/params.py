@@ -68,13 +68,13 @@ class FilterParams:
 
     # -- construction -----------------------------------------------------------------
     @classmethod
-    def preset(cls, name: str) -> "FilterParams":
+    def preset(cls, name: str) -> FilterParams:
         try:
             return PRESETS[name]
         except KeyError:
             raise YawtuneError(f"unknown preset {name!r}: choose one of {', '.join(PRESETS)}") from None
 
-    def replace(self, **changes: Any) -> "FilterParams":
+    def replace(self, **changes: Any) -> FilterParams:
         unknown = set(changes) - set(PARAM_NAMES) - {"name"}
         if unknown:
             raise YawtuneError(
@@ -82,7 +82,7 @@ class FilterParams:
             )
         return dataclasses.replace(self, **{k: _coerce(k, v) for k, v in changes.items()})
 
-    def with_settings(self, settings: list[str]) -> "FilterParams":
+    def with_settings(self, settings: list[str]) -> FilterParams:
         """Apply ``name=value`` strings as given to ``--set``."""
         changes: dict[str, Any] = {}
         out = self
@@ -104,7 +104,7 @@ class FilterParams:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any], *, source: str = "parameters") -> "FilterParams":
+    def from_dict(cls, data: dict[str, Any], *, source: str = "parameters") -> FilterParams:
         unknown = set(data) - set(PARAM_NAMES) - {"name"}
         if unknown:
             raise YawtuneError(
@@ -125,7 +125,7 @@ class FilterParams:
         return "\n".join(lines) + "\n"
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> "FilterParams":
+    def from_toml(cls, path: str | Path) -> FilterParams:
         path = Path(path)
         data = read_toml(path, "parameter")
         table = data.get("filter", data)

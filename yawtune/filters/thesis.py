@@ -192,10 +192,7 @@ def _filter_kernel(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, peri
                 first_done = True
             d_mag = wrap180(psi_mag - psi_mag_prev)
             d_gm = d_mag - sum_dpsi
-            if d_gm == 0.0:
-                alpha = alpha_max
-            else:
-                alpha = min(abs(1.0 / d_gm), alpha_max)
+            alpha = alpha_max if d_gm == 0.0 else min(abs(1.0 / d_gm), alpha_max)
             alpha *= trust
             failed = FAILED_NONE
             if variant == VARIANT_CONCEPT1:

@@ -494,7 +494,7 @@ def _fill_gaps(values: np.ndarray, max_gap: int, source: str, path: Path, first_
     # runs of consecutive NaNs
     starts = idx[np.r_[True, np.diff(idx) > 1]]
     ends = idx[np.r_[np.diff(idx) > 1, True]]
-    for s, e in zip(starts, ends):
+    for s, e in zip(starts, ends, strict=True):
         if e - s + 1 > max_gap or s == 0 or e == len(values) - 1:
             raise YawtuneError(
                 f"{path}: column {source!r} has a gap of {e - s + 1} empty cell(s) from line {first_line + s}"
@@ -548,7 +548,7 @@ def write_i8quatplay(log: Log, path: str | Path, dialect: str = "de", *, sidecar
     table = pa.Table.from_pandas(log.data, preserve_index=False)
     text = any(pa.types.is_string(t) or pa.types.is_large_string(t) for t in table.schema.types)
     arrays = []
-    for name, col in zip(table.column_names, table.columns):
+    for name, col in zip(table.column_names, table.columns, strict=True):
         if pa.types.is_boolean(col.type):
             col = pc.cast(col, pa.int8())
         elif pa.types.is_floating(col.type):

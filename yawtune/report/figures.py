@@ -71,7 +71,7 @@ def replay_figure(result):
             ax.plot(t, e, lw=0.9, label=r.label)
         ax.set_ylabel("error [deg]")
     else:
-        for tc, h in ref.checkpoints:
+        for tc, _h in ref.checkpoints:
             ax.axvline(tc, color="k", lw=0.6)
         for r in result.runs:
             ax.plot(t, wrap(r.outputs["yaw"] - r.outputs["yaw"][0]), lw=0.9, label=r.label)
@@ -83,7 +83,7 @@ def replay_figure(result):
         strips = [("ready", o["ready"]), ("passed", o["passed"])]
         for k, name in ((1, "fail 1 gyro"), (2, "fail 2 |B|"), (3, "fail 3 diff")):
             strips.append((name, o["failed"] == k))
-        for j, (name, v) in enumerate(strips):
+        for j, (_name, v) in enumerate(strips):
             ax.fill_between(t, j, j + 0.8 * np.asarray(v, float), step="post", lw=0)
         ax.set_yticks([j + 0.4 for j in range(len(strips))], [s[0] for s in strips], fontsize=7)
         ax.set_ylim(-0.2, len(strips))
