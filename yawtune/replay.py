@@ -24,26 +24,65 @@ from .scoring import Reference, detection_scores, make_reference, score_heading
 
 class PreparedLog:
     """A log with its calibration resolved and the threshold-independent sensor steps
-    cached per tilt mode, so that many parameter sets replay without recomputing them."""
+    cached per tilt mode, so that many parameter sets replay without recomputing them.
 
-    def __init__(self, log: Log, calibration: Calibration | None = None) -> None:
+    attitude  'auto': the onboard roll/pitch columns when the log has them (the thesis
+              path of SPEC §3/§6, unchanged), else the 6D path when it has an
+              accelerometer, else level; 'vqf6d': the 6D path (SPEC §6.1, see
+              :mod:`yawtune.attitude`) even when roll/pitch were logged; 'onboard': the
+              Euler path with what the log has (roll/pitch columns, else the
+              accelerometer's static tilt, else level).
+    """
+
+    def __init__(self, log: Log, calibration: Calibration | None = None, attitude: str = "auto") -> None:
+        from .attitude import ATTITUDE_CHOICES
+        from .log import ACC
+
+        if attitude not in ATTITUDE_CHOICES:
+            raise YawtuneError(f"--attitude {attitude!r}: choose one of {', '.join(ATTITUDE_CHOICES)}")
         self.log = log
         self.calibration = calibration if calibration is not None else log.calibration()
         self.t = log.t
         self.gyro = log.gyro()
         self.mag = log.mag()
-        self.roll, self.pitch, self.attitude_source = log.attitude()
+        self.acc = log.vector(ACC) if log.has(*ACC) else None
         self.bias = self.calibration.resolved_gyro_bias(self.gyro)
+        if attitude == "vqf6d" and self.acc is None:
+            raise YawtuneError(f"{log.source}: --attitude vqf6d needs accelerometer columns acc_x, acc_y, acc_z")
+        use_6d = attitude == "vqf6d" or (attitude == "auto" and not log.has("roll", "pitch") and self.acc is not None)
+        self.attitude = "vqf6d" if use_6d else "onboard"
+        self.sixd = None
+        if use_6d:
+            from .attitude import sixd_inputs
+
+            self.sixd = sixd_inputs(self.t, self.gyro, self.acc, self.mag, self.bias, self.calibration)
+            self.roll, self.pitch = self.sixd.roll_pitch()
+            self.attitude_source = "VQF 6D (gyro + accelerometer)"
+        else:
+            self.roll, self.pitch, self.attitude_source = log.attitude()
         self._steps: dict[str, SensorSteps] = {}
 
     def __len__(self) -> int:
         return len(self.t)
 
     def steps(self, tilt: str) -> SensorSteps:
+        """The kernel's inputs; on the 6D path the same for every ``tilt`` (it has no tilt formula)."""
+        if self.sixd is not None:
+            return self.sixd.steps
         if tilt not in self._steps:
             self._steps[tilt] = sensor_steps(self.t, self.gyro, self.mag, self.roll, self.pitch,
                                              self.bias, self.calibration, tilt)
         return self._steps[tilt]
+
+    def orientation(self, heading) -> np.ndarray:
+        """Full orientation (n, 4) [w, x, y, z] body → NED from a yaw filter's ``heading``
+        (n,) deg: composed with the 6D orientation on the 6D path, else from the Euler
+        angles (heading, the log's pitch and roll)."""
+        from .attitude import quat_from_euler
+
+        if self.sixd is not None:
+            return self.sixd.compose(heading)
+        return quat_from_euler(heading, self.pitch, self.roll)
 
     def reference(self, kind: str = "auto", clean=None, checkpoints=None) -> Reference:
         truth = self.log.array("truth_yaw") if self.log.has("truth_yaw") else None
@@ -125,7 +164,7 @@ def score_run(prepared: PreparedLog, name: str, params: FilterParams | None, out
 
 def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams | list[FilterParams] | None = None,
            *, reference: str = "auto", clean=None, checkpoints=None,
-           calibration: Calibration | None = None) -> ReplayResult:
+           calibration: Calibration | None = None, attitude: str = "auto") -> ReplayResult:
     """Run ``filters`` over ``log`` with each parameter set and score them.
 
     params       one set or a list (compared side by side); default: the firmware's
@@ -135,8 +174,9 @@ def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams
     clean        [(start, end)] s windows known to be undisturbed (restrict scoring)
     checkpoints  [(t, heading change)] known headings relative to the first scored sample
     calibration  overrides the log's own calibration
+    attitude     auto | vqf6d | onboard (see :class:`PreparedLog`)
     """
-    prepared = log if isinstance(log, PreparedLog) else PreparedLog(log, calibration)
+    prepared = log if isinstance(log, PreparedLog) else PreparedLog(log, calibration, attitude)
     names = check_filter_names(filters)
     if params is None:
         param_sets = [default_params(prepared.log)]

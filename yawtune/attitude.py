@@ -1,0 +1,226 @@
+"""Orientation for logs without roll/pitch: the 6D path (SPEC §6.1), and quaternion helpers.
+
+Quaternions are [w, x, y, z] (Hamilton), shape (n, 4), and map body to earth
+coordinates: v_earth = q ⊗ v_body ⊗ q*. yawtune's frames (SPEC §1): body x forward,
+y right, z down; earth north, east, down; heading clockwise seen from above.
+
+The 6D path
+-----------
+A log without roll/pitch columns (a BROAD trial, a bare IMU recording) gets its
+orientation from VQF's 6D estimate (gyro + accelerometer, no magnetometer; Laidig &
+Seel 2023). **Decision:** the *online* ``VQF.updateBatch`` (causal, what a flight
+computer could run, and what the anchor figures of issue 9 use), not ``offlineVQF``
+(which would let the tilt at a sample depend on later samples). VQF's 6D earth frame is
+z up with an arbitrary, gyro-defined heading; it is turned into z down by a 180°
+rotation about x. Call that orientation R_i (body → 6D earth frame, z down), ω_i the
+bias-corrected body rate (deg/s) and m_i = S·(m_raw,i − h) the calibrated field (G).
+The thesis kernel then gets these gimbal-free inputs (a :class:`SensorSteps`):
+
+* gyro step            ΔG_i = (R_i·ω_i)_z · (t_i − t_{i−1})        deg, 0 for i = 0
+  (the vertical component of the angular rate; unlike the Euler rate
+  (q·sinΦ + r·cosΦ)/cosΘ it has no 1/cosΘ, so nothing breaks near ±90° pitch);
+  the gyro heading is G_i = Σ_{k≤i} ΔG_k.
+* magnetic heading     Ψ_mag,i = G_i + δ_i,   δ_i = c − η_i (unwrapped)
+  with η_i = atan2((R_i·m_i)_y, (R_i·m_i)_x), the azimuth of magnetic north in the 6D
+  frame, and c = the 6D heading of the body at the first sample (Euler yaw of R_0),
+  the constant that aligns G with the 6D heading at the start. A drift of the 6D
+  frame's heading moves G and η alike, so it cancels in Ψ_mag.
+* field change         |B_i − B_{i−1}| with B_i = |m_i|, exactly as the thesis path.
+
+The filter's heading Ψ (any of the yaw-only filters) is composed with the 6D
+orientation into a full orientation, body → NED:
+
+    q_i = q_z(Ψ_i − G_i − c) ⊗ R_i,      q_z(a) = [cos(a/2), 0, 0, sin(a/2)]
+
+(the rotation about the vertical that takes the 6D frame to north: for a perfect
+heading Ψ_i − G_i − c = −η_i). Full-orientation metrics (the BROAD benchmark) apply to it.
+
+The ``tilt`` parameter (corrected / thesis formula / off) belongs to the Euler path; the
+6D path has no tilt formula and ignores it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .calibration import Calibration
+from .errors import YawtuneError
+from .filters.thesis import SensorSteps
+
+G_STD = 9.80665  # m/s² per g
+ATTITUDE_CHOICES = ("auto", "onboard", "vqf6d")
+
+# frame changes, as rotation quaternions (v_to = q ⊗ v_from ⊗ q*)
+Q_ZUP_TO_ZDOWN = np.array([0.0, 1.0, 0.0, 0.0])  # 180° about x: (x, y, z) → (x, −y, −z); also NWU → NED
+Q_NWU_TO_NED = Q_ZUP_TO_ZDOWN
+Q_ENU_TO_NED = np.array([0.0, np.sqrt(0.5), np.sqrt(0.5), 0.0])  # 180° about (1, 1, 0)/√2: (E, N, U) → (N, E, D)
+
+
+# -- quaternion helpers ----------------------------------------------------------------
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a ⊗ b of (n, 4) or (4,) quaternions [w, x, y, z] (broadcast)."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
+    w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=-1)
+
+
+def quat_conj(q: np.ndarray) -> np.ndarray:
+    """Conjugate (= inverse of a unit quaternion), (n, 4) or (4,)."""
+    return np.asarray(q, dtype=np.float64) * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_normalise(q: np.ndarray) -> np.ndarray:
+    q = np.asarray(q, dtype=np.float64)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def quat_about_z(angle_deg) -> np.ndarray:
+    """(n, 4) rotations about the earth z axis by ``angle_deg`` (n,) deg."""
+    half = np.radians(np.asarray(angle_deg, dtype=np.float64)) / 2.0
+    z = np.zeros_like(half)
+    return np.stack([np.cos(half), z, z, np.sin(half)], axis=-1)
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """(n, 4) [w, x, y, z] → (n, 3, 3) rotation matrices (normalised first)."""
+    from .io.broad import quat_to_matrix as _m
+
+    return _m(np.atleast_2d(np.asarray(q, dtype=np.float64)))
+
+
+def quat_from_matrix(r: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotation matrices → (n, 4) unit quaternions with w ≥ 0 (Shepperd's method)."""
+    r = np.asarray(r, dtype=np.float64).reshape(-1, 3, 3)
+    tr = np.trace(r, axis1=1, axis2=2)
+    cand = np.stack([tr, r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]], axis=1)
+    k = np.argmax(cand, axis=1)
+    q = np.empty((len(r), 4))
+    for case in range(4):
+        s = k == case
+        if not s.any():
+            continue
+        m = r[s]
+        if case == 0:
+            t = np.sqrt(1.0 + tr[s]) * 2
+            q[s] = np.stack([t / 4, (m[:, 2, 1] - m[:, 1, 2]) / t, (m[:, 0, 2] - m[:, 2, 0]) / t,
+                             (m[:, 1, 0] - m[:, 0, 1]) / t], axis=1)
+        elif case == 1:
+            t = np.sqrt(1.0 + m[:, 0, 0] - m[:, 1, 1] - m[:, 2, 2]) * 2
+            q[s] = np.stack([(m[:, 2, 1] - m[:, 1, 2]) / t, t / 4, (m[:, 0, 1] + m[:, 1, 0]) / t,
+                             (m[:, 0, 2] + m[:, 2, 0]) / t], axis=1)
+        elif case == 2:
+            t = np.sqrt(1.0 + m[:, 1, 1] - m[:, 0, 0] - m[:, 2, 2]) * 2
+            q[s] = np.stack([(m[:, 0, 2] - m[:, 2, 0]) / t, (m[:, 0, 1] + m[:, 1, 0]) / t, t / 4,
+                             (m[:, 1, 2] + m[:, 2, 1]) / t], axis=1)
+        else:
+            t = np.sqrt(1.0 + m[:, 2, 2] - m[:, 0, 0] - m[:, 1, 1]) * 2
+            q[s] = np.stack([(m[:, 1, 0] - m[:, 0, 1]) / t, (m[:, 0, 2] + m[:, 2, 0]) / t,
+                             (m[:, 1, 2] + m[:, 2, 1]) / t, t / 4], axis=1)
+    return q * np.where(q[:, :1] < 0, -1.0, 1.0)
+
+
+def quat_from_euler(yaw, pitch, roll) -> np.ndarray:
+    """(n, 4) body → NED for Euler angles (n,) deg in the DIN 9300 order Ψ → Θ → Φ."""
+    from .tilt import rotation_body_to_ned
+
+    return quat_from_matrix(rotation_body_to_ned(np.radians(yaw), np.radians(pitch), np.radians(roll)))
+
+
+def yaw_of(q: np.ndarray) -> np.ndarray:
+    """Euler yaw (n,) deg in (−180, 180] of body → z-down-earth quaternions (n, 4)."""
+    w, x, y, z = np.moveaxis(np.atleast_2d(q), -1, 0)
+    return np.degrees(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+def euler_of(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(yaw, pitch, roll) (n,) deg, DIN 9300 order, of body → z-down-earth quaternions (n, 4)."""
+    from .io.broad import euler_from_matrix
+
+    return euler_from_matrix(quat_to_matrix(q))
+
+
+# -- the 6D path -----------------------------------------------------------------------
+def sample_time(t: np.ndarray) -> float:
+    """VQF needs one sample time: the median step of ``t`` (n,) s."""
+    t = np.asarray(t, dtype=np.float64)
+    if t.size < 2:
+        raise YawtuneError("the 6D attitude needs at least two samples")
+    return float(np.median(np.diff(t)))
+
+
+def vqf6d(t, gyro, acc) -> np.ndarray:
+    """VQF's online 6D orientation (defaults), body → 6D earth frame with z **down**.
+
+    t (n,) s; gyro (n, 3) deg/s body (bias-corrected or not: VQF estimates its own bias
+    too); acc (n, 3) g specific force (a level body reads (0, 0, −1)). Returns (n, 4).
+    """
+    from vqf import VQF
+
+    gyr = np.ascontiguousarray(np.radians(np.asarray(gyro, dtype=np.float64).reshape(-1, 3)))
+    accm = np.ascontiguousarray(np.asarray(acc, dtype=np.float64).reshape(-1, 3) * G_STD)
+    out = VQF(sample_time(t)).updateBatch(gyr, accm)
+    return quat_mul(Q_ZUP_TO_ZDOWN, out["quat6D"])
+
+
+@dataclass
+class SixD:
+    """The 6D orientation of a log and what the yaw filters need of it.
+
+    quat          (n, 4)  body → 6D earth frame (z down), [w, x, y, z]
+    gyro_heading  (n,) deg  G, the running sum of the gyro steps (0 at the first sample)
+    heading0      deg     c, the 6D heading of the body at the first sample
+    steps         the kernel's inputs (gyro step, magnetic heading G + δ, |ΔB|)
+    """
+
+    quat: np.ndarray
+    gyro_heading: np.ndarray
+    heading0: float
+    steps: SensorSteps
+
+    def roll_pitch(self) -> tuple[np.ndarray, np.ndarray]:
+        """Roll and pitch (n,) deg of the 6D orientation (Euler, for display only)."""
+        _, pitch, roll = euler_of(self.quat)
+        return roll, pitch
+
+    def compose(self, heading) -> np.ndarray:
+        """Full orientation (n, 4) body → NED from a filter's heading ``heading`` (n,) deg:
+        q_z(Ψ − G − c) ⊗ R."""
+        turn = np.asarray(heading, dtype=np.float64) - self.gyro_heading - self.heading0
+        return quat_normalise(quat_mul(quat_about_z(turn), self.quat))
+
+
+def sixd_inputs(t, gyro, acc, mag, bias, calibration: Calibration, quat: np.ndarray | None = None) -> SixD:
+    """The 6D path's inputs of the thesis kernel (see the module docstring).
+
+    t (n,) s; gyro (n, 3) deg/s raw; acc (n, 3) g; mag (n, 3) G raw; bias (3,) deg/s;
+    ``calibration`` gives hard and soft iron. ``quat`` (n, 4) body → z-down earth, when
+    an orientation is already known (else VQF 6D on the bias-corrected gyro).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    n = t.shape[0]
+    rate = np.asarray(gyro, dtype=np.float64).reshape(n, 3) - np.asarray(bias, dtype=np.float64)
+    m = (np.asarray(mag, dtype=np.float64).reshape(n, 3) - calibration.hard_iron) @ calibration.soft_iron.T
+    q = vqf6d(t, rate, acc) if quat is None else quat_normalise(np.asarray(quat, dtype=np.float64).reshape(n, 4))
+    r = quat_to_matrix(q)
+    vertical_rate = np.einsum("nj,nj->n", r[:, 2, :], rate)  # (R·ω)_z, deg/s
+    d_yaw = np.zeros(n)
+    d_yaw[1:] = vertical_rate[1:] * np.diff(t)
+    g = np.cumsum(d_yaw)
+    m_earth = np.einsum("nij,nj->ni", r, m)
+    north = np.unwrap(np.degrees(np.arctan2(m_earth[:, 1], m_earth[:, 0])), period=360.0)  # η
+    c = float(yaw_of(q[:1])[0])
+    # start the magnetic heading in [−180, 180), as the Euler path's does
+    north += (c - north[0]) - (((c - north[0]) + 180.0) % 360.0 - 180.0)
+    b = np.linalg.norm(m, axis=1)
+    d_norm = np.zeros(n)
+    d_norm[1:] = np.abs(np.diff(b))
+    steps = SensorSteps(np.ascontiguousarray(d_norm), np.ascontiguousarray(g + (c - north)),
+                        np.ascontiguousarray(d_yaw))
+    return SixD(q, g, c, steps)
