@@ -1,7 +1,8 @@
 """Heading filters behind one interface: ``run_filter(name, prepared, params)``.
 
 Each returns a dict of per-sample (n,) arrays with at least ``yaw`` (deg, continuous)
-and ``ready`` (bool); the thesis variants add ``mag_angle``, ``offset``, ``alpha``,
+and ``ready`` (bool); the peers (:mod:`yawtune.filters.peers`) add the full orientation
+body → NED as ``quat_w`` … ``quat_z``; the thesis variants add ``mag_angle``, ``offset``, ``alpha``,
 ``trust``, ``passed`` and ``failed`` (see :func:`yawtune.filters.thesis.filter_steps`).
 """
 
@@ -29,6 +30,9 @@ FILTERS: dict[str, FilterInfo] = {
     "reject": FilterInfo("reject", "detection without compensation (§2.8.2): a failed test ignores the "
                                    "magnetometer, the offset never changes", True),
     "thesis": FilterInfo("thesis", "Konzept II (§3.3, §4.2): plausibility test, exponential filter, offset", True),
+    "vqf": FilterInfo("vqf", "VQF 2.x (Laidig & Seel 2023), defaults, 9D", False),
+    "fusion": FilterInfo("fusion", "x-io Fusion (imufusion) with acceleration and magnetic rejection", False),
+    "madgwick": FilterInfo("madgwick", "Madgwick MARG filter (ahrs package)", False),
 }
 DEFAULT_FILTERS = ("gyro", "concept1", "reject", "thesis")
 
@@ -43,6 +47,10 @@ def check_filter_names(names) -> list[str]:
 
 def run_filter(name: str, prepared, params: FilterParams) -> dict[str, np.ndarray]:
     """Run filter ``name`` over a :class:`yawtune.replay.PreparedLog`."""
+    from .peers import PEERS, run_peer
+
+    if name in PEERS:
+        return run_peer(name, prepared)
     steps = prepared.steps(params.tilt)
     if name in VARIANTS:
         return filter_steps(steps, params, name)
