@@ -23,7 +23,8 @@ Frame conventions, and how each one is converted (quaternions [w, x, y, z], body
               given yawtune's (0, 0, −1) it converges upside down at any tilt, measured),
               so it is given −acc. Settings: gain 0.5, gyroscope range 2000 deg/s, acceleration
               rejection 10°, magnetic rejection 10°, rejection timeout (the recovery
-              trigger period of Fusion < 1.3) 5 s.
+              trigger period of Fusion < 1.3) 5 s — in seconds in 1.3 (measured: a
+              timeout of 1 s ignores a rotated field for 200 samples at 200 Hz).
 ``madgwick``  ahrs 0.4 ``Madgwick`` (MARG, default gain 0.041), started from its own
               accelerometer/magnetometer orientation of the first sample. Its earth
               frame is north, west, up (gravity reference (0, 0, 1), field (b_x, 0, b_z);

@@ -76,6 +76,8 @@ def read_broad(path: str | Path) -> Log:
         mag = np.asarray(h["imu_mag"], dtype=np.float64)
         quat = np.asarray(h["opt_quat"], dtype=np.float64) if "opt_quat" in h else None
         movement = np.asarray(h["movement"], dtype=bool) if "movement" in h else None
+        info = h.attrs.get("info", "")
+        info = info.decode("utf-8", "replace") if isinstance(info, bytes) else str(info)
     n = len(gyr)
     cols = {"t": np.arange(n) / rate}
     for j, ax in enumerate("xyz"):
@@ -95,7 +97,7 @@ def read_broad(path: str | Path) -> Log:
     if movement is not None:
         cols["movement"] = movement.astype(np.float64)
     meta = {"format": "BROAD", "sampling_rate": rate, "frames": "sensor z-up → body FRD, ENU → NED",
-            "score_mask": "movement" if movement is not None else None}
+            "score_mask": "movement" if movement is not None else None, "info": info}
     return Log(pd.DataFrame(cols), source=str(path), meta=meta)
 
 
@@ -116,3 +118,20 @@ def describe_broad(path: str | Path) -> dict:
         cols.append({"index": i, "source": src, "name": c, "unit": unit, "scale": 1.0, "how": "BROAD"})
     return {"file": str(path), "format": f"BROAD HDF5 trial, {log.meta['sampling_rate']:.3f} Hz, {len(log)} samples",
             "columns": cols, "canonical": log.columns, "notes": [log.meta["frames"]]}
+
+
+# sensor (z up) → body (z down): 180° about x, v_sensor = diag(1, −1, −1)·v_body
+_Q_SENSOR_BODY = np.array([0.0, 1.0, 0.0, 0.0])
+
+
+def truth_quaternion(log: Log) -> np.ndarray:
+    """The optical truth (n, 4) [w, x, y, z] as body → NED (yawtune's frames), NaN rows
+    kept: q = q(ENU→NED) ⊗ q_opt ⊗ q(body→sensor), with q_opt the file's sensor → ENU."""
+    from ..attitude import Q_ENU_TO_NED, quat_mul
+
+    cols = [f"truth_q{c}" for c in "wxyz"]
+    if not log.has(*cols):
+        raise YawtuneError(f"{log.source}: no optical truth (opt_quat) to score orientations against")
+    q = np.stack([log.array(c) for c in cols], axis=1)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return quat_mul(quat_mul(Q_ENU_TO_NED, q), _Q_SENSOR_BODY)

@@ -1,0 +1,224 @@
+"""The BROAD benchmark (Laidig et al. 2021) with the benchmark's own metric.
+
+Per trial, for every filter row, the orientation error in the earth frame
+q_err = q_est ⊗ q_true⁻¹ (both normalised; the metric is the same in ENU and in NED,
+because changing the earth frame conjugates q_err by a rotation that keeps w and |z|):
+
+    heading error      2·atan(|z / w|)
+    inclination error  2·acos(√(w² + z²))
+    total error        2·acos(|w|)
+
+RMSE in degrees over the ``movement`` samples, rows with a NaN truth left out, no
+heading offset removed (the truth is aligned to magnetic north). A group's score
+(undisturbed / magnetic disturbance) is the mean of its trials' RMSEs.
+
+Rows: the thesis filter with ``tab4`` and ``tab6`` (and a given parameter set), ``gyro``,
+``dcm`` when it is registered, and the peers ``vqf``, ``fusion``, ``madgwick``. The yaw-only
+filters start from the absolute magnetic heading (``heading="absolute"``) and their
+heading is composed with the 6D orientation (:mod:`yawtune.attitude`) into a full
+orientation; the peers give their own full orientation.
+
+>>> result = benchmark_broad("../shared/data/broad")
+>>> result.to_json()["groups"]
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .attitude import quat_conj, quat_mul, quat_normalise
+from .errors import YawtuneError
+from .filters import FILTERS, run_filter
+from .filters.params import FilterParams
+
+GROUP_UNDISTURBED = "undisturbed"
+GROUP_DISTURBED = "magnetic disturbance"
+THESIS_PRESETS = ("tab4", "tab6")
+PEER_ROWS = ("vqf", "fusion", "madgwick")
+
+
+def orientation_errors(q_est: np.ndarray, q_true: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(heading, inclination, total) error (n,) deg of estimates ``q_est`` against
+    ``q_true``, both (n, 4) [w, x, y, z] body → earth; NaN where either is NaN."""
+    e = quat_mul(quat_normalise(q_est), quat_conj(quat_normalise(q_true)))
+    w, z = e[:, 0], e[:, 3]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        heading = 2.0 * np.arctan(np.abs(z / w))
+        inclination = 2.0 * np.arccos(np.clip(np.sqrt(w * w + z * z), 0.0, 1.0))
+        total = 2.0 * np.arccos(np.clip(np.abs(w), 0.0, 1.0))
+    return np.degrees(heading), np.degrees(inclination), np.degrees(total)
+
+
+def rmse(errors: np.ndarray, mask: np.ndarray | None = None) -> float:
+    """RMS (deg) of ``errors`` (n,) deg over ``mask`` (n,) bool, NaN samples left out."""
+    e = np.asarray(errors, dtype=np.float64)
+    keep = np.isfinite(e) if mask is None else (np.asarray(mask, dtype=bool) & np.isfinite(e))
+    if not keep.any():
+        return math.nan
+    return float(np.sqrt(np.mean(e[keep] ** 2)))
+
+
+@dataclass(frozen=True)
+class TrialScore:
+    trial: str
+    group: str
+    filter: str
+    heading_rmse: float  # deg
+    inclination_rmse: float  # deg
+    total_rmse: float  # deg
+
+    def to_json(self) -> dict:
+        return {"trial": self.trial, "group": self.group, "filter": self.filter, "heading_rmse": self.heading_rmse,
+                "inclination_rmse": self.inclination_rmse, "total_rmse": self.total_rmse}
+
+
+@dataclass(frozen=True)
+class GroupScore:
+    group: str
+    filter: str
+    heading_rmse: float  # deg, mean of the group's trial RMSEs
+    inclination_rmse: float
+    total_rmse: float
+    trials: int
+
+    def to_json(self) -> dict:
+        return {"group": self.group, "filter": self.filter, "heading_rmse": self.heading_rmse}
+
+
+@dataclass
+class BenchmarkResult:
+    """Scores per trial and filter row, and per group (mean over the group's trials)."""
+
+    trials: list[TrialScore] = field(default_factory=list)
+    groups: list[GroupScore] = field(default_factory=list)
+
+    @property
+    def group_names(self) -> list[str]:
+        return list(dict.fromkeys(g.group for g in self.groups))
+
+    def best(self, group: str) -> str | None:
+        """The filter row with the lowest mean heading RMSE in ``group``."""
+        rows = [g for g in self.groups if g.group == group and math.isfinite(g.heading_rmse)]
+        return min(rows, key=lambda g: g.heading_rmse).filter if rows else None
+
+    def to_json(self) -> dict:
+        return {"trials": [t.to_json() for t in self.trials], "groups": [g.to_json() for g in self.groups]}
+
+
+def trial_group(name: str, info: str = "") -> str:
+    """'undisturbed' or 'magnetic disturbance' from a BROAD file name (``NN_undisturbed_…``,
+    ``NN_disturbed_…``), else from the file's ``info`` attribute."""
+    for text in (name, info):
+        m = re.search(r"(?:^|[_\s:])(un)?disturbed[_\s]", text)
+        if m:
+            return GROUP_UNDISTURBED if m.group(1) else GROUP_DISTURBED
+    return "other"
+
+
+def broad_trials(directory: str | Path) -> list[Path]:
+    """The ``*.hdf5`` trials of a BROAD directory, sorted by name."""
+    d = Path(directory)
+    if not d.exists():
+        raise YawtuneError(f"{d}: no such directory")
+    if not d.is_dir():
+        raise YawtuneError(f"{d}: not a directory; give the directory that holds the BROAD .hdf5 trials")
+    trials = sorted(p for p in d.iterdir() if p.suffix.lower() in (".hdf5", ".h5") and p.is_file())
+    if not trials:
+        raise YawtuneError(f"{d}: no BROAD trials (*.hdf5) in this directory")
+    return trials
+
+
+def default_rows(params: FilterParams | None = None) -> list[str]:
+    rows = [f"thesis[{p}]" for p in THESIS_PRESETS]
+    if params is not None:
+        rows.append(f"thesis[{params.name}]")
+    rows.append("gyro")
+    if "dcm" in FILTERS:
+        rows.append("dcm")
+    rows.extend(PEER_ROWS)
+    return rows
+
+
+def select_rows(names: list[str] | None, params: FilterParams | None = None) -> list[str]:
+    """Rows for ``--filter`` names: a row label (``thesis[tab4]``, ``vqf`` …) or ``thesis`` for all thesis rows."""
+    rows = default_rows(params)
+    if not names:
+        return rows
+    out: list[str] = []
+    for n in names:
+        picked = [r for r in rows if r == n or r.startswith(f"{n}[")]
+        if not picked:
+            raise YawtuneError(f"--filter {n!r}: the benchmark's rows are {', '.join(rows)} (or 'thesis' for all)")
+        out.extend(r for r in picked if r not in out)
+    return out
+
+
+def _row_params(row: str, params: FilterParams | None) -> FilterParams:
+    if row.startswith("thesis["):
+        name = row[len("thesis["):-1]
+        base = params if params is not None and params.name == name else FilterParams.preset(name)
+    else:
+        base = FilterParams()
+    return base.replace(heading="absolute")
+
+
+def run_row(row: str, prepared, params: FilterParams | None = None) -> np.ndarray:
+    """The full orientation (n, 4) body → NED of one benchmark row over a prepared trial."""
+    from .filters.peers import QUAT_OUTPUTS, orientation_of
+
+    name = row.split("[", 1)[0]
+    out = run_filter(name, prepared, _row_params(row, params))
+    if all(k in out for k in QUAT_OUTPUTS):
+        return orientation_of(out)
+    return prepared.orientation(out["yaw"])
+
+
+def score_trial(path: str | Path, rows: list[str], params: FilterParams | None = None) -> list[TrialScore]:
+    from .io import load_log
+    from .io.broad import truth_quaternion
+    from .replay import PreparedLog
+
+    path = Path(path)
+    log = load_log(path)
+    if not log.has("movement"):
+        raise YawtuneError(f"{path}: no 'movement' dataset; the benchmark scores the movement phase only")
+    q_true = truth_quaternion(log)
+    mask = (log.array("movement") > 0.5) & np.all(np.isfinite(q_true), axis=1)
+    prepared = PreparedLog(log)
+    group = trial_group(path.stem, log.meta.get("info", ""))
+    out = []
+    for row in rows:
+        h, i, t = orientation_errors(run_row(row, prepared, params), q_true)
+        out.append(TrialScore(path.stem, group, row, rmse(h, mask), rmse(i, mask), rmse(t, mask)))
+    return out
+
+
+def benchmark_broad(directory: str | Path, filters: list[str] | None = None, params: FilterParams | None = None,
+                    progress: Callable[[int, int, str], None] | None = None) -> BenchmarkResult:
+    """Score every trial of a BROAD directory.
+
+    filters   row names (see :func:`select_rows`); default all rows
+    params    an extra thesis parameter set (row ``thesis[<name>]``)
+    progress  called as progress(done, total, trial) after each trial
+    """
+    trials = broad_trials(directory)
+    rows = select_rows(filters, params)
+    result = BenchmarkResult()
+    for k, path in enumerate(trials):
+        result.trials.extend(score_trial(path, rows, params))
+        if progress is not None:
+            progress(k + 1, len(trials), path.stem)
+    groups = list(dict.fromkeys(t.group for t in result.trials))
+    for g in groups:
+        for row in rows:
+            ts = [t for t in result.trials if t.group == g and t.filter == row]
+            result.groups.append(GroupScore(g, row, float(np.mean([t.heading_rmse for t in ts])),
+                                            float(np.mean([t.inclination_rmse for t in ts])),
+                                            float(np.mean([t.total_rmse for t in ts])), len(ts)))
+    return result
