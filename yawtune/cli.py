@@ -817,3 +817,65 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+
+
+# ---- benchmark (issue 9): self-contained, after main() so the rest of the file can move freely ----------
+
+benchmark_app = typer.Typer(help="Score filters on benchmark data with the benchmark's own metric.",
+                            no_args_is_help=True)
+app.add_typer(benchmark_app, name="benchmark")
+
+
+@benchmark_app.command("broad")
+def benchmark_broad_cmd(
+    directory: Annotated[
+        Path, typer.Argument(metavar="DIR", help="Directory of BROAD .hdf5 trials.", show_default=False)
+    ],
+    filter: Annotated[
+        list[str] | None,
+        typer.Option("--filter", "-f", metavar="NAME",
+                     help="Row to score (repeatable): thesis (tab4, tab6), gyro, dcm, vqf, fusion, madgwick. "
+                          "Default: all."),
+    ] = None,
+    params: Annotated[
+        Path | None, typer.Option("--params", metavar="FILE", help="Parameter TOML: one more thesis row.")
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")] = False,
+) -> None:
+    """Heading, inclination and total RMSE per trial and group (BROAD metric, movement phase)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .benchmark import benchmark_broad, broad_trials, select_rows
+    from .filters.params import FilterParams
+
+    p = FilterParams.from_toml(params) if params else None
+    n = len(broad_trials(directory))  # a bad DIR fails here, before the bar is drawn
+    select_rows(filter, p)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  console=err_console, transient=True) as bar:
+        task = bar.add_task("BROAD trials", total=n)
+        result = benchmark_broad(directory, filter, p,
+                                 progress=lambda k, total, trial: bar.update(task, completed=k, description=trial))
+    if as_json:
+        print_json(result.to_json())
+        return
+    trials = list(dict.fromkeys(t.trial for t in result.trials))
+    for group in result.group_names:
+        names = [tr for tr in trials if any(t.trial == tr and t.group == group for t in result.trials)]
+        best = result.best(group)
+        table = Table(title=f"{group} ({len(names)} trial{'s' if len(names) != 1 else ''}): RMSE in deg",
+                      title_justify="left")
+        table.add_column("filter")
+        for tr in names:
+            table.add_column(escape(f"{tr.split('_', 1)[0]} heading"), justify="right")
+        for c in ("heading", "inclination", "total"):
+            table.add_column(f"mean {c}", justify="right")
+        table.add_column("")
+        for g in (g for g in result.groups if g.group == group):
+            by_trial = {t.trial: t for t in result.trials if t.group == group and t.filter == g.filter}
+            table.add_row(escape(g.filter), *[_fmt(by_trial[tr].heading_rmse, 2) for tr in names],
+                          _fmt(g.heading_rmse, 2), _fmt(g.inclination_rmse, 2), _fmt(g.total_rmse, 2),
+                          "best" if g.filter == best else "")
+        _print_table(table)
+    console.print("metric: q_err = q_est ⊗ q_true⁻¹ (earth frame), movement samples, no heading offset removed; "
+                  "best = lowest mean heading RMSE", markup=False, highlight=False, soft_wrap=True)
