@@ -31,7 +31,7 @@ def test_benchmark_table_marks_the_best(run, broad_dir, tmp_path):
 
 def test_benchmark_params_add_a_row(run, broad_dir, tmp_path):
     p = tmp_path / "mine.toml"
-    p.write_text('[filter]\npreset = "tab4"\nth_diff = 0.5\n')
+    p.write_text('[filter]\nth_gyro = 0.5\nth_norm = 0.1\nth_diff = 0.5\n')
     (tmp_path / "t").mkdir()
     trials = _one_trial(broad_dir, tmp_path / "t")
     code, out, err = run("benchmark", "broad", trials, "-f", "thesis", "--params", p, "--json")
