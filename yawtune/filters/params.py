@@ -124,6 +124,13 @@ class FilterParams:
                 lines.append(f"{k} = {v!r}")
         return "\n".join(lines) + "\n"
 
+    def to_c_header(self, sample_time_ms: int = 10) -> str:
+        """The set as the ``#define``s of the firmware's ``yaw_filter.h`` (units in comments,
+        period and mean size in samples; see :mod:`yawtune.filters.header`)."""
+        from .header import c_header
+
+        return c_header(self, sample_time_ms)
+
     @classmethod
     def from_toml(cls, path: str | Path) -> FilterParams:
         path = Path(path)

@@ -1,0 +1,100 @@
+"""The firmware's ``yaw_filter.h``: a parameter set as C ``#define``s, and back.
+
+The thesis (§4.2.2): "Die Schwellwerte von correct_yaw(), sowie alle anderen
+Steuerungselemente des Filters, können in der Headerdatei yaw_filter.h eingestellt
+werden", and the filter's sample time is set there too. The names below are yawtune's
+(the thesis does not print the header); units are in the comments; the period and the
+mean-filter size are in samples of the signal processing (``SAMPLE_TIME`` 10 ms), and
+the period is also given in ms (``YAW_FILTER_SAMPLE_TIME``, derived).
+
+Floats are written with Python's shortest round-trip repr and an ``f`` suffix, so
+:func:`parse_c_header` gives back exactly the values written.
+"""
+
+from __future__ import annotations
+
+import re
+
+from ..errors import YawtuneError
+
+FIRMWARE_SAMPLE_TIME_MS = 10  # SAMPLE_TIME of the AQopter firmware (SPEC §2.1)
+TILT_CODES = {"corrected": 0, "thesis": 1, "off": 2}
+
+# parameter -> (macro, kind, comment)
+MACROS: dict[str, tuple[str, str, str]] = {
+    "th_gyro": ("YAW_FILTER_TH_GYRO", "float", "deg per filter period: criterion 1, |sum dPsi_gyro| must stay below"),
+    "th_norm": ("YAW_FILTER_TH_NORM", "float", "G per filter period: criterion 2, sum |dB| must stay below"),
+    "th_diff": ("YAW_FILTER_TH_DIFF", "float",
+                "deg per filter period: criterion 3, |dPsi_mag - sum dPsi_gyro| must stay below"),
+    "mean_size": ("YAW_FILTER_MEAN_SIZE", "int", "samples: moving average of the magnetic heading (1 = off)"),
+    "period": ("YAW_FILTER_PERIOD", "int", "samples between two runs of correct_yaw()"),
+    "alpha_max": ("YAW_FILTER_ALPHA_MAX", "float", "-: upper limit of alpha (Glg. 19)"),
+    "trust_step": ("YAW_FILTER_TRUST_STEP", "float", "-: trust increment per passed test"),
+    "tilt": ("YAW_FILTER_TILT", "enum", "tilt compensation: 0 corrected, 1 thesis Glg. 16/17, 2 off"),
+    "heading": ("YAW_FILTER_HEADING_ABSOLUTE", "bool", "0: start at 0 (relative), 1: at the first magnetic heading"),
+    "hold": ("YAW_FILTER_HOLD", "bool", "1: hold the heading between periods, 0: propagate with the gyro"),
+}
+
+
+def _value(name: str, v) -> str:
+    kind = MACROS[name][1]
+    if kind == "float":
+        return f"{float(v)!r}f"
+    if kind == "int":
+        return str(int(v))
+    if kind == "enum":
+        return str(TILT_CODES[v])
+    if name == "heading":
+        return "1" if v == "absolute" else "0"
+    return "1" if v else "0"
+
+
+def c_header(params, sample_time_ms: int = FIRMWARE_SAMPLE_TIME_MS) -> str:
+    """The ``yaw_filter.h`` text of a :class:`~yawtune.filters.params.FilterParams`."""
+    d = params.to_dict()
+    width = max(len(m) for m, _, _ in MACROS.values()) + 1
+    name = params.name.replace("*/", "* /")  # a set's name must not end the C comment
+    lines = ["/* yaw_filter.h: thresholds of the magnetic yaw-drift filter (Konzept II),",
+             f" * parameter set \"{name}\", written by yawtune. */",
+             "#ifndef YAW_FILTER_H", "#define YAW_FILTER_H", ""]
+    for name, (macro, _, comment) in MACROS.items():
+        lines.append(f"#define {macro:<{width}} {_value(name, d[name]):<12} /* {comment} */")
+    lines.append(f"#define {'YAW_FILTER_SAMPLE_TIME':<{width}} {int(d['period']) * sample_time_ms:<12} "
+                 f"/* ms: sample time of correct_yaw(), = YAW_FILTER_PERIOD x SAMPLE_TIME {sample_time_ms} ms */")
+    lines += ["", "#endif /* YAW_FILTER_H */", ""]
+    return "\n".join(lines)
+
+
+_DEFINE = re.compile(r"^\s*#\s*define\s+(\w+)\s+(.*?)\s*(?:/\*.*\*/\s*|//.*)?$")
+
+
+def parse_c_header(text: str, source: str = "yaw_filter.h") -> dict:
+    """The parameter values (a dict for ``FilterParams.from_dict``) of a ``yaw_filter.h``.
+
+    Reads the ``#define``s of :data:`MACROS`; other lines and macros are ignored. A
+    known macro with a value that is not a number is a one-line YawtuneError.
+    """
+    by_macro = {m: (name, kind) for name, (m, kind, _) in MACROS.items()}
+    out: dict = {}
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        m = _DEFINE.match(line)
+        if not m or m.group(1) not in by_macro:
+            continue
+        name, kind = by_macro[m.group(1)]
+        raw = m.group(2).strip().strip("()")
+        try:
+            if kind == "float":
+                out[name] = float(raw[:-1] if raw[-1:] in "fF" else raw)
+            else:
+                code = int(raw)
+                if kind == "int":
+                    out[name] = code
+                elif kind == "enum":
+                    out[name] = {c: t for t, c in TILT_CODES.items()}[code]
+                elif name == "heading":
+                    out[name] = {0: "relative", 1: "absolute"}[code]
+                else:
+                    out[name] = {0: False, 1: True}[code]
+        except (ValueError, KeyError, IndexError):
+            raise YawtuneError(f"{source}: line {lineno}: {m.group(1)} = {m.group(2)!r} is not a valid value") from None
+    return out
