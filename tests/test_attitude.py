@@ -62,13 +62,19 @@ def test_a_log_without_roll_pitch_takes_the_6d_path(pitched):
 
 def test_gyro_heading_has_no_jump_and_stays_on_the_truth_at_85_deg_pitch(pitched):
     log, p = pitched
-    yaw = run_filter("gyro", p, FilterParams(heading="absolute"))["yaw"]
+    out = run_filter("gyro", p, FilterParams(heading="absolute"))
+    yaw = out["heading_6d"]  # the kernel's gimbal-free heading (= the Euler yaw here: the roll stays 0)
     truth = log.array("truth_yaw")
     # measured 0.26°: the kernel's step ψ̇_i·(t_i − t_{i−1}) is a backward rectangle (≈0.24° at
     # 47°/s and 200 Hz), the rest is VQF's 6D tilt
     assert np.abs(wrap(yaw - truth)).max() < 0.5
     # no jump: no step larger than the fastest true turn allows in one sample (47°/s · 5 ms = 0.236°)
     assert np.abs(np.diff(yaw)).max() < 0.3
+    # the Euler yaw of the composed orientation: no jump either; at 85° pitch VQF's 6D roll
+    # error (≈1.1°) turns into yaw (measured max 0.85°, 0.40° below 80° pitch)
+    assert np.abs(np.diff(out["yaw"])).max() < 0.3
+    assert np.abs(wrap(out["yaw"] - truth)).max() < 1.0
+    assert np.abs(wrap(out["yaw"] - truth)[np.abs(log.array("truth_pitch")) < 80]).max() < 0.5
 
 
 def test_thesis_heading_equals_the_truth_on_the_6d_path(pitched):
@@ -77,7 +83,8 @@ def test_thesis_heading_equals_the_truth_on_the_6d_path(pitched):
     # mean_size 1: the mean filter's lag (≈ half its length times the turn rate) would
     # otherwise be a property of the thesis filter, not of the 6D inputs
     out = run_filter("thesis", p, FilterParams(mean_size=1, heading="absolute"))
-    assert np.abs(wrap(out["yaw"] - truth)).max() < 0.5
+    assert np.abs(wrap(out["heading_6d"] - truth)).max() < 0.5  # measured 0.22°
+    assert np.abs(wrap(out["yaw"] - truth)).max() < 1.0  # Euler yaw of the composed orientation, 0.88°
     assert out["passed"].any()  # the magnetometer was used, not only the gyro
     # the magnetic heading itself follows the truth at every pitch (measured 0.45° max)
     assert np.abs(wrap(p.steps("corrected").mag_heading - truth)).max() < 0.6
@@ -86,7 +93,8 @@ def test_thesis_heading_equals_the_truth_on_the_6d_path(pitched):
 def test_composed_orientation_is_the_true_orientation(pitched):
     log, p = pitched
     out = run_filter("thesis", p, FilterParams(mean_size=1, heading="absolute"))
-    q = p.orientation(out["yaw"])
+    q = p.orientation(out["heading_6d"])
+    np.testing.assert_allclose(np.stack([out[f"quat_{c}"] for c in "wxyz"], axis=1), q)
     q_true = quat_from_euler(log.array("truth_yaw"), log.array("truth_pitch"), log.array("truth_roll"))
     err = quat_mul(q, quat_conj(q_true))
     total = np.degrees(2 * np.arccos(np.clip(np.abs(err[:, 0]), 0, 1)))

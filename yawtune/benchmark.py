@@ -176,6 +176,10 @@ def run_row(row: str, prepared, params: FilterParams | None = None) -> np.ndarra
     out = run_filter(name, prepared, _row_params(row, params))
     if all(k in out for k in QUAT_OUTPUTS):
         return orientation_of(out)
+    if "roll" in out and "pitch" in out:  # an AHRS with its own tilt (Euler angles)
+        from .attitude import quat_from_euler
+
+        return quat_from_euler(out["yaw"], out["pitch"], out["roll"])
     return prepared.orientation(out["yaw"])
 
 

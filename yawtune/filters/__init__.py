@@ -45,6 +45,23 @@ def check_filter_names(names) -> list[str]:
     return names
 
 
+def _on_6d(prepared, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """On the 6D path (SPEC §6.1) the kernel's heading is gimbal-free (the integral of the
+    vertical rate), which is not the Euler yaw once the body rolls at a high pitch. The
+    heading is composed with the 6D orientation (``quat_w`` … ``quat_z``, body → NED),
+    ``yaw`` becomes that orientation's Euler yaw (unwrapped: comparable to a logged Euler
+    truth), and the kernel's own heading is kept as ``heading_6d``."""
+    if getattr(prepared, "sixd", None) is None:
+        return out
+    from ..attitude import yaw_of
+
+    q = prepared.orientation(out["yaw"])
+    out["heading_6d"] = out["yaw"]
+    out["yaw"] = np.unwrap(yaw_of(q), period=360.0)
+    out.update({k: np.ascontiguousarray(q[:, j]) for j, k in enumerate(("quat_w", "quat_x", "quat_y", "quat_z"))})
+    return out
+
+
 def run_filter(name: str, prepared, params: FilterParams) -> dict[str, np.ndarray]:
     """Run filter ``name`` over a :class:`yawtune.replay.PreparedLog`."""
     from .peers import PEERS, run_peer
@@ -53,8 +70,8 @@ def run_filter(name: str, prepared, params: FilterParams) -> dict[str, np.ndarra
         return run_peer(name, prepared)
     steps = prepared.steps(params.tilt)
     if name in VARIANTS:
-        return filter_steps(steps, params, name)
+        return _on_6d(prepared, filter_steps(steps, params, name))
     if name == "gyro":
         out = filter_steps(steps, params, "thesis")
-        return {"yaw": out["yaw_gyro"], "ready": np.ones(len(steps), dtype=bool)}
+        return _on_6d(prepared, {"yaw": out["yaw_gyro"], "ready": np.ones(len(steps), dtype=bool)})
     raise YawtuneError(f"unknown filter {name!r}: choose from {', '.join(FILTERS)}")
