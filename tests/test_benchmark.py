@@ -99,3 +99,26 @@ def test_benchmark_on_trial_02(broad_dir, tmp_path):
     by = {t.filter: t for t in r.trials}
     assert by["thesis[tab4]"].heading_rmse < 1.0 < 3.0 < by["gyro"].heading_rmse < 4.0
     assert r.best(GROUP_UNDISTURBED) == "thesis[tab4]"
+
+
+def test_params_named_like_a_preset_are_refused():
+    from yawtune.filters.params import FilterParams
+
+    with pytest.raises(YawtuneError, match="--params: the set is named 'tab4' like a preset row"):
+        select_rows(None, FilterParams.preset("tab4"))
+    assert select_rows(["thesis"], FilterParams(name="best")) == ["thesis[tab4]", "thesis[tab6]", "thesis[best]"]
+
+
+def test_an_euler_yaw_is_put_on_the_6d_tilt(monkeypatch):
+    """A filter row with only an Euler yaw (no quaternion, no roll/pitch) keeps that yaw exactly."""
+    from test_attitude import synthetic_log
+
+    import yawtune.benchmark as benchmark
+    from yawtune.attitude import yaw_of
+    from yawtune.replay import PreparedLog
+
+    p = PreparedLog(synthetic_log(duration=5.0, pitch_amp=40.0, roll_amp=30.0))
+    monkeypatch.setattr(benchmark, "run_filter", lambda name, prepared, params: {"yaw": np.full(len(prepared), 33.0)})
+    q = benchmark.run_row("yaw_only", p)
+    np.testing.assert_allclose(yaw_of(q), 33.0, atol=1e-9)
+    assert np.abs(q[:, 1:3]).max() > 0.1  # and the tilt is the 6D one, not level

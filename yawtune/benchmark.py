@@ -16,7 +16,8 @@ Rows: the thesis filter with ``tab4`` and ``tab6`` (and a given parameter set), 
 ``dcm`` when it is registered, and the peers ``vqf``, ``fusion``, ``madgwick``. The yaw-only
 filters start from the absolute magnetic heading (``heading="absolute"``) and their
 heading is composed with the 6D orientation (:mod:`yawtune.attitude`) into a full
-orientation; the peers give their own full orientation.
+orientation; the peers give their own full orientation. A registered filter that gives
+neither a quaternion nor roll/pitch (``dcm``, if so) has its Euler yaw put on the 6D tilt.
 
 >>> result = benchmark_broad("../shared/data/broad")
 >>> result.to_json()["groups"]
@@ -137,6 +138,9 @@ def broad_trials(directory: str | Path) -> list[Path]:
 def default_rows(params: FilterParams | None = None) -> list[str]:
     rows = [f"thesis[{p}]" for p in THESIS_PRESETS]
     if params is not None:
+        if params.name in THESIS_PRESETS:
+            raise YawtuneError(f"--params: the set is named {params.name!r} like a preset row; "
+                               "give it another name = \"…\" in its [filter] table")
         rows.append(f"thesis[{params.name}]")
     rows.append("gyro")
     if "dcm" in FILTERS:
@@ -176,10 +180,15 @@ def run_row(row: str, prepared, params: FilterParams | None = None) -> np.ndarra
     out = run_filter(name, prepared, _row_params(row, params))
     if all(k in out for k in QUAT_OUTPUTS):
         return orientation_of(out)
-    if "roll" in out and "pitch" in out:  # an AHRS with its own tilt (Euler angles)
-        from .attitude import quat_from_euler
+    from .attitude import quat_about_z, quat_from_euler, yaw_of
 
+    if "roll" in out and "pitch" in out:  # an AHRS with its own tilt (Euler angles)
         return quat_from_euler(out["yaw"], out["pitch"], out["roll"])
+    if prepared.sixd is not None:
+        # an Euler yaw without a tilt: turned about the vertical so that the 6D orientation
+        # gets exactly that Euler yaw (R_z(a)·R_z(ψ)R_y(θ)R_x(φ) has yaw ψ + a)
+        q6 = prepared.sixd.quat
+        return quat_mul(quat_about_z(out["yaw"] - yaw_of(q6)), q6)
     return prepared.orientation(out["yaw"])
 
 

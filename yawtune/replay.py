@@ -212,7 +212,8 @@ def write_replay(result: ReplayResult, path: str | Path) -> Path:
         from .log import unit_of
 
         units = {c: unit_of(c.rsplit(".", 1)[-1]) for c in frame.columns}
-        units.update({c: "deg" for c in frame.columns if c.endswith((".yaw", ".yaw_gyro", ".mag_angle", ".offset"))})
+        angles = (".yaw", ".yaw_gyro", ".mag_angle", ".offset", ".heading_6d")
+        units.update({c: "deg" for c in frame.columns if c.endswith(angles)})
         units["reference"] = "deg"
         frame.columns = [f"{c} [{units[c]}]" if units.get(c) else c for c in frame.columns]
         frame.to_csv(tmp, index=False)
