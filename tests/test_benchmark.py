@@ -60,6 +60,11 @@ def test_result_json_shape_and_best():
                  "groups": [{"group": "undisturbed", "filter": "vqf", "heading_rmse": 1.0},
                             {"group": "undisturbed", "filter": "gyro", "heading_rmse": 3.0}]}
     assert r.best("undisturbed") == "vqf"
+    # a trial whose movement phase has no valid truth scores NaN: null in JSON, never the best
+    r.trials.append(TrialScore("09", "other", "vqf", np.nan, np.nan, np.nan))
+    r.groups.append(GroupScore("other", "vqf", np.nan, np.nan, np.nan, 1))
+    assert r.to_json()["trials"][1]["heading_rmse"] is None and r.to_json()["groups"][2]["heading_rmse"] is None
+    assert r.best("other") is None
 
 
 def test_bad_directories_and_rows(tmp_path):

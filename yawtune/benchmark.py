@@ -56,6 +56,11 @@ def orientation_errors(q_est: np.ndarray, q_true: np.ndarray) -> tuple[np.ndarra
     return np.degrees(heading), np.degrees(inclination), np.degrees(total)
 
 
+def _num(v: float) -> float | None:
+    """JSON has no NaN: a score without samples is null."""
+    return v if math.isfinite(v) else None
+
+
 def rmse(errors: np.ndarray, mask: np.ndarray | None = None) -> float:
     """RMS (deg) of ``errors`` (n,) deg over ``mask`` (n,) bool, NaN samples left out."""
     e = np.asarray(errors, dtype=np.float64)
@@ -75,8 +80,9 @@ class TrialScore:
     total_rmse: float  # deg
 
     def to_json(self) -> dict:
-        return {"trial": self.trial, "group": self.group, "filter": self.filter, "heading_rmse": self.heading_rmse,
-                "inclination_rmse": self.inclination_rmse, "total_rmse": self.total_rmse}
+        return {"trial": self.trial, "group": self.group, "filter": self.filter,
+                "heading_rmse": _num(self.heading_rmse), "inclination_rmse": _num(self.inclination_rmse),
+                "total_rmse": _num(self.total_rmse)}
 
 
 @dataclass(frozen=True)
@@ -89,7 +95,7 @@ class GroupScore:
     trials: int
 
     def to_json(self) -> dict:
-        return {"group": self.group, "filter": self.filter, "heading_rmse": self.heading_rmse}
+        return {"group": self.group, "filter": self.filter, "heading_rmse": _num(self.heading_rmse)}
 
 
 @dataclass
