@@ -121,6 +121,11 @@ def test_attitude_choice_errors():
     with pytest.raises(YawtuneError, match="choose one of auto, onboard, vqf6d"):
         PreparedLog(log, attitude="6d")
     assert PreparedLog(log).attitude == "onboard"  # no accelerometer: level, as before
+    one = log_from_arrays(t=[0.0], gyro_z=[0.0], mag_x=[0.2], mag_y=[0.0], mag_z=[0.4], acc_x=[0.0], acc_y=[0.0],
+                          acc_z=[-1.0])
+    assert PreparedLog(one).attitude == "onboard"  # one sample: no sample time for VQF
+    with pytest.raises(YawtuneError, match="at least two samples"):
+        PreparedLog(one, attitude="vqf6d")
 
 
 def test_hard_iron_applies_on_the_6d_path(pitched):

@@ -49,7 +49,9 @@ class PreparedLog:
         self.bias = self.calibration.resolved_gyro_bias(self.gyro)
         if attitude == "vqf6d" and self.acc is None:
             raise YawtuneError(f"{log.source}: --attitude vqf6d needs accelerometer columns acc_x, acc_y, acc_z")
-        use_6d = attitude == "vqf6d" or (attitude == "auto" and not log.has("roll", "pitch") and self.acc is not None)
+        # (a one-sample log has no sample time for VQF: it keeps the static tilt)
+        use_6d = attitude == "vqf6d" or (attitude == "auto" and not log.has("roll", "pitch") and self.acc is not None
+                                         and len(self.t) > 1)
         self.attitude = "vqf6d" if use_6d else "onboard"
         self.sixd = None
         if use_6d:
