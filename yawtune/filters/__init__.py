@@ -1,7 +1,8 @@
 """Heading filters behind one interface: ``run_filter(name, prepared, params)``.
 
 Each returns a dict of per-sample (n,) arrays with at least ``yaw`` (deg, continuous)
-and ``ready`` (bool); the thesis variants add ``mag_angle``, ``offset``, ``alpha``,
+and ``ready`` (bool); the peers (:mod:`yawtune.filters.peers`) add the full orientation
+body → NED as ``quat_w`` … ``quat_z``; the thesis variants add ``mag_angle``, ``offset``, ``alpha``,
 ``trust``, ``passed`` and ``failed`` (see :func:`yawtune.filters.thesis.filter_steps`).
 """
 
@@ -29,6 +30,9 @@ FILTERS: dict[str, FilterInfo] = {
     "reject": FilterInfo("reject", "detection without compensation (§2.8.2): a failed test ignores the "
                                    "magnetometer, the offset never changes", True),
     "thesis": FilterInfo("thesis", "Konzept II (§3.3, §4.2): plausibility test, exponential filter, offset", True),
+    "vqf": FilterInfo("vqf", "VQF 2.x (Laidig & Seel 2023), defaults, 9D", False),
+    "fusion": FilterInfo("fusion", "x-io Fusion (imufusion) with acceleration and magnetic rejection", False),
+    "madgwick": FilterInfo("madgwick", "Madgwick MARG filter (ahrs package)", False),
 }
 DEFAULT_FILTERS = ("gyro", "concept1", "reject", "thesis")
 
@@ -41,12 +45,33 @@ def check_filter_names(names) -> list[str]:
     return names
 
 
+def _on_6d(prepared, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """On the 6D path (SPEC §6.1) the kernel's heading is gimbal-free (the integral of the
+    vertical rate), which is not the Euler yaw once the body rolls at a high pitch. The
+    heading is composed with the 6D orientation (``quat_w`` … ``quat_z``, body → NED),
+    ``yaw`` becomes that orientation's Euler yaw (unwrapped: comparable to a logged Euler
+    truth), and the kernel's own heading is kept as ``heading_6d``."""
+    if getattr(prepared, "sixd", None) is None:
+        return out
+    from ..attitude import yaw_of
+
+    q = prepared.orientation(out["yaw"])
+    out["heading_6d"] = out["yaw"]
+    out["yaw"] = np.unwrap(yaw_of(q), period=360.0)
+    out.update({k: np.ascontiguousarray(q[:, j]) for j, k in enumerate(("quat_w", "quat_x", "quat_y", "quat_z"))})
+    return out
+
+
 def run_filter(name: str, prepared, params: FilterParams) -> dict[str, np.ndarray]:
     """Run filter ``name`` over a :class:`yawtune.replay.PreparedLog`."""
+    from .peers import PEERS, run_peer
+
+    if name in PEERS:
+        return run_peer(name, prepared)
     steps = prepared.steps(params.tilt)
     if name in VARIANTS:
-        return filter_steps(steps, params, name)
+        return _on_6d(prepared, filter_steps(steps, params, name))
     if name == "gyro":
         out = filter_steps(steps, params, "thesis")
-        return {"yaw": out["yaw_gyro"], "ready": np.ones(len(steps), dtype=bool)}
+        return _on_6d(prepared, {"yaw": out["yaw_gyro"], "ready": np.ones(len(steps), dtype=bool)})
     raise YawtuneError(f"unknown filter {name!r}: choose from {', '.join(FILTERS)}")
