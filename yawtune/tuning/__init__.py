@@ -1,0 +1,110 @@
+"""Optimisation of the thesis filter's thresholds with Optuna (SPEC §9).
+
+The thesis hand-picked four threshold sets (Tab. 3–6). :func:`optimise` searches
+``th_gyro``, ``th_norm``, ``th_diff`` and ``mean_size`` instead, over many logs at
+once, and reports how the best set holds on logs the search never saw.
+
+Pieces, in the order the data flows:
+
+- :class:`SearchSpace` — what is searched (:data:`DEFAULT_RANGES`, widened, narrowed or
+  fixed with ``--param name=lo:hi`` / ``name=value``) and what is held fixed.
+- :class:`SuiteDefinition` / :data:`THESIS_SUITE` — the default suite: emulated thesis
+  scenarios × training seeds, with held-out seeds (and optionally held-out scenarios).
+  Its logs are emulated in memory once per process (:func:`emulated_log` is cached).
+- :class:`TuningLog` — a log prepared once (sensor steps cached by
+  :class:`~yawtune.replay.PreparedLog`) with the reference it is scored against.
+- :class:`Evaluator` — the per-trial objective: only the cheap compiled
+  ``correct_yaw`` stage runs per trial, and the heading error is reduced by one compiled
+  pass (:func:`_score_pass`) that computes exactly what :func:`yawtune.scoring.score_heading`
+  computes (the result table uses the library's ``score_run`` itself, so the two are
+  compared on every run: the best trial's value is the table's train score).
+- :func:`open_storage` — Optuna storage: SQLite file (default ``reports/yawtune.db``), any
+  SQLAlchemy URL, or an Optuna journal file. Optuna's storage is the only coordination
+  between worker processes and machines.
+- :func:`optimise` — create or resume a study, run it with N worker processes, write the
+  best parameters as TOML and return one summary dict (the CLI renders it).
+
+Modules, one per piece: ``space`` (search space), ``suite`` (emulated suite), ``logs``
+(tuning logs, training sources), ``objective`` (the per-trial objective and canonical
+scoring), ``storage`` (Optuna storages), ``samplers``, ``runner`` (trials in this process
+or in worker processes), ``progress_bar``, ``results`` (the result table and TOML),
+``study`` (:func:`optimise` itself) and ``studies`` (reading studies back). Everything
+public is re-exported here; import from ``yawtune.tuning``.
+
+Decisions (SPEC §9 leaves them open; each is documented where it is made):
+
+- ``--trials N`` is the number of *finished* trials the study should have. A run adds
+  trials until the study has N (a rerun of the same command after Ctrl-C or ``kill -9``
+  continues; raise N to extend a study). Each finished trial is committed to the storage
+  by Optuna before the next starts, so an interruption loses at most the trials running
+  at that moment. With several workers or machines the study may end up to
+  (workers − 1) trials above N: running trials are finished, never discarded.
+- The objective is the plain mean over the training logs of the per-log score
+  (``drift`` as ``|drift|``); every log weighs the same whatever its length.
+- ``lag`` is measured, not assumed: the least-squares time shift τ (s) of the heading
+  behind the reference during turns, τ = −Σ e·ω / Σ ω² pooled over the training logs
+  (e the scored heading error, ω the reference's yaw rate); the objective is |τ|.
+- A new study starts with the four thesis presets as its first trials (enqueued), so it
+  never ends worse than the best of them on its training logs.
+- The thesis presets in the result table keep their thresholds and ``mean_size`` and
+  take the study's fixed settings (``period``, ``tilt``, ``alpha_max`` …), so the table
+  compares threshold sets and nothing else.
+"""
+
+from .space import DEFAULT_RANGES, UNITS, Range, SearchSpace, parse_space
+from .suite import (SPLIT_HELDOUT, SPLIT_HELDOUT_SCENARIOS, SPLIT_HELDOUT_SEEDS, SPLIT_TRAIN, SUITES, THESIS_SUITE,
+                    SuiteDefinition, emulated_log, get_suite)
+from .logs import TrainingSource, TuningLog, file_logs, suite_logs, tuning_log
+from .objective import OBJECTIVES, OBJECTIVE_UNITS, SECOND_OBJECTIVES, Evaluator, score_sets
+from .storage import DEFAULT_STORAGE, close_storage, describe_storage, open_storage, storage_kind
+from .samplers import SAMPLERS, TPE_STARTUP_TRIALS, make_sampler
+from .runner import OptimiseSetup
+from .results import best_trial, finite, importances, preset_sets, preset_starts, write_params
+from .study import default_study_name, optimise
+from .studies import list_studies, show_study
+
+__all__ = [
+    "DEFAULT_RANGES",
+    "DEFAULT_STORAGE",
+    "Evaluator",
+    "OBJECTIVES",
+    "OBJECTIVE_UNITS",
+    "OptimiseSetup",
+    "Range",
+    "SAMPLERS",
+    "SECOND_OBJECTIVES",
+    "SPLIT_HELDOUT",
+    "SPLIT_HELDOUT_SCENARIOS",
+    "SPLIT_HELDOUT_SEEDS",
+    "SPLIT_TRAIN",
+    "SUITES",
+    "SearchSpace",
+    "SuiteDefinition",
+    "THESIS_SUITE",
+    "TPE_STARTUP_TRIALS",
+    "TrainingSource",
+    "TuningLog",
+    "UNITS",
+    "best_trial",
+    "close_storage",
+    "default_study_name",
+    "describe_storage",
+    "emulated_log",
+    "file_logs",
+    "finite",
+    "get_suite",
+    "importances",
+    "list_studies",
+    "make_sampler",
+    "open_storage",
+    "optimise",
+    "parse_space",
+    "preset_sets",
+    "preset_starts",
+    "score_sets",
+    "show_study",
+    "storage_kind",
+    "suite_logs",
+    "tuning_log",
+    "write_params",
+]

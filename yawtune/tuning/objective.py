@@ -1,0 +1,182 @@
+"""The per-trial objective (one compiled pass per log) and the canonical scoring of whole sets."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..errors import YawtuneError
+from ..filters import FILTERS, run_filter
+from ..filters.params import FilterParams
+from ..replay import score_run
+from ..scoring import score_heading
+from .logs import TuningLog
+
+
+OBJECTIVES = ("rmse", "drift", "max_abs")
+SECOND_OBJECTIVES = ("not_ready", "lag")
+OBJECTIVE_UNITS = {"rmse": "deg", "drift": "deg", "max_abs": "deg", "not_ready": "fraction", "lag": "s"}
+
+
+@njit(cache=True)
+def _score_pass(yaw, ready, ref, mask, rate, use_rate):
+    """One pass over a run: the heading error of SPEC §7, exactly as
+    :func:`yawtune.scoring.score_heading` computes it (np.unwrap of Ψ − R over the
+    scored samples, minus its first value), reduced to what the objectives need.
+
+    yaw, ref, rate (n,) float64 deg, deg, deg/s; ready, mask (n,) bool.
+    Returns (scored samples, drift deg, sum e² deg², max |e| deg, Σ e·ω, Σ ω²,
+    samples not ready after the first ready one, samples since the first ready one).
+    """
+    started = False
+    n_started = 0
+    n_not_ready = 0
+    n = 0
+    c = 0.0
+    prev = 0.0
+    corr = 0.0
+    e = 0.0
+    s2 = 0.0
+    mx = 0.0
+    lag_num = 0.0
+    lag_den = 0.0
+    for i in range(yaw.shape[0]):
+        if ready[i]:
+            started = True
+        if not started:
+            continue
+        n_started += 1
+        if not ready[i]:
+            n_not_ready += 1
+        if not mask[i]:
+            continue
+        p = yaw[i] - ref[i]
+        if n == 0:
+            c = p
+        else:
+            dd = p - prev
+            if abs(dd) >= 180.0:
+                ddmod = (dd + 180.0) % 360.0 - 180.0
+                if ddmod == -180.0 and dd > 0.0:
+                    ddmod = 180.0
+                corr += ddmod - dd
+        prev = p
+        e = p + corr - c
+        s2 += e * e
+        a = abs(e)
+        if a > mx:
+            mx = a
+        if use_rate:
+            lag_num += e * rate[i]
+            lag_den += rate[i] * rate[i]
+        n += 1
+    return n, e, s2, mx, lag_num, lag_den, n_not_ready, n_started
+
+
+class Evaluator:
+    """The objective over a set of tuning logs, for one filter.
+
+    ``values(params)`` → a tuple of 1 or 2 floats (objective, second objective), both to
+    be minimised; NaN when a log has no scored sample. Per call it runs only the
+    filter stage over each log's cached sensor steps."""
+
+    def __init__(self, logs: list[TuningLog], filter_name: str, objective: str, second: str | None = None):
+        if not logs:
+            raise YawtuneError("no training logs to tune on")
+        if filter_name not in FILTERS or not FILTERS[filter_name].uses_params:
+            usable = [n for n, f in FILTERS.items() if f.uses_params]
+            raise YawtuneError(f"--filter {filter_name!r}: choose one with thresholds: {', '.join(usable)}")
+        if objective not in OBJECTIVES:
+            raise YawtuneError(f"--objective {objective!r}: choose {', '.join(OBJECTIVES)}")
+        if second is not None and second not in SECOND_OBJECTIVES:
+            raise YawtuneError(f"--second-objective {second!r}: choose {', '.join(SECOND_OBJECTIVES)}")
+        if second == "lag":
+            no_rate = [tl.label for tl in logs if tl.rate is None]
+            if no_rate:
+                raise YawtuneError(f"--second-objective lag needs a continuous reference; {no_rate[0]} is scored "
+                                   "at checkpoints only")
+            if sum(float(np.sum(tl.rate[tl.reference.mask] ** 2)) for tl in logs) == 0.0:
+                raise YawtuneError("--second-objective lag needs training logs with turns: the reference "
+                                   "heading never changes")
+        self.logs = logs
+        self.filter = filter_name
+        self.objective = objective
+        self.second = second
+        self._empty = np.zeros(1)
+
+    @property
+    def n_objectives(self) -> int:
+        return 1 if self.second is None else 2
+
+    def values(self, params: FilterParams) -> tuple[float, ...]:
+        per_log = np.empty(len(self.logs))
+        lag_num = lag_den = 0.0
+        not_ready = np.empty(len(self.logs))
+        for k, tl in enumerate(self.logs):
+            out = run_filter(self.filter, tl.prepared, params)
+            ref = tl.reference
+            if ref.values is None:  # checkpoints: a handful of points, the library's own function
+                s = score_heading(tl.prepared.t, out["yaw"], out["ready"], ref)
+                per_log[k] = _objective_of(s, self.objective)
+                ready = out["ready"]
+                started = np.maximum.accumulate(ready)
+                not_ready[k] = float(((~ready) & started).sum() / max(1, started.sum()))
+                continue
+            use_rate = self.second == "lag"
+            n, drift, s2, mx, ln, ld, nnr, nst = _score_pass(out["yaw"], out["ready"], ref.values, ref.mask,
+                                                             tl.rate if use_rate else self._empty, use_rate)
+            if n == 0:
+                per_log[k] = math.nan
+            elif self.objective == "rmse":
+                per_log[k] = math.sqrt(s2 / n)
+            elif self.objective == "drift":
+                per_log[k] = abs(drift)
+            else:
+                per_log[k] = mx
+            lag_num += ln
+            lag_den += ld
+            not_ready[k] = nnr / max(1, nst)
+        first = float(np.mean(per_log))
+        if self.second is None:
+            return (first,)
+        if self.second == "not_ready":
+            return first, float(np.mean(not_ready))
+        return first, (abs(lag_num / lag_den) if lag_den > 0 else math.nan)
+
+
+def _objective_of(scores: dict, objective: str) -> float:
+    v = scores.get(objective)
+    if v is None:
+        return math.nan
+    return abs(v) if objective == "drift" else float(v)
+
+
+def score_sets(sets: list[FilterParams], logs: list[TuningLog], filter_name: str, objective: str,
+               second: str | None = None) -> list[dict]:
+    """Score parameter sets with the library's :func:`yawtune.replay.score_run` (the
+    canonical scores of ``replay``): per set, the mean objective per split and overall,
+    the second objective, and the per-log scores."""
+    out = []
+    for p in sets:
+        per_log = []
+        for tl in logs:
+            outputs = run_filter(filter_name, tl.prepared, p)
+            s = score_run(tl.prepared, filter_name, p, outputs, tl.reference)
+            per_log.append({"log": tl.label, "split": tl.split, objective: _objective_of(s, objective),
+                            **({"rmse": s.get("rmse")} if objective != "rmse" else {})})
+        by_split: dict[str, float] = {}
+        for split in dict.fromkeys(r["split"] for r in per_log):
+            by_split[split] = float(np.mean([r[objective] for r in per_log if r["split"] == split]))
+        entry = {"name": p.name, "params": p, "per_log": per_log, "by_split": by_split}
+        if second is not None:
+            for split in by_split:
+                sub = [tl for tl in logs if tl.split == split]
+                try:
+                    value = Evaluator(sub, filter_name, objective, second).values(p)[1]
+                except YawtuneError:  # e.g. no turns in a held-out split: no lag to measure
+                    value = None
+                entry.setdefault("second_by_split", {})[split] = value
+        out.append(entry)
+    return out

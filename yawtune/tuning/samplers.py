@@ -1,0 +1,40 @@
+"""Optuna samplers by name."""
+
+from __future__ import annotations
+
+
+from ..errors import YawtuneError
+
+
+SAMPLERS = ("tpe", "gp", "cmaes", "random")
+TPE_STARTUP_TRIALS = 10
+
+
+def make_sampler(name: str, seed: int | None, n_objectives: int = 1):
+    """An Optuna sampler by name. ``tpe``: multivariate TPE (faster per trial than the
+    independent one and better on these coupled thresholds), 10 random start-up trials,
+    constant liar (workers avoid each other's running trials). ``gp`` needs PyTorch,
+    ``cmaes`` the ``cmaes`` package and one objective."""
+    import optuna
+
+    if name == "tpe":
+        return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True,
+                                          n_startup_trials=TPE_STARTUP_TRIALS)
+    if name == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    if name == "gp":
+        try:
+            import torch  # noqa: F401
+        except ImportError:
+            raise YawtuneError("--sampler gp needs PyTorch, which is not installed (pip install torch)") from None
+        return optuna.samplers.GPSampler(seed=seed)
+    if name == "cmaes":
+        if n_objectives > 1:
+            raise YawtuneError("--sampler cmaes optimises one objective; use tpe or random with --second-objective")
+        try:
+            import cmaes  # noqa: F401
+        except ImportError:
+            raise YawtuneError("--sampler cmaes needs the cmaes package, which is not installed "
+                               "(pip install cmaes)") from None
+        return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
+    raise YawtuneError(f"--sampler {name!r}: choose {', '.join(SAMPLERS)}")

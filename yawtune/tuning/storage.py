@@ -1,0 +1,166 @@
+"""Optuna storages: SQLite file, SQLAlchemy URL or journal file."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Any
+
+from ..errors import YawtuneError
+
+
+DEFAULT_STORAGE = "reports/yawtune.db"
+_JOURNAL_SUFFIXES = (".log", ".journal")
+_SQLITE_SUFFIXES = (".db", ".sqlite", ".sqlite3")
+
+
+def describe_storage(spec: str | None) -> str:
+    """The storage as messages name it (passwords hidden)."""
+    spec = spec or DEFAULT_STORAGE
+    if "://" in spec and not spec.startswith("journal:"):
+        try:
+            from sqlalchemy.engine import make_url
+
+            return make_url(spec).render_as_string(hide_password=True)
+        except Exception:  # noqa: BLE001 - only for display
+            return spec.split("@")[-1]
+    return spec
+
+
+def storage_kind(spec: str | None) -> tuple[str, str]:
+    """('journal' | 'sqlite' | 'url', target) for a ``--storage`` value:
+
+    - ``journal:PATH`` or a path ending in ``.log``/``.journal`` → an Optuna journal file
+      (append-only, safe for several processes on one machine or a shared file system
+      with working file locks);
+    - a path ending in ``.db``/``.sqlite``/``.sqlite3`` → a SQLite file (the default,
+      ``reports/yawtune.db``);
+    - anything with ``://`` → an SQLAlchemy URL (``postgresql://user@host/db``,
+      ``sqlite:///file.db``, ``mysql+pymysql://…``): the choice for several machines.
+    """
+    spec = spec or DEFAULT_STORAGE
+    if spec.startswith("journal:"):
+        path = spec[len("journal:"):]
+        if not path:
+            raise YawtuneError("--storage journal:PATH needs a file name")
+        return "journal", path
+    if "://" in spec:
+        return "url", spec
+    low = spec.lower()
+    if low.endswith(_JOURNAL_SUFFIXES):
+        return "journal", spec
+    if low.endswith(_SQLITE_SUFFIXES):
+        return "sqlite", spec
+    raise YawtuneError(f"--storage {spec!r}: give a SQLite file (.db), an Optuna journal file (.log or "
+                       "journal:PATH) or a database URL (postgresql://…)")
+
+
+def open_storage(spec: str | None = None, *, create: bool = True):
+    """Open an Optuna storage (see :func:`storage_kind`). With ``create=False`` a file
+    storage must exist already (for ``study list/show``). Failures to open or connect
+    are one-line :class:`YawtuneError` s."""
+    import optuna
+
+    kind, target = storage_kind(spec)
+    shown = describe_storage(spec)
+    if kind == "journal":
+        from optuna.storages import JournalStorage
+        from optuna.storages.journal import JournalFileBackend
+
+        path = Path(target)
+        if not create and not path.is_file():
+            raise YawtuneError(f"no study storage at {path}")
+        if path.is_dir():
+            raise YawtuneError(f"--storage {path}: is a directory, not a journal file")
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            return JournalStorage(JournalFileBackend(str(path)))
+        except (OSError, ValueError) as exc:
+            raise YawtuneError(f"cannot open journal storage {path}: {_one_line(exc)}") from None
+        except Exception as exc:  # noqa: BLE001 - a corrupt journal raises what the json reader raises
+            raise YawtuneError(f"cannot read journal storage {path}: {_one_line(exc)}") from None
+    if kind == "sqlite":
+        path = Path(target)
+        if not create and not path.is_file():
+            raise YawtuneError(f"no study storage at {path}")
+        if path.is_dir():
+            raise YawtuneError(f"--storage {path}: is a directory, not a SQLite file")
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise YawtuneError(f"cannot create {path.parent}: {_one_line(exc)}") from None
+        url = f"sqlite:///{path.resolve()}"
+    else:
+        url = target
+    try:
+        from sqlalchemy.engine import make_url
+
+        parsed = make_url(url)
+    except Exception as exc:  # noqa: BLE001 - sqlalchemy raises ArgumentError for bad URLs
+        raise YawtuneError(f"--storage {shown}: not a database URL ({_one_line(exc)})") from None
+    engine_kwargs: dict[str, Any] = {}
+    heartbeat: dict[str, Any] = {}
+    backend = parsed.get_backend_name()
+    if parsed.drivername == "postgresql":
+        # SQLAlchemy ≥ 2.1 reads a bare postgresql:// as psycopg 3; yawtune depends on
+        # psycopg2, so take that one unless psycopg 3 is installed.
+        import importlib.util
+
+        if importlib.util.find_spec("psycopg") is None and importlib.util.find_spec("psycopg2") is not None:
+            url = parsed.set(drivername="postgresql+psycopg2").render_as_string(hide_password=False)
+    if backend == "sqlite":
+        db = parsed.database
+        if not create and db and db != ":memory:" and not Path(db).is_file():
+            raise YawtuneError(f"no study storage at {db}")
+        # Several worker processes write to one file: wait for the lock instead of failing.
+        engine_kwargs["connect_args"] = {"timeout": 120}
+    else:
+        engine_kwargs["pool_pre_ping"] = True
+        if backend == "postgresql":
+            engine_kwargs["connect_args"] = {"connect_timeout": 10}
+        # Across machines a killed worker's trial would stay RUNNING forever; with a
+        # heartbeat Optuna marks it FAIL once it has been silent for the grace period.
+        heartbeat = {"heartbeat_interval": 60, "grace_period": 180}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeat_interval
+            storage = optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, **heartbeat)
+    except ImportError as exc:
+        cause = exc.__cause__ if isinstance(exc.__cause__, ImportError) else exc
+        raise YawtuneError(f"--storage {shown}: the database driver is not installed "
+                           f"({getattr(cause, 'name', None) or _one_line(cause)})") from None
+    except Exception as exc:  # noqa: BLE001 - SQLAlchemy/driver errors of every kind
+        raise YawtuneError(f"cannot connect to storage {shown}: {_one_line(exc)}") from None
+    if backend == "sqlite":
+        _sqlite_wal(storage)
+    return storage
+
+
+def _sqlite_wal(storage) -> None:
+    """Write-ahead logging for the SQLite storage: readers (the progress of other
+    workers, ``optuna-dashboard``) no longer block writers, and commits are cheaper.
+    ``synchronous=NORMAL`` keeps every committed trial across a killed process; only
+    a power loss may roll back the last commits (the file stays consistent)."""
+    from sqlalchemy import event
+
+    def on_connect(dbapi_conn, _record):
+        cur = dbapi_conn.cursor()
+        cur.execute("PRAGMA journal_mode=WAL")
+        cur.execute("PRAGMA synchronous=NORMAL")
+        cur.close()
+
+    event.listen(storage.engine, "connect", on_connect)
+    storage.engine.dispose()  # connections made from here on get the pragmas
+
+
+def close_storage(storage) -> None:
+    """Release connections (before forking workers, and at the end)."""
+    engine = getattr(storage, "engine", None)
+    if engine is not None:
+        engine.dispose()
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    first = text.splitlines()[0].strip()
+    return first[:300]
