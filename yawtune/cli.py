@@ -803,12 +803,31 @@ def study_show(
     )
 
 
+#: Library parameter names (``YawtuneError.param``) whose flag is not ``--`` + the name
+#: with ``_`` as ``-``.
+FLAGS = {
+    "filter_name": "--filter",
+    "second": "--second-objective",
+    "items": "--param",
+    "study_name": "--study",
+    "scenarios": "--scenario",
+    "checkpoints": "--checkpoint",
+    "settings": "--set",
+    "directory": "--all",
+}
+
+
+def flag_of(param: str) -> str:
+    """The command-line flag of a library parameter, as error messages name it."""
+    return FLAGS.get(param, "--" + param.replace("_", "-"))
+
+
 def main() -> None:
     """Console-script entry point."""
     try:
         app()
     except YawtuneError as exc:
-        err_console.print(f"yawtune: error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        err_console.print(f"yawtune: error: {exc.render(flag_of)}", markup=False, highlight=False, soft_wrap=True)
         sys.exit(2)
     except KeyboardInterrupt:
         err_console.print("yawtune: interrupted", markup=False)

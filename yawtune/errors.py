@@ -9,8 +9,62 @@ from contextlib import contextmanager
 from pathlib import Path
 
 
+_NO_VALUE = object()
+
+
 class YawtuneError(Exception):
-    """Bad input: a file, an option or a parameter. The message is shown as is."""
+    """Bad input: a file, an option or a parameter, as a one-line message.
+
+    The library speaks Python's words; the CLI speaks its flags. So a message about a
+    parameter names it by its *library* name and says which one it is:
+
+    - ``YawtuneError("give at least 1", param="trials", value=0)`` reads
+      ``trials = 0: give at least 1`` (``str(exc)``); the CLI shows it as
+      ``--trials 0: give at least 1`` (:meth:`render` with the flag). ``value`` is shown
+      with ``str()``: pass ``repr(x)`` where the value should appear quoted.
+    - Without ``value``, ``{param}`` in the message marks where the parameter is named,
+      and ``{NAME}`` for each name in ``also`` marks another parameter the message
+      mentions: ``YawtuneError("{holdout} names every scenario", param="holdout")``.
+
+    ``param`` (the library name) is kept on the exception for callers to inspect.
+    """
+
+    def __init__(self, message: str, *, param: str | None = None, value: object = _NO_VALUE,
+                 also: tuple[str, ...] = ()):
+        self.message = message
+        self.param = param
+        self.value = value
+        self.also = tuple(also)
+        super().__init__(self.render())
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every parameter the message names: ``param`` first, then ``also``."""
+        return ((self.param,) if self.param else ()) + self.also
+
+    def render(self, flag_of=None) -> str:
+        """The message, naming each parameter by ``flag_of(name)`` (the CLI passes its
+        flag table) or, by default, by its library name."""
+        def shown(name: str) -> str:
+            return name if flag_of is None else flag_of(name)
+
+        text = self.message
+        for name in self.names:
+            text = text.replace("{" + name + "}", shown(name))
+        if self.param and self.value is not _NO_VALUE:
+            lead = f"{self.param} = {self.value}" if flag_of is None else f"{shown(self.param)} {self.value}"
+            return f"{lead}: {text}"
+        return text
+
+    def __str__(self) -> str:
+        return self.render()
+
+    def __reduce__(self):  # keeps param/value across processes (worker errors reach the CLI whole)
+        return _rebuild, (self.message, self.param, self.value, self.also)
+
+
+def _rebuild(message, param, value, also) -> YawtuneError:
+    return YawtuneError(message, param=param, value=value, also=also)
 
 
 @contextmanager

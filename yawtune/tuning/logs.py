@@ -62,8 +62,8 @@ def tuning_log(log: Log, label: str, split: str, *, clean=None, checkpoints=None
     else:
         raise YawtuneError(
             f"{label}: the log has no ground truth (truth_yaw), and optimise does not score against the "
-            "whole-log magnetic heading (that rewards copying the magnetometer); give --clean START:END "
-            "windows known to be undisturbed, or --checkpoint TIME:HEADING")
+            "whole-log magnetic heading (that rewards copying the magnetometer); give {clean} START:END "
+            "windows known to be undisturbed, or {checkpoints} TIME:HEADING", also=("clean", "checkpoints"))
     ref = prepared.reference(kind, clean=clean or None, checkpoints=checkpoints or None)
     rate = None
     if ref.values is not None:

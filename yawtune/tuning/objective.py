@@ -87,19 +87,20 @@ class Evaluator:
             raise YawtuneError("no training logs to tune on")
         if filter_name not in FILTERS or not FILTERS[filter_name].uses_params:
             usable = [n for n, f in FILTERS.items() if f.uses_params]
-            raise YawtuneError(f"--filter {filter_name!r}: choose one with thresholds: {', '.join(usable)}")
+            raise YawtuneError(f"choose one with thresholds: {', '.join(usable)}", param="filter_name",
+                               value=repr(filter_name))
         if objective not in OBJECTIVES:
-            raise YawtuneError(f"--objective {objective!r}: choose {', '.join(OBJECTIVES)}")
+            raise YawtuneError(f"choose {', '.join(OBJECTIVES)}", param="objective", value=repr(objective))
         if second is not None and second not in SECOND_OBJECTIVES:
-            raise YawtuneError(f"--second-objective {second!r}: choose {', '.join(SECOND_OBJECTIVES)}")
+            raise YawtuneError(f"choose {', '.join(SECOND_OBJECTIVES)}", param="second", value=repr(second))
         if second == "lag":
             no_rate = [tl.label for tl in logs if tl.rate is None]
             if no_rate:
-                raise YawtuneError(f"--second-objective lag needs a continuous reference; {no_rate[0]} is scored "
-                                   "at checkpoints only")
+                raise YawtuneError(f"{{second}} lag needs a continuous reference; {no_rate[0]} is scored "
+                                   "at checkpoints only", param="second")
             if sum(float(np.sum(tl.rate[tl.reference.mask] ** 2)) for tl in logs) == 0.0:
-                raise YawtuneError("--second-objective lag needs training logs with turns: the reference "
-                                   "heading never changes")
+                raise YawtuneError("{second} lag needs training logs with turns: the reference "
+                                   "heading never changes", param="second")
         self.logs = logs
         self.filter = filter_name
         self.objective = objective

@@ -151,7 +151,7 @@ def write_params(params: FilterParams, path: str | Path, *, study: str, objectiv
         tmp.write_text(head + params.to_toml(), encoding="utf-8")
         tmp.replace(path)
     except OSError as exc:
-        raise YawtuneError(f"--out {path}: cannot write ({_one_line(exc)})") from None
+        raise YawtuneError(f"cannot write ({_one_line(exc)})", param="out", value=path) from None
     return path
 
 def finite(obj):

@@ -111,23 +111,47 @@ def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent
     except KeyboardInterrupt:
         events.put(("interrupted", index, None, None, None))
     except YawtuneError as exc:
-        events.put(("error", index, str(exc), None, None))
+        events.put(("error", index, exc, None, None))  # pickled whole: the CLI still sees its param
     except Exception as exc:  # noqa: BLE001 - reported by the parent as one line
-        events.put(("error", index, f"worker {index} failed: {type(exc).__name__}: {_one_line(exc)}", None, None))
+        failed = YawtuneError(f"worker {index} failed: {type(exc).__name__}: {_one_line(exc)}")
+        events.put(("error", index, failed, None, None))
 
 
 def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: int,
-                 progress: _Progress, start_method: str | None = None) -> tuple[list[str], bool]:
+                 progress: _Progress, start_method: str | None = None) -> tuple[list[YawtuneError], bool]:
     """Run ``workers`` processes on the study; returns (errors, interrupted)."""
-    global _INHERITED_EVALUATOR
+    ctx = _context(start_method, setup)
+    events = ctx.Queue()
+    shares = [remaining // workers + (1 if i < remaining % workers else 0) for i in range(workers)]
+    procs = _start_workers(ctx, setup, evaluator, shares, events)
+    errors: list[YawtuneError] = []
+    interrupted = False
+    try:
+        interrupted = _collect(events, procs, progress, errors)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        _join(procs)
+    bad = [p.exitcode for p in procs if p.exitcode not in (0, None) and not interrupted]
+    if bad and not errors:
+        errors.append(YawtuneError(f"a worker process exited with status {bad[0]}"))
+    return errors, interrupted
+
+
+def _context(start_method: str | None, setup: OptimiseSetup):
+    """The multiprocessing context: fork where the platform has it (workers share the
+    parent's prepared logs), else spawn, which needs ``setup.build``."""
     if start_method is None:
         start_method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-    ctx = multiprocessing.get_context(start_method)
     if start_method != "fork" and setup.build is None:
         raise YawtuneError("worker processes here are spawned, and they need to know where the training logs "
                            "come from (pass build=TrainingSource(...))")
-    events = ctx.Queue()
-    shares = [remaining // workers + (1 if i < remaining % workers else 0) for i in range(workers)]
+    return multiprocessing.get_context(start_method)
+
+
+def _start_workers(ctx, setup: OptimiseSetup, evaluator: Evaluator, shares: list[int], events) -> list:
+    """Start one process per non-empty share of the trials; forked ones inherit ``evaluator``."""
+    global _INHERITED_EVALUATOR
     procs = []
     _INHERITED_EVALUATOR = evaluator
     try:
@@ -139,45 +163,48 @@ def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, wor
             procs.append(p)
     finally:
         _INHERITED_EVALUATOR = None
-    errors: list[str] = []
+    return procs
+
+
+def _collect(events, procs: list, progress: _Progress, errors: list[YawtuneError]) -> bool:
+    """Route the workers' events (trials to the progress bar, errors to ``errors``) until
+    each has reported its end, or all are gone. Returns whether one was interrupted."""
     interrupted = False
     finished = 0
+    while finished < len(procs):
+        try:
+            kind, _index, a, b, c = events.get(timeout=0.5)
+        except _queue.Empty:
+            if not any(p.is_alive() for p in procs):
+                _drain(events, progress)
+                break
+            continue
+        if kind == "trial":
+            progress.update(b, c)
+            continue
+        finished += 1
+        if kind == "error":
+            errors.append(a)
+        elif kind == "interrupted":
+            interrupted = True
+    return interrupted
+
+
+def _drain(events, progress: _Progress) -> None:
+    """The trials still queued by workers that are gone."""
     try:
-        while finished < len(procs):
-            try:
-                kind, index, a, b, c = events.get(timeout=0.5)
-            except _queue.Empty:
-                if not any(p.is_alive() for p in procs):
-                    # drain what is left, then stop
-                    try:
-                        while True:
-                            kind, index, a, b, c = events.get_nowait()
-                            if kind == "trial":
-                                progress.update(b, c)
-                    except _queue.Empty:
-                        pass
-                    break
-                continue
+        while True:
+            kind, _index, _a, b, c = events.get_nowait()
             if kind == "trial":
                 progress.update(b, c)
-            elif kind == "error":
-                errors.append(a)
-                finished += 1
-            elif kind == "interrupted":
-                interrupted = True
-                finished += 1
-            else:
-                finished += 1
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        for p in procs:
-            p.join(timeout=30)
-        for p in procs:
-            if p.is_alive():  # a worker that ignored the interrupt: end it, it is ours
-                p.terminate()
-                p.join(timeout=5)
-    bad = [p.exitcode for p in procs if p.exitcode not in (0, None) and not interrupted]
-    if bad and not errors:
-        errors.append(f"a worker process exited with status {bad[0]}")
-    return errors, interrupted
+    except _queue.Empty:
+        pass
+
+
+def _join(procs: list) -> None:
+    for p in procs:
+        p.join(timeout=30)
+    for p in procs:
+        if p.is_alive():  # a worker that ignored the interrupt: end it, it is ours
+            p.terminate()
+            p.join(timeout=5)

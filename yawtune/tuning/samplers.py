@@ -26,15 +26,17 @@ def make_sampler(name: str, seed: int | None, n_objectives: int = 1):
         try:
             import torch  # noqa: F401
         except ImportError:
-            raise YawtuneError("--sampler gp needs PyTorch, which is not installed (pip install torch)") from None
+            raise YawtuneError("{sampler} gp needs PyTorch, which is not installed (pip install torch)",
+                               param="sampler") from None
         return optuna.samplers.GPSampler(seed=seed)
     if name == "cmaes":
         if n_objectives > 1:
-            raise YawtuneError("--sampler cmaes optimises one objective; use tpe or random with --second-objective")
+            raise YawtuneError("{sampler} cmaes optimises one objective; use tpe or random with {second}",
+                               param="sampler", also=("second",))
         try:
             import cmaes  # noqa: F401
         except ImportError:
-            raise YawtuneError("--sampler cmaes needs the cmaes package, which is not installed "
-                               "(pip install cmaes)") from None
+            raise YawtuneError("{sampler} cmaes needs the cmaes package, which is not installed "
+                               "(pip install cmaes)", param="sampler") from None
         return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
-    raise YawtuneError(f"--sampler {name!r}: choose {', '.join(SAMPLERS)}")
+    raise YawtuneError(f"choose {', '.join(SAMPLERS)}", param="sampler", value=repr(name))

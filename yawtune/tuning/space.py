@@ -88,7 +88,7 @@ class SearchSpace:
 
 
 def parse_space(items: list[str] | None = None, period: int | None = None) -> SearchSpace:
-    """The search space from ``--param`` items and ``--period``.
+    """The search space from ``items`` (the CLI's ``--param``) and ``period``.
 
     ``name=LOW:HIGH`` searches ``name`` over that range (any of th_gyro, th_norm, th_diff,
     mean_size, period, alpha_max, trust_step); ``name=VALUE`` fixes any parameter,
@@ -97,59 +97,71 @@ def parse_space(items: list[str] | None = None, period: int | None = None) -> Se
     ranges = dict(DEFAULT_RANGES)
     fixed: dict[str, Any] = {}
     seen: set[str] = set()
-    defaults = FilterParams()
     for item in items or []:
-        name, sep, value = item.partition("=")
-        name, value = name.strip(), value.strip()
-        if not sep or not name or not value:
-            raise YawtuneError(f"--param {item!r}: write name=LOW:HIGH to search a range or name=VALUE to fix it")
-        if name not in PARAM_NAMES:
-            raise YawtuneError(f"--param {item!r}: unknown parameter {name!r}; the parameters are "
-                               f"{', '.join(PARAM_NAMES)}")
-        if name in seen:
-            raise YawtuneError(f"--param {item!r}: {name} is given twice")
-        seen.add(name)
+        name, value = _split_item(item, seen)
         if ":" in value:
-            if name not in _SEARCHABLE:
-                raise YawtuneError(f"--param {item!r}: {name} cannot be searched; fix it with {name}=VALUE")
-            lo_s, _, hi_s = value.partition(":")
-            log, integer = _SEARCHABLE[name]
-            try:
-                lo, hi = float(lo_s), float(hi_s)
-            except ValueError:
-                raise YawtuneError(f"--param {item!r}: LOW and HIGH must be numbers") from None
-            if not (math.isfinite(lo) and math.isfinite(hi)):
-                raise YawtuneError(f"--param {item!r}: LOW and HIGH must be finite")
-            if integer and (lo != int(lo) or hi != int(hi)):
-                raise YawtuneError(f"--param {item!r}: {name} is an integer; give integer bounds")
-            if not lo < hi:
-                raise YawtuneError(f"--param {item!r}: empty range; LOW must be below HIGH")
-            for bound in (lo, hi):
-                try:
-                    defaults.replace(**{name: bound})
-                except YawtuneError as exc:
-                    raise YawtuneError(f"--param {item!r}: {exc}") from None
-            if log and lo <= 0:
-                raise YawtuneError(f"--param {item!r}: {name} is searched on a log scale; LOW must be > 0")
-            ranges[name] = Range(name, lo, hi, log=log, integer=integer)
+            ranges[name] = _parse_range(item, name, value)
         else:
-            try:
-                coerced = getattr(defaults.replace(**{name: value}), name)
-            except YawtuneError as exc:
-                raise YawtuneError(f"--param {item!r}: {exc}") from None
             ranges.pop(name, None)
-            fixed[name] = coerced
+            fixed[name] = _coerce(item, name, value)
     if period is not None:
         if "period" in seen:
-            raise YawtuneError("give the period either with --period or with --param period=…, not both")
-        try:
-            fixed["period"] = defaults.replace(period=period).period
-        except YawtuneError as exc:
-            raise YawtuneError(f"--period {period}: {exc}") from None
+            raise YawtuneError("give the period either with {period} or with {items} period=…, not both",
+                               param="period", also=("items",))
+        fixed["period"] = _coerce(period, "period", period, param="period", shown=str(period))
     if not ranges:
-        raise YawtuneError("--param fixed every parameter: nothing is left to search")
+        raise YawtuneError("{items} fixed every parameter: nothing is left to search", param="items")
     order = list(DEFAULT_RANGES) + [n for n in _SEARCHABLE if n not in DEFAULT_RANGES]
     space = SearchSpace(tuple(ranges[n] for n in order if n in ranges),
                         tuple((n, fixed[n]) for n in PARAM_NAMES if n in fixed))
     space.base()  # validates the fixed combination
     return space
+
+
+def _item_error(item: str, message: str) -> YawtuneError:
+    return YawtuneError(message, param="items", value=repr(item))
+
+
+def _split_item(item: str, seen: set[str]) -> tuple[str, str]:
+    """(name, value) of one ``name=…`` item; the name must be a parameter given once."""
+    name, sep, value = item.partition("=")
+    name, value = name.strip(), value.strip()
+    if not sep or not name or not value:
+        raise _item_error(item, "write name=LOW:HIGH to search a range or name=VALUE to fix it")
+    if name not in PARAM_NAMES:
+        raise _item_error(item, f"unknown parameter {name!r}; the parameters are {', '.join(PARAM_NAMES)}")
+    if name in seen:
+        raise _item_error(item, f"{name} is given twice")
+    seen.add(name)
+    return name, value
+
+
+def _parse_range(item: str, name: str, value: str) -> Range:
+    """The searched range of ``name=LOW:HIGH``, checked against what the parameter accepts."""
+    if name not in _SEARCHABLE:
+        raise _item_error(item, f"{name} cannot be searched; fix it with {name}=VALUE")
+    lo_s, _, hi_s = value.partition(":")
+    log, integer = _SEARCHABLE[name]
+    try:
+        lo, hi = float(lo_s), float(hi_s)
+    except ValueError:
+        raise _item_error(item, "LOW and HIGH must be numbers") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise _item_error(item, "LOW and HIGH must be finite")
+    if integer and (lo != int(lo) or hi != int(hi)):
+        raise _item_error(item, f"{name} is an integer; give integer bounds")
+    if not lo < hi:
+        raise _item_error(item, "empty range; LOW must be below HIGH")
+    for bound in (lo, hi):
+        _coerce(item, name, bound)
+    if log and lo <= 0:
+        raise _item_error(item, f"{name} is searched on a log scale; LOW must be > 0")
+    return Range(name, lo, hi, log=log, integer=integer)
+
+
+def _coerce(item, name: str, value, *, param: str = "items", shown: str | None = None):
+    """``value`` as :class:`FilterParams` takes it for ``name``; its refusal names the item."""
+    try:
+        return getattr(FilterParams().replace(**{name: value}), name)
+    except YawtuneError as exc:
+        raise YawtuneError(str(exc), param=param, value=repr(item) if shown is None else shown) from None

@@ -42,7 +42,7 @@ def storage_kind(spec: str | None) -> tuple[str, str]:
     if spec.startswith("journal:"):
         path = spec[len("journal:"):]
         if not path:
-            raise YawtuneError("--storage journal:PATH needs a file name")
+            raise YawtuneError("{storage} journal:PATH needs a file name", param="storage")
         return "journal", path
     if "://" in spec:
         return "url", spec
@@ -51,89 +51,107 @@ def storage_kind(spec: str | None) -> tuple[str, str]:
         return "journal", spec
     if low.endswith(_SQLITE_SUFFIXES):
         return "sqlite", spec
-    raise YawtuneError(f"--storage {spec!r}: give a SQLite file (.db), an Optuna journal file (.log or "
-                       "journal:PATH) or a database URL (postgresql://…)")
+    raise YawtuneError("give a SQLite file (.db), an Optuna journal file (.log or "
+                       "journal:PATH) or a database URL (postgresql://…)", param="storage", value=repr(spec))
 
 
 def open_storage(spec: str | None = None, *, create: bool = True):
     """Open an Optuna storage (see :func:`storage_kind`). With ``create=False`` a file
     storage must exist already (for ``study list/show``). Failures to open or connect
     are one-line :class:`YawtuneError` s."""
+    kind, target = storage_kind(spec)
+    if kind == "journal":
+        return _journal_storage(Path(target), create)
+    url = _sqlite_url(Path(target), create) if kind == "sqlite" else target
+    return _rdb_storage(url, describe_storage(spec), create)
+
+
+def _existing_file(path: Path, create: bool, what: str) -> None:
+    """Refuse a storage file that must exist but does not, or that is a directory."""
+    if not create and not path.is_file():
+        raise YawtuneError(f"no study storage at {path}")
+    if path.is_dir():
+        raise YawtuneError(f"is a directory, not a {what} file", param="storage", value=path)
+
+
+def _journal_storage(path: Path, create: bool):
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    _existing_file(path, create, "journal")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return JournalStorage(JournalFileBackend(str(path)))
+    except (OSError, ValueError) as exc:
+        raise YawtuneError(f"cannot open journal storage {path}: {_one_line(exc)}") from None
+    except Exception as exc:  # noqa: BLE001 - a corrupt journal raises what the json reader raises
+        raise YawtuneError(f"cannot read journal storage {path}: {_one_line(exc)}") from None
+
+
+def _sqlite_url(path: Path, create: bool) -> str:
+    _existing_file(path, create, "SQLite")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise YawtuneError(f"cannot create {path.parent}: {_one_line(exc)}") from None
+    return f"sqlite:///{path.resolve()}"
+
+
+def _rdb_storage(url: str, shown: str, create: bool):
+    """An Optuna RDBStorage on ``url`` (``shown`` names it in messages, password hidden)."""
     import optuna
 
-    kind, target = storage_kind(spec)
-    shown = describe_storage(spec)
-    if kind == "journal":
-        from optuna.storages import JournalStorage
-        from optuna.storages.journal import JournalFileBackend
-
-        path = Path(target)
-        if not create and not path.is_file():
-            raise YawtuneError(f"no study storage at {path}")
-        if path.is_dir():
-            raise YawtuneError(f"--storage {path}: is a directory, not a journal file")
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            return JournalStorage(JournalFileBackend(str(path)))
-        except (OSError, ValueError) as exc:
-            raise YawtuneError(f"cannot open journal storage {path}: {_one_line(exc)}") from None
-        except Exception as exc:  # noqa: BLE001 - a corrupt journal raises what the json reader raises
-            raise YawtuneError(f"cannot read journal storage {path}: {_one_line(exc)}") from None
-    if kind == "sqlite":
-        path = Path(target)
-        if not create and not path.is_file():
-            raise YawtuneError(f"no study storage at {path}")
-        if path.is_dir():
-            raise YawtuneError(f"--storage {path}: is a directory, not a SQLite file")
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise YawtuneError(f"cannot create {path.parent}: {_one_line(exc)}") from None
-        url = f"sqlite:///{path.resolve()}"
-    else:
-        url = target
     try:
         from sqlalchemy.engine import make_url
 
         parsed = make_url(url)
     except Exception as exc:  # noqa: BLE001 - sqlalchemy raises ArgumentError for bad URLs
-        raise YawtuneError(f"--storage {shown}: not a database URL ({_one_line(exc)})") from None
-    engine_kwargs: dict[str, Any] = {}
-    heartbeat: dict[str, Any] = {}
+        raise YawtuneError(f"not a database URL ({_one_line(exc)})", param="storage", value=shown) from None
+    url = _with_driver(parsed, url)
     backend = parsed.get_backend_name()
-    if parsed.drivername == "postgresql":
-        # SQLAlchemy ≥ 2.1 reads a bare postgresql:// as psycopg 3; yawtune depends on
-        # psycopg2, so take that one unless psycopg 3 is installed.
-        import importlib.util
-
-        if importlib.util.find_spec("psycopg") is None and importlib.util.find_spec("psycopg2") is not None:
-            url = parsed.set(drivername="postgresql+psycopg2").render_as_string(hide_password=False)
-    if backend == "sqlite":
-        db = parsed.database
-        if not create and db and db != ":memory:" and not Path(db).is_file():
-            raise YawtuneError(f"no study storage at {db}")
-        # Several worker processes write to one file: wait for the lock instead of failing.
-        engine_kwargs["connect_args"] = {"timeout": 120}
-    else:
-        engine_kwargs["pool_pre_ping"] = True
-        if backend == "postgresql":
-            engine_kwargs["connect_args"] = {"connect_timeout": 10}
-        # Across machines a killed worker's trial would stay RUNNING forever; with a
-        # heartbeat Optuna marks it FAIL once it has been silent for the grace period.
-        heartbeat = {"heartbeat_interval": 60, "grace_period": 180}
+    engine_kwargs, heartbeat = _engine_settings(parsed, create)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeat_interval
             storage = optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, **heartbeat)
     except ImportError as exc:
         cause = exc.__cause__ if isinstance(exc.__cause__, ImportError) else exc
-        raise YawtuneError(f"--storage {shown}: the database driver is not installed "
-                           f"({getattr(cause, 'name', None) or _one_line(cause)})") from None
+        raise YawtuneError(f"the database driver is not installed "
+                           f"({getattr(cause, 'name', None) or _one_line(cause)})", param="storage",
+                           value=shown) from None
     except Exception as exc:  # noqa: BLE001 - SQLAlchemy/driver errors of every kind
         raise YawtuneError(f"cannot connect to storage {shown}: {_one_line(exc)}") from None
     if backend == "sqlite":
         _sqlite_wal(storage)
     return storage
+
+
+def _with_driver(parsed, url: str) -> str:
+    """SQLAlchemy ≥ 2.1 reads a bare postgresql:// as psycopg 3; yawtune depends on
+    psycopg2, so take that one unless psycopg 3 is installed."""
+    if parsed.drivername != "postgresql":
+        return url
+    import importlib.util
+
+    if importlib.util.find_spec("psycopg") is None and importlib.util.find_spec("psycopg2") is not None:
+        return parsed.set(drivername="postgresql+psycopg2").render_as_string(hide_password=False)
+    return url
+
+
+def _engine_settings(parsed, create: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(engine_kwargs, heartbeat settings) for the RDBStorage of one database backend."""
+    if parsed.get_backend_name() == "sqlite":
+        db = parsed.database
+        if not create and db and db != ":memory:" and not Path(db).is_file():
+            raise YawtuneError(f"no study storage at {db}")
+        # Several worker processes write to one file: wait for the lock instead of failing.
+        return {"connect_args": {"timeout": 120}}, {}
+    engine_kwargs: dict[str, Any] = {"pool_pre_ping": True}
+    if parsed.get_backend_name() == "postgresql":
+        engine_kwargs["connect_args"] = {"connect_timeout": 10}
+    # Across machines a killed worker's trial would stay RUNNING forever; with a
+    # heartbeat Optuna marks it FAIL once it has been silent for the grace period.
+    return engine_kwargs, {"heartbeat_interval": 60, "grace_period": 180}
 
 
 def _sqlite_wal(storage) -> None:

@@ -41,7 +41,7 @@ def _check_resume(study, config: dict) -> None:
     if stored is None:
         if study.trials:
             raise YawtuneError(f"study {study.study_name!r} was not made by yawtune optimise; "
-                               "choose another --study name")
+                               "choose another {study_name} name", param="study_name")
         return
     for key in _RESUME_KEYS:
         if stored.get(key) != config.get(key):
@@ -51,7 +51,7 @@ def _check_resume(study, config: dict) -> None:
                 what = (f"another {key.replace('_', ' ')} ({_short(stored.get(key))}, "
                         f"now {_short(config.get(key))})")
             raise YawtuneError(f"study {study.study_name!r} was made with {what}; resume it with the same "
-                               "options or choose another --study name")
+                               "options or choose another {study_name} name", param="study_name")
 
 
 def _short(v) -> str:
@@ -89,33 +89,75 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
     Returns the summary dict that ``yawtune optimise --json`` prints. Raises
     :class:`YawtuneError` for bad input before the study is touched.
     """
-    import optuna
-    from optuna.trial import TrialState
-
     space = space or parse_space()
+    evaluator = _checked_evaluator(train, heldout, trials=trials, workers=workers, filter_name=filter_name,
+                                   objective=objective, second=second, sampler=sampler, seed=seed)
+    out = _checked_out(out)
+    config = _config_of(space, filter_name, objective, second, train, suite)
+    study_name = study_name or default_study_name(suite, objective)
+    _warm_up(evaluator, space)
+    done_before, best_before = _open_study(study_name, storage, evaluator.n_objectives, config, space)
+
+    remaining = max(0, trials - done_before)
+    setup = OptimiseSetup(study_name, storage, space, filter_name, objective, second, sampler, seed, trials, build)
+    progress = _Progress(console, trials, done_before, best_before, objective, evaluator.n_objectives)
+    t0 = time.perf_counter()
+    interrupted = _run(setup, evaluator, remaining, workers, progress, start_method)
+    elapsed = time.perf_counter() - t0
+
+    summary = _summary_of(study_name, storage, evaluator, train, heldout, space, suite, out)
+    # this_run: finished by this command's workers (other processes on the study not counted)
+    summary["trials"].update(target=trials, before=done_before, this_run=progress.completed)
+    summary.update(elapsed_s=round(elapsed, 3), workers=workers, sampler=sampler, seed=seed,
+                   trials_per_s=(round(progress.completed / elapsed, 2) if elapsed > 0 and remaining else None),
+                   interrupted=interrupted)
+    return finite(summary)
+
+
+def _checked_evaluator(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, workers: int,
+                       filter_name: str, objective: str, second: str | None, sampler: str,
+                       seed: int | None) -> Evaluator:
+    """The objective over ``train``, after refusing what cannot run (before the study is touched)."""
     if trials < 1:
-        raise YawtuneError(f"--trials {trials}: give at least 1")
+        raise YawtuneError("give at least 1", param="trials", value=trials)
     if workers < 1:
-        raise YawtuneError(f"--workers {workers}: give at least 1")
+        raise YawtuneError("give at least 1", param="workers", value=workers)
     evaluator = Evaluator(train, filter_name, objective, second)
     for tl in heldout:
         if second == "lag" and tl.rate is None:
-            raise YawtuneError(f"--second-objective lag: held-out log {tl.label} is scored at checkpoints only")
+            raise YawtuneError(f"held-out log {tl.label} is scored at checkpoints only", param="second",
+                               value="lag")
     make_sampler(sampler, seed, evaluator.n_objectives)  # refuse a sampler that cannot run, now
-    if out is not None:
-        out = Path(out)
-        if out.is_dir():
-            raise YawtuneError(f"--out {out}: is a directory; give a .toml file name")
-    config = _config_of(space, filter_name, objective, second, train, suite)
-    study_name = study_name or default_study_name(suite, objective)
-    # Warm up the compiled kernels before any timing and before forking.
+    return evaluator
+
+
+def _checked_out(out: str | Path | None) -> Path | None:
+    if out is None:
+        return None
+    out = Path(out)
+    if out.is_dir():
+        raise YawtuneError("is a directory; give a .toml file name", param="out", value=out)
+    return out
+
+
+def _warm_up(evaluator: Evaluator, space: SearchSpace) -> None:
+    """Compile the kernels before any timing and before forking: one evaluation in the
+    middle of the space."""
     evaluator.values(space.params({r.name: (r.low if r.integer else math.sqrt(r.low * r.high) if r.log
                                             else (r.low + r.high) / 2) for r in space.ranges}))
+
+
+def _open_study(study_name: str, storage: str | None, n_objectives: int, config: dict,
+                space: SearchSpace) -> tuple[int, list[float] | None]:
+    """Create the study (the thesis presets enqueued first) or resume it after checking it
+    was made the same way. Returns (finished trials before this run, best values among them)."""
+    import optuna
+    from optuna.trial import TrialState
 
     optuna.logging.set_verbosity(optuna.logging.ERROR)
     st = open_storage(storage)
     try:
-        directions = ["minimize"] * evaluator.n_objectives
+        directions = ["minimize"] * n_objectives
         try:
             existing = optuna.load_study(study_name=study_name, storage=st)
         except KeyError:
@@ -123,7 +165,8 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
         if existing is not None:
             if len(existing.directions) != len(directions):
                 raise YawtuneError(f"study {study_name!r} has {len(existing.directions)} objective(s), this run "
-                                   f"{len(directions)}; resume it with the same options or choose another --study name")
+                                   f"{len(directions)}; resume it with the same options or choose another "
+                                   "{study_name} name", param="study_name")
             _check_resume(existing, config)
             study = existing
         else:
@@ -136,20 +179,18 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
             study.set_user_attr("yawtune", {**config, "version": __version__,
                                             "created": _dt.datetime.now().isoformat(timespec="seconds")})
         before = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-        done_before = len(before)
-        best_before = None
-        if before:
-            vals = [list(t.values) for t in before]
-            best_before = min(vals, key=lambda v: v[0])
     finally:
         close_storage(st)
+    best_before = min((list(t.values) for t in before), key=lambda v: v[0]) if before else None
+    return len(before), best_before
 
-    remaining = max(0, trials - done_before)
-    setup = OptimiseSetup(study_name, storage, space, filter_name, objective, second, sampler, seed, trials, build)
-    progress = _Progress(console, trials, done_before, best_before, objective, evaluator.n_objectives)
-    errors: list[str] = []
+
+def _run(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: int, progress: _Progress,
+         start_method: str | None) -> bool:
+    """Run the ``remaining`` trials here (one worker) or in worker processes; returns
+    whether the run was interrupted. A worker's error is raised here, after the bar stops."""
+    errors: list[YawtuneError] = []
     interrupted = False
-    t0 = time.perf_counter()
     try:
         if remaining and workers == 1:
             _run_trials(0, setup, evaluator, remaining, lambda tr: progress.update(
@@ -160,19 +201,18 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
         interrupted = True
     finally:
         progress.stop()
-    elapsed = time.perf_counter() - t0
     if errors:
-        raise YawtuneError(errors[0])
+        raise errors[0]
+    return interrupted
+
+
+def _summary_of(study_name: str, storage: str | None, evaluator: Evaluator, train, heldout, space, suite,
+                out) -> dict:
+    import optuna
 
     st = open_storage(storage)
     try:
         study = optuna.load_study(study_name=study_name, storage=st)
-        summary = _summarise(study, evaluator, train, heldout, space, suite, out, storage)
+        return _summarise(study, evaluator, train, heldout, space, suite, out, storage)
     finally:
         close_storage(st)
-    # this_run: finished by this command's workers (other processes on the study not counted)
-    summary["trials"].update(target=trials, before=done_before, this_run=progress.completed)
-    summary.update(elapsed_s=round(elapsed, 3), workers=workers, sampler=sampler, seed=seed,
-                   trials_per_s=(round(progress.completed / elapsed, 2) if elapsed > 0 and remaining else None),
-                   interrupted=interrupted)
-    return finite(summary)

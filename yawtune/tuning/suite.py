@@ -74,7 +74,7 @@ class SuiteDefinition:
             s = dataclasses.replace(s, holdout_scenarios=tuple(holdout))
         if duration is not None:
             if not (duration > 0 and math.isfinite(duration)):
-                raise YawtuneError(f"--duration {duration}: must be a positive number of seconds")
+                raise YawtuneError("must be a positive number of seconds", param="duration", value=duration)
             s = dataclasses.replace(s, duration=float(duration))
         s.check()
         return s
@@ -89,10 +89,10 @@ class SuiteDefinition:
             raise YawtuneError(f"suite {self.name!r}: seed {sorted(both)[0]} is both a training and a held-out seed")
         unknown = [s for s in self.holdout_scenarios if s not in self.scenarios]
         if unknown:
-            raise YawtuneError(f"--holdout {unknown[0]!r}: not a scenario of the suite; it has "
-                               f"{', '.join(self.scenarios)}")
+            raise YawtuneError(f"not a scenario of the suite; it has {', '.join(self.scenarios)}",
+                               param="holdout", value=repr(unknown[0]))
         if len(self.holdout_scenarios) >= len(set(self.scenarios)):
-            raise YawtuneError("--holdout names every scenario: nothing would be left to train on")
+            raise YawtuneError("{holdout} names every scenario: nothing would be left to train on", param="holdout")
 
 
 def _seq(xs) -> str:
@@ -132,7 +132,8 @@ def emulated_log(scenario: str, seed: int, duration: float | None) -> Log:
         from ..emulator import emulate
         from ..emulator.scenarios import SCENARIOS
     except ImportError as exc:
-        raise YawtuneError(f"the emulator is not available ({exc}); give log files instead of --suite") from None
+        raise YawtuneError(f"the emulator is not available ({exc}); give log files instead of {{suite}}",
+                           param="suite") from None
     if scenario not in SCENARIOS:
         raise YawtuneError(f"unknown scenario {scenario!r}: the emulator has {', '.join(SCENARIOS)}")
     return emulate(scenario, seed=seed, duration=duration)
