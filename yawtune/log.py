@@ -84,7 +84,8 @@ class Log:
         if len(df) == 0:
             raise YawtuneError(f"{self.source}: the log has no samples")
         if "t" not in df.columns:
-            raise YawtuneError(f"{self.source}: no time column 't'; give the sample rate with --rate HZ")
+            raise YawtuneError(f"{self.source}: no time column 't'; give the sample rate with {{rate}} HZ",
+                               also=("rate",))
         for col in df.columns:
             if col in COLUMNS and not pd.api.types.is_numeric_dtype(df[col]):
                 raise YawtuneError(f"{self.source}: column {col!r} is not numeric")
@@ -98,9 +99,10 @@ class Log:
                 n_nan = int(np.isnan(values).sum())
                 what = ("empty or NaN" if n_nan == len(rows) else "infinite" if n_nan == 0
                         else "empty, NaN or infinite")
-                hint = "; use --fix-gaps to interpolate short gaps" if n_nan else ""
+                hint = "; use --fix-gaps to interpolate short gaps" if n_nan else ""  # pinned by test_i8quatplay
                 raise YawtuneError(
-                    f"{self.source}: column {self._source_name(col)!r} has {len(rows)} {what} cell(s), at {where}{hint}"
+                    f"{self.source}: column {self._source_name(col)!r} has {len(rows)} {what} cell(s), "
+                    f"at {where}{hint}"
                 )
         t = df["t"].to_numpy(dtype=np.float64)
         dt = np.diff(t)
@@ -140,7 +142,8 @@ class Log:
         if missing and required:
             raise YawtuneError(
                 f"{self.source}: missing column(s) {', '.join(missing)}; found {', '.join(self.columns)}. "
-                "Map them with --mapping FILE.toml (see `yawtune columns`)"
+                "Map them with {mapping} FILE.toml (see `yawtune columns`)",
+                also=("mapping",),
             )
         out = np.zeros((len(self), 3), order="F")  # columns contiguous: the filter reads them so
         for j, c in enumerate(cols):

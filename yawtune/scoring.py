@@ -65,10 +65,11 @@ def parse_windows(text: str | None) -> list[tuple[float, float]]:
     for part in text.split(","):
         m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*:\s*([0-9.eE+-]+)\s*", part)
         if not m:
-            raise YawtuneError(f"--clean {text!r}: write windows as START:END seconds, e.g. 0:120,200:300")
+            raise YawtuneError("write windows as START:END seconds, e.g. 0:120,200:300", param="clean",
+                               value=repr(text))
         a, b = float(m.group(1)), float(m.group(2))
         if not (math.isfinite(a) and math.isfinite(b) and b > a):
-            raise YawtuneError(f"--clean window {part.strip()!r}: END must be after START")
+            raise YawtuneError(f"{{clean}} window {part.strip()!r}: END must be after START", param="clean")
         out.append((a, b))
     return out
 
@@ -80,7 +81,7 @@ def parse_checkpoints(items: list[str] | None) -> list[tuple[float, float]]:
         for part in item.split(","):
             m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*:\s*([0-9.eE+-]+)\s*", part)
             if not m:
-                raise YawtuneError(f"--checkpoint {part!r}: write it as TIME:HEADING, e.g. 245:0")
+                raise YawtuneError("write it as TIME:HEADING, e.g. 245:0", param="checkpoints", value=repr(part))
             out.append((float(m.group(1)), float(m.group(2))))
     return sorted(out)
 
@@ -107,25 +108,30 @@ def make_reference(t: np.ndarray, *, kind: str, truth_yaw: np.ndarray | None = N
         for a, b in clean:
             mask |= (t >= a) & (t <= b)
         if not mask.any():
-            raise YawtuneError(f"{source}: no sample lies in the --clean windows (log spans {t[0]:g}–{t[-1]:g} s)")
+            raise YawtuneError(f"{source}: no sample lies in the {{clean}} windows (log spans {t[0]:g}–{t[-1]:g} s)",
+                               param="clean")
     if kind == "auto":
         kind = "truth" if truth_yaw is not None else ("checkpoint" if checkpoints else "mag")
     if kind == "truth":
         if truth_yaw is None:
-            raise YawtuneError(f"{source}: --reference truth needs a truth_yaw column, and the log has none")
+            raise YawtuneError(f"{source}: {{reference}} truth needs a truth_yaw column, and the log has none",
+                               param="reference")
         return Reference("truth", "truth", np.asarray(truth_yaw, dtype=np.float64), mask)
     if kind == "checkpoint":
         if not checkpoints:
-            raise YawtuneError("--reference checkpoint needs at least one --checkpoint TIME:HEADING")
+            raise YawtuneError("{reference} checkpoint needs at least one {checkpoints} TIME:HEADING",
+                               param="reference",
+                               also=("checkpoints",))
         for tc, _ in checkpoints:
             if not (t[0] <= tc <= t[-1]):
-                raise YawtuneError(f"--checkpoint at {tc:g} s lies outside the log ({t[0]:g}–{t[-1]:g} s)")
+                raise YawtuneError(f"{{checkpoints}} at {tc:g} s lies outside the log ({t[0]:g}–{t[-1]:g} s)",
+                                   param="checkpoints")
         return Reference("checkpoint", "checkpoints", None, mask, list(checkpoints))
     if kind == "mag":
         values = moving_mean(mag_heading, REFERENCE_MEAN_SIZE)
         label = "mag (clean windows)" if clean else "mag (whole log, not validated: rewards copying the magnetometer)"
         return Reference("mag", label, values, mask, validated=bool(clean))
-    raise YawtuneError(f"--reference {kind!r}: choose auto, truth, mag or checkpoint")
+    raise YawtuneError("choose auto, truth, mag or checkpoint", param="reference", value=repr(kind))
 
 
 def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref: Reference) -> dict:

@@ -59,7 +59,7 @@ def _streams(seed: int, name: str) -> dict[str, np.random.Generator]:
 
 def _check_seed(seed) -> int:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise YawtuneError(f"--seed {seed!r}: the seed must be a non-negative integer")
+        raise YawtuneError("the seed must be a non-negative integer", param="seed", value=repr(seed))
     return int(seed)
 
 
@@ -69,10 +69,11 @@ def _check_duration(sc: Scenario, duration) -> float:
     try:
         d = float(duration)
     except (TypeError, ValueError):
-        raise YawtuneError(f"--duration {duration!r}: give a number of seconds") from None
+        raise YawtuneError("give a number of seconds", param="duration", value=repr(duration)) from None
     if not math.isfinite(d) or not (MIN_DURATION <= d <= MAX_DURATION):
-        raise YawtuneError(f"--duration {duration!r}: give a number of seconds from {MIN_DURATION:g} "
-                           f"to {MAX_DURATION:g} (the scenario {sc.name!r} lasts {sc.duration:g} s)")
+        raise YawtuneError(f"give a number of seconds from {MIN_DURATION:g} "
+                           f"to {MAX_DURATION:g} (the scenario {sc.name!r} lasts {sc.duration:g} s)",
+                           param="duration", value=repr(duration))
     return d
 
 
@@ -302,7 +303,7 @@ def write_all(directory, seed: int = 0, dialect: str = "de", short: bool = True)
     ``short`` uses each scenario's short duration (the shipped logs/)."""
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
-        raise YawtuneError(f"--all {directory}: not a directory")
+        raise YawtuneError("not a directory", param="directory", value=directory)
     paths = []
     for sc in SCENARIOS.values():
         log = emulate(sc.name, seed=seed, duration=sc.short_duration if short else None)

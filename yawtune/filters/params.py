@@ -83,18 +83,19 @@ class FilterParams:
         return dataclasses.replace(self, **{k: _coerce(k, v) for k, v in changes.items()})
 
     def with_settings(self, settings: list[str]) -> FilterParams:
-        """Apply ``name=value`` strings as given to ``--set``."""
+        """Apply ``name=value`` strings (the CLI's ``--set``)."""
         changes: dict[str, Any] = {}
         out = self
         for item in settings:
             name, sep, value = item.partition("=")
             if not sep or not name.strip():
-                raise YawtuneError(f"--set {item!r}: write it as name=value, e.g. --set th_diff=0.3")
+                raise YawtuneError("write it as name=value, e.g. {settings} th_diff=0.3", param="settings",
+                                   value=repr(item))
             changes[name.strip()] = value.strip()
-            try:  # one at a time, so that the message names the offending --set
+            try:  # one at a time, so that the message names the offending setting
                 out = out.replace(**{name.strip(): value.strip()})
             except YawtuneError as exc:
-                raise YawtuneError(f"--set {item.strip()}: {exc}") from None
+                raise YawtuneError(str(exc), param="settings", value=item.strip()) from None
         if not changes:
             return self
         return dataclasses.replace(out, name=f"{self.name}+set" if "name" not in changes else out.name)
