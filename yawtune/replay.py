@@ -159,24 +159,34 @@ def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams
     return result
 
 
-def write_replay(result: ReplayResult, path: str | Path) -> Path:
-    """Write the per-sample replay (``.csv`` or ``.parquet``); atomic."""
-    path = Path(path)
-    frame = result.to_frame()
-    suffix = path.suffix.lower()
-    if suffix not in (".csv", ".parquet"):
-        raise YawtuneError(f"--out {path}: use a .csv or .parquet file name")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    if suffix == ".csv":
-        from .log import unit_of
+REPLAY_SUFFIXES = (".csv", ".parquet")
 
-        units = {c: unit_of(c.rsplit(".", 1)[-1]) for c in frame.columns}
-        units.update({c: "deg" for c in frame.columns if c.endswith((".yaw", ".yaw_gyro", ".mag_angle", ".offset"))})
-        units["reference"] = "deg"
-        frame.columns = [f"{c} [{units[c]}]" if units.get(c) else c for c in frame.columns]
-        frame.to_csv(tmp, index=False)
-    else:
-        frame.to_parquet(tmp, index=False)
-    tmp.replace(path)
+
+def check_replay_path(path: str | Path, *, param: str = "path") -> Path:
+    """``path`` as a per-sample output file name (``.csv`` or ``.parquet``), checked before
+    the work so that a bad name does not cost a replay; ``param`` names it in the error."""
+    path = Path(path)
+    if path.suffix.lower() not in REPLAY_SUFFIXES:
+        raise YawtuneError("use a .csv or .parquet file name", param=param, value=path)
+    return path
+
+
+def write_replay(result: ReplayResult, path: str | Path, *, param: str = "path") -> Path:
+    """Write the per-sample replay (``.csv`` or ``.parquet``); atomic."""
+    from .fileio import atomic_path
+
+    path = check_replay_path(path, param=param)
+    frame = result.to_frame()
+    with atomic_path(path, param=param) as tmp:
+        if path.suffix.lower() == ".csv":
+            from .log import unit_of
+
+            units = {c: unit_of(c.rsplit(".", 1)[-1]) for c in frame.columns}
+            units.update({c: "deg" for c in frame.columns
+                          if c.endswith((".yaw", ".yaw_gyro", ".mag_angle", ".offset"))})
+            units["reference"] = "deg"
+            frame.columns = [f"{c} [{units[c]}]" if units.get(c) else c for c in frame.columns]
+            frame.to_csv(tmp, index=False)
+        else:
+            frame.to_parquet(tmp, index=False)
     return path

@@ -33,6 +33,7 @@ import pyarrow.compute as pc
 import pyarrow.csv as pa_csv
 
 from ..errors import YawtuneError, read_toml, reading
+from ..fileio import json_default, write_atomic
 from ..log import COLUMNS, Log
 from .units import unit_factor
 
@@ -537,8 +538,7 @@ def write_i8quatplay(log: Log, path: str | Path, dialect: str = "de", *, sidecar
     """Write ``log`` as an I8QuatPlay CSV (``de``: ``;`` and decimal comma; ``en``: ``,``
     and point) and, with ``sidecar``, its metadata as ``<name>.json``. Floats are written
     in their shortest exact form (``repr``), so reading the file back is exact."""
-    if dialect not in ("de", "en"):
-        raise YawtuneError(f"--dialect {dialect!r}: choose de (';' and decimal comma) or en (',' and point)")
+    check_dialect(dialect)
     path = Path(path)
     delim = ";" if dialect == "de" else ","
     header = delim.join(header_name(c) for c in log.columns)
@@ -567,18 +567,12 @@ def write_i8quatplay(log: Log, path: str | Path, dialect: str = "de", *, sidecar
     body = buf.getvalue()
     if dialect == "de" and not text:
         body = body.replace(b".", b",")  # numbers only: one pass over the bytes
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes((header + "\n").encode("utf-8") + body)
-    tmp.replace(path)
+    write_atomic(path, (header + "\n").encode("utf-8") + body)
     if sidecar:
         meta = {k: v for k, v in log.meta.items() if k not in ("first_line", "dialect", "warnings", "columns")}
         sp = sidecar_path(path)
         if meta:
-            tmp = sp.with_name(sp.name + ".tmp")
-            tmp.write_text(json.dumps({"format": "yawtune-sidecar", **meta}, indent=2, default=_json_default) + "\n",
-                           encoding="utf-8")
-            tmp.replace(sp)
+            write_atomic(sp, json.dumps({"format": "yawtune-sidecar", **meta}, indent=2, default=json_default) + "\n")
         elif sp.exists() and _is_own_sidecar(sp):
             sp.unlink()  # a sidecar of an earlier log would otherwise be read with this one
     return path
@@ -592,9 +586,13 @@ def _is_own_sidecar(p: Path) -> bool:
     return isinstance(data, dict) and data.get("format") == "yawtune-sidecar"
 
 
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+DIALECTS = ("de", "en")
+
+
+def check_dialect(dialect: str) -> str:
+    """``dialect`` if it is one this CSV layout has: ``de`` (``;`` and decimal comma) or
+    ``en`` (``,`` and point). The CLI calls it before emulating, the writer before writing."""
+    if dialect not in DIALECTS:
+        # names the CLI flag: tests/test_i8quatplay.py pins this message on the library call
+        raise YawtuneError(f"--dialect {dialect!r}: choose de (';' and decimal comma) or en (',' and point)")
+    return dialect

@@ -3,7 +3,6 @@ atomically (a half-written file never replaces a good one)."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib
@@ -16,16 +15,27 @@ from ..errors import YawtuneError  # noqa: E402
 from ..tilt import wrap  # noqa: E402
 
 
-def save_figure(fig, path: str | Path, dpi: int = 120) -> Path:
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def check_figure_path(path: str | Path, *, param: str = "path") -> Path:
+    """``path`` as a figure file name (.png, .pdf or .svg); ``param`` names it in the error."""
     path = Path(path)
-    fmt = path.suffix.lower().lstrip(".")
-    if fmt not in ("png", "pdf", "svg"):
-        raise YawtuneError(f"--plot {path}: use a .png, .pdf or .svg file name")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    fig.savefig(tmp, format=fmt, dpi=dpi)
-    plt.close(fig)
-    os.replace(tmp, path)
+    if path.suffix.lower() not in FIGURE_SUFFIXES:
+        raise YawtuneError("use a .png, .pdf or .svg file name", param=param, value=path)
+    return path
+
+
+def save_figure(fig, path: str | Path, dpi: int = 120, *, param: str = "path") -> Path:
+    """Save ``fig`` atomically as the format its suffix names, and close it."""
+    from ..fileio import atomic_path
+
+    path = check_figure_path(path, param=param)
+    try:
+        with atomic_path(path, param=param) as tmp:
+            fig.savefig(tmp, format=path.suffix.lower().lstrip("."), dpi=dpi)
+    finally:
+        plt.close(fig)
     return path
 
 

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import YawtuneError
+from ..fileio import write_atomic
 from ..filters.params import PARAM_NAMES, PRESETS, FilterParams
 from .space import SearchSpace
 from .suite import SPLIT_TRAIN
@@ -142,17 +142,9 @@ def _summarise(study, evaluator: Evaluator, train, heldout, space, suite, out, s
 def write_params(params: FilterParams, path: str | Path, *, study: str, objective: str, value: float,
                  storage: str) -> Path:
     """Write ``params`` as TOML (atomically) with a comment naming where they came from."""
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        head = (f"# optimised by yawtune optimise: study {study!r} in {storage}\n"
-                f"# train {objective} = {value:.6g} {OBJECTIVE_UNITS[objective]} (mean over the training logs)\n")
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(head + params.to_toml(), encoding="utf-8")
-        tmp.replace(path)
-    except OSError as exc:
-        raise YawtuneError(f"cannot write ({_one_line(exc)})", param="out", value=path) from None
-    return path
+    head = (f"# optimised by yawtune optimise: study {study!r} in {storage}\n"
+            f"# train {objective} = {value:.6g} {OBJECTIVE_UNITS[objective]} (mean over the training logs)\n")
+    return write_atomic(path, head + params.to_toml(), param="out")
 
 def finite(obj):
     """``obj`` with every non-finite float replaced by None (JSON has no NaN)."""
