@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import YawtuneError, read_toml
+from .records import Record
 
 BIAS_SAMPLES = 2000  # firmware: gyro bias from 2000 samples at rest (§2.5.2)
 
@@ -74,6 +75,13 @@ class Calibration:
         if self.gyro_bias is not None:
             lines.append(f"gyro_bias = {vec(self.gyro_bias)}  # deg/s")
         return "\n".join(lines) + "\n"
+
+    def write(self, path: str | Path, *, comment: str | None = None, param: str = "path") -> Path:
+        """Write the calibration as the TOML ``replay --calibration`` reads (atomically),
+        headed by ``# comment`` when given."""
+        from .fileio import write_atomic
+
+        return write_atomic(path, (f"# {comment}\n" if comment else "") + self.to_toml(), param=param)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Calibration:
@@ -164,25 +172,79 @@ def fit_ellipsoid(mag: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     return centre, soft, radius
 
 
-def calibrate(mag: np.ndarray, gyro: np.ndarray | None = None) -> dict:
+METHODS = ("ellipsoid", "minmax")
+
+
+def check_method(method: str) -> str:
+    """``method`` if it names a calibration of :class:`CalibrationResult` (ellipsoid or minmax)."""
+    if method not in METHODS:
+        raise YawtuneError("choose ellipsoid or minmax", param="method", value=repr(method))
+    return method
+
+
+@dataclass(frozen=True)
+class CalibrationResult(Record):
+    """Both calibrations of a rotation log.
+
+    minmax            hard iron (Max + Min)/2 per axis and the gyro bias
+    half_range        (3,) G, the thesis's printed Glg. 14 (Max − Min)/2 (erratum: a scale)
+    spread_raw        G, std of |B| of the raw field; spread_minmax, spread_ellipsoid: of
+                      the corrected field (the smaller, the better it explains the data)
+    ellipsoid         hard and soft iron of the ellipsoid fit, None when the log does not
+                      rotate enough (``ellipsoid_error`` says why); radius: its field, G
+    source            what the log is called in messages
+    """
+
+    minmax: Calibration
+    half_range: np.ndarray
+    spread_raw: float
+    spread_minmax: float
+    ellipsoid: Calibration | None = None
+    radius: float | None = None
+    spread_ellipsoid: float | None = None
+    ellipsoid_error: str | None = None
+    source: str = "log"
+
+    def choose(self, method: str) -> Calibration:
+        """The calibration ``method`` names; refused when the ellipsoid fit failed."""
+        check_method(method)
+        if method == "minmax":
+            return self.minmax
+        if self.ellipsoid is None:
+            raise YawtuneError(f"{self.source}: {self.ellipsoid_error}; use {{method}} minmax for a log without "
+                               "full rotations", also=("method",))
+        return self.ellipsoid
+
+    def to_json(self, written: str | Path | None = None) -> dict:
+        """The ``calibrate --json`` object; ``written``: the TOML file written, if any."""
+        mm, ell = self.minmax, self.ellipsoid
+        return {
+            "log": self.source,
+            "gyro_bias": None if mm.gyro_bias is None else mm.gyro_bias.tolist(),
+            "minmax": mm.to_dict(),
+            "thesis_glg14_half_range": np.asarray(self.half_range).tolist(),
+            "ellipsoid": ell.to_dict() if ell else None,
+            "ellipsoid_error": self.ellipsoid_error,
+            "spread": {"raw": self.spread_raw, "minmax": self.spread_minmax, "ellipsoid": self.spread_ellipsoid},
+            "written": str(written) if written else None,
+        }
+
+
+def calibrate(mag: np.ndarray, gyro: np.ndarray | None = None, *, source: str = "log") -> CalibrationResult:
     """Both calibrations of a rotation log: min/max (corrected Glg. 14) and ellipsoid.
 
-    Returns a dict with ``minmax`` and ``ellipsoid`` :class:`Calibration` objects (the
-    ellipsoid one is None when the log does not rotate enough), the thesis's printed
-    half-range, and for each the spread of the corrected field magnitude (G) — the
-    smaller, the better the calibration explains the data.
+    mag (n, 3) G, gyro (n, 3) deg/s (None: no gyro bias). See :class:`CalibrationResult`.
     """
     m = np.asarray(mag, dtype=np.float64).reshape(-1, 3)
     bias = gyro_bias(gyro) if gyro is not None else None
     hard = hard_iron_minmax(m)
-    out = {"minmax": Calibration(gyro_bias=bias, hard_iron=hard), "half_range": half_range_minmax(m),
-           "spread_raw": float(np.std(np.linalg.norm(m, axis=1))),
-           "spread_minmax": float(np.std(np.linalg.norm(m - hard, axis=1)))}
+    base = {"minmax": Calibration(gyro_bias=bias, hard_iron=hard), "half_range": half_range_minmax(m),
+            "spread_raw": float(np.std(np.linalg.norm(m, axis=1))),
+            "spread_minmax": float(np.std(np.linalg.norm(m - hard, axis=1))), "source": source}
     try:
         centre, soft, radius = fit_ellipsoid(m)
-        ell = Calibration(gyro_bias=bias, hard_iron=centre, soft_iron=soft)
-        out.update(ellipsoid=ell, radius=radius,
-                   spread_ellipsoid=float(np.std(np.linalg.norm((m - centre) @ soft.T, axis=1))))
     except YawtuneError as exc:
-        out.update(ellipsoid=None, ellipsoid_error=str(exc))
-    return out
+        return CalibrationResult(**base, ellipsoid_error=str(exc))
+    ell = Calibration(gyro_bias=bias, hard_iron=centre, soft_iron=soft)
+    return CalibrationResult(**base, ellipsoid=ell, radius=radius,
+                             spread_ellipsoid=float(np.std(np.linalg.norm((m - centre) @ soft.T, axis=1))))

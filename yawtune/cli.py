@@ -7,10 +7,10 @@ stderr with exit status 2.
 
 from __future__ import annotations
 
-import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -38,19 +38,19 @@ def fail(message: str) -> None:
 
 
 def print_json(obj) -> None:
-    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False, default=_json_default) + "\n")
+    """``obj`` as strict JSON on stdout (results through their ``to_json()``)."""
+    from .fileio import dumps
+
+    sys.stdout.write(dumps(obj) + "\n")
 
 
-def _json_default(o):
-    import numpy as np
-
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(type(o).__name__)
+def emit(obj, as_json: bool, render: Callable[[Any], None]) -> None:
+    """The one "table or JSON" of every command: ``--json`` prints ``obj`` as JSON (a
+    result through its ``to_json()``), otherwise ``render(obj)`` draws it."""
+    if as_json:
+        print_json(obj)
+    else:
+        render(obj)
 
 
 def version_callback(value: bool) -> None:
@@ -83,10 +83,10 @@ def scenarios(
     """List the emulated experiments of the thesis (one scenario per figure)."""
     from .emulator import list_scenarios
 
-    items = [s.summary() for s in list_scenarios()]
-    if as_json:
-        print_json(items)
-        return
+    emit([s.summary() for s in list_scenarios()], as_json, _render_scenarios)
+
+
+def _render_scenarios(items: list[dict]) -> None:
     table = Table(title="Emulated experiments of the thesis — yawtune emulate NAME [--seed S]", show_lines=True)
     table.add_column("name", no_wrap=True, style="bold")
     table.add_column("figure", no_wrap=True)
@@ -127,9 +127,9 @@ def emulate(
     """Emulate an experiment of the thesis: an I8QuatPlay CSV with ground truth and a sidecar."""
     from .emulator import get_scenario, write_all, write_log
     from .emulator import emulate as run_emulation
+    from .io.i8quatplay import check_dialect
 
-    if dialect not in ("de", "en"):
-        raise YawtuneError(f"--dialect {dialect!r}: choose de (';' and decimal comma) or en (',' and point)")
+    check_dialect(dialect)
     if all_dir is not None:
         if name is not None or out is not None or duration is not None:
             raise YawtuneError(
@@ -262,14 +262,16 @@ def replay(
     from .calibration import Calibration
     from .filters import DEFAULT_FILTERS
     from .filters.params import FilterParams
-    from .replay import default_params, replay as run_replay, write_replay
+    from .replay import check_replay_path, default_params, replay as run_replay, write_replay
     from .scoring import parse_checkpoints, parse_windows
 
     # check output names before the work, so a bad one does not leave the other written
-    if out and out.suffix.lower() not in (".csv", ".parquet"):
-        fail(f"--out {out}: use a .csv or .parquet file name")
-    if plot and plot.suffix.lower() not in (".png", ".pdf", ".svg"):
-        fail(f"--plot {plot}: use a .png, .pdf or .svg file name")
+    if out:
+        check_replay_path(out, param="out")
+    if plot:
+        from .report.figures import check_figure_path
+
+        check_figure_path(plot, param="plot")
     log = _load(log_path, mapping, rate, fix_gaps)
     sets = [FilterParams.preset(p) for p in preset or []] + [FilterParams.from_toml(p) for p in params or []]
     if not sets:
@@ -286,15 +288,12 @@ def replay(
         calibration=cal,
     )
     if out:
-        write_replay(result, out)
+        write_replay(result, out, param="out")
     if plot:
         from .report.figures import replay_figure, save_figure
 
-        save_figure(replay_figure(result), plot)
-    if as_json:
-        print_json(result.to_json())
-        return
-    _render_replay(result, out, plot)
+        save_figure(replay_figure(result), plot, param="plot")
+    emit(result, as_json, lambda r: _render_replay(r, out, plot))
 
 
 def _render_replay(result, out, plot) -> None:
@@ -368,53 +367,38 @@ def calibrate(
     rate: RateOpt = None,
 ) -> None:
     """Magnetometer hard/soft iron (min/max and ellipsoid) and gyro bias from a rotation log."""
-    from .calibration import calibrate as run_calibration
+    from .calibration import calibrate as run_calibration, check_method
 
-    if method not in ("ellipsoid", "minmax"):
-        fail(f"--method {method!r}: choose ellipsoid or minmax")
+    check_method(method)
     log = _load(log_path, mapping, rate, False)
-    res = run_calibration(log.mag(), log.gyro())
-    chosen = res["ellipsoid"] if method == "ellipsoid" else res["minmax"]
-    if chosen is None:
-        fail(f"{log_path}: {res['ellipsoid_error']}; use --method minmax for a log without full rotations")
+    res = run_calibration(log.mag(), log.gyro(), source=str(log_path))
+    chosen = res.choose(method)
     if out:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(f"# yawtune calibration from {log_path} ({method})\n" + chosen.to_toml(), encoding="utf-8")
-    mm, ell = res["minmax"], res["ellipsoid"]
+        chosen.write(out, comment=f"yawtune calibration from {log_path} ({method})", param="out")
     if as_json:
-        print_json(
-            {
-                "log": str(log_path),
-                "gyro_bias": mm.gyro_bias,
-                "minmax": mm.to_dict(),
-                "thesis_glg14_half_range": res["half_range"],
-                "ellipsoid": ell.to_dict() if ell else None,
-                "ellipsoid_error": res.get("ellipsoid_error"),
-                "spread": {
-                    "raw": res["spread_raw"],
-                    "minmax": res["spread_minmax"],
-                    "ellipsoid": res.get("spread_ellipsoid"),
-                },
-                "written": str(out) if out else None,
-            }
-        )
+        print_json(res.to_json(written=out))
         return
-    table = Table(title=escape(f"{log_path}: {len(log)} samples"), title_justify="left")
+    _render_calibration(res, len(log), method, out)
+
+
+def _render_calibration(res, samples: int, method: str, out: Path | None) -> None:
+    mm, ell = res.minmax, res.ellipsoid
+    table = Table(title=escape(f"{res.source}: {samples} samples"), title_justify="left")
     table.add_column("")
     for c in ("x", "y", "z", "|B| spread [G]"):
         table.add_column(escape(c), justify="right")
     v = lambda a: [f"{x:+.4f}" for x in a]  # noqa: E731
     table.add_row("gyro bias [deg/s]", *v(mm.gyro_bias), "")
-    table.add_row("raw field", "", "", "", f"{res['spread_raw']:.4f}")
-    table.add_row("hard iron, min/max (Max+Min)/2 [G]", *v(mm.hard_iron), f"{res['spread_minmax']:.4f}")
-    table.add_row("thesis Glg. 14 (Max−Min)/2 [G] (erratum: a scale)", *v(res["half_range"]), "")
+    table.add_row("raw field", "", "", "", f"{res.spread_raw:.4f}")
+    table.add_row("hard iron, min/max (Max+Min)/2 [G]", *v(mm.hard_iron), f"{res.spread_minmax:.4f}")
+    table.add_row("thesis Glg. 14 (Max−Min)/2 [G] (erratum: a scale)", *v(res.half_range), "")
     if ell is not None:
-        table.add_row("hard iron, ellipsoid [G]", *v(ell.hard_iron), f"{res['spread_ellipsoid']:.4f}")
+        table.add_row("hard iron, ellipsoid [G]", *v(ell.hard_iron), f"{res.spread_ellipsoid:.4f}")
         for i, row in enumerate(ell.soft_iron):
             table.add_row("soft iron, ellipsoid" if i == 0 else "", *[f"{x:.4f}" for x in row], "")
     console.print(table)
     if ell is None:
-        err_console.print(f"note: no ellipsoid fit: {res['ellipsoid_error']}", markup=False, highlight=False)
+        err_console.print(f"note: no ellipsoid fit: {res.ellipsoid_error}", markup=False, highlight=False)
     if out:
         console.print(f"wrote {out} ({method})", markup=False, highlight=False)
 
@@ -429,10 +413,10 @@ def columns(
     """Show how each column of a file would be read (name, unit, scale)."""
     from .io.columns import describe
 
-    info = describe(log_path, mapping=mapping, rate=rate)
-    if as_json:
-        print_json(info)
-        return
+    emit(describe(log_path, mapping=mapping, rate=rate), as_json, _render_columns)
+
+
+def _render_columns(info: dict) -> None:
     console.print(f"{info['file']}: {info['format']}", markup=False, highlight=False, soft_wrap=True)
     table = Table(show_header=True)
     for c in ("#", "source", "read as", "unit", "scale", "how"):
@@ -549,32 +533,20 @@ def optimise(
     from .scoring import parse_checkpoints, parse_windows
 
     space = tuning.parse_space(param, period)
-    windows, checkpoints = parse_windows(clean), parse_checkpoints(checkpoint)
-    suite_def = None
-    if logs and suite:
-        fail("give either LOGS or --suite, not both")
-    if logs:
-        for opt, v in (
-            ("--scenario", scenario),
-            ("--train-seeds", train_seeds),
-            ("--heldout-seeds", heldout_seeds),
-            ("--duration", duration),
-        ):
-            if v:
-                fail(f"{opt} belongs to --suite; with LOGS, hold logs out with --holdout FILE")
-        train = tuning.file_logs(logs, tuning.SPLIT_TRAIN, clean=windows, checkpoints=checkpoints)
-        held = tuning.file_logs(holdout or [], tuning.SPLIT_HELDOUT, clean=windows, checkpoints=checkpoints)
-    else:
-        suite_def = tuning.get_suite(suite or "thesis").with_changes(
-            scenarios=scenario,
-            train_seeds=_seeds(train_seeds, "--train-seeds"),
-            heldout_seeds=_seeds(heldout_seeds, "--heldout-seeds"),
-            holdout=holdout,
-            duration=duration,
-        )
-        if not as_json:
-            console.print(suite_def.describe(), markup=False, highlight=False, soft_wrap=True)
-        train, held = tuning.suite_logs(suite_def)
+    data = tuning.training_set(
+        logs,
+        suite=suite,
+        holdout=holdout,
+        scenarios=scenario,
+        # with LOGS a seed list is refused whatever it holds: parse it only for a suite
+        train_seeds=train_seeds if logs else _seeds(train_seeds, "--train-seeds"),
+        heldout_seeds=heldout_seeds if logs else _seeds(heldout_seeds, "--heldout-seeds"),
+        duration=duration,
+        clean=parse_windows(clean),
+        checkpoints=parse_checkpoints(checkpoint),
+        announce=None if as_json else _print_suite,
+    )
+    train, held = data.train, data.heldout
     if not as_json:
         console.print(f"search: {space.describe()}", markup=False, highlight=False, soft_wrap=True)
         console.print(
@@ -598,27 +570,27 @@ def optimise(
         sampler=sampler,
         seed=seed,
         out=out,
-        suite=suite_def,
+        suite=data.suite,
         console=None if (as_json or no_progress) else err_console,
-        build=tuning.TrainingSource(
-            tuple(map(str, logs or ())), None if logs else suite_def, tuple(windows), tuple(checkpoints)
-        ),
+        build=data.source,
     )
-    if as_json:
-        print_json(summary)
-    else:
-        _render_optimise(summary)
-    if summary["interrupted"]:
+    emit(summary, as_json, _render_optimise)
+    if summary.interrupted:
         raise typer.Exit(130)
 
 
-def _render_optimise(s: dict) -> None:
-    unit = s["unit"]
-    obj = s["objective"] + (" (|drift|)" if s["objective"] == "drift" else "")
-    n = s["trials"]
+def _print_suite(suite) -> None:
+    console.print(suite.describe(), markup=False, highlight=False, soft_wrap=True)
+
+
+def _render_optimise(s) -> None:
+    """The result of ``optimise`` (a :class:`~yawtune.tuning.OptimiseResult`) as a table and notes."""
+    unit = s.unit
+    obj = s.objective + (" (|drift|)" if s.objective == "drift" else "")
+    n = s.trials
     console.print(
-        f"study {s['study']}: {n['finished']} finished trials ({n['this_run']} this run"
-        + (f", {n['failed']} failed" if n["failed"] else "")
+        f"study {s.study}: {n.finished} finished trials ({n.this_run} this run"
+        + (f", {n.failed} failed" if n.failed else "")
         + ")",
         markup=False,
         highlight=False,
@@ -635,44 +607,44 @@ def _render_optimise(s: dict) -> None:
     table.add_column("set", no_wrap=True)
     for c in ("th_gyro", "th_norm", "th_diff", "mean_size"):
         table.add_column(c, justify="right", no_wrap=True)
-    splits = [k for k in (s["table"][0]["by_split"] if s["table"] else {}) if k != "train"]
+    splits = [k for k in (s.table[0].by_split if s.table else {}) if k != "train"]
     table.add_column("train", justify="right")
     table.add_column("held-out", justify="right")
     if len(splits) > 1:
         for k in splits:
             table.add_column(escape(k), justify="right")
     table.add_column("gap", justify="right")
-    second = s["second_objective"]
+    second = s.second_objective
     if second:
         table.add_column(escape(f"{second} train"), justify="right")
-    for r in s["table"]:
-        p = r["params"]
+    for r in s.table:
+        p = r.params
         row = [
-            r["name"],
+            r.name,
             f"{p['th_gyro']:.4g}",
             f"{p['th_norm']:.4g}",
             f"{p['th_diff']:.4g}",
             str(p["mean_size"]),
-            _fmt(r["train"]),
-            _fmt(r["heldout"]),
+            _fmt(r.train),
+            _fmt(r.heldout),
         ]
         if len(splits) > 1:
-            row += [_fmt(r["by_split"].get(k)) for k in splits]
-        row.append("–" if r["gap"] is None else f"{r['gap']:+.3f}")
+            row += [_fmt(r.by_split.get(k)) for k in splits]
+        row.append("–" if r.gap is None else f"{r.gap:+.3f}")
         if second:
-            row.append(_fmt((r.get("second_by_split") or {}).get("train")))
+            row.append(_fmt((r.second_by_split or {}).get("train")))
         table.add_row(*[escape(c) for c in row])
     _print_table(table)
-    g = s.get("heldout_gain")
+    g = s.heldout_gain
     if g:
-        pct = "" if g["gain_pct"] is None else f" ({g['gain_pct']:+.1f} %)"
+        pct = "" if g.gain_pct is None else f" ({g.gain_pct:+.1f} %)"
         console.print(
-            f"held-out gain over the best thesis preset ({g['best_preset']}): {g['gain']:+.3f} {unit}{pct}",
+            f"held-out gain over the best thesis preset ({g.best_preset}): {g.gain:+.3f} {unit}{pct}",
             markup=False,
             highlight=False,
             soft_wrap=True,
         )
-    imp = s.get("importances")
+    imp = s.importances
     if isinstance(imp, dict):
         console.print(
             "importances: " + ", ".join(f"{k} {v:.2f}" for k, v in imp.items()),
@@ -682,40 +654,40 @@ def _render_optimise(s: dict) -> None:
         )
     elif imp:
         console.print(f"importances: {imp}", markup=False, highlight=False, soft_wrap=True)
-    if s.get("pareto_front"):
+    if s.pareto_front:
         console.print(
-            f"Pareto front ({s['objective']}, {second}): "
-            + "; ".join(f"#{t['trial']} {t['values'][0]:.3f}/{t['values'][1]:.3g}" for t in s["pareto_front"][:10]),
+            f"Pareto front ({s.objective}, {second}): "
+            + "; ".join(f"#{t.trial} {t.values[0]:.3f}/{t.values[1]:.3g}" for t in s.pareto_front[:10]),
             markup=False,
             highlight=False,
             soft_wrap=True,
         )
-    if s.get("params_file"):
+    if s.params_file:
         console.print(
-            f"wrote {s['params_file']} (yawtune replay LOG --params {s['params_file']})",
+            f"wrote {s.params_file} (yawtune replay LOG --params {s.params_file})",
             markup=False,
             highlight=False,
             soft_wrap=True,
         )
-    if s["trials_per_s"]:
+    if s.trials_per_s:
         console.print(
-            f"{n['this_run']} trials in {s['elapsed_s']:.1f} s ({s['trials_per_s']:.1f} trials/s)",
+            f"{n.this_run} trials in {s.elapsed_s:.1f} s ({s.trials_per_s:.1f} trials/s)",
             markup=False,
             highlight=False,
             soft_wrap=True,
         )
     more = (
-        f"continue it: yawtune optimise … --study {s['study']} --trials {n['target']}"
-        if s["interrupted"]
-        else f"extend it: yawtune optimise … --study {s['study']} --trials N (N > {n['finished']})"
+        f"continue it: yawtune optimise … --study {s.study} --trials {n.target}"
+        if s.interrupted
+        else f"extend it: yawtune optimise … --study {s.study} --trials N (N > {n.finished})"
     )
     console.print(
-        f"to {more}" + ("" if s["storage"] == "reports/yawtune.db" else f" --storage {s['storage']}"),
+        f"to {more}" + ("" if s.storage == "reports/yawtune.db" else f" --storage {s.storage}"),
         markup=False,
         highlight=False,
         soft_wrap=True,
     )
-    if s["interrupted"]:
+    if s.interrupted:
         err_console.print(
             "interrupted: finished trials are kept in the study", markup=False, highlight=False, soft_wrap=True
         )
@@ -733,19 +705,20 @@ def study_list(
     """List the studies in a storage."""
     from .tuning import describe_storage, list_studies
 
-    studies = list_studies(storage)
-    if as_json:
-        print_json(studies)
-        return
-    table = Table(title=escape(f"studies in {describe_storage(storage)}"), title_justify="left")
+    emit(list_studies(storage), as_json,
+         lambda studies: _render_studies(studies, describe_storage(storage)))
+
+
+def _render_studies(studies, where: str) -> None:
+    table = Table(title=escape(f"studies in {where}"), title_justify="left")
     for c in ("study", "objective", "trials", "best", "started"):
         table.add_column(c)
     for st in studies:
-        obj = st["objective"] or "(not yawtune)"
-        if st["second_objective"]:
-            obj += f" + {st['second_objective']}"
-        best = "–" if not st["best"] else " / ".join(f"{v:.4g}" for v in st["best"])
-        table.add_row(*[escape(str(x)) for x in (st["study"], obj, st["trials"], best, st["started"] or "–")])
+        obj = st.objective or "(not yawtune)"
+        if st.second_objective:
+            obj += f" + {st.second_objective}"
+        best = "–" if not st.best else " / ".join(f"{v:.4g}" for v in st.best)
+        table.add_row(*[escape(str(x)) for x in (st.study, obj, st.trials, best, st.started or "–")])
     _print_table(table)
 
 
@@ -759,13 +732,14 @@ def study_show(
     """Show one study: configuration, trial counts, best trials, importances."""
     from .tuning import show_study
 
-    s = show_study(name, storage, top)
-    if as_json:
-        print_json(s)
-        return
-    cfg = s["config"]
+    emit(show_study(name, storage, top), as_json, _render_study)
+
+
+def _render_study(s) -> None:
+    """One study (a :class:`~yawtune.tuning.StudyDetail`) as lines and a table."""
+    cfg = s.config
     console.print(
-        f"study {s['study']} in {s['storage']}: " + ", ".join(f"{k} {v}" for k, v in s["counts"].items()),
+        f"study {s.study} in {s.storage}: " + ", ".join(f"{k} {v}" for k, v in s.counts.items()),
         markup=False,
         highlight=False,
         soft_wrap=True,
@@ -781,20 +755,20 @@ def study_show(
             soft_wrap=True,
         )
     table = Table(title="best trials", title_justify="left")
-    names = list(s["top"][0]["params"]) if s["top"] else []
+    names = list(s.top[0].params) if s.top else []
     for c in ["trial", "value(s)"] + names:
         table.add_column(escape(c), justify="right")
-    for t in s["top"]:
+    for t in s.top:
         table.add_row(
-            str(t["trial"]),
-            " / ".join(f"{v:.4g}" for v in t["values"]),
+            str(t.trial),
+            " / ".join(f"{v:.4g}" for v in t.values),
             *[
-                f"{t['params'][k]:.4g}" if isinstance(t["params"].get(k), float) else str(t["params"].get(k))
+                f"{t.params[k]:.4g}" if isinstance(t.params.get(k), float) else str(t.params.get(k))
                 for k in names
             ],
         )
     _print_table(table)
-    imp = s["importances"]
+    imp = s.importances
     console.print(
         "importances: " + (", ".join(f"{k} {v:.2f}" for k, v in imp.items()) if isinstance(imp, dict) else imp),
         markup=False,

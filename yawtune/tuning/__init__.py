@@ -54,23 +54,29 @@ Decisions (SPEC §9 leaves them open; each is documented where it is made):
 from .space import DEFAULT_RANGES, UNITS, Range, SearchSpace, parse_space
 from .suite import (SPLIT_HELDOUT, SPLIT_HELDOUT_SCENARIOS, SPLIT_HELDOUT_SEEDS, SPLIT_TRAIN, SUITES, THESIS_SUITE,
                     SuiteDefinition, emulated_log, get_suite)
-from .logs import TrainingSource, TuningLog, file_logs, suite_logs, tuning_log
+from .logs import TrainingSet, TrainingSource, TuningLog, file_logs, suite_logs, training_set, tuning_log
 from .objective import OBJECTIVES, OBJECTIVE_UNITS, SECOND_OBJECTIVES, Evaluator, score_sets
 from .storage import DEFAULT_STORAGE, close_storage, describe_storage, open_storage, storage_kind
 from .samplers import SAMPLERS, TPE_STARTUP_TRIALS, make_sampler
 from .runner import OptimiseSetup
+from .records import (BestTrial, HeldoutGain, OptimiseResult, ResultRow, StudyDetail, StudySummary, TrialCounts,
+                      TrialView)
 from .results import best_trial, finite, importances, preset_sets, preset_starts, write_params
 from .study import default_study_name, optimise
 from .studies import list_studies, show_study
 
 __all__ = [
+    "BestTrial",
     "DEFAULT_RANGES",
     "DEFAULT_STORAGE",
     "Evaluator",
+    "HeldoutGain",
     "OBJECTIVES",
     "OBJECTIVE_UNITS",
+    "OptimiseResult",
     "OptimiseSetup",
     "Range",
+    "ResultRow",
     "SAMPLERS",
     "SECOND_OBJECTIVES",
     "SPLIT_HELDOUT",
@@ -79,10 +85,15 @@ __all__ = [
     "SPLIT_TRAIN",
     "SUITES",
     "SearchSpace",
+    "StudyDetail",
+    "StudySummary",
     "SuiteDefinition",
     "THESIS_SUITE",
     "TPE_STARTUP_TRIALS",
+    "TrainingSet",
     "TrainingSource",
+    "TrialCounts",
+    "TrialView",
     "TuningLog",
     "UNITS",
     "best_trial",
@@ -105,6 +116,7 @@ __all__ = [
     "show_study",
     "storage_kind",
     "suite_logs",
+    "training_set",
     "tuning_log",
     "write_params",
 ]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,7 +12,7 @@ from ..errors import YawtuneError
 from ..log import Log
 from ..replay import PreparedLog
 from ..scoring import Reference
-from .suite import SPLIT_TRAIN, SuiteDefinition, emulated_log
+from .suite import SPLIT_HELDOUT, SPLIT_TRAIN, SuiteDefinition, emulated_log, get_suite
 
 
 @dataclass
@@ -105,3 +106,50 @@ def file_logs(paths, split: str, *, clean=None, checkpoints=None) -> list[Tuning
     from ..io import load_log
 
     return [tuning_log(load_log(p), str(p), split, clean=clean, checkpoints=checkpoints) for p in paths]
+
+
+@dataclass(frozen=True)
+class TrainingSet:
+    """The logs a study tunes on and is judged on, and how a worker rebuilds them.
+
+    train    tuning logs the study sees; heldout: logs it never sees (result table only)
+    suite    the emulated suite they come from, None for log files
+    source   rebuilds ``train`` in a spawned worker (``optimise(build=…)``)
+    """
+
+    train: list[TuningLog]
+    heldout: list[TuningLog]
+    suite: SuiteDefinition | None
+    source: TrainingSource
+
+
+def training_set(paths=None, *, suite: str | None = None, holdout=None, scenarios=None, train_seeds=None,
+                 heldout_seeds=None, duration: float | None = None, clean=None, checkpoints=None,
+                 announce: Callable[[SuiteDefinition], None] | None = None) -> TrainingSet:
+    """Log files (``paths``, with ``holdout`` files held out) or an emulated suite
+    (``suite`` name, default ``thesis``, changed by ``scenarios``, ``train_seeds``,
+    ``heldout_seeds``, ``holdout`` scenario names and ``duration`` s), prepared for tuning.
+
+    ``clean`` [(start, end)] s windows and ``checkpoints`` [(time s, heading deg)] give the
+    reference of files without truth. ``announce`` is called with the suite before its
+    logs are emulated (the CLI prints what is about to be built)."""
+    windows, marks = list(clean or []), list(checkpoints or [])
+    if paths and suite:
+        raise YawtuneError("give either {paths} or {suite}, not both", param="paths", also=("suite",))
+    if paths:
+        for name, value in (("scenarios", scenarios), ("train_seeds", train_seeds),
+                            ("heldout_seeds", heldout_seeds), ("duration", duration)):
+            if value:
+                raise YawtuneError("{" + name + "} belongs to {suite}; with {paths}, hold logs out with {holdout} FILE",
+                                   param=name, also=("suite", "paths", "holdout"))
+        train = file_logs(paths, SPLIT_TRAIN, clean=windows, checkpoints=marks)
+        held = file_logs(holdout or [], SPLIT_HELDOUT, clean=windows, checkpoints=marks)
+        source = TrainingSource(tuple(map(str, paths)), None, tuple(windows), tuple(marks))
+        return TrainingSet(train, held, None, source)
+    suite_def = get_suite(suite or "thesis").with_changes(scenarios=scenarios, train_seeds=train_seeds,
+                                                         heldout_seeds=heldout_seeds, holdout=holdout,
+                                                         duration=duration)
+    if announce is not None:
+        announce(suite_def)
+    train, held = suite_logs(suite_def)
+    return TrainingSet(train, held, suite_def, TrainingSource((), suite_def, tuple(windows), tuple(marks)))

@@ -5,10 +5,11 @@ from __future__ import annotations
 
 from ..errors import YawtuneError
 from .storage import describe_storage, open_storage, close_storage
+from .records import StudyDetail, StudySummary
 from .results import best_trial, importances, finite
 
 
-def list_studies(storage: str | None = None) -> list[dict]:
+def list_studies(storage: str | None = None) -> list[StudySummary]:
     """Every study in a storage: name, objectives, trial counts, best value."""
     import optuna
 
@@ -25,12 +26,12 @@ def list_studies(storage: str | None = None) -> list[dict]:
                         "best": None if best is None or best.values is None else list(best.values),
                         "started": None if s.datetime_start is None else s.datetime_start.isoformat(timespec="seconds"),
                         "yawtune": bool(cfg)})
-        return finite(out)
+        return [StudySummary(**s) for s in finite(out)]
     finally:
         close_storage(st)
 
 
-def show_study(name: str, storage: str | None = None, top: int = 10) -> dict:
+def show_study(name: str, storage: str | None = None, top: int = 10) -> StudyDetail:
     """One study read back: its configuration, counts, best set(s), top trials, importances."""
     import optuna
     from optuna.trial import TrialState
@@ -60,6 +61,6 @@ def show_study(name: str, storage: str | None = None, top: int = 10) -> dict:
         if len(study.directions) > 1 and done:
             out["pareto_front"] = [{"trial": t.number, "values": list(t.values), "params": t.params}
                                    for t in sorted(study.best_trials, key=lambda t: t.values[0])]
-        return finite(out)
+        return StudyDetail.from_dict(out)
     finally:
         close_storage(st)

@@ -18,8 +18,9 @@ from .objective import Evaluator
 from .storage import open_storage, close_storage
 from .samplers import make_sampler
 from .progress_bar import _Progress
+from .records import OptimiseResult
 from .runner import OptimiseSetup, _run_trials, _run_workers
-from .results import preset_starts, _summarise, finite
+from .results import preset_starts, _summarise
 
 
 def _config_of(space: SearchSpace, filter_name: str, objective: str, second: str | None,
@@ -69,7 +70,8 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
              storage: str | None = None, study_name: str | None = None, workers: int = 1, sampler: str = "tpe",
              seed: int | None = None, out: str | Path | None = "reports/best_params.toml",
              suite: SuiteDefinition | None = None, console=None,
-             build: Callable[[], list[TuningLog]] | None = None, start_method: str | None = None) -> dict:
+             build: Callable[[], list[TuningLog]] | None = None,
+             start_method: str | None = None) -> OptimiseResult:
     """Create or resume a study and run it until it has ``trials`` finished trials.
 
     train, heldout  tuning logs (held-out logs are never seen by the study; they are
@@ -86,7 +88,7 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
     start_method    'fork' or 'spawn' for the workers; default fork where the platform
                     has it (the workers then share the parent's prepared logs)
 
-    Returns the summary dict that ``yawtune optimise --json`` prints. Raises
+    Returns the :class:`OptimiseResult` (``to_json()`` is what ``yawtune optimise --json`` prints). Raises
     :class:`YawtuneError` for bad input before the study is touched.
     """
     space = space or parse_space()
@@ -111,7 +113,7 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
     summary.update(elapsed_s=round(elapsed, 3), workers=workers, sampler=sampler, seed=seed,
                    trials_per_s=(round(progress.completed / elapsed, 2) if elapsed > 0 and remaining else None),
                    interrupted=interrupted)
-    return finite(summary)
+    return OptimiseResult.from_dict(summary)
 
 
 def _checked_evaluator(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, workers: int,
