@@ -788,6 +788,7 @@ FLAGS = {
     "checkpoints": "--checkpoint",
     "settings": "--set",
     "directory": "--all",
+    "paths": "LOGS",  # the positional argument of optimise
 }
 
 
