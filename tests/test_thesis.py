@@ -214,3 +214,43 @@ def test_chunked_equals_one_pass(variant, tilt, heading, hold):
     # the magnet at 1200–1300 is caught (criterion 2 or 3) by the thesis variants
     if variant != "concept1":
         assert (one["failed"][1200:1400] > 0).any()
+
+
+# -- the readable state and reset() -----------------------------------------------------------
+def test_state_names_the_kernel_slots_and_reset_starts_over():
+    t, gyro, mag, roll, pitch = random_log(n=800, seed=3)
+    params = FilterParams(mean_size=20, period=10, th_diff=0.5)
+    f = ThesisFilter(params, Calibration(gyro_bias=[0.1, -0.2, 0.3]))
+    fresh = f.state
+    assert not fresh.started and not fresh.sensor_started and fresh.entered == 0 and fresh.trust == 0.0
+    out = f.update(t[:795], gyro[:795], mag[:795], roll[:795], pitch[:795])
+    s = f.state
+    # the view reports what the last output sample shows
+    assert s.sensor_started and s.started and s.first_done
+    assert s.t == t[794]
+    assert s.yaw_gyro == out["yaw_gyro"][-1]
+    assert s.offset == out["offset"][-1] and s.trust == out["trust"][-1] and s.alpha == out["alpha"][-1]
+    assert s.passed == bool(out["passed"][-1]) and s.failed == int(out["failed"][-1])
+    # 795 samples at period 10: the last correction ran after sample 790, five more since
+    assert s.countdown == 5
+    # yaw of the last correction plus the gyro steps since = the output (hold=False)
+    assert s.yaw + s.period_gyro_sum == pytest.approx(out["yaw"][-1], abs=1e-9)
+    assert s.mean_count == 20 and s.mean_pos == 795 % 20
+    assert s.mean_sum / s.mean_count == pytest.approx(out["mag_angle"][-1], abs=1e-9)
+    # the view is a copy: running on does not change it
+    f.update(t[795:], gyro[795:], mag[795:], roll[795:], pitch[795:])
+    assert f.state.t == t[-1] and s.t == t[794]
+    f.reset()
+    assert f.state == fresh
+    again = f.update(t[:795], gyro[:795], mag[:795], roll[:795], pitch[:795])
+    for name, v in out.items():
+        assert np.array_equal(again[name], v), name
+
+
+def test_reset_forgets_a_bias_taken_from_the_first_chunk():
+    t, gyro, mag, roll, pitch = random_log(n=600, seed=4)
+    f = ThesisFilter(FilterParams(), Calibration())
+    f.update(t, gyro, mag, roll, pitch)
+    assert f.bias is not None
+    f.reset()
+    assert f.bias is None

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypedDict
 
 import numpy as np
 from numba import njit
@@ -70,6 +71,20 @@ _S1_SIZE = 5
 _S2_SIZE = 17
 
 OUTPUT_NAMES = ("yaw", "yaw_gyro", "mag_angle", "offset", "alpha", "trust", "ready", "passed", "failed")
+
+
+class FilterOutputs(TypedDict):
+    """What :func:`filter_steps` returns (and ``run_filter`` for every filter): (n,) arrays."""
+
+    yaw: np.ndarray        # deg, continuous (not wrapped): the corrected heading Ψ
+    yaw_gyro: np.ndarray   # deg, gyro integration only
+    mag_angle: np.ndarray  # deg, Ψ_mag, mean-filtered magnetic heading
+    offset: np.ndarray     # deg, Ψ − Ψ_mag carried between passed tests
+    alpha: np.ndarray      # –, gyro weight of the latest correction
+    trust: np.ndarray      # 0..1
+    ready: np.ndarray      # bool, status when the sample arrived
+    passed: np.ndarray     # bool, latest test passed
+    failed: np.ndarray     # int8, criterion 1/2/3 of the latest failed test, 0 = none
 
 
 @njit(cache=True, error_model="numpy")
@@ -312,7 +327,7 @@ def sensor_steps(t, gyro, mag, roll, pitch, bias, calibration: Calibration, tilt
 
 
 def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesis",
-                 state: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+                 state: tuple[np.ndarray, np.ndarray] | None = None) -> FilterOutputs:
     """Stage 2: mean filter, status and correct_yaw over ``steps``.
 
     Returns a dict of (n,) arrays: ``yaw`` deg (continuous, not wrapped), ``yaw_gyro``
@@ -323,7 +338,7 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
     """
     n = len(steps)
     st, ring = new_filter_state(params) if state is None else state
-    out = {name: np.empty(n) for name in OUTPUT_NAMES[:6]}
+    out: FilterOutputs = {name: np.empty(n) for name in OUTPUT_NAMES[:6]}  # type: ignore[assignment]
     out["ready"] = np.empty(n, dtype=np.bool_)
     out["passed"] = np.empty(n, dtype=np.bool_)
     out["failed"] = np.empty(n, dtype=np.int8)
@@ -335,6 +350,77 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
                    out["yaw"], out["yaw_gyro"], out["mag_angle"], out["offset"], out["alpha"],
                    out["trust"], out["ready"], out["passed"], out["failed"])
     return out
+
+
+@dataclass(frozen=True)
+class FilterState:
+    """A readable copy of :class:`ThesisFilter`'s state (the kernels keep two float
+    arrays indexed by slot; this names the slots and gives their units).
+
+    Stage 1 (sensor steps), from the last sample seen:
+    sensor_started      a sample has been seen
+    t                   s, its time
+    field_norm          G, its calibrated field magnitude |B|
+    mag_heading_raw     deg, its tilt-compensated magnetic heading (wrapped)
+    mag_heading         deg, the same heading unwrapped (continuous)
+
+    Stage 2 (mean filter, status, correct_yaw):
+    started             the first sample has set the heading
+    yaw                 deg, Ψ at the last correction (the output adds the period's gyro steps)
+    yaw_gyro            deg, gyro integration only
+    mag_angle_prev      deg, Ψ_mag at the last correction
+    offset              deg, Ψ − Ψ_mag
+    trust               0..1, grows by trust_step per passed test, 0 after a failed one
+    alpha               –, gyro weight of the last correction
+    passed              the last test passed; failed: its criterion 1/2/3, 0 = none
+    first_done          the first period has been corrected
+    countdown           samples to the next correction (0 before the first sample)
+    entered             samples taken by the mean filter since it last restarted
+                        (ready once ≥ mean_size)
+    period_gyro_sum     deg, ΣΔΨ_gyro over the current period
+    period_field_sum    G, Σ|ΔB| over the current period
+    mean_count          samples in the mean filter's ring (≤ mean_size)
+    mean_sum            deg, their sum; mean_pos: the ring slot written next
+    """
+
+    sensor_started: bool
+    t: float
+    field_norm: float
+    mag_heading_raw: float
+    mag_heading: float
+    started: bool
+    yaw: float
+    yaw_gyro: float
+    mag_angle_prev: float
+    offset: float
+    trust: float
+    alpha: float
+    passed: bool
+    failed: int
+    first_done: bool
+    countdown: int
+    entered: int
+    period_gyro_sum: float
+    period_field_sum: float
+    mean_count: int
+    mean_sum: float
+    mean_pos: int
+
+    @classmethod
+    def of(cls, sensor: np.ndarray, filt: np.ndarray) -> FilterState:
+        """The view of a stage-1 state (:func:`new_sensor_state`) and a stage-2 state
+        array (the first of :func:`new_filter_state`)."""
+        s, f = sensor, filt
+        return cls(
+            sensor_started=bool(s[_S1_STARTED]), t=float(s[_S1_T]), field_norm=float(s[_S1_B]),
+            mag_heading_raw=float(s[_S1_PSI_RAW]), mag_heading=float(s[_S1_PSI_UNWRAPPED]),
+            started=bool(f[_STARTED]), yaw=float(f[_PSI]), yaw_gyro=float(f[_YAW_GYRO]),
+            mag_angle_prev=float(f[_PSI_MAG_PREV]), offset=float(f[_OFFSET]), trust=float(f[_TRUST]),
+            alpha=float(f[_ALPHA]), passed=bool(f[_PASSED]), failed=int(f[_FAILED]),
+            first_done=bool(f[_FIRST_DONE]), countdown=int(f[_COUNTDOWN]), entered=int(f[_ENTERED]),
+            period_gyro_sum=float(f[_SUM_DPSI]), period_field_sum=float(f[_SUM_DB]),
+            mean_count=int(f[_COUNT]), mean_sum=float(f[_SUM]), mean_pos=int(f[_POS]),
+        )
 
 
 class ThesisFilter:
@@ -354,11 +440,21 @@ class ThesisFilter:
         self.params = params
         self.calibration = calibration or Calibration()
         self.variant = variant
+        self.reset()
+
+    @property
+    def state(self) -> FilterState:
+        """A readable copy of the state (names and units); the filter keeps its arrays."""
+        return FilterState.of(self._sensor_state, self._filter_state[0])
+
+    def reset(self) -> None:
+        """Back to the state before the first sample (as PyVQF's ``resetState``); a gyro
+        bias taken from an earlier first chunk is forgotten too."""
         self.bias = self.calibration.gyro_bias
         self._sensor_state = new_sensor_state()
-        self._filter_state = new_filter_state(params)
+        self._filter_state = new_filter_state(self.params)
 
-    def update(self, t, gyro, mag, roll=None, pitch=None) -> dict[str, np.ndarray]:
+    def update(self, t, gyro, mag, roll=None, pitch=None) -> FilterOutputs:
         """Process one chunk: t (n,) s, gyro (n, 3) deg/s, mag (n, 3) G, roll/pitch (n,) deg."""
         t = _f64(t)
         n = t.shape[0]
