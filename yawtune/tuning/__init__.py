@@ -22,7 +22,8 @@ Pieces, in the order the data flows:
   SQLAlchemy URL, or an Optuna journal file. Optuna's storage is the only coordination
   between worker processes and machines.
 - :func:`optimise` — create or resume a study, run it with N worker processes, write the
-  best parameters as TOML and return one summary dict (the CLI renders it).
+  best parameters as TOML and return an :class:`OptimiseResult` (the CLI renders it;
+  ``to_json()`` is what ``--json`` prints).
 
 Modules, one per piece: ``space`` (search space), ``suite`` (emulated suite), ``logs``
 (tuning logs, training sources), ``objective`` (the per-trial objective and canonical
