@@ -145,8 +145,8 @@ def default_rows(params: FilterParams | None = None) -> list[str]:
     rows = [f"thesis[{p}]" for p in THESIS_PRESETS]
     if params is not None:
         if params.name in THESIS_PRESETS:
-            raise YawtuneError(f"--params: the set is named {params.name!r} like a preset row; "
-                               "give it another name = \"…\" in its [filter] table")
+            raise YawtuneError("{params}: the set is named " + repr(params.name) + " like a preset row; "
+                               "give it another name = \"…\" in its [filter] table", param="params")
         rows.append(f"thesis[{params.name}]")
     rows.append("gyro")
     if "dcm" in FILTERS:
@@ -164,7 +164,8 @@ def select_rows(names: list[str] | None, params: FilterParams | None = None) -> 
     for n in names:
         picked = [r for r in rows if r == n or r.startswith(f"{n}[")]
         if not picked:
-            raise YawtuneError(f"--filter {n!r}: the benchmark's rows are {', '.join(rows)} (or 'thesis' for all)")
+            raise YawtuneError(f"the benchmark's rows are {', '.join(rows)} (or 'thesis' for all)",
+                               param="filters", value=repr(n))
         out.extend(r for r in picked if r not in out)
     return out
 

@@ -39,7 +39,7 @@ class PreparedLog:
         from .log import ACC
 
         if attitude not in ATTITUDE_CHOICES:
-            raise YawtuneError(f"--attitude {attitude!r}: choose one of {', '.join(ATTITUDE_CHOICES)}")
+            raise YawtuneError(f"choose one of {', '.join(ATTITUDE_CHOICES)}", param="attitude", value=repr(attitude))
         self.log = log
         self.calibration = calibration if calibration is not None else log.calibration()
         self.t = log.t
@@ -48,7 +48,8 @@ class PreparedLog:
         self.acc = log.vector(ACC) if log.has(*ACC) else None
         self.bias = self.calibration.resolved_gyro_bias(self.gyro)
         if attitude == "vqf6d" and self.acc is None:
-            raise YawtuneError(f"{log.source}: --attitude vqf6d needs accelerometer columns acc_x, acc_y, acc_z")
+            raise YawtuneError(f"{log.source}: {{attitude}} vqf6d needs accelerometer columns acc_x, acc_y, acc_z",
+                               param="attitude")
         # (a one-sample log has no sample time for VQF: it keeps the static tilt)
         use_6d = attitude == "vqf6d" or (attitude == "auto" and not log.has("roll", "pitch") and self.acc is not None
                                          and len(self.t) > 1)
@@ -201,25 +202,34 @@ def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams
     return result
 
 
-def write_replay(result: ReplayResult, path: str | Path) -> Path:
-    """Write the per-sample replay (``.csv`` or ``.parquet``); atomic."""
-    path = Path(path)
-    frame = result.to_frame()
-    suffix = path.suffix.lower()
-    if suffix not in (".csv", ".parquet"):
-        raise YawtuneError(f"--out {path}: use a .csv or .parquet file name")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    if suffix == ".csv":
-        from .log import unit_of
+REPLAY_SUFFIXES = (".csv", ".parquet")
 
-        units = {c: unit_of(c.rsplit(".", 1)[-1]) for c in frame.columns}
-        angles = (".yaw", ".yaw_gyro", ".mag_angle", ".offset", ".heading_6d")
-        units.update({c: "deg" for c in frame.columns if c.endswith(angles)})
-        units["reference"] = "deg"
-        frame.columns = [f"{c} [{units[c]}]" if units.get(c) else c for c in frame.columns]
-        frame.to_csv(tmp, index=False)
-    else:
-        frame.to_parquet(tmp, index=False)
-    tmp.replace(path)
+
+def check_replay_path(path: str | Path, *, param: str = "path") -> Path:
+    """``path`` as a per-sample output file name (``.csv`` or ``.parquet``), checked before
+    the work so that a bad name does not cost a replay; ``param`` names it in the error."""
+    path = Path(path)
+    if path.suffix.lower() not in REPLAY_SUFFIXES:
+        raise YawtuneError("use a .csv or .parquet file name", param=param, value=path)
+    return path
+
+
+def write_replay(result: ReplayResult, path: str | Path, *, param: str = "path") -> Path:
+    """Write the per-sample replay (``.csv`` or ``.parquet``); atomic."""
+    from .fileio import atomic_path
+
+    path = check_replay_path(path, param=param)
+    frame = result.to_frame()
+    with atomic_path(path, param=param) as tmp:
+        if path.suffix.lower() == ".csv":
+            from .log import unit_of
+
+            units = {c: unit_of(c.rsplit(".", 1)[-1]) for c in frame.columns}
+            angles = (".yaw", ".yaw_gyro", ".mag_angle", ".offset", ".heading_6d")
+            units.update({c: "deg" for c in frame.columns if c.endswith(angles)})
+            units["reference"] = "deg"
+            frame.columns = [f"{c} [{units[c]}]" if units.get(c) else c for c in frame.columns]
+            frame.to_csv(tmp, index=False)
+        else:
+            frame.to_parquet(tmp, index=False)
     return path

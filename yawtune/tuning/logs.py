@@ -1,0 +1,155 @@
+"""Logs prepared once for tuning, with the reference each is scored against."""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import YawtuneError
+from ..log import Log
+from ..replay import PreparedLog
+from ..scoring import Reference
+from .suite import SPLIT_HELDOUT, SPLIT_TRAIN, SuiteDefinition, emulated_log, get_suite
+
+
+@dataclass
+class TuningLog:
+    """One log of a tuning set, prepared once.
+
+    label      how tables name it (file path, or ``scenario#seed``)
+    split      'train', 'held-out seeds', 'held-out scenarios' or 'held-out'
+    prepared   the log with its sensor steps cached per tilt mode
+    reference  what it is scored against (truth, clean-window mag, or checkpoints)
+    rate       (n,) deg/s yaw rate of the reference (for ``lag``), None for checkpoints
+    """
+
+    label: str
+    split: str
+    prepared: PreparedLog
+    reference: Reference
+    rate: np.ndarray | None = None
+
+    def fingerprint(self) -> str:
+        """A hash of what the filter and the score see (time, sensors, attitude, bias,
+        reference), so a study is not resumed on logs that changed under the same name."""
+        h = hashlib.sha1()
+        pl = self.prepared
+        for a in (pl.t, pl.gyro, pl.mag, pl.roll, pl.pitch, np.asarray(pl.bias, dtype=np.float64),
+                  self.reference.mask, self.reference.values if self.reference.values is not None else np.zeros(0),
+                  np.asarray(self.reference.checkpoints, dtype=np.float64)):
+            h.update(np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()
+
+    def to_json(self) -> dict:
+        return {"label": self.label, "split": self.split, "samples": len(self.prepared),
+                "duration_s": float(self.prepared.t[-1] - self.prepared.t[0]), "reference": self.reference.label}
+
+
+def tuning_log(log: Log, label: str, split: str, *, clean=None, checkpoints=None) -> TuningLog:
+    """Prepare ``log`` for tuning with its best reference: truth where the log has it,
+    else checkpoints, else the magnetic heading restricted to ``clean`` windows. A log
+    with none of these is refused: scoring against the whole-log magnetic heading
+    rewards a filter for copying the magnetometer (SPEC §7)."""
+    prepared = PreparedLog(log)
+    if log.has("truth_yaw"):
+        kind = "truth"
+    elif checkpoints:
+        kind = "checkpoint"
+    elif clean:
+        kind = "mag"
+    else:
+        raise YawtuneError(
+            f"{label}: the log has no ground truth (truth_yaw), and optimise does not score against the "
+            "whole-log magnetic heading (that rewards copying the magnetometer); give {clean} START:END "
+            "windows known to be undisturbed, or {checkpoints} TIME:HEADING", also=("clean", "checkpoints"))
+    ref = prepared.reference(kind, clean=clean or None, checkpoints=checkpoints or None)
+    rate = None
+    if ref.values is not None:
+        unwrapped = np.unwrap(ref.values, period=360.0)
+        rate = np.ascontiguousarray(np.gradient(unwrapped, prepared.t)) if len(unwrapped) > 1 else np.zeros(1)
+    return TuningLog(label, split, prepared, ref, rate)
+
+
+def suite_logs(suite: SuiteDefinition) -> tuple[list[TuningLog], list[TuningLog]]:
+    """(train, held-out) tuning logs of an emulated suite."""
+    suite.check()
+    train, held = [], []
+    for scenario, seed, split in suite.members():
+        log = emulated_log(scenario, seed, suite.duration)
+        tl = tuning_log(log, f"{scenario}#{seed}", split)
+        (train if split == SPLIT_TRAIN else held).append(tl)
+    return train, held
+
+
+@dataclass(frozen=True)
+class TrainingSource:
+    """Where the training logs come from, so that a worker started with the *spawn*
+    method (platforms without fork) can build them once itself. Picklable."""
+
+    paths: tuple[str, ...] = ()
+    suite: SuiteDefinition | None = None
+    clean: tuple[tuple[float, float], ...] = ()
+    checkpoints: tuple[tuple[float, float], ...] = ()
+
+    def __call__(self) -> list[TuningLog]:
+        if self.suite is not None:
+            return suite_logs(self.suite)[0]
+        return file_logs(self.paths, SPLIT_TRAIN, clean=list(self.clean) or None,
+                         checkpoints=list(self.checkpoints) or None)
+
+
+def file_logs(paths, split: str, *, clean=None, checkpoints=None) -> list[TuningLog]:
+    """Load log files (any format :func:`yawtune.io.load_log` reads) as tuning logs."""
+    from ..io import load_log
+
+    return [tuning_log(load_log(p), str(p), split, clean=clean, checkpoints=checkpoints) for p in paths]
+
+
+@dataclass(frozen=True)
+class TrainingSet:
+    """The logs a study tunes on and is judged on, and how a worker rebuilds them.
+
+    train    tuning logs the study sees; heldout: logs it never sees (result table only)
+    suite    the emulated suite they come from, None for log files
+    source   rebuilds ``train`` in a spawned worker (``optimise(build=…)``)
+    """
+
+    train: list[TuningLog]
+    heldout: list[TuningLog]
+    suite: SuiteDefinition | None
+    source: TrainingSource
+
+
+def training_set(paths=None, *, suite: str | None = None, holdout=None, scenarios=None, train_seeds=None,
+                 heldout_seeds=None, duration: float | None = None, clean=None, checkpoints=None,
+                 announce: Callable[[SuiteDefinition], None] | None = None) -> TrainingSet:
+    """Log files (``paths``, with ``holdout`` files held out) or an emulated suite
+    (``suite`` name, default ``thesis``, changed by ``scenarios``, ``train_seeds``,
+    ``heldout_seeds``, ``holdout`` scenario names and ``duration`` s), prepared for tuning.
+
+    ``clean`` [(start, end)] s windows and ``checkpoints`` [(time s, heading deg)] give the
+    reference of files without truth. ``announce`` is called with the suite before its
+    logs are emulated (the CLI prints what is about to be built)."""
+    windows, marks = list(clean or []), list(checkpoints or [])
+    if paths and suite:
+        raise YawtuneError("give either {paths} or {suite}, not both", param="paths", also=("suite",))
+    if paths:
+        for name, value in (("scenarios", scenarios), ("train_seeds", train_seeds),
+                            ("heldout_seeds", heldout_seeds), ("duration", duration)):
+            if value:
+                raise YawtuneError("{" + name + "} belongs to {suite}; with {paths}, hold logs out with {holdout} FILE",
+                                   param=name, also=("suite", "paths", "holdout"))
+        train = file_logs(paths, SPLIT_TRAIN, clean=windows, checkpoints=marks)
+        held = file_logs(holdout or [], SPLIT_HELDOUT, clean=windows, checkpoints=marks)
+        source = TrainingSource(tuple(map(str, paths)), None, tuple(windows), tuple(marks))
+        return TrainingSet(train, held, None, source)
+    suite_def = get_suite(suite or "thesis").with_changes(scenarios=scenarios, train_seeds=train_seeds,
+                                                         heldout_seeds=heldout_seeds, holdout=holdout,
+                                                         duration=duration)
+    if announce is not None:
+        announce(suite_def)
+    train, held = suite_logs(suite_def)
+    return TrainingSet(train, held, suite_def, TrainingSource((), suite_def, tuple(windows), tuple(marks)))

@@ -1,0 +1,184 @@
+"""Optuna storages: SQLite file, SQLAlchemy URL or journal file."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Any
+
+from ..errors import YawtuneError
+
+
+DEFAULT_STORAGE = "reports/yawtune.db"
+_JOURNAL_SUFFIXES = (".log", ".journal")
+_SQLITE_SUFFIXES = (".db", ".sqlite", ".sqlite3")
+
+
+def describe_storage(spec: str | None) -> str:
+    """The storage as messages name it (passwords hidden)."""
+    spec = spec or DEFAULT_STORAGE
+    if "://" in spec and not spec.startswith("journal:"):
+        try:
+            from sqlalchemy.engine import make_url
+
+            return make_url(spec).render_as_string(hide_password=True)
+        except Exception:  # noqa: BLE001 - only for display
+            return spec.split("@")[-1]
+    return spec
+
+
+def storage_kind(spec: str | None) -> tuple[str, str]:
+    """('journal' | 'sqlite' | 'url', target) for a ``--storage`` value:
+
+    - ``journal:PATH`` or a path ending in ``.log``/``.journal`` → an Optuna journal file
+      (append-only, safe for several processes on one machine or a shared file system
+      with working file locks);
+    - a path ending in ``.db``/``.sqlite``/``.sqlite3`` → a SQLite file (the default,
+      ``reports/yawtune.db``);
+    - anything with ``://`` → an SQLAlchemy URL (``postgresql://user@host/db``,
+      ``sqlite:///file.db``, ``mysql+pymysql://…``): the choice for several machines.
+    """
+    spec = spec or DEFAULT_STORAGE
+    if spec.startswith("journal:"):
+        path = spec[len("journal:"):]
+        if not path:
+            raise YawtuneError("{storage} journal:PATH needs a file name", param="storage")
+        return "journal", path
+    if "://" in spec:
+        return "url", spec
+    low = spec.lower()
+    if low.endswith(_JOURNAL_SUFFIXES):
+        return "journal", spec
+    if low.endswith(_SQLITE_SUFFIXES):
+        return "sqlite", spec
+    raise YawtuneError("give a SQLite file (.db), an Optuna journal file (.log or "
+                       "journal:PATH) or a database URL (postgresql://…)", param="storage", value=repr(spec))
+
+
+def open_storage(spec: str | None = None, *, create: bool = True):
+    """Open an Optuna storage (see :func:`storage_kind`). With ``create=False`` a file
+    storage must exist already (for ``study list/show``). Failures to open or connect
+    are one-line :class:`YawtuneError` s."""
+    kind, target = storage_kind(spec)
+    if kind == "journal":
+        return _journal_storage(Path(target), create)
+    url = _sqlite_url(Path(target), create) if kind == "sqlite" else target
+    return _rdb_storage(url, describe_storage(spec), create)
+
+
+def _existing_file(path: Path, create: bool, what: str) -> None:
+    """Refuse a storage file that must exist but does not, or that is a directory."""
+    if not create and not path.is_file():
+        raise YawtuneError(f"no study storage at {path}")
+    if path.is_dir():
+        raise YawtuneError(f"is a directory, not a {what} file", param="storage", value=path)
+
+
+def _journal_storage(path: Path, create: bool):
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    _existing_file(path, create, "journal")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return JournalStorage(JournalFileBackend(str(path)))
+    except (OSError, ValueError) as exc:
+        raise YawtuneError(f"cannot open journal storage {path}: {_one_line(exc)}") from None
+    except Exception as exc:  # noqa: BLE001 - a corrupt journal raises what the json reader raises
+        raise YawtuneError(f"cannot read journal storage {path}: {_one_line(exc)}") from None
+
+
+def _sqlite_url(path: Path, create: bool) -> str:
+    _existing_file(path, create, "SQLite")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise YawtuneError(f"cannot create {path.parent}: {_one_line(exc)}") from None
+    return f"sqlite:///{path.resolve()}"
+
+
+def _rdb_storage(url: str, shown: str, create: bool):
+    """An Optuna RDBStorage on ``url`` (``shown`` names it in messages, password hidden)."""
+    import optuna
+
+    try:
+        from sqlalchemy.engine import make_url
+
+        parsed = make_url(url)
+    except Exception as exc:  # noqa: BLE001 - sqlalchemy raises ArgumentError for bad URLs
+        raise YawtuneError(f"not a database URL ({_one_line(exc)})", param="storage", value=shown) from None
+    url = _with_driver(parsed, url)
+    backend = parsed.get_backend_name()
+    engine_kwargs, heartbeat = _engine_settings(parsed, create)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeat_interval
+            storage = optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, **heartbeat)
+    except ImportError as exc:
+        cause = exc.__cause__ if isinstance(exc.__cause__, ImportError) else exc
+        raise YawtuneError(f"the database driver is not installed "
+                           f"({getattr(cause, 'name', None) or _one_line(cause)})", param="storage",
+                           value=shown) from None
+    except Exception as exc:  # noqa: BLE001 - SQLAlchemy/driver errors of every kind
+        raise YawtuneError(f"cannot connect to storage {shown}: {_one_line(exc)}") from None
+    if backend == "sqlite":
+        _sqlite_wal(storage)
+    return storage
+
+
+def _with_driver(parsed, url: str) -> str:
+    """SQLAlchemy ≥ 2.1 reads a bare postgresql:// as psycopg 3; yawtune depends on
+    psycopg2, so take that one unless psycopg 3 is installed."""
+    if parsed.drivername != "postgresql":
+        return url
+    import importlib.util
+
+    if importlib.util.find_spec("psycopg") is None and importlib.util.find_spec("psycopg2") is not None:
+        return parsed.set(drivername="postgresql+psycopg2").render_as_string(hide_password=False)
+    return url
+
+
+def _engine_settings(parsed, create: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(engine_kwargs, heartbeat settings) for the RDBStorage of one database backend."""
+    if parsed.get_backend_name() == "sqlite":
+        db = parsed.database
+        if not create and db and db != ":memory:" and not Path(db).is_file():
+            raise YawtuneError(f"no study storage at {db}")
+        # Several worker processes write to one file: wait for the lock instead of failing.
+        return {"connect_args": {"timeout": 120}}, {}
+    engine_kwargs: dict[str, Any] = {"pool_pre_ping": True}
+    if parsed.get_backend_name() == "postgresql":
+        engine_kwargs["connect_args"] = {"connect_timeout": 10}
+    # Across machines a killed worker's trial would stay RUNNING forever; with a
+    # heartbeat Optuna marks it FAIL once it has been silent for the grace period.
+    return engine_kwargs, {"heartbeat_interval": 60, "grace_period": 180}
+
+
+def _sqlite_wal(storage) -> None:
+    """Write-ahead logging for the SQLite storage: readers (the progress of other
+    workers, ``optuna-dashboard``) no longer block writers, and commits are cheaper.
+    ``synchronous=NORMAL`` keeps every committed trial across a killed process; only
+    a power loss may roll back the last commits (the file stays consistent)."""
+    from sqlalchemy import event
+
+    def on_connect(dbapi_conn, _record):
+        cur = dbapi_conn.cursor()
+        cur.execute("PRAGMA journal_mode=WAL")
+        cur.execute("PRAGMA synchronous=NORMAL")
+        cur.close()
+
+    event.listen(storage.engine, "connect", on_connect)
+    storage.engine.dispose()  # connections made from here on get the pragmas
+
+
+def close_storage(storage) -> None:
+    """Release connections (before forking workers, and at the end)."""
+    engine = getattr(storage, "engine", None)
+    if engine is not None:
+        engine.dispose()
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    first = text.splitlines()[0].strip()
+    return first[:300]

@@ -1,0 +1,220 @@
+"""Creating or resuming a study and running it: :func:`optimise`."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import math
+import time
+from pathlib import Path
+from collections.abc import Callable
+
+from .. import __version__
+from ..errors import YawtuneError
+from .space import SearchSpace, parse_space
+from .suite import SuiteDefinition
+from .logs import TuningLog
+from .objective import Evaluator
+from .storage import open_storage, close_storage
+from .samplers import make_sampler
+from .progress_bar import _Progress
+from .records import OptimiseResult
+from .runner import OptimiseSetup, _run_trials, _run_workers
+from .results import preset_starts, _summarise
+
+
+def _config_of(space: SearchSpace, filter_name: str, objective: str, second: str | None,
+               train: list[TuningLog], suite: SuiteDefinition | None) -> dict:
+    """What defines a study: resuming with anything else here is refused."""
+    data = hashlib.sha1("".join(tl.fingerprint() for tl in train).encode()).hexdigest()[:16]
+    return {"filter": filter_name, "objective": objective, "second_objective": second,
+            "space": space.to_json(), "train": [tl.label for tl in train], "train_data": data,
+            "suite": None if suite is None else suite.to_json()}
+
+
+_RESUME_KEYS = ("filter", "objective", "second_objective", "space", "train", "train_data")
+_RESUME_WHAT = {"train": "training logs", "train_data": "training data (the logs changed under the same names: "
+                                                      "other files, or another emulator version)"}
+
+
+def _check_resume(study, config: dict) -> None:
+    stored = study.user_attrs.get("yawtune")
+    if stored is None:
+        if study.trials:
+            raise YawtuneError(f"study {study.study_name!r} was not made by yawtune optimise; "
+                               "choose another {study_name} name", param="study_name")
+        return
+    for key in _RESUME_KEYS:
+        if stored.get(key) != config.get(key):
+            if key in _RESUME_WHAT:
+                what = f"other {_RESUME_WHAT[key]}"
+            else:
+                what = (f"another {key.replace('_', ' ')} ({_short(stored.get(key))}, "
+                        f"now {_short(config.get(key))})")
+            raise YawtuneError(f"study {study.study_name!r} was made with {what}; resume it with the same "
+                               "options or choose another {study_name} name", param="study_name")
+
+
+def _short(v) -> str:
+    text = str(v)
+    return text if len(text) <= 80 else text[:77] + "…"
+
+
+def default_study_name(suite: SuiteDefinition | None, objective: str) -> str:
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return f"{suite.name if suite else 'logs'}-{objective}-{stamp}"
+
+
+def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, space: SearchSpace | None = None,
+             filter_name: str = "thesis", objective: str = "rmse", second: str | None = None,
+             storage: str | None = None, study_name: str | None = None, workers: int = 1, sampler: str = "tpe",
+             seed: int | None = None, out: str | Path | None = "reports/best_params.toml",
+             suite: SuiteDefinition | None = None, console=None,
+             build: Callable[[], list[TuningLog]] | None = None,
+             start_method: str | None = None) -> OptimiseResult:
+    """Create or resume a study and run it until it has ``trials`` finished trials.
+
+    train, heldout  tuning logs (held-out logs are never seen by the study; they are
+                    scored for the result table only)
+    workers         processes running trials of the one study at once (forked where
+                    the platform can, so they share the parent's prepared logs)
+    seed            sampler seed; worker i uses seed + i (one worker + same seed → the
+                    same trials)
+    out             where the best parameters go as TOML (``replay --params`` reads it);
+                    None: not written
+    console         a rich Console for the progress bar, or None
+    build           re-creates the training logs in a spawned worker (e.g. a
+                    :class:`TrainingSource`); needed only where workers are spawned
+    start_method    'fork' or 'spawn' for the workers; default fork where the platform
+                    has it (the workers then share the parent's prepared logs)
+
+    Returns the :class:`OptimiseResult` (``to_json()`` is what ``yawtune optimise --json`` prints). Raises
+    :class:`YawtuneError` for bad input before the study is touched.
+    """
+    space = space or parse_space()
+    evaluator = _checked_evaluator(train, heldout, trials=trials, workers=workers, filter_name=filter_name,
+                                   objective=objective, second=second, sampler=sampler, seed=seed)
+    out = _checked_out(out)
+    config = _config_of(space, filter_name, objective, second, train, suite)
+    study_name = study_name or default_study_name(suite, objective)
+    _warm_up(evaluator, space)
+    done_before, best_before = _open_study(study_name, storage, evaluator.n_objectives, config, space)
+
+    remaining = max(0, trials - done_before)
+    setup = OptimiseSetup(study_name, storage, space, filter_name, objective, second, sampler, seed, trials, build)
+    progress = _Progress(console, trials, done_before, best_before, objective, evaluator.n_objectives)
+    t0 = time.perf_counter()
+    interrupted = _run(setup, evaluator, remaining, workers, progress, start_method)
+    elapsed = time.perf_counter() - t0
+
+    summary = _summary_of(study_name, storage, evaluator, train, heldout, space, suite, out)
+    # this_run: finished by this command's workers (other processes on the study not counted)
+    summary["trials"].update(target=trials, before=done_before, this_run=progress.completed)
+    summary.update(elapsed_s=round(elapsed, 3), workers=workers, sampler=sampler, seed=seed,
+                   trials_per_s=(round(progress.completed / elapsed, 2) if elapsed > 0 and remaining else None),
+                   interrupted=interrupted)
+    return OptimiseResult.from_dict(summary)
+
+
+def _checked_evaluator(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, workers: int,
+                       filter_name: str, objective: str, second: str | None, sampler: str,
+                       seed: int | None) -> Evaluator:
+    """The objective over ``train``, after refusing what cannot run (before the study is touched)."""
+    if trials < 1:
+        raise YawtuneError("give at least 1", param="trials", value=trials)
+    if workers < 1:
+        raise YawtuneError("give at least 1", param="workers", value=workers)
+    evaluator = Evaluator(train, filter_name, objective, second)
+    for tl in heldout:
+        if second == "lag" and tl.rate is None:
+            raise YawtuneError(f"held-out log {tl.label} is scored at checkpoints only", param="second",
+                               value="lag")
+    make_sampler(sampler, seed, evaluator.n_objectives)  # refuse a sampler that cannot run, now
+    return evaluator
+
+
+def _checked_out(out: str | Path | None) -> Path | None:
+    if out is None:
+        return None
+    out = Path(out)
+    if out.is_dir():
+        raise YawtuneError("is a directory; give a .toml file name", param="out", value=out)
+    return out
+
+
+def _warm_up(evaluator: Evaluator, space: SearchSpace) -> None:
+    """Compile the kernels before any timing and before forking: one evaluation in the
+    middle of the space."""
+    evaluator.values(space.params({r.name: (r.low if r.integer else math.sqrt(r.low * r.high) if r.log
+                                            else (r.low + r.high) / 2) for r in space.ranges}))
+
+
+def _open_study(study_name: str, storage: str | None, n_objectives: int, config: dict,
+                space: SearchSpace) -> tuple[int, list[float] | None]:
+    """Create the study (the thesis presets enqueued first) or resume it after checking it
+    was made the same way. Returns (finished trials before this run, best values among them)."""
+    import optuna
+    from optuna.trial import TrialState
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    st = open_storage(storage)
+    try:
+        directions = ["minimize"] * n_objectives
+        try:
+            existing = optuna.load_study(study_name=study_name, storage=st)
+        except KeyError:
+            existing = None
+        if existing is not None:
+            if len(existing.directions) != len(directions):
+                raise YawtuneError(f"study {study_name!r} has {len(existing.directions)} objective(s), this run "
+                                   f"{len(directions)}; resume it with the same options or choose another "
+                                   "{study_name} name", param="study_name")
+            _check_resume(existing, config)
+            study = existing
+        else:
+            study = optuna.create_study(study_name=study_name, storage=st, directions=directions,
+                                        load_if_exists=True)
+            if not study.trials:
+                for values in preset_starts(space):
+                    study.enqueue_trial(values, skip_if_exists=True)
+        if "yawtune" not in study.user_attrs:
+            study.set_user_attr("yawtune", {**config, "version": __version__,
+                                            "created": _dt.datetime.now().isoformat(timespec="seconds")})
+        before = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    finally:
+        close_storage(st)
+    best_before = min((list(t.values) for t in before), key=lambda v: v[0]) if before else None
+    return len(before), best_before
+
+
+def _run(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: int, progress: _Progress,
+         start_method: str | None) -> bool:
+    """Run the ``remaining`` trials here (one worker) or in worker processes; returns
+    whether the run was interrupted. A worker's error is raised here, after the bar stops."""
+    errors: list[YawtuneError] = []
+    interrupted = False
+    try:
+        if remaining and workers == 1:
+            _run_trials(0, setup, evaluator, remaining, lambda tr: progress.update(
+                tr.state.name, None if tr.values is None else list(tr.values)))
+        elif remaining:
+            errors, interrupted = _run_workers(setup, evaluator, remaining, workers, progress, start_method)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        progress.stop()
+    if errors:
+        raise errors[0]
+    return interrupted
+
+
+def _summary_of(study_name: str, storage: str | None, evaluator: Evaluator, train, heldout, space, suite,
+                out) -> dict:
+    import optuna
+
+    st = open_storage(storage)
+    try:
+        study = optuna.load_study(study_name=study_name, storage=st)
+        return _summarise(study, evaluator, train, heldout, space, suite, out, storage)
+    finally:
+        close_storage(st)
