@@ -75,7 +75,7 @@ def test_bad_directories_and_rows(tmp_path):
     (tmp_path / "f.txt").write_text("x")
     with pytest.raises(YawtuneError, match="not a directory"):
         broad_trials(tmp_path / "f.txt")
-    with pytest.raises(YawtuneError, match="--filter 'kalman'"):
+    with pytest.raises(YawtuneError, match="filters = 'kalman'"):
         select_rows(["kalman"])
     assert select_rows(["thesis", "vqf"]) == ["thesis[tab4]", "thesis[tab6]", "vqf"]
 
@@ -109,7 +109,7 @@ def test_benchmark_on_trial_02(broad_dir, tmp_path):
 def test_params_named_like_a_preset_are_refused():
     from yawtune.filters.params import FilterParams
 
-    with pytest.raises(YawtuneError, match="--params: the set is named 'tab4' like a preset row"):
+    with pytest.raises(YawtuneError, match="params: the set is named 'tab4' like a preset row"):
         select_rows(None, FilterParams.preset("tab4"))
     assert select_rows(["thesis"], FilterParams(name="best")) == ["thesis[tab4]", "thesis[tab6]", "thesis[best]"]
 
