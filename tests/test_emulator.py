@@ -377,6 +377,8 @@ def test_catalogue():
         "flight",
         "gyro_drift",
         "motor_noise",
+        "dcm_static",
+        "dcm_magnet",
     }
     for s in list_scenarios():
         assert s.figure.startswith("Abb.") and s.section.startswith("§") and s.description and s.thesis
@@ -489,3 +491,38 @@ def test_cli_emulate_bad_input(run, tmp_path, monkeypatch, args, match):
     assert code == 2 and out == "" and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1 and match in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+# ---- scenario fidelity (issue 8) ----------------------------------------------------------
+def test_static_strong_drift_is_strong_in_every_seed():
+    """Abb. 32: the board creeps 1.5–2.5° during the bias measurement, either way, so the
+    unfiltered drift is several times Abb. 31's ≈5° in every seed (measured seeds 1–10:
+    |drift| 16–44°, mean 29°)."""
+    drifts = [end_value(emulate("static_strong_drift", seed=s), "yaw_unfiltered") for s in range(1, 11)]
+    assert min(abs(d) for d in drifts) > 12.0
+    assert any(d > 0 for d in drifts) and any(d < 0 for d in drifts)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_quad_unfiltered_control_one_detection_near_180_s_and_the_gap(seed):
+    """Abb. 37: one failed test near 180 s (the field change of the bench magnet) and a
+    gap of the magnetic minus the filtered angle afterwards (thesis 10–15°; measured
+    seeds 1–5: 14.2–17.5°)."""
+    log = emu("quad_unfiltered_control", seed)
+    t, mode = log.t, log.array("filter_mode")
+    ends = np.arange(9, len(t), 10)
+    fails = t[ends][mode[ends] == MODE_FAILED]
+    assert len(fails) == 1 and 170.0 < fails[0] < 190.0
+    gap = log.array("mag_angle") - log.array("yaw_filtered")
+    before = gap[int(fails[0] * 100) - 500]
+    assert 12.0 < abs(gap[-1] - before) < 20.0
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_dcm_magnet_intervals_in_the_truth(seed):
+    log = emu("dcm_magnet", seed)
+    t, d = log.t, log.array("truth_disturbed") > 0.5
+    labels = [e["label"] for e in log.meta["scenario"]["events"]]
+    assert labels == ["magnet at ≈10 cm", "steel screwdriver"]
+    assert d[(t > 17) & (t < 33)].all() and d[(t > 52) & (t < 68)].all()
+    assert not d[(t < 12) | ((t > 38) & (t < 47)) | (t > 73)].any()

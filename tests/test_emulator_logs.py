@@ -60,6 +60,6 @@ def test_cli_all_writes_the_same_files(tmp_path, fresh, monkeypatch, capsys):
         cli.main()
     except SystemExit as exc:
         assert exc.code in (0, None)
-    assert "wrote 15 logs" in capsys.readouterr().out
+    assert "wrote 17 logs" in capsys.readouterr().out
     for p in fresh.iterdir():
         assert (tmp_path / p.name).read_bytes() == p.read_bytes(), p.name

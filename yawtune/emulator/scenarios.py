@@ -22,8 +22,8 @@ import numpy as np
 from scipy.signal import lfilter
 
 from ..errors import YawtuneError
-from .fields import (PLIERS, SMALL_MAGNET_MOMENT, FixedDipole, Keyframes, Magnet, Orbit, Tool, Track, far_point,
-                     minjerk)
+from .fields import (PLIERS, SCREWDRIVER, SMALL_MAGNET_MOMENT, FixedDipole, Keyframes, Magnet, Orbit, Tool, Track,
+                     far_point, minjerk)
 from .vehicle import FLIGHT_QUAD, QUAD_TEST, TEST_BOARD, Moves, Vehicle, ou_process
 
 G = 9.80665  # m/s²
@@ -44,8 +44,17 @@ ASSUMPTIONS = {
     "hall_floor": ("10 dipoles, 0.1–0.3 m deep, 0.05–0.3 A·m²", "-",
                    "assumption: floor reinforcement of the flight hall (fixed layout)"),
     "hand_alignment_error": (0.2, "deg", "assumption: aligning by eye at 245 s (§5.4.2: magnetic angle 0.2°)"),
-    "calibration_creep": (1.0, "deg", "assumption: the board turned ±1° (±20 %) during the bias measurement "
-                                      "(static_strong_drift, §5.2.2)"),
+    "calibration_creep": (2.0, "deg", "assumption: the board turned 1.5–2.5° (uniform, either way) during the "
+                                      "20 s bias measurement (static_strong_drift, §5.2.2: a 0.075–0.125 °/s bias "
+                                      "error, so the drift is strong — several times Abb. 31's 5° — in every seed)"),
+    "dcm_magnet_distance": (0.10, "m", "thesis §2.8.1: magnet placed at ≈10 cm (±10 % per seed, assumption)"),
+    "screwdriver_distance": (0.03, "m", "assumption: steel screwdriver held broadside at 3 cm ± 15 % "
+                                        "(the thesis gives no distance)"),
+    "bench_field_step": ("15.5–18.5° at 180 ± 4 s", "-",
+                         "assumption (quad_unfiltered_control, §5.3.1): something magnetised is put down beside "
+                         "the tethered quadrocopter and stays; the thesis sees the magnetic angle rise faster "
+                         "near 180 s and the test trip once, which with Tab. 5 (th_diff 1.5° per 0.1 s) and the "
+                         "1 s mean filter needs a heading change of ≳15° within ≲1 s"),
 }
 
 
@@ -236,8 +245,21 @@ def _build_strong_drift(t, rng, psi0):
     s = _base(t, TEST_BOARD)
     # the board still creeps/settles during the 20 s bias measurement (§5.2.2: "durch
     # Erschütterungen während der Kalibrierung nicht absolut still"): 1° ± 20 %, either way
-    s.cal_rotation = (1.0 if rng.uniform() < 0.5 else -1.0) * 1.0 * (1.0 + 0.2 * rng.standard_normal())
+    s.cal_rotation = (1.0 if rng.uniform() < 0.5 else -1.0) * rng.uniform(1.5, 2.5)
     s.events.append(("board moved during the gyro calibration", -20.0, 0.0))
+    return s
+
+
+def _build_dcm_magnet(t, rng, psi0):
+    """Abb. 16: at rest; a small magnet placed at ≈10 cm (the red interval), later a steel
+    screwdriver (the orange interval). The thesis gives no times: 15–35 s and 50–70 s
+    (assumption), each brought in and taken away in 1 s."""
+    s = _base(t, TEST_BOARD)
+    d = 0.10 * (1.0 + rng.uniform(-0.1, 0.1))
+    s.magnets.append(_magnet_visit(rng, 15.0, 35.0, distance=d, approach=1.0, label="magnet at 10 cm"))
+    s.events.append(("magnet at ≈10 cm", 14.0, 36.0))
+    s.tools.append(_tool_visit(rng, SCREWDRIVER, 50.0, 70.0, distance=0.03, approach=1.0, label="screwdriver"))
+    s.events.append(("steel screwdriver", 49.0, 71.0))
     return s
 
 
@@ -316,6 +338,30 @@ def _tethered(t, rng, *, motors: bool = True) -> Setup:
 
 def _build_quad_static(t, rng, psi0):
     return _tethered(t, rng)
+
+
+def _build_quad_unfiltered_control(t, rng, psi0):
+    """§5.3.1: the DEBUG run. Near 180 s the thesis sees the magnetic angle rise faster
+    than before and the test trip once, then a 10–15° gap between magnetic and filtered
+    angle; it cannot tell a disturbance from a calibration error. Scripted here as a
+    permanent field change: a magnet put down on the bench east or west of the vehicle
+    (0.4 s move, then it stays), at the distance where its field turns the horizontal
+    Earth field by 15.5–18.5° (see ASSUMPTIONS["bench_field_step"])."""
+    s = _tethered(t, rng)
+    t0 = 180.0 + rng.uniform(-4.0, 4.0)
+    turn = math.radians(rng.uniform(15.5, 18.5))
+    b_h = 20.2e-6  # T, horizontal Earth field at Würzburg (fields.WUERZBURG_2014)
+    # an axial dipole field 2·μ0·m/(4π r³) perpendicular to north turns it by atan(B/B_h)
+    r = (1e-7 * 2.0 * SMALL_MAGNET_MOMENT / (b_h * math.tan(turn))) ** (1.0 / 3.0)
+    az = 90.0 if rng.uniform() < 0.5 else 270.0
+    near = far_point(az, r, 0.0)
+    far = far_point(az, 1.5, 0.0)
+    u = -np.asarray(near) / np.linalg.norm(near)
+    end = max(float(t[-1]), t0) + 10.0
+    path = Keyframes((t0 - 0.4, t0, end), (far, near, near))
+    s.magnets.append(Magnet(moment=tuple(SMALL_MAGNET_MOMENT * u), path=path, label="magnet put down on the bench"))
+    s.events.append(("field change: a magnet put down beside the vehicle", t0 - 0.4, float(t[-1])))
+    return s
 
 
 def _build_quad_tools(t, rng, psi0):
@@ -480,6 +526,19 @@ _add(name="motor_noise", figure="Abb. 12/13", section="§2.7.3",
      duration=80.0, short_duration=60.0, preset="tab5", vehicle="quad_test", control_yaw=None,
      thesis={"noise_increase_percent": [20, 30], "note": "motors switched on at the red line of Abb. 12"},
      build=_build_motor_noise)
+_add(name="dcm_static", figure="Abb. 15", section="§2.8.1",
+     description="the Pololu MinIMU-9 AHRS (DCM, replay with --filter dcm) on a board at rest, no magnetic "
+                 "disturbance",
+     duration=300.0, short_duration=20.0, preset="tab4", vehicle="test_board", control_yaw=None,
+     thesis={"dcm_fluctuation_deg": 0.5, "note": "fluctuates by about 0.5°, no noticeable drift after 300 s"},
+     build=_build_rest)
+_add(name="dcm_magnet", figure="Abb. 16", section="§2.8.1",
+     description="the Pololu DCM at rest: a small magnet at ≈10 cm (15–35 s), then a steel screwdriver "
+                 "(50–70 s); both intervals in truth_disturbed and the sidecar events",
+     duration=90.0, short_duration=80.0, preset="tab4", vehicle="test_board", control_yaw=None,
+     thesis={"magnet_distance_m": 0.10, "note": "considerable deviation: DCM cannot compensate hard/soft-iron "
+                                                "disturbances (no number given)"},
+     build=_build_dcm_magnet)
 _add(name="noise_mean_filter", figure="Abb. 30", section="§5.2.1",
      description="test board at rest: raw magnetic heading noise, and the mean filter of 1, 50, 100 samples "
                  "(replay with mean_size 1/50/100)",
@@ -523,7 +582,7 @@ _add(name="quad_unfiltered_control", figure="Abb. 37", section="§5.3.1",
                  "the vehicle turns with the gyro drift (the filter still runs)",
      duration=300.0, short_duration=60.0, preset="tab5", vehicle="quad_test", control_yaw="unfiltered",
      thesis={"vehicle_turn_deg_300s": 90.0, "detection_at_s": 180.0, "mag_minus_filtered_after_deg": [10, 15]},
-     build=_build_quad_static)
+     build=_build_quad_unfiltered_control)
 _add(name="quad_static", figure="Abb. 38", section="§5.3.2",
      description="tethered quadrocopter, motors on, the yaw control holds the filtered yaw; no disturbance",
      duration=300.0, short_duration=60.0, preset="tab5", vehicle="quad_test", control_yaw="filtered",

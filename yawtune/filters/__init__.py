@@ -29,6 +29,8 @@ FILTERS: dict[str, FilterInfo] = {
     "reject": FilterInfo("reject", "detection without compensation (§2.8.2): a failed test ignores the "
                                    "magnetometer, the offset never changes", True),
     "thesis": FilterInfo("thesis", "Konzept II (§3.3, §4.2): plausibility test, exponential filter, offset", True),
+    "dcm": FilterInfo("dcm", "Pololu MinIMU-9 AHRS (§2.8.1): DCM at 50 Hz, compass every 6th loop, no "
+                             "disturbance rejection", False),
 }
 DEFAULT_FILTERS = ("gyro", "concept1", "reject", "thesis")
 
@@ -49,4 +51,8 @@ def run_filter(name: str, prepared, params: FilterParams) -> dict[str, np.ndarra
     if name == "gyro":
         out = filter_steps(steps, params, "thesis")
         return {"yaw": out["yaw_gyro"], "ready": np.ones(len(steps), dtype=bool)}
+    if name == "dcm":
+        from .dcm import dcm_filter
+
+        return dcm_filter(prepared, params)
     raise YawtuneError(f"unknown filter {name!r}: choose from {', '.join(FILTERS)}")

@@ -1,0 +1,121 @@
+"""The Pololu MinIMU-9 DCM (``dcm``, thesis §2.8.1, SPEC §3): true heading on a noise-free
+rotation, no rejection of a magnet, the Kp_YAW time constant and the 50 Hz / 6th-loop timing."""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from yawtune.emulator import emulate
+from yawtune.filters import FILTERS, run_filter
+from yawtune.filters.dcm import KP_YAW, LOOP_DT
+from yawtune.filters.params import FilterParams
+from yawtune.log import log_from_arrays
+from yawtune.replay import PreparedLog, replay
+
+P = FilterParams.preset("tab4")
+
+
+@functools.cache
+def prepared(name: str, seed: int, duration: float, ideal: bool = False) -> PreparedLog:
+    return PreparedLog(emulate(name, seed=seed, duration=duration, ideal=ideal))
+
+
+def err_vs_truth(pr: PreparedLog, yaw: np.ndarray) -> np.ndarray:
+    e = np.unwrap(yaw - pr.log.array("truth_yaw"), period=360.0)
+    return e - e[0]
+
+
+def level_log(heading_deg, n: int = 1500, rate: float = 100.0, gyro_z=None):
+    """A level sensor at rest in a 0.2 G horizontal, 0.44 G vertical field whose
+    direction is ``heading_deg`` (n,) (the body turned by −heading from north)."""
+    t = np.arange(n) / rate
+    h = np.radians(np.broadcast_to(heading_deg, (n,)))
+    return log_from_arrays(t=t, gyro_x=np.zeros(n), gyro_y=np.zeros(n),
+                           gyro_z=np.zeros(n) if gyro_z is None else gyro_z,
+                           mag_x=0.2 * np.cos(h), mag_y=-0.2 * np.sin(h), mag_z=np.full(n, 0.44),
+                           acc_x=np.zeros(n), acc_y=np.zeros(n), acc_z=np.full(n, -1.0), roll=np.zeros(n),
+                           pitch=np.zeros(n), meta={"calibration": {"gyro_bias": [0.0, 0.0, 0.0]}})
+
+
+def test_registered_behind_the_common_interface():
+    assert "dcm" in FILTERS and not FILTERS["dcm"].uses_params
+    res = replay(level_log(30.0), filters=["gyro", "dcm"])
+    out = res.runs[1].outputs
+    assert out["yaw"].shape == (1500,) and out["ready"].dtype == bool
+    assert res.runs[1].scores["drift"] is not None
+
+
+def test_noise_free_rotation_returns_the_true_heading():
+    pr = prepared("rotations", 1, 80.0, ideal=True)
+    out = run_filter("dcm", pr, P)
+    e = err_vs_truth(pr, out["yaw"])
+    truth = pr.log.array("truth_yaw")
+    total_turn = float(np.sum(np.abs(np.diff(truth))))
+    assert total_turn > 720.0  # the hand turned it through more than two revolutions
+    # at rest after the turns (rate < 0.1 °/s for the last 5 s, ≥ 6 time constants of
+    # Kp_YAW, before each sample) it is exact
+    rate = np.abs(np.gradient(truth, pr.t))
+    settled = np.convolve(rate < 0.1, np.ones(500), "full")[: len(rate)] >= 500
+    assert settled.sum() > 500
+    assert np.max(np.abs(e[settled])) < 0.05
+    assert abs(e[-1]) < 0.01
+    # during a turn the compass value is held for 6 loops (120 ms) and pulls with Kp_YAW:
+    # the error stays within that lag at the turn rates (≤ 60 °/s)
+    assert np.max(np.abs(e)) < 8.0
+
+
+def test_follows_a_magnet_at_rest_no_rejection():
+    pr = prepared("dcm_magnet", 1, 90.0)
+    d = pr.log.array("truth_disturbed") > 0.5
+    out = run_filter("dcm", pr, P)
+    e = err_vs_truth(pr, out["yaw"])
+    mag_err = np.unwrap(pr.steps("corrected").mag_heading - pr.log.array("truth_yaw"), period=360.0)
+    mag_err -= mag_err[0]
+    # it follows the disturbed magnetic heading: large error while the magnet is there ...
+    assert np.max(np.abs(e[d])) > 10.0
+    assert np.corrcoef(e[d], mag_err[d])[0, 1] > 0.9
+    # ... where the thesis filter rejects it
+    th = run_filter("thesis", pr, P)
+    assert np.max(np.abs(err_vs_truth(pr, th["yaw"])[d])) < 0.3 * np.max(np.abs(e[d]))
+    # and recovers after it (no offset is stored): back within 1° 5 s after the last disturbance
+    last = np.flatnonzero(d)[-1]
+    after = slice(last + 500, None)
+    assert np.max(np.abs(e[after])) < 1.0
+
+
+def test_kp_yaw_time_constant_on_a_step_of_the_field():
+    """The field turns by 20° at 5 s (the body at rest, gyro silent): the heading follows
+    like a first-order lag of time constant 1/Kp_YAW (sin(e) ≈ e for small errors)."""
+    n = 2000
+    h = np.where(np.arange(n) < 500, 0.0, 20.0)
+    out = run_filter("dcm", PreparedLog(level_log(h, n)), P)
+    t = np.arange(n) / 100.0
+    # the compass reads every 6th loop, so the step is seen within 120 ms of 5 s
+    k = np.flatnonzero(np.abs(out["yaw"]) > 1e-9)[0]
+    assert 5.0 <= t[k] <= 5.0 + 6 * LOOP_DT + 1e-9
+    t_seen = t[k] - LOOP_DT
+    for dt_after in (0.5, 1.0, 2.0):
+        i = int(round((t_seen + dt_after) * 100))
+        expect = 20.0 * (1.0 - math.exp(-KP_YAW * dt_after))
+        assert abs(out["yaw"][i] - expect) < 0.6, (dt_after, out["yaw"][i], expect)
+    assert abs(out["yaw"][-1] - 20.0) < 0.05  # the Ki_YAW integrator overshoots by ≈0.01°
+
+
+def test_relative_start_and_absolute_heading():
+    rel = run_filter("dcm", PreparedLog(level_log(40.0)), P)
+    ab = run_filter("dcm", PreparedLog(level_log(40.0)), P.replace(heading="absolute"))
+    assert abs(rel["yaw"][0]) < 1e-12 and abs(rel["yaw"][-1]) < 1e-6
+    assert abs(ab["yaw"][-1] - 40.0) < 1e-6
+
+
+def test_output_held_on_the_log_grid_at_50_hz():
+    """A 100 Hz log feeds a 50 Hz loop: the output changes at most every other sample."""
+    n = 1000
+    gz = np.full(n, 10.0)  # turning at 10 °/s with the field fixed: the DCM lags the gyro briefly
+    out = run_filter("dcm", PreparedLog(level_log(0.0, n, gyro_z=gz)), P)
+    changes = np.flatnonzero(np.diff(out["yaw"]) != 0.0) + 1
+    assert len(changes) > 100
+    assert np.all(np.diff(changes) % 2 == 0)
