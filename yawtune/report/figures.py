@@ -91,3 +91,281 @@ def replay_figure(result):
     axes[-1].set_xlabel("t [s]")
     fig.tight_layout()
     return fig
+
+
+# ---- the thesis figures of the report (issue 8) ------------------------------------------
+# One colour per filter and per thesis parameter set, on every page.
+COLORS = {"gyro": "#d62728", "concept1": "#9467bd", "reject": "#8c564b", "dcm": "#e377c2",
+          "thesis": "#1f77b4", "tab3": "#17becf", "tab4": "#1f77b4", "tab5": "#2ca02c", "tab6": "#bcbd22",
+          "optimised": "#ff7f0e", "firmware": "#1f77b4", "vqf": "#393b79", "fusion": "#637939",
+          "madgwick": "#843c39", "mag": "#7f7f7f", "truth": "#000000"}
+_EXTRA = ["#5254a3", "#8ca252", "#bd9e39", "#ad494a", "#a55194", "#6b6ecf"]
+MODE_COLORS = {0: "#bbbbbb", 1: "#d62728", 2: "#2ca02c"}
+
+
+def color_of(label: str) -> str:
+    """The colour of a filter label (``thesis[tab5]`` → the tab5 colour)."""
+    if "[" in label:
+        inner = label.split("[", 1)[1].rstrip("]")
+        if inner in COLORS:
+            return COLORS[inner]
+        label = label.split("[", 1)[0]
+    if label in COLORS:
+        return COLORS[label]
+    return _EXTRA[sum(map(ord, label)) % len(_EXTRA)]
+
+
+def relative(x: np.ndarray) -> np.ndarray:
+    """(n,) deg, unwrapped and shifted to start at 0."""
+    u = np.unwrap(np.asarray(x, dtype=np.float64), period=360.0)
+    return u - u[0]
+
+
+def _new(title: str, rows: int = 1, ratios=None, figsize=(11.0, 7.2)):
+    fig, axes = plt.subplots(rows, 1, sharex=True, figsize=figsize, squeeze=False,
+                             gridspec_kw=None if ratios is None else {"height_ratios": ratios})
+    fig.suptitle(title, fontsize=13, x=0.02, ha="left", fontweight="bold")
+    return fig, list(axes[:, 0])
+
+
+def _caption(fig, text: str) -> None:
+    import textwrap
+
+    fig.text(0.02, 0.012, "\n".join(textwrap.wrap(text, 170)), fontsize=8.5, va="bottom", ha="left")
+
+
+def _finish(fig, caption: str, bottom: float = 0.16) -> object:
+    _caption(fig, caption)
+    fig.tight_layout(rect=(0, bottom, 1, 0.95))
+    return fig
+
+
+def _shade(ax, events, label_color=None):
+    for label, t0, t1 in events:
+        ax.axvspan(t0, t1, color=label_color or "#ffcc80", alpha=0.35, lw=0, label=label)
+
+
+def _modi_strip(ax, t, mode):
+    """The filter "Modi" (0 not ready, 1 failed test, 2 passed) as a coloured step strip."""
+    mode = np.asarray(mode, dtype=float)
+    ax.step(t, mode, where="post", color="k", lw=0.6, label="Modi")
+    for m, c in MODE_COLORS.items():
+        ax.fill_between(t, 0, mode, where=mode == m, step="post", color=c, lw=0, alpha=0.8)
+    ax.set_yticks([0, 1, 2], ["0 not ready", "1 failed", "2 passed"], fontsize=8)
+    ax.set_ylim(-0.2, 2.4)
+    ax.set_ylabel("Modi")
+
+
+def heading_figure(title: str, t, series: dict, *, mag=None, mag_right: bool = False, modi=None,
+                   events=(), event_colors=None, caption: str = "", markers=()):
+    """The layout of Abb. 31–46: headings [deg] over t [s].
+
+    t (n,) s; series {label: (n,) deg} drawn in the label's colour (``truth`` dashed);
+    mag (n,) deg the magnetic angle Ψ_mag, on a right axis when ``mag_right`` (Abb. 33/39);
+    modi (n,) 0/1/2 the filter status strip under the angles (Abb. 37/39/45);
+    events [(label, t0, t1)] shaded; markers [(t, label)] vertical lines."""
+    rows = 2 if modi is not None else 1
+    fig, axes = _new(title, rows, [4, 1] if rows == 2 else None)
+    ax = axes[0]
+    for label, y in series.items():
+        style = {"ls": "--", "lw": 1.0} if label == "truth" else {"lw": 1.2}
+        ax.plot(t, y, color=color_of(label), label=label, **style)
+    if events:
+        for k, (label, t0, t1) in enumerate(events):
+            c = (event_colors or {}).get(label, ["#ff9896", "#ffbb78", "#c5b0d5", "#c49c94"][k % 4])
+            ax.axvspan(t0, t1, color=c, alpha=0.35, lw=0, label=label)
+    for tm, label in markers:
+        ax.axvline(tm, color="k", lw=0.8, ls=":")
+        ax.annotate(label, (tm, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12),
+                    textcoords="offset points", fontsize=8)
+    ax.set_ylabel("yaw angle [deg]")
+    handles, labels = ax.get_legend_handles_labels()
+    if mag is not None:
+        if mag_right:
+            ax2 = ax.twinx()
+            ax2.plot(t, mag, color=COLORS["mag"], lw=0.9, label="magnetic angle Ψ_mag (right axis)")
+            ax2.set_ylabel("magnetic angle Ψ_mag [deg]", color=COLORS["mag"])
+            h2, l2 = ax2.get_legend_handles_labels()
+            handles, labels = handles + h2, labels + l2
+        else:
+            ax.plot(t, mag, color=COLORS["mag"], lw=0.9, label="magnetic angle Ψ_mag")
+            handles, labels = ax.get_legend_handles_labels()
+    # legends outside the axes on the right, so they never hide data
+    ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.08 if mag_right else 1.0, 1.0), fontsize=8,
+              frameon=False)
+    ax.grid(alpha=0.3)
+    if modi is not None:
+        _modi_strip(axes[1], t, modi)
+    axes[-1].set_xlabel("time t [s]")
+    return _finish(fig, caption)
+
+
+def gyro_drift_figure(t, yaw_gyro, caption: str, title: str = "Abb. 8 — unfiltered yaw angle at rest"):
+    """Abb. 8: the unfiltered (gyro-integrated) yaw (n,) deg over t (n,) s at rest."""
+    return heading_figure(title, t, {"gyro": relative(yaw_gyro)}, caption=caption)
+
+
+def motor_noise_figure(t, mag, t_on: float, caption: str, window: float = 2.0, degree: int = 3):
+    """Abb. 12/13: magnetometer components (n, 3) G minus their motors-off mean over
+    t (n,) s with the motors-on marker at ``t_on``; below, the change of the noise
+    (moving standard deviation over ``window`` s) in % of its motors-off value, with
+    fitted polynomial curves (``degree``) per axis."""
+    fig, axes = _new("Abb. 12/13 — magnetometer noise, brushless motors switched on", 2, [1, 1])
+    off = t < t_on
+    axc = ["#1f77b4", "#2ca02c", "#9467bd"]
+    dt = float(np.median(np.diff(t)))
+    w = max(2, int(round(window / dt)))
+    for j, ax_name in enumerate("xyz"):
+        comp = mag[:, j] - mag[off, j].mean()
+        axes[0].plot(t, comp * 1000.0, lw=0.5, color=axc[j], label=f"mag_{ax_name}")
+        x = mag[:, j]
+        c1 = np.convolve(x, np.ones(w) / w, "valid")
+        c2 = np.convolve(x * x, np.ones(w) / w, "valid")
+        sd = np.sqrt(np.maximum(c2 - c1 * c1, 0.0))
+        tc = t[w - 1:]
+        base = sd[tc < t_on].mean()
+        pct = 100.0 * (sd / base - 1.0)
+        axes[1].plot(tc, pct, lw=0.6, color=axc[j], alpha=0.5, label=f"noise mag_{ax_name}")
+        coef = np.polyfit(tc - tc[0], pct, degree)
+        axes[1].plot(tc, np.polyval(coef, tc - tc[0]), lw=2.0, color=axc[j], label=f"fit (degree {degree}) {ax_name}")
+    for ax in axes:
+        ax.axvline(t_on, color="red", lw=1.5, label="motors on")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("field − motors-off mean [mG]")
+    axes[1].set_ylabel(f"noise change [%] ({window:g} s std)")
+    axes[0].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
+    axes[1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
+    axes[-1].set_xlabel("time t [s]")
+    return _finish(fig, caption)
+
+
+def mean_filter_figure(t, mag_heading, sizes, caption: str):
+    """Abb. 30: the raw magnetic heading (n,) deg at rest through mean filters of each
+    size in ``sizes`` (samples), relative to its mean, over t (n,) s."""
+    from ..scoring import moving_mean
+
+    fig, axes = _new("Abb. 30 — noise of the magnetic angle with mean filters [MW-F] of 1, 50, 100 samples")
+    cols = ["#c7c7c7", "#ff7f0e", "#1f77b4"]
+    u = np.unwrap(mag_heading, period=360.0)
+    for k, n in enumerate(sizes):
+        y = moving_mean(u, n)
+        y = y - y[n:].mean() if len(y) > n else y - y.mean()
+        axes[0].plot(t, y, lw=0.8 if n == 1 else 1.3, color=cols[k % 3], label=f"MW-F {n}")
+    axes[0].set_ylabel("magnetic angle − mean [deg]")
+    axes[0].set_xlabel("time t [s]")
+    axes[0].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
+    axes[0].grid(alpha=0.3)
+    return _finish(fig, caption)
+
+
+def calibration_figure(t, yaw_gyro, mag_old, mag_current, caption: str):
+    """Abb. 41/42: magnetic angle (n,) deg with the calibration of §5.2 (top) and the
+    current one (bottom) beside the unfiltered yaw (n,) deg, motors off."""
+    fig, axes = _new("Abb. 41/42 — turned by hand, calibration of §5.2 (top) and current calibration (bottom)", 2)
+    for ax, mag, which in ((axes[0], mag_old, "calibration of §5.2"), (axes[1], mag_current, "current calibration")):
+        ax.plot(t, relative(yaw_gyro), color=COLORS["gyro"], lw=1.2, label="gyro (unfiltered yaw)")
+        ax.plot(t, relative(mag), color=COLORS["mag"], lw=1.0, label=f"magnetic angle, {which}")
+        ax.set_ylabel("yaw angle [deg]")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time t [s]")
+    return _finish(fig, caption)
+
+
+def bar_figure(title: str, groups: dict, ylabel: str, caption: str):
+    """Grouped bars: {group: {label: value}} (errata, per-filter comparisons)."""
+    fig, axes = _new(title)
+    ax = axes[0]
+    names = list(groups)
+    labels = list(dict.fromkeys(k for g in groups.values() for k in g))
+    width = 0.8 / max(1, len(labels))
+    for j, lab in enumerate(labels):
+        vals = [groups[g].get(lab, np.nan) for g in names]
+        bars = ax.bar(np.arange(len(names)) + j * width, vals, width, label=lab,
+                      color=["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e"][j % 4])
+        for b, v in zip(bars, vals, strict=True):
+            if np.isfinite(v):
+                ax.annotate(f"{v:.2f}", (b.get_x() + b.get_width() / 2, v), ha="center", va="bottom", fontsize=8)
+    ax.set_xticks(np.arange(len(names)) + width * (len(labels) - 1) / 2, names, fontsize=9)
+    ax.set_ylabel(ylabel)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
+    ax.grid(alpha=0.3, axis="y")
+    return _finish(fig, caption)
+
+
+def optimisation_figure(history, importances, pareto, caption: str):
+    """History (trial number, value) with the best so far; importances {param: value}
+    (or a reason string); the Pareto front [(v1, v2)] when the study had two objectives."""
+    fig = plt.figure(figsize=(11.0, 7.2))
+    fig.suptitle("Optimisation — history, Pareto front, parameter importances", fontsize=13, x=0.02, ha="left",
+                 fontweight="bold")
+    gs = fig.add_gridspec(1, 3)
+    ax = fig.add_subplot(gs[0, 0])
+    if history:
+        n, v = np.array(history, dtype=float).T
+        ax.plot(n, v, "o", ms=3, color="#7f7f7f", label="trial")
+        ax.plot(n, np.minimum.accumulate(v), color=COLORS["optimised"], lw=1.5, label="best so far")
+        ax.legend(fontsize=8)
+    ax.set_xlabel("trial number")
+    ax.set_ylabel("objective: rmse vs truth [deg]")
+    ax.set_title("history", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax = fig.add_subplot(gs[0, 1])
+    if pareto:
+        p = np.array(pareto, dtype=float)
+        ax.plot(p[:, 0], p[:, 1], "o-", color=COLORS["optimised"])
+        ax.set_xlabel("first objective [deg]")
+        ax.set_ylabel("second objective")
+    else:
+        ax.text(0.5, 0.5, "no Pareto front:\nthe study had one objective", ha="center", va="center", fontsize=10,
+                transform=ax.transAxes)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    ax.set_title("Pareto front", fontsize=10)
+    ax = fig.add_subplot(gs[0, 2])
+    if isinstance(importances, dict) and importances:
+        names = list(importances)
+        ax.barh(names, [importances[k] for k in names], color=COLORS["optimised"])
+        ax.set_xlabel("importance [–]")
+        ax.invert_yaxis()
+    else:
+        ax.text(0.5, 0.5, f"importances:\n{importances}", ha="center", va="center", fontsize=9, wrap=True,
+                transform=ax.transAxes)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    ax.set_title("parameter importances", fontsize=10)
+    return _finish(fig, caption)
+
+
+def text_page(title: str, lines: list[str], *, mono: bool = False, fontsize: float = 9.5):
+    """A page of text lines (title page, tables as text)."""
+    fig = plt.figure(figsize=(11.0, 7.2))
+    fig.suptitle(title, fontsize=13, x=0.02, ha="left", fontweight="bold")
+    y = 0.90
+    step = fontsize / 7.2 / 72 * 1.45
+    for line in lines:
+        fig.text(0.03, y, line, fontsize=fontsize, family="monospace" if mono else None, va="top")
+        y -= step
+    return fig
+
+
+def table_page(title: str, header: list[str], rows: list[list[str]], bold: list[set], caption: str,
+               col_widths=None, fontsize: float = 7.0):
+    """A table page: ``bold`` [set of column indices per row] marks the best cells."""
+    fig = plt.figure(figsize=(11.0, 7.2))
+    fig.suptitle(title, fontsize=13, x=0.02, ha="left", fontweight="bold")
+    ax = fig.add_axes((0.01, 0.14, 0.98, 0.78))
+    ax.axis("off")
+    tab = ax.table(cellText=rows, colLabels=header, loc="upper center", cellLoc="center", colWidths=col_widths)
+    tab.auto_set_font_size(False)
+    tab.set_fontsize(fontsize)
+    tab.scale(1.0, 1.25)
+    for (r, c), cell in tab.get_celld().items():
+        if r == 0:
+            cell.set_text_props(fontweight="bold")
+            cell.set_facecolor("#eeeeee")
+        elif c in bold[r - 1]:
+            cell.set_text_props(fontweight="bold")
+            cell.set_facecolor("#d9f0d3")
+    _caption(fig, caption)
+    return fig
