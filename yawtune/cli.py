@@ -817,3 +817,39 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+
+
+# ---- yawtune report (issue 8): self-contained, appended at the end ---------------------------
+@app.command()
+def report(
+    out: Annotated[Path, typer.Option("--out", "-o", help="PDF to write (PNGs go to figures/ beside it).")] = Path(
+        "reports/evaluation.pdf"),
+    study: Annotated[str | None, typer.Option("--study", metavar="NAME",
+                                              help="Optimised set from this study (default storage).")] = None,
+    params: Annotated[Path | None, typer.Option("--params", metavar="P.toml",
+                                                help="Optimised set from this TOML file.")] = None,
+    logs: Annotated[list[Path] | None, typer.Option("--logs", metavar="LOG",
+                                                    help="A user log: adds a replay page (repeatable).")] = None,
+    broad: Annotated[Path | None, typer.Option("--broad", metavar="DIR", help="BROAD data directory.")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="First emulator seed (the report uses 5, --quick 2).")] = 1,
+    quick: Annotated[bool, typer.Option("--quick", help="Fewer seeds and a shorter study (< 30 s).")] = False,
+) -> None:
+    """Write the PDF evaluation report: thesis figures, summary table, errata, optimisation."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .report.document import build_report
+
+    if study is not None and params is not None:
+        fail("give either --study NAME or --params P.toml, not both")
+    with Progress(TextColumn("{task.description:<16}"), BarColumn(), TimeElapsedColumn(), console=err_console,
+                  transient=True) as bar:
+        task = bar.add_task("report", total=1.0)
+
+        def progress(stage: str, fraction: float) -> None:
+            bar.update(task, completed=fraction, description=stage)
+
+        result = build_report(out, study=study, params=params, logs=tuple(logs or ()), broad=broad, seed=seed,
+                              quick=quick, progress=progress)
+    console.print(f"wrote {result.pdf} ({len(result.pages)} pages, {len(result.figures)} PNGs in "
+                  f"{result.figures[0].parent if result.figures else '-'}) in {result.elapsed_s:.1f} s; seeds "
+                  f"{result.seeds[0]}–{result.seeds[-1]}", markup=False, highlight=False, soft_wrap=True)

@@ -31,7 +31,7 @@ Where yawtune departs from the sketch (**Decision**): the gyro bias is the log's
 calibration (yawtune's 2000-sample mean, as for every other filter) instead of the
 sketch's 32 readings, and the matrix starts converged — roll/pitch from the
 accelerometer (or the log's attitude) at the first sample and yaw from the first
-magnetic heading — because with Kp_ROLLPITCH 0.02 the sketch's identity start takes
+magnetic heading (mean of the first 0.5 s) — because with Kp_ROLLPITCH 0.02 the sketch's identity start takes
 minutes to level. The min/max scaling is ``(m − centre)/range`` per axis: the centre
 is the calibration's hard iron ((max + min)/2, Glg. 14 corrected) and the relative
 ranges are the diagonal of its soft-iron matrix (identity after a min/max calibration,
@@ -194,7 +194,8 @@ def dcm_filter(prepared, params: FilterParams) -> dict[str, np.ndarray]:
     scale = np.ascontiguousarray(np.where(diag > 0, diag, 1.0), dtype=np.float64)
     bias = np.ascontiguousarray(prepared.bias, dtype=np.float64)
     steps = prepared.steps("corrected")
-    h0 = float(steps.mag_heading[0]) if n else 0.0
+    # the start heading: the mean magnetic heading of the first 0.5 s (one raw sample has ≈1° noise)
+    h0 = float(np.mean(steps.mag_heading[: max(1, int(np.searchsorted(t, t[0] + 0.5)))])) if n else 0.0
     r0 = _initial_dcm(float(prepared.roll[0]) if n else 0.0, float(prepared.pitch[0]) if n else 0.0, h0)
     loop_t = t[0] + LOOP_DT * np.arange(int(np.floor((t[-1] - t[0]) / LOOP_DT + 1e-9)) + 1) if n else np.zeros(0)
     yaw = np.empty(n)

@@ -251,7 +251,9 @@ def _heading_page(ev: Evaluation, scenario: str, title: str, seed: int, *, mag_r
     gy = ev.run(scenario, seed, "gyro")["outputs"]
     truth = pr.log.array("truth_yaw")
     series = {"gyro": F.relative(gy["yaw"]), "thesis": th["yaw"] - th["yaw"][0], "truth": F.relative(truth)}
-    mag = th["mag_angle"] - th["mag_angle"][0] if not mag_right else th["mag_angle"]
+    # the magnetic angle drawn from where the mean filter is full (its first value is one noisy sample)
+    i0 = int(np.argmax(th["ready"])) if th["ready"].any() else 0
+    mag = th["mag_angle"] - th["mag_angle"][i0] if not mag_right else th["mag_angle"]
     modi_arr = None
     if modi:
         from ..emulator.firmware import filter_mode
@@ -297,8 +299,9 @@ def _figure_pages(ev: Evaluation, seed: int):
         f"Noise increase (mean of the axes): ours {incs.mean():.1f} ± {incs.std(ddof=1) if incs.size > 1 else 0:.1f} % "
         f"(n = {incs.size}); thesis 20–30 %.")))
     # Abb. 15/16
-    fig, axes = F._new(FIGURE_TITLES[2], 2)
+    fig, axes = F._new(FIGURE_TITLES[2], 2, sharex=False)
     for ax, scen in zip(axes, ("dcm_static", "dcm_magnet"), strict=True):
+        ax.set_xlabel("time t [s]")
         pr = ev.prepared(scen, seed)
         o = ev.run(scen, seed, "dcm")["outputs"]
         ax.plot(pr.t, o["yaw"], color=F.color_of("dcm"), lw=1.1, label="dcm (Pololu MinIMU-9 AHRS)")
@@ -320,8 +323,9 @@ def _figure_pages(ev: Evaluation, seed: int):
                    f"'considerable deviation' (no number).")
     pages.append(fig)
     # Abb. 17/18 analogues
-    fig, axes = F._new(FIGURE_TITLES[3], 2)
+    fig, axes = F._new(FIGURE_TITLES[3], 2, sharex=False)
     for ax, scen in zip(axes, ("rotations", "static_magnet"), strict=True):
+        ax.set_xlabel("time t [s]")
         pr = ev.prepared(scen, seed)
         o = ev.run(scen, seed, "reject")["outputs"]
         ax.plot(pr.t, o["yaw"] - o["yaw"][0], color=F.color_of("reject"), lw=1.1, label="reject")

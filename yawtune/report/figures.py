@@ -121,8 +121,8 @@ def relative(x: np.ndarray) -> np.ndarray:
     return u - u[0]
 
 
-def _new(title: str, rows: int = 1, ratios=None, figsize=(11.0, 7.2)):
-    fig, axes = plt.subplots(rows, 1, sharex=True, figsize=figsize, squeeze=False,
+def _new(title: str, rows: int = 1, ratios=None, figsize=(11.0, 7.2), sharex: bool = True):
+    fig, axes = plt.subplots(rows, 1, sharex=sharex, figsize=figsize, squeeze=False,
                              gridspec_kw=None if ratios is None else {"height_ratios": ratios})
     fig.suptitle(title, fontsize=13, x=0.02, ha="left", fontweight="bold")
     return fig, list(axes[:, 0])
@@ -174,9 +174,9 @@ def heading_figure(title: str, t, series: dict, *, mag=None, mag_right: bool = F
         for k, (label, t0, t1) in enumerate(events):
             c = (event_colors or {}).get(label, ["#ff9896", "#ffbb78", "#c5b0d5", "#c49c94"][k % 4])
             ax.axvspan(t0, t1, color=c, alpha=0.35, lw=0, label=label)
-    for tm, label in markers:
+    for k, (tm, label) in enumerate(markers):
         ax.axvline(tm, color="k", lw=0.8, ls=":")
-        ax.annotate(label, (tm, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12),
+        ax.annotate(label, (tm, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12 - 11 * k),
                     textcoords="offset points", fontsize=8)
     ax.set_ylabel("yaw angle [deg]")
     handles, labels = ax.get_legend_handles_labels()
@@ -341,9 +341,15 @@ def text_page(title: str, lines: list[str], *, mono: bool = False, fontsize: flo
     """A page of text lines (title page, tables as text)."""
     fig = plt.figure(figsize=(11.0, 7.2))
     fig.suptitle(title, fontsize=13, x=0.02, ha="left", fontweight="bold")
+    import textwrap
+
     y = 0.90
     step = fontsize / 7.2 / 72 * 1.45
+    wrapped = []
     for line in lines:
+        indent = " " * (len(line) - len(line.lstrip()))
+        wrapped += textwrap.wrap(line, 150, subsequent_indent=indent + "   ") or [""]
+    for line in wrapped:
         fig.text(0.03, y, line, fontsize=fontsize, family="monospace" if mono else None, va="top")
         y -= step
     return fig
