@@ -1,0 +1,210 @@
+"""The PDF report (issue 8): page titles in order, figures plotting the expected series,
+atomic writing (an interrupted run leaves the earlier PDF intact), the CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from yawtune.emulator import emulate
+from yawtune.errors import YawtuneError
+from yawtune.filters import run_filter
+from yawtune.filters.params import FilterParams
+from yawtune.replay import PreparedLog
+from yawtune.report import document as D
+from yawtune.report import figures as F
+from yawtune.scoring import moving_mean
+
+pypdf = pytest.importorskip("pypdf")
+
+
+@pytest.fixture(scope="module")
+def quick_pdf(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rep") / "evaluation.pdf"
+    params = out.parent / "p.toml"
+    params.write_text(FilterParams.preset("tab6").to_toml(), encoding="utf-8")
+    # --params skips the study, so this stays fast; the study path is tested below
+    result = D.build_report(out, params=params, quick=True, logs=["logs/static_magnet.csv"])
+    return out, result
+
+
+def _page_texts(pdf):
+    reader = pypdf.PdfReader(str(pdf))
+    return [" ".join((page.extract_text() or "").split()) for page in reader.pages], reader
+
+
+def test_quick_pdf_page_titles_in_order(quick_pdf):
+    out, result = quick_pdf
+    texts, reader = _page_texts(out)
+    expected = D.page_titles(logs=["logs/static_magnet.csv"])
+    # one page per title, in order (the text order inside a page is the drawing order,
+    # so each page's text must contain its own title and no later one's)
+    assert len(texts) == len(expected)
+    for k, title in enumerate(expected):
+        assert " ".join(title.split()) in texts[k], (k, title, texts[k][:200])
+    assert result.pages == expected
+    assert [t.split(" — ")[0] for t in expected if t.startswith("Abb.")] == [
+        "Abb. 8", "Abb. 12/13", "Abb. 15/16", "Abb. 17/18", "Abb. 30", "Abb. 31", "Abb. 32", "Abb. 33", "Abb. 34",
+        "Abb. 35", "Abb. 37", "Abb. 38", "Abb. 39", "Abb. 40", "Abb. 41/42", "Abb. 44", "Abb. 45/46"]
+    meta = reader.metadata
+    assert meta.title == "yawtune evaluation report"
+    from yawtune import __version__
+
+    assert __version__ in meta.producer
+    assert len(result.figures) == len(expected) and all(p.suffix == ".png" and p.stat().st_size > 1000
+                                                         for p in result.figures)
+    # the title page says where the optimised set and the BROAD section come from
+    first = reader.pages[0].extract_text()
+    assert "parameters from" in first and "BROAD section: not included" in first
+
+
+def test_summary_row_has_a_number_for_every_filter(quick_pdf):
+    out, _ = quick_pdf
+    text = pypdf.PdfReader(str(out)).pages[1].extract_text()
+    assert "static_magnet" in text and "dcm" in text and "optimised" in text and "n = 2" in text
+
+
+def test_interrupted_report_leaves_the_earlier_pdf(tmp_path, monkeypatch):
+    out = tmp_path / "evaluation.pdf"
+    out.write_bytes(b"%PDF-1.4 the earlier good report")
+    before = out.read_bytes()
+    calls = {"n": 0}
+    real = F.table_page
+
+    def boom(*a, **k):
+        calls["n"] += 1
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(F, "optimisation_figure", boom)
+    params = tmp_path / "p.toml"
+    params.write_text(FilterParams.preset("tab4").to_toml(), encoding="utf-8")
+    with pytest.raises(KeyboardInterrupt):
+        D.build_report(out, params=params, quick=True)
+    assert calls["n"] == 1 and real is F.table_page
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")) == []
+
+
+def test_interrupted_while_writing_pages(tmp_path, monkeypatch):
+    """Killed in the middle of writing the PDF pages: the temporary file is removed and
+    the earlier report is untouched."""
+    from matplotlib.backends import backend_pdf
+
+    out = tmp_path / "evaluation.pdf"
+    out.write_bytes(b"%PDF-1.4 good")
+    real = backend_pdf.PdfPages.savefig
+    count = {"n": 0}
+
+    def savefig(self, *a, **k):
+        count["n"] += 1
+        if count["n"] == 5:
+            raise KeyboardInterrupt
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(backend_pdf.PdfPages, "savefig", savefig)
+    params = tmp_path / "p.toml"
+    params.write_text(FilterParams.preset("tab4").to_toml(), encoding="utf-8")
+    with pytest.raises(KeyboardInterrupt):
+        D.build_report(out, params=params, quick=True)
+    assert out.read_bytes() == b"%PDF-1.4 good"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".evaluation")]
+
+
+def test_bad_options_are_one_line_errors(tmp_path):
+    with pytest.raises(YawtuneError, match="--out"):
+        D.build_report(tmp_path / "x.txt", quick=True)
+    with pytest.raises(YawtuneError, match="--logs"):
+        D.build_report(tmp_path / "x.pdf", quick=True, logs=[tmp_path / "missing.csv"])
+    with pytest.raises(YawtuneError, match="either"):
+        D.build_report(tmp_path / "x.pdf", quick=True, study="s", params="p.toml")
+
+
+# ---- figure functions: the plotted data are the expected series ---------------------------
+def _line(ax, label):
+    for ln in ax.get_lines():
+        if ln.get_label() == label:
+            return ln
+    raise AssertionError(f"no line {label!r}: {[ln.get_label() for ln in ax.get_lines()]}")
+
+
+def test_heading_figure_plots_the_series_mag_on_the_right_and_the_modi_strip():
+    pr = PreparedLog(emulate("quad_tools", seed=1, duration=30.0))
+    p = FilterParams.preset("tab5")
+    th = run_filter("thesis", pr, p)
+    gy = run_filter("gyro", pr, p)
+    modi = np.where(th["passed"], 2.0, np.where(th["failed"] > 0, 1.0, 0.0))
+    fig = F.heading_figure("Abb. 39 — x", pr.t, {"gyro": gy["yaw"], "thesis": th["yaw"]}, mag=th["mag_angle"],
+                           mag_right=True, modi=modi, events=[("pliers", 16.0, 18.0)], caption="c")
+    ax, ax_modi, ax_right = fig.axes[0], fig.axes[1], fig.axes[2]
+    np.testing.assert_array_equal(_line(ax, "gyro").get_ydata(), gy["yaw"])
+    np.testing.assert_array_equal(_line(ax, "thesis").get_ydata(), th["yaw"])
+    assert _line(ax, "thesis").get_color() == F.COLORS["thesis"]
+    np.testing.assert_array_equal(_line(ax_right, "magnetic angle Ψ_mag (right axis)").get_ydata(), th["mag_angle"])
+    assert "Ψ_mag" in ax_right.get_ylabel() and "[deg]" in ax_right.get_ylabel()
+    np.testing.assert_array_equal(_line(ax_modi, "Modi").get_ydata(), modi)
+    assert ax.get_ylabel() == "yaw angle [deg]" and ax_modi.get_xlabel() == "time t [s]"
+
+
+def test_mean_filter_figure_three_sizes():
+    pr = PreparedLog(emulate("noise_mean_filter", seed=1, duration=10.0))
+    raw = pr.steps("corrected").mag_heading
+    fig = F.mean_filter_figure(pr.t, raw, (1, 50, 100), "c")
+    ax = fig.axes[0]
+    assert [ln.get_label() for ln in ax.get_lines()] == ["MW-F 1", "MW-F 50", "MW-F 100"]
+    y100 = moving_mean(np.unwrap(raw, period=360.0), 100)
+    np.testing.assert_allclose(_line(ax, "MW-F 100").get_ydata(), y100 - y100[100:].mean())
+    # the 100-sample filter is quieter than the raw heading by about √100
+    assert np.std(_line(ax, "MW-F 1").get_ydata()) > 5 * np.std(_line(ax, "MW-F 100").get_ydata()[100:])
+
+
+def test_motor_noise_figure_marker_and_fitted_curves():
+    pr = PreparedLog(emulate("motor_noise", seed=1, duration=60.0))
+    fig = F.motor_noise_figure(pr.t, pr.mag, 40.0, "c", window=2.0, degree=3)
+    top, bottom = fig.axes[0], fig.axes[1]
+    np.testing.assert_allclose(_line(top, "mag_x").get_ydata(),
+                               (pr.mag[:, 0] - pr.mag[pr.t < 40.0, 0].mean()) * 1000.0)
+    assert list(_line(top, "motors on").get_xdata()) == [40.0, 40.0]
+    fit = _line(bottom, "fit (degree 3) x").get_ydata()
+    noise = _line(bottom, "noise mag_x").get_ydata()
+    tc = _line(bottom, "noise mag_x").get_xdata()
+    assert abs(np.mean(noise[tc < 38])) < 5.0  # % change before the motors: ≈0 by construction
+    assert np.mean(noise[tc > 45]) > 10.0      # the motors raise the noise
+    assert np.sqrt(np.mean((fit - noise) ** 2)) < np.std(noise)
+
+
+def test_gyro_drift_and_calibration_figures():
+    pr = PreparedLog(emulate("gyro_drift", seed=1, duration=20.0))
+    gy = run_filter("gyro", pr, FilterParams.preset("tab4"))["yaw"]
+    fig = F.gyro_drift_figure(pr.t, gy, "c")
+    np.testing.assert_allclose(_line(fig.axes[0], "gyro").get_ydata(), gy - gy[0])
+    old = np.linspace(0, 90, len(pr.t))
+    fig = F.calibration_figure(pr.t, gy, old, old * 0.5, "c")
+    np.testing.assert_allclose(_line(fig.axes[0], "magnetic angle, calibration of §5.2").get_ydata(), old)
+    np.testing.assert_allclose(_line(fig.axes[1], "magnetic angle, current calibration").get_ydata(), old * 0.5)
+
+
+def test_one_colour_per_filter():
+    labels = ["gyro", "concept1", "reject", "dcm", "thesis[tab3]", "thesis[tab5]", "thesis[tab6]", "optimised"]
+    colours = [F.color_of(lab) for lab in labels]
+    assert len(set(colours)) == len(colours)
+    assert F.color_of("thesis[tab5]") == F.COLORS["tab5"] and F.color_of("vqf") == F.color_of("vqf")
+
+
+def test_summary_columns_include_every_registered_filter(monkeypatch):
+    from yawtune.filters import FILTERS, FilterInfo
+
+    monkeypatch.setitem(FILTERS, "peerx", FilterInfo("peerx", "a peer", False))
+    cols = [c[0] for c in D._columns(FilterParams.preset("tab4"))]
+    assert cols == ["gyro", "concept1", "reject", "dcm", "thesis tab3", "thesis tab4", "thesis tab5", "thesis tab6",
+                    "optimised", "peerx"]
+
+
+def test_cli_report_quick(run, tmp_path):
+    params = tmp_path / "p.toml"
+    params.write_text(FilterParams.preset("tab4").to_toml(), encoding="utf-8")
+    code, out, err = run("report", "--quick", "--out", tmp_path / "r.pdf", "--params", params)
+    assert code == 0, err
+    assert "wrote" in out and "22 pages" in out
+    assert (tmp_path / "r.pdf").stat().st_size > 10_000
+    code, out, err = run("report", "--quick", "--out", tmp_path / "r.pdf", "--study", "x", "--params", params)
+    assert code == 2 and "either" in err
