@@ -526,3 +526,19 @@ def test_dcm_magnet_intervals_in_the_truth(seed):
     assert labels == ["magnet at ≈10 cm", "steel screwdriver"]
     assert d[(t > 17) & (t < 33)].all() and d[(t > 52) & (t < 68)].all()
     assert not d[(t < 12) | ((t > 38) & (t < 47)) | (t > 73)].any()
+
+
+def test_control_yaw_counterfactual_same_physics():
+    """The flight controlled by the unfiltered yaw instead: the same seed and physics
+    (identical until the controller acts), a different vehicle yaw afterwards."""
+    a = emulate("flight", seed=1, duration=20.0)
+    b = emulate("flight", seed=1, duration=20.0, control_yaw="unfiltered")
+    assert b.meta["firmware"]["control_yaw"] == "unfiltered"
+    t = a.t
+    before = t < 9.0  # the yaw control acts from take-off (10 s)
+    np.testing.assert_array_equal(a.array("truth_yaw")[before], b.array("truth_yaw")[before])
+    assert np.max(np.abs(a.array("truth_yaw") - b.array("truth_yaw"))) > 0.01
+    with pytest.raises(YawtuneError, match="control_yaw"):
+        emulate("static", seed=1, duration=5.0, control_yaw="unfiltered")
+    with pytest.raises(YawtuneError, match="control_yaw"):
+        emulate("flight", seed=1, duration=5.0, control_yaw="truth")

@@ -20,12 +20,21 @@ pypdf = pytest.importorskip("pypdf")
 
 @pytest.fixture(scope="module")
 def quick_pdf(tmp_path_factory):
+    """``yawtune report --quick`` through the CLI (with --params, which skips the study and
+    keeps this fast; the study path is tested in test_short_optimisation)."""
+    from typer.testing import CliRunner
+
+    from yawtune import cli
+
     out = tmp_path_factory.mktemp("rep") / "evaluation.pdf"
     params = out.parent / "p.toml"
     params.write_text(FilterParams.preset("tab6").to_toml(), encoding="utf-8")
-    # --params skips the study, so this stays fast; the study path is tested below
-    result = D.build_report(out, params=params, quick=True, logs=["logs/static_magnet.csv"])
-    return out, result
+    res = CliRunner().invoke(cli.app, ["report", "--quick", "--out", str(out), "--params", str(params),
+                                       "--logs", "logs/static_magnet.csv"])
+    assert res.exit_code == 0, res.output
+    assert f"wrote {out} (23 pages, 23 PNGs" in " ".join(res.stdout.split())
+    figures = sorted((out.parent / "figures").glob("*.png"))
+    return out, figures
 
 
 def _page_texts(pdf):
@@ -34,7 +43,7 @@ def _page_texts(pdf):
 
 
 def test_quick_pdf_page_titles_in_order(quick_pdf):
-    out, result = quick_pdf
+    out, figures = quick_pdf
     texts, reader = _page_texts(out)
     expected = D.page_titles(logs=["logs/static_magnet.csv"])
     # one page per title, in order (the text order inside a page is the drawing order,
@@ -42,7 +51,6 @@ def test_quick_pdf_page_titles_in_order(quick_pdf):
     assert len(texts) == len(expected)
     for k, title in enumerate(expected):
         assert " ".join(title.split()) in texts[k], (k, title, texts[k][:200])
-    assert result.pages == expected
     assert [t.split(" — ")[0] for t in expected if t.startswith("Abb.")] == [
         "Abb. 8", "Abb. 12/13", "Abb. 15/16", "Abb. 17/18", "Abb. 30", "Abb. 31", "Abb. 32", "Abb. 33", "Abb. 34",
         "Abb. 35", "Abb. 37", "Abb. 38", "Abb. 39", "Abb. 40", "Abb. 41/42", "Abb. 44", "Abb. 45/46"]
@@ -51,8 +59,8 @@ def test_quick_pdf_page_titles_in_order(quick_pdf):
     from yawtune import __version__
 
     assert __version__ in meta.producer
-    assert len(result.figures) == len(expected) and all(p.suffix == ".png" and p.stat().st_size > 1000
-                                                         for p in result.figures)
+    assert len(figures) == len(expected) and all(p.stat().st_size > 1000 for p in figures)
+    assert figures[2].name == "02_abb_8.png" and figures[-1].name == "22_log.png"
     # the title page says where the optimised set and the BROAD section come from
     first = reader.pages[0].extract_text()
     assert "parameters from" in first and "BROAD section: not included" in first
@@ -197,14 +205,26 @@ def test_summary_columns_include_every_registered_filter(monkeypatch):
     cols = [c[0] for c in D._columns(FilterParams.preset("tab4"))]
     assert cols == ["gyro", "concept1", "reject", "dcm", "thesis tab3", "thesis tab4", "thesis tab5", "thesis tab6",
                     "optimised", "peerx"]
+    cols = [c[0] for c in D._columns(FilterParams.preset("tab4"), (101,))]
+    assert cols[8:] == ["optimised train", "optimised held-out", "peerx"]
 
 
-def test_cli_report_quick(run, tmp_path):
-    params = tmp_path / "p.toml"
-    params.write_text(FilterParams.preset("tab4").to_toml(), encoding="utf-8")
-    code, out, err = run("report", "--quick", "--out", tmp_path / "r.pdf", "--params", params)
-    assert code == 0, err
-    assert "wrote" in out and "22 pages" in out
-    assert (tmp_path / "r.pdf").stat().st_size > 10_000
-    code, out, err = run("report", "--quick", "--out", tmp_path / "r.pdf", "--study", "x", "--params", params)
-    assert code == 2 and "either" in err
+def test_cli_refuses_study_and_params_together(run, tmp_path):
+    code, out, err = run("report", "--quick", "--out", tmp_path / "r.pdf", "--study", "x", "--params", "p.toml")
+    assert code == 2 and "either" in err and not (tmp_path / "r.pdf").exists()
+
+
+def test_short_optimisation():
+    """No study given: the report runs a short seeded study itself (quick: 12 trials on
+    training seed 101), held out on the report's seeds."""
+    opt = D.run_optimisation(study=None, params=None, seed=1, quick=True, heldout_seeds=(1,))
+    assert len(opt["history"]) == 12 and opt["train_seeds"] == (101,)
+    assert "short study run by this report: 12 trials" in opt["source"]
+    names = [r["name"] for r in opt["table"]]
+    assert names == ["optimised", "tab3", "tab4", "tab5", "tab6"]
+    best = opt["table"][0]
+    # the optimised set is the best on its training logs among the sets tried (the presets
+    # are the study's first trials)
+    assert best["train"] <= min(r["train"] for r in opt["table"][1:]) + 1e-9
+    assert min(v for _, v in opt["history"]) == pytest.approx(best["train"], rel=1e-6)
+    assert opt["params"].name == "optimised" and isinstance(opt["importances"], (dict, str))

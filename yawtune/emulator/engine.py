@@ -124,7 +124,7 @@ def _emulator_meta(vehicle: Vehicle, run: dict, ideal: bool) -> dict:
 
 
 def emulate(name: str, seed: int = 0, duration: float | None = None, *, params: FilterParams | None = None,
-            ideal: bool = False) -> Log:
+            ideal: bool = False, control_yaw: str | None = "scenario") -> Log:
     """Emulate scenario ``name`` → a :class:`~yawtune.log.Log` in canonical units, with
     the sidecar metadata in ``log.meta`` (see :func:`write_log`).
 
@@ -133,6 +133,10 @@ def emulate(name: str, seed: int = 0, duration: float | None = None, *, params: 
     params    the firmware's filter parameters (default: the scenario's thesis preset)
     ideal     noise-free, error-free sensors and perfect calibration, Earth field only,
               no sampling delay — for checks of the geometry (tilt compensation)
+    control_yaw  which yaw the controller holds: 'scenario' (the scenario's, default),
+              'filtered' or 'unfiltered' — a counterfactual run of the same physics and
+              seed (e.g. the flight under unfiltered control, to see what the
+              controller's reaction to filter jumps does); only for scenarios with yaw control
     """
     sc = get_scenario(name)
     seed = _check_seed(seed)
@@ -218,6 +222,11 @@ def emulate(name: str, seed: int = 0, duration: float | None = None, *, params: 
     # ---- firmware and control loop --------------------------------------------------------
     fw = Firmware(params, calibration, AttitudeFilter(), acc_cal.mean(axis=0), DT)
     control = sc.control_yaw
+    if control_yaw != "scenario":
+        if control_yaw not in ("filtered", "unfiltered") or control is None:
+            raise YawtuneError(f"control_yaw {control_yaw!r}: give 'scenario', 'filtered' or 'unfiltered' for a "
+                               f"scenario with yaw control ({name!r} has {control!r})")
+        control = control_yaw
     key = {"filtered": "yaw", "unfiltered": "yaw_gyro"}.get(control or "")
     chunk = params.period if (setup.dynamic and key) else n
     bias_z = float(calibration.gyro_bias[2])

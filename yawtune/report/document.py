@@ -96,7 +96,7 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
 
     if params is not None:
         p = FilterParams.from_toml(params).replace(name="optimised")
-        return {"params": p, "source": f"parameters from {params}", "history": [], "pareto": None,
+        return {"params": p, "source": f"parameters from {params}", "history": [], "pareto": None, "train_seeds": (),
                 "importances": "no study (parameters given as a file)", "table": []}
     if study is not None:
         shown = tuning.show_study(study)
@@ -113,7 +113,7 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
         finally:
             tuning.close_storage(st)
         pareto = [tuple(x["values"][:2]) for x in shown.get("pareto_front", [])] or None
-        return {"params": p, "source": f"study {study!r} in {shown['storage']}", "history": hist,
+        return {"params": p, "source": f"study {study!r} in {shown['storage']}", "history": hist, "train_seeds": (),
                 "pareto": pareto, "importances": shown["importances"], "table": []}
     trials = 12 if quick else 60
     train_seeds = (101,) if quick else (101, 102)
@@ -134,6 +134,7 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
             tuning.close_storage(st)
     p = FilterParams.from_dict(summary["best"]["params"]).replace(name="optimised")
     return {"params": p, "history": hist, "pareto": None, "importances": summary.get("importances", ""),
+            "train_seeds": train_seeds,
             "table": summary["table"],
             "source": (f"a short study run by this report: {trials} trials (TPE, seed {seed}), objective rmse vs "
                        f"truth, trained on seeds {', '.join(map(str, train_seeds))} of every scenario "
@@ -145,12 +146,15 @@ def _peer_filters() -> list[str]:
     return [n for n in FILTERS if n not in BASELINES and n != "thesis"]
 
 
-def _columns(opt: FilterParams | None) -> list[tuple[str, str, str | None]]:
-    """[(column label, filter, parameter set)] of the summary table."""
+def _columns(opt: FilterParams | None, train_seeds=()) -> list[tuple[str, str, str | None]]:
+    """[(column label, filter, parameter set)] of the summary table; the optimised set
+    twice when its training seeds are known (train / held-out)."""
     cols = [(b, b, None) for b in BASELINES]
     cols += [(f"thesis {p}", "thesis", p) for p in PRESETS]
     if opt is not None:
-        cols.append(("optimised", "thesis", "optimised"))
+        if train_seeds:
+            cols.append(("optimised train", "thesis", "optimised train"))
+        cols.append(("optimised held-out" if train_seeds else "optimised", "thesis", "optimised"))
     cols += [(p, p, None) for p in _peer_filters()]
     return cols
 
@@ -158,8 +162,9 @@ def _columns(opt: FilterParams | None) -> list[tuple[str, str, str | None]]:
 class Evaluation:
     """Emulated runs, replayed with every filter, cached per (scenario, seed)."""
 
-    def __init__(self, seeds: tuple[int, ...], optimised: FilterParams | None) -> None:
+    def __init__(self, seeds: tuple[int, ...], optimised: FilterParams | None, train_seeds=()) -> None:
         self.seeds = seeds
+        self.train_seeds = tuple(train_seeds)
         self.optimised = optimised
         self._logs: dict = {}
         self._runs: dict = {}
@@ -176,7 +181,7 @@ class Evaluation:
     def params(self, scenario: str, which: str | None) -> FilterParams:
         from ..emulator import get_scenario
 
-        if which == "optimised":
+        if which in ("optimised", "optimised train"):
             return self.optimised
         return FilterParams.preset(which or get_scenario(scenario).preset)
 
@@ -200,8 +205,9 @@ class Evaluation:
         return self._runs[key]
 
     def drifts(self, scenario: str, name: str, which: str | None = None) -> np.ndarray:
+        """|drift| vs truth (deg) per report seed — per training seed for 'optimised train'."""
         vals = []
-        for s in self.seeds:
+        for s in (self.train_seeds if which == "optimised train" else self.seeds):
             r = self.run(scenario, s, name, which)
             if r is None or r["scores"].get("drift") is None:
                 return np.array([])
@@ -258,8 +264,8 @@ def _heading_page(ev: Evaluation, scenario: str, title: str, seed: int, *, mag_r
     if modi:
         from ..emulator.firmware import filter_mode
 
+        # the firmware's Modi (as logged in filter_mode): 2 latest test passed, 1 failed, 0 not ready
         modi_arr = filter_mode(th["passed"], th["failed"])
-        modi_arr = np.where(th["ready"] | th["passed"], modi_arr, 0.0)
     from ..emulator import get_scenario
 
     sc = get_scenario(scenario)
@@ -395,75 +401,90 @@ def _figure_pages(ev: Evaluation, seed: int):
         f"{len(dev_old)}; thesis over 50° and ≈20°.")))
     pages[-1].suptitle(FIGURE_TITLES[14], fontsize=13, x=0.02, ha="left", fontweight="bold")
     pages.append(_heading_page(ev, "flight_static", FIGURE_TITLES[15], seed))
-    # Abb. 45/46
-    errs = []
-    for s in ev.seeds:
-        pr2 = ev.prepared("flight", s)
-        o = ev.run("flight", s, "thesis")["outputs"]
-        k = int(np.searchsorted(pr2.t, 245.0))
-        tr = pr2.log.array("truth_yaw")
-        errs.append((o["yaw"][k] - o["yaw"][0]) - (tr[k] - tr[0]))
-    errs = np.abs(np.array(errs))
+    # Abb. 45/46: the error at 245 s, and the same runs controlled by the unfiltered yaw
+    errs, errs_cf, fails, fails_cf = _flight_counterfactual(ev)
     sc = get_scenario("flight")
     pages.append(_heading_page(ev, "flight", FIGURE_TITLES[16], seed, modi=True,
                                markers=[(sc.thesis["landing_s"], "landing"), (245.0, "aligned")], caption_extra=(
-        f"Filtered heading error at 245 s: ours {_stat(errs)}; thesis 2.5° (unfiltered 2.0°). What the emulator "
-        f"reproduces: control by the filtered yaw is worse than the unfiltered yaw, and the cause — the yaw "
+        f"|Error| of the filtered heading at 245 s: ours {_stat(errs)}; thesis 2.5° (unfiltered 2.0°). What the "
+        f"emulator reproduces: control by the filtered yaw is worse than by the unfiltered yaw, and why — the yaw "
         f"controller reacts to the filter's jumps, the vehicle turns, more tests fail and the offset stores the "
-        f"error (measured, seeds 1–3: error at 245 s 1.4/10.1/2.9° with filtered control against 0.6/4.1/0.7° when "
-        f"the same run is controlled by the unfiltered yaw). Not reproduced: the size of the thesis's error, the "
-        f"unfiltered drift growing after landing, and a sign error in the firmware.")))
+        f"error: the same runs (physics, seeds) controlled by the unfiltered yaw give {_stat(errs_cf)} "
+        f"({np.mean(fails_cf):.0f} failed tests in flight against {np.mean(fails):.0f}). Not reproduced: the "
+        f"size of the thesis's error, the unfiltered drift growing after landing, a sign error in the firmware.")))
     return pages
 
 
-def _errata_page(ev: Evaluation, seed: int):
-    from ..calibration import Calibration, half_range_minmax, hard_iron_minmax
+def _flight_counterfactual(ev: Evaluation):
+    """|error| (deg) of the thesis filter at 245 s and its failed tests in flight (10–230 s),
+    per seed, with the scenario's filtered yaw control and with the unfiltered yaw held
+    instead (:func:`yawtune.emulator.emulate` ``control_yaw='unfiltered'``)."""
+    from ..emulator import emulate
     from ..filters import run_filter
     from ..replay import PreparedLog
 
-    g14, g16 = {}, {}
-    # Glg. 14: the hard-iron offset from the log's own turns, (max+min)/2 against (max−min)/2
-    for scen in ("rotations", "quad_calibration"):
-        vals = {"corrected (Max+Min)/2": [], "as printed (Max−Min)/2": []}
+    out = {"scenario": ([], []), "unfiltered": ([], [])}
+    p = ev.params("flight", None)
+    for s in ev.seeds:
+        for control in out:
+            pr = ev.prepared("flight", s) if control == "scenario" else PreparedLog(
+                emulate("flight", seed=s, control_yaw=control))
+            o = run_filter("thesis", pr, p)
+            k = int(np.searchsorted(pr.t, 245.0)) - 1
+            tr = pr.log.array("truth_yaw")
+            out[control][0].append(abs((o["yaw"][k] - o["yaw"][0]) - (tr[k] - tr[0])))
+            ends = np.arange(p.period - 1, len(pr.t), p.period)
+            air = (pr.t[ends] > 10.0) & (pr.t[ends] < 230.0)
+            out[control][1].append(int(np.sum(o["failed"][ends][air] > 0)))
+    return (np.array(out["scenario"][0]), np.array(out["unfiltered"][0]), np.array(out["scenario"][1]),
+            np.array(out["unfiltered"][1]))
+
+
+def _errata_page(ev: Evaluation, seed: int):
+    """The two errata, measured: rmse against truth of the magnetic heading Ψ_mag (100-sample
+    mean) and of the thesis filter, with the corrected and the printed formula."""
+    from ..calibration import Calibration, half_range_minmax, hard_iron_minmax
+    from ..filters import run_filter
+    from ..replay import PreparedLog
+    from ..scoring import moving_mean, score_heading
+
+    def scores(pr, params):
+        ref = pr.reference("truth")
+        mag = moving_mean(np.unwrap(pr.steps(params.tilt).mag_heading, period=360.0), 100)
+        o = run_filter("thesis", pr, params)
+        return (score_heading(pr.t, mag, None, ref)["rmse"], score_heading(pr.t, o["yaw"], o["ready"], ref)["rmse"])
+
+    groups = {}
+    cases = [("Glg. 14", scen) for scen in ("rotations", "quad_calibration")]
+    cases += [("Glg. 16/17", scen) for scen in ("quad_external_turns", "flight")]
+    for eq, scen in cases:
+        vals = {"corrected": [], "as printed": []}
         for s in ev.seeds:
             pr = ev.prepared(scen, s)
-            m = pr.mag
-            for lab, h in (("corrected (Max+Min)/2", hard_iron_minmax(m)), ("as printed (Max−Min)/2",
-                                                                               half_range_minmax(m))):
-                p2 = PreparedLog(pr.log, Calibration(gyro_bias=pr.bias, hard_iron=h))
-                o = run_filter("thesis", p2, ev.params(scen, None))
-                r = p2.reference("truth")
-                from ..scoring import score_heading
-
-                vals[lab].append(score_heading(p2.t, o["yaw"], o["ready"], r)["rmse"])
-        g14[scen] = {k: float(np.mean(v)) for k, v in vals.items()}
-    for scen in ("quad_external_turns", "flight"):
-        vals = {"corrected (SPEC §6)": [], "as printed (Glg. 16/17)": []}
-        for s in ev.seeds:
-            pr = ev.prepared(scen, s)
-            for lab, tilt in (("corrected (SPEC §6)", "corrected"), ("as printed (Glg. 16/17)", "thesis")):
-                o = run_filter("thesis", pr, ev.params(scen, None).replace(tilt=tilt))
-                from ..scoring import score_heading
-
-                vals[lab].append(score_heading(pr.t, o["yaw"], o["ready"], pr.reference("truth"))["rmse"])
-        g16[scen] = {k: float(np.mean(v)) for k, v in vals.items()}
-    groups = {f"Glg. 14: {k}": v for k, v in g14.items()}
-    groups.update({f"Glg. 16/17: {k}": v for k, v in g16.items()})
-    # bars: first label of each group = corrected, second = printed (two colours)
-    norm = {g: {"corrected": list(v.values())[0], "as printed": list(v.values())[1]} for g, v in groups.items()}
-    return F.bar_figure(ERRATA_TITLE, norm, "rmse of the thesis filter vs truth [deg]", (
-        f"Mean over n = {len(ev.seeds)} seeds. Glg. 14 prints the hard-iron bias as (Max−Min)/2 (the half-range); "
-        f"the offset is (Max+Min)/2 — both computed from each log's own min/max. Glg. 16/17 print the tilt "
-        f"compensation with roll and pitch exchanged; the corrected formula is SPEC §6. Scenarios: turned by hand "
-        f"(rotations, quad_calibration) for Glg. 14; tilted on the ball joint (quad_external_turns) and free flight "
-        f"for Glg. 16/17. yawtune uses the corrected forms by default (--tilt thesis selects the printed one)."))
+            p = ev.params(scen, None)
+            if eq == "Glg. 14":
+                # the hard-iron offset from the log's own turns: (max+min)/2 against the printed (max−min)/2
+                for lab, h in (("corrected", hard_iron_minmax(pr.mag)), ("as printed", half_range_minmax(pr.mag))):
+                    vals[lab].append(scores(PreparedLog(pr.log, Calibration(gyro_bias=pr.bias, hard_iron=h)), p))
+            else:
+                for lab, tilt in (("corrected", "corrected"), ("as printed", "thesis")):
+                    vals[lab].append(scores(pr, p.replace(tilt=tilt)))
+        for j, what in enumerate(("Ψ_mag", "filter")):
+            groups[f"{eq}\n{scen}\n{what}"] = {k: float(np.mean([v[j] for v in vs])) for k, vs in vals.items()}
+    return F.bar_figure(ERRATA_TITLE, groups, "rmse vs truth [deg]", (
+        f"Mean over n = {len(ev.seeds)} seeds; per case the magnetic heading Ψ_mag (100-sample mean) and the thesis "
+        f"filter (scenario preset). Glg. 14 prints the hard-iron bias as (Max−Min)/2 (the half-range); the offset is "
+        f"(Max+Min)/2 — both from each log's own min/max. Glg. 16/17 print the tilt compensation with roll and "
+        f"pitch exchanged; the corrected formula is SPEC §6. Turned by hand (rotations, quad_calibration) for "
+        f"Glg. 14; tilted on the ball joint (quad_external_turns) and free flight for Glg. 16/17. yawtune uses the "
+        f"corrected forms by default (--tilt thesis selects the printed one)."))
 
 
 def _summary_page(ev: Evaluation, progress=None):
     from ..emulator import get_scenario
 
-    cols = _columns(ev.optimised)
-    header = ["scenario (Abb.)", "thesis reports", *[c[0] for c in cols]]
+    cols = _columns(ev.optimised, ev.train_seeds)
+    header = ["scenario (Abb.)", "thesis reports", *[c[0].replace(" ", "\n") for c in cols]]
     rows, bold = [], []
     for scen in SUMMARY_SCENARIOS:
         sc = get_scenario(scen)
@@ -471,7 +492,8 @@ def _summary_page(ev: Evaluation, progress=None):
         for _label, name, which in cols:
             v = ev.drifts(scen, name, which)
             cells.append(_ms(v))
-            means.append(v.mean() if v.size else np.inf)
+            # the training column is on other seeds: not a fair contender for "best"
+            means.append(v.mean() if v.size and which != "optimised train" else np.inf)
         best = int(np.argmin(means))
         rows.append([f"{scen} ({sc.figure.replace('Abb. ', '')})", _thesis_number(sc), *cells])
         bold.append({best + 2})
@@ -480,12 +502,15 @@ def _summary_page(ev: Evaluation, progress=None):
     peers = _peer_filters()
     cap = (f"Cells: |drift| against the emulator's truth [deg] (SPEC §7: error at the end minus the error at the "
            f"first ready sample), mean ± sd over n = {len(ev.seeds)} seeds ({ev.seeds[0]}–{ev.seeds[-1]}), every "
-           f"filter scored the same way; best (lowest mean) per row in bold. Baselines use the scenario's thesis "
-           f"preset; 'optimised' = the optimised set on these seeds, which the study never saw (held-out). "
+           f"filter scored the same way; best (lowest mean over these seeds) per row in bold. Baselines use the "
+           f"scenario's thesis preset; 'optimised held-out' = the optimised set on these seeds, which the study "
+           f"never saw; "
+           f"'optimised train' = the same set on the study's training seeds "
+           f"({', '.join(map(str, ev.train_seeds)) or 'not known for a given study or file'}). "
            f"Peer filters registered: {', '.join(peers) if peers else 'none on this branch'}. "
            f"The thesis column quotes what the thesis reports (often a different quantity).")
-    widths = [0.13, 0.13] + [0.74 / len(cols)] * len(cols)
-    return F.table_page(SUMMARY_TITLE, header, rows, bold, cap, col_widths=widths, fontsize=6.5)
+    widths = [0.15, 0.12] + [0.73 / len(cols)] * len(cols)
+    return F.table_page(SUMMARY_TITLE, header, rows, bold, cap, col_widths=widths, fontsize=7.5)
 
 
 def _opt_table_page(opt: dict, ev: Evaluation):
@@ -599,7 +624,8 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     for p in logs:
         if not p.is_file():
             raise YawtuneError(f"--logs {p}: no such file")
-    broad_note = "not included: no --broad DIR given."
+    broad_note = ("not included: no --broad DIR given (and the BROAD benchmark module is not part of this build "
+                  "yet; it is wired in when that module is merged).")
     if broad is not None:
         if not Path(broad).is_dir():
             raise YawtuneError(f"--broad {broad}: no such directory")
@@ -614,7 +640,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
 
     step("optimisation", 0.0)
     opt = run_optimisation(study=study, params=params, seed=seed, quick=quick, heldout_seeds=seeds)
-    ev = Evaluation(seeds, opt["params"])
+    ev = Evaluation(seeds, opt["params"], opt.get("train_seeds", ()))
     step("summary table", 0.25)
     done = [0]
 
@@ -651,7 +677,8 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
                                      "CreationDate": _dt.datetime.now(_dt.UTC)}) as pdf:
             for k, f in enumerate(figs):
                 pdf.savefig(f)
-                slug = "".join(c if c.isalnum() else "_" for c in titles[k].split(" — ")[0]).strip("_").lower()
+                slug = "".join(c if c.isalnum() else "_" for c in titles[k].split(" — ")[0]).lower()
+                slug = "_".join(part for part in slug.split("_") if part)
                 png = fig_dir / f"{k:02d}_{slug or 'page'}.png"
                 f.savefig(png.with_name(png.name + ".tmp"), format="png", dpi=80)
                 os.replace(png.with_name(png.name + ".tmp"), png)

@@ -169,11 +169,15 @@ def heading_figure(title: str, t, series: dict, *, mag=None, mag_right: bool = F
     ax = axes[0]
     for label, y in series.items():
         style = {"ls": "--", "lw": 1.0} if label == "truth" else {"lw": 1.2}
-        ax.plot(t, y, color=color_of(label), label=label, **style)
+        ax.plot(t, y, color=color_of(label), label=label, zorder=3, **style)
     if events:
-        for k, (label, t0, t1) in enumerate(events):
+        # one colour (and one legend entry) per kind of event
+        kinds = list(dict.fromkeys(e[0] for e in events))
+        for label, t0, t1 in events:
+            k = kinds.index(label)
             c = (event_colors or {}).get(label, ["#ff9896", "#ffbb78", "#c5b0d5", "#c49c94"][k % 4])
-            ax.axvspan(t0, t1, color=c, alpha=0.35, lw=0, label=label)
+            first = all(e[0] != label for e in events[: events.index((label, t0, t1))])
+            ax.axvspan(t0, t1, color=c, alpha=0.35, lw=0, label=label if first else "_nolegend_")
     for k, (tm, label) in enumerate(markers):
         ax.axvline(tm, color="k", lw=0.8, ls=":")
         ax.annotate(label, (tm, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12 - 11 * k),
@@ -188,7 +192,8 @@ def heading_figure(title: str, t, series: dict, *, mag=None, mag_right: bool = F
             h2, l2 = ax2.get_legend_handles_labels()
             handles, labels = handles + h2, labels + l2
         else:
-            ax.plot(t, mag, color=COLORS["mag"], lw=0.9, label="magnetic angle Ψ_mag")
+            # drawn under the filters: where a filter follows it, the filter stays visible
+            ax.plot(t, mag, color=COLORS["mag"], lw=0.8, alpha=0.8, label="magnetic angle Ψ_mag", zorder=2)
             handles, labels = ax.get_legend_handles_labels()
     # legends outside the axes on the right, so they never hide data
     ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.08 if mag_right else 1.0, 1.0), fontsize=8,
@@ -285,8 +290,8 @@ def bar_figure(title: str, groups: dict, ylabel: str, caption: str):
                       color=["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e"][j % 4])
         for b, v in zip(bars, vals, strict=True):
             if np.isfinite(v):
-                ax.annotate(f"{v:.2f}", (b.get_x() + b.get_width() / 2, v), ha="center", va="bottom", fontsize=8)
-    ax.set_xticks(np.arange(len(names)) + width * (len(labels) - 1) / 2, names, fontsize=9)
+                ax.annotate(f"{v:.1f}", (b.get_x() + b.get_width() / 2, v), ha="center", va="bottom", fontsize=8)
+    ax.set_xticks(np.arange(len(names)) + width * (len(labels) - 1) / 2, names, fontsize=7)
     ax.set_ylabel(ylabel)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
     ax.grid(alpha=0.3, axis="y")
@@ -370,6 +375,8 @@ def table_page(title: str, header: list[str], rows: list[list[str]], bold: list[
         if r == 0:
             cell.set_text_props(fontweight="bold")
             cell.set_facecolor("#eeeeee")
+            if any("\n" in h for h in header):
+                cell.set_height(cell.get_height() * 2.0)
         elif c in bold[r - 1]:
             cell.set_text_props(fontweight="bold")
             cell.set_facecolor("#d9f0d3")
