@@ -215,11 +215,11 @@ def test_cli_refuses_study_and_params_together(run, tmp_path):
 
 
 def test_short_optimisation():
-    """No study given: the report runs a short seeded study itself (quick: 12 trials on
+    """No study given: the report runs a short seeded study itself (quick: 8 trials on
     training seed 101), held out on the report's seeds."""
     opt = D.run_optimisation(study=None, params=None, seed=1, quick=True, heldout_seeds=(1,))
-    assert len(opt["history"]) == 12 and opt["train_seeds"] == (101,)
-    assert "short study run by this report: 12 trials" in opt["source"]
+    assert len(opt["history"]) == 8 and opt["train_seeds"] == (101,)
+    assert "short study run by this report: 8 trials" in opt["source"]
     names = [r["name"] for r in opt["table"]]
     assert names == ["optimised", "tab3", "tab4", "tab5", "tab6"]
     best = opt["table"][0]

@@ -115,10 +115,10 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
         pareto = [tuple(x["values"][:2]) for x in shown.get("pareto_front", [])] or None
         return {"params": p, "source": f"study {study!r} in {shown['storage']}", "history": hist, "train_seeds": (),
                 "pareto": pareto, "importances": shown["importances"], "table": []}
-    trials = 12 if quick else 60
+    trials = 8 if quick else 60
     train_seeds = (101,) if quick else (101, 102)
     suite = tuning.THESIS_SUITE.with_changes(train_seeds=train_seeds, heldout_seeds=heldout_seeds,
-                                             duration=60.0 if quick else 120.0)
+                                             duration=30.0 if quick else 120.0)
     train, held = tuning.suite_logs(suite)
     with tempfile.TemporaryDirectory() as tmp:
         storage = f"sqlite:///{Path(tmp) / 'report.db'}"
