@@ -195,7 +195,8 @@ def test_one_colour_per_filter():
     labels = ["gyro", "concept1", "reject", "dcm", "thesis[tab3]", "thesis[tab5]", "thesis[tab6]", "optimised"]
     colours = [F.color_of(lab) for lab in labels]
     assert len(set(colours)) == len(colours)
-    assert F.color_of("thesis[tab5]") == F.COLORS["tab5"] and F.color_of("vqf") == F.color_of("vqf")
+    assert F.color_of("thesis[tab5]") == F.COLORS["tab5"] and F.color_of("vqf") == F.COLORS["vqf"]
+    assert F.color_of("reject[firmware]") == F.COLORS["reject"] != F.color_of("thesis[firmware]")
 
 
 def test_summary_columns_include_every_registered_filter(monkeypatch):

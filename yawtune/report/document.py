@@ -582,8 +582,8 @@ def _log_page(path):
         s = r.scores
         lines.append(f"{r.label}: drift {s['drift']:.2f}°, rmse {s['rmse']:.2f}° ({res.reference.label})"
                      if s.get("drift") is not None else f"{r.label}: not scored")
-    fig.subplots_adjust(bottom=0.2)
     F._caption(fig, "; ".join(lines))
+    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
     return fig
 
 

@@ -42,7 +42,7 @@ def replay_figure(result):
                              gridspec_kw={"height_ratios": [3, 2, 1.4][:rows]})
     ax = axes[0]
     for r in result.runs:
-        ax.plot(t, r.outputs["yaw"], lw=1.0, label=r.label)
+        ax.plot(t, r.outputs["yaw"], lw=1.0, label=r.label, color=color_of(r.label))
     if ref.values is not None:
         # drawn in the filters' frame: shifted to the first run's heading at the first
         # sample both have (a relative heading starts at 0, the reference need not)
@@ -55,8 +55,9 @@ def replay_figure(result):
             ax.plot(t, shown,
                     "k--", lw=0.8, label=f"reference: {ref.kind} (aligned at the start)")
     ax.set_ylabel("heading [deg]")
-    ax.legend(loc="upper left", fontsize=8, ncol=2)
-    ax.set_title(f"{Path(log.source).name}: reference {ref.label}", fontsize=10)
+    # above the axes, so it hides no data
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.01), fontsize=8, ncol=4, frameon=False)
+    ax.set_title(f"{Path(log.source).name}: reference {ref.label}", fontsize=9, loc="right")
     if state_run is not None and "mag_angle" in state_run.outputs:
         ax2 = ax.twinx()
         ax2.plot(t, state_run.outputs["mag_angle"], color="tab:gray", lw=0.6, alpha=0.6)
@@ -68,13 +69,13 @@ def replay_figure(result):
             ready = np.maximum.accumulate(np.asarray(r.outputs["ready"], bool))
             i0 = int(np.argmax(ready))
             e = np.where(ready, d - d[i0], np.nan)
-            ax.plot(t, e, lw=0.9, label=r.label)
+            ax.plot(t, e, lw=0.9, label=r.label, color=color_of(r.label))
         ax.set_ylabel("error [deg]")
     else:
         for tc, _h in ref.checkpoints:
             ax.axvline(tc, color="k", lw=0.6)
         for r in result.runs:
-            ax.plot(t, wrap(r.outputs["yaw"] - r.outputs["yaw"][0]), lw=0.9, label=r.label)
+            ax.plot(t, wrap(r.outputs["yaw"] - r.outputs["yaw"][0]), lw=0.9, label=r.label, color=color_of(r.label))
         ax.set_ylabel("heading change [deg]")
     ax.axhline(0, color="k", lw=0.5)
     if state_run is not None:
@@ -104,15 +105,15 @@ MODE_COLORS = {0: "#bbbbbb", 1: "#d62728", 2: "#2ca02c"}
 
 
 def color_of(label: str) -> str:
-    """The colour of a filter label (``thesis[tab5]`` → the tab5 colour)."""
-    if "[" in label:
-        inner = label.split("[", 1)[1].rstrip("]")
-        if inner in COLORS:
-            return COLORS[inner]
-        label = label.split("[", 1)[0]
-    if label in COLORS:
-        return COLORS[label]
-    return _EXTRA[sum(map(ord, label)) % len(_EXTRA)]
+    """The colour of a filter label: ``thesis[tab5]`` → the tab5 colour (the thesis filter
+    gets one per parameter set), ``reject[tab5]`` → the reject colour."""
+    base, _, inner = label.partition("[")
+    inner = inner.rstrip("]")
+    if base == "thesis" and inner in COLORS:
+        return COLORS[inner]
+    if base in COLORS:
+        return COLORS[base]
+    return _EXTRA[sum(map(ord, base)) % len(_EXTRA)]
 
 
 def relative(x: np.ndarray) -> np.ndarray:
