@@ -229,3 +229,64 @@ def test_short_optimisation():
     assert best["train"] <= min(r["train"] for r in opt["table"][1:]) + 1e-9
     assert min(v for _, v in opt["history"]) == pytest.approx(best["train"], rel=1e-6)
     assert opt["params"].name == "optimised" and isinstance(opt["importances"], (dict, str))
+
+
+def test_every_reproduced_figure_has_its_function_and_title():
+    for number, title in F.TITLES.items():
+        fn = getattr(F, "abb" + number.replace("/", "_"))
+        assert callable(fn) and title.startswith(f"Abb. {number} — ")
+    assert list(F.TITLES.values()) == D.FIGURE_TITLES
+
+
+def test_abb15_16_dcm_rest_and_shaded_magnet_and_screwdriver():
+    rest = PreparedLog(emulate("dcm_static", seed=1, duration=10.0))
+    dist = PreparedLog(emulate("dcm_magnet", seed=1))
+    p = FilterParams.preset("tab4")
+    y_rest, y_dist = run_filter("dcm", rest, p)["yaw"], run_filter("dcm", dist, p)["yaw"]
+    events = [(e["label"], e["t0"], e["t1"]) for e in dist.log.meta["scenario"]["events"]]
+    fig = F.abb15_16((rest.t, y_rest, rest.t * 0), (dist.t, y_dist, dist.t * 0, events), "c")
+    top, bottom = fig.axes[0], fig.axes[1]
+    label = "dcm (Pololu MinIMU-9 AHRS)"
+    np.testing.assert_array_equal(_line(top, label).get_ydata(), y_rest)
+    np.testing.assert_array_equal(_line(bottom, label).get_ydata(), y_dist)
+    assert _line(bottom, label).get_color() == F.COLORS["dcm"]
+    spans = {p.get_label(): p for p in bottom.patches}
+    assert set(spans) == {"magnet at ≈10 cm", "steel screwdriver"}
+    # red magnet, orange screwdriver (the thesis's colours), over the scripted intervals
+    x0 = spans["magnet at ≈10 cm"].get_x()
+    assert x0 == pytest.approx(14.0) and x0 + spans["magnet at ≈10 cm"].get_width() == pytest.approx(36.0)
+    assert spans["magnet at ≈10 cm"].get_facecolor()[0] > spans["magnet at ≈10 cm"].get_facecolor()[2]
+    # the time axes are separate (300 s beside 90 s)
+    assert top.get_xlim() != bottom.get_xlim()
+
+
+def test_abb17_18_reject_on_rotations_and_at_rest():
+    t = np.arange(100) / 100.0
+    fig = F.abb17_18((t, t * 2, t * 2.1), (t, t * 0 + 1, t * 0), "c")
+    np.testing.assert_array_equal(_line(fig.axes[0], "reject").get_ydata(), t * 2)
+    np.testing.assert_array_equal(_line(fig.axes[0], "truth").get_ydata(), t * 2.1)
+    np.testing.assert_array_equal(_line(fig.axes[1], "reject").get_ydata(), t * 0 + 1)
+    assert _line(fig.axes[1], "reject").get_color() == F.COLORS["reject"]
+
+
+def test_abb45_46_markers_and_modi():
+    t = np.arange(300) * 1.0
+    series = {"gyro": t * 0.01, "thesis": t * 0.02, "truth": t * 0}
+    modi = (t > 10).astype(float) * 2
+    fig = F.abb45_46(t, series, t * 0.03, modi, [(230.0, "landing"), (245.0, "aligned")], "c")
+    ax = fig.axes[0]
+    vlines = [ln.get_xdata()[0] for ln in ax.get_lines() if ln.get_linestyle() == ":"]
+    assert vlines == [230.0, 245.0]
+    np.testing.assert_array_equal(_line(fig.axes[1], "Modi").get_ydata(), modi)
+    np.testing.assert_array_equal(_line(ax, "magnetic angle Ψ_mag").get_ydata(), t * 0.03)
+
+
+def test_errata_bars_and_optimisation_figure_data():
+    fig = F.bar_figure("Errata — x", {"Glg. 14": {"corrected": 1.0, "as printed": 5.0}}, "rmse [deg]", "c")
+    heights = sorted(b.get_height() for b in fig.axes[0].patches)
+    assert heights == [1.0, 5.0]
+    fig = F.optimisation_figure([(0, 3.0), (1, 2.0), (2, 2.5)], {"th_diff": 0.7, "mean_size": 0.3}, None, "c")
+    hist = fig.axes[0]
+    np.testing.assert_array_equal(_line(hist, "trial").get_ydata(), [3.0, 2.0, 2.5])
+    np.testing.assert_array_equal(_line(hist, "best so far").get_ydata(), [3.0, 2.0, 2.0])
+    assert sorted(b.get_width() for b in fig.axes[2].patches) == [0.3, 0.7]
