@@ -43,11 +43,11 @@ SUMMARY_TITLE = "Summary — |drift| against truth per scenario and filter"
 TITLE = "yawtune evaluation report"
 
 
-def page_titles(*, broad: bool = False, logs=()) -> list[str]:
-    """The page titles in order (what the tests check the PDF against)."""
+def page_titles(*, logs=()) -> list[str]:
+    """The page titles in order (what the tests check the PDF against). The BROAD section
+    is not built on this branch (its benchmark module is merged separately): its page
+    goes between the optimisation and the user logs when it is wired in."""
     out = [TITLE, SUMMARY_TITLE, *FIGURE_TITLES, ERRATA_TITLE, OPT_TITLE, OPT_TABLE_TITLE]
-    if broad:
-        out.append("BROAD benchmark")
     out += [f"Log — {Path(p).name}" for p in logs]
     return out
 
