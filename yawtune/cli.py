@@ -822,7 +822,8 @@ if __name__ == "__main__":
 # ---- yawtune report (issue 8): self-contained, appended at the end ---------------------------
 @app.command()
 def report(
-    out: Annotated[Path, typer.Option("--out", "-o", help="PDF to write (PNGs go to figures/ beside it).")] = Path(
+    out: Annotated[Path, typer.Option("--out", "-o", metavar="FILE.pdf",
+                                      help="PDF to write (PNGs go to figures/ beside it).")] = Path(
         "reports/evaluation.pdf"),
     study: Annotated[str | None, typer.Option("--study", metavar="NAME",
                                               help="Optimised set from this study (default storage).")] = None,
