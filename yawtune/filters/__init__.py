@@ -33,6 +33,8 @@ FILTERS: dict[str, FilterInfo] = {
     "vqf": FilterInfo("vqf", "VQF 2.x (Laidig & Seel 2023), defaults, 9D", False),
     "fusion": FilterInfo("fusion", "x-io Fusion (imufusion) with acceleration and magnetic rejection", False),
     "madgwick": FilterInfo("madgwick", "Madgwick MARG filter (ahrs package)", False),
+    "dcm": FilterInfo("dcm", "Pololu MinIMU-9 AHRS (§2.8.1): DCM at 50 Hz, compass every 6th loop, no "
+                             "disturbance rejection", False),
 }
 DEFAULT_FILTERS = ("gyro", "concept1", "reject", "thesis")
 
@@ -74,4 +76,8 @@ def run_filter(name: str, prepared, params: FilterParams) -> dict[str, np.ndarra
     if name == "gyro":
         out = filter_steps(steps, params, "thesis")
         return _on_6d(prepared, {"yaw": out["yaw_gyro"], "ready": np.ones(len(steps), dtype=bool)})
+    if name == "dcm":
+        from .dcm import dcm_filter
+
+        return dcm_filter(prepared, params)
     raise YawtuneError(f"unknown filter {name!r}: choose from {', '.join(FILTERS)}")
