@@ -76,16 +76,23 @@ OUTPUT_NAMES = ("yaw", "yaw_gyro", "mag_angle", "offset", "alpha", "trust", "rea
 def _sample_kernel(gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, out_b, out_psi, out_rate, tmp):
     """Per sample, independent of its neighbours: calibrate the field, its magnitude
     |B|, tilt compensation, the raw heading, the Euler yaw rate. ``gyro3``/``mag3`` are
-    (3, n) with contiguous rows, and the heading's atan2 has a loop of its own: both
-    keep the loops simple enough for LLVM to vectorise them. (The kernels use numba's
-    numpy error model: Python's zero-division checks would also stop vectorisation.)"""
+    (3, n) with contiguous rows (see :func:`_sample_rows`)."""
+    _sample_rows(gyro3[1], gyro3[2], mag3[0], mag3[1], mag3[2], roll, pitch, bias, hard, soft, tilt_mode,
+                 out_b, out_psi, out_rate, tmp)
+
+
+@njit(cache=True, error_model="numpy")
+def _sample_rows(gyro_y, gyro_z, mag_x, mag_y, mag_z, roll, pitch, bias, hard, soft, tilt_mode,
+                 out_b, out_psi, out_rate, tmp):
+    """:func:`_sample_kernel` over one contiguous (n,) array per sensor axis. One array
+    per axis, and the heading's atan2 in a loop of its own: both keep the loops simple
+    enough for LLVM to vectorise them. (The kernels use numba's numpy error model:
+    Python's zero-division checks would also stop vectorisation.)"""
     h0, h1, h2 = hard[0], hard[1], hard[2]
     s00, s01, s02 = soft[0, 0], soft[0, 1], soft[0, 2]
     s10, s11, s12 = soft[1, 0], soft[1, 1], soft[1, 2]
     s20, s21, s22 = soft[2, 0], soft[2, 1], soft[2, 2]
     b1, b2 = bias[1], bias[2]
-    mag_x, mag_y, mag_z = mag3[0], mag3[1], mag3[2]
-    gyro_y, gyro_z = gyro3[1], gyro3[2]
     n = roll.shape[0]
     for i in range(n):
         rx = mag_x[i] - h0
@@ -132,6 +139,30 @@ def _sequence_kernel(t, b, psi, rate, st, out_db, out_psi, out_dpsi):
         st[_S1_B] = b_prev
         st[_S1_PSI_RAW] = raw_prev
         st[_S1_PSI_UNWRAPPED] = u_prev
+
+
+# Samples per block of the fused sensor stage: its scratch (four arrays) stays in L1.
+_SENSOR_BLOCK = 512
+
+
+@njit(cache=True, error_model="numpy")
+def _sensor_kernel(t, gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, st, out_db, out_psi, out_dpsi):
+    """Both sensor kernels block by block (:data:`_SENSOR_BLOCK` samples): the sample
+    kernel writes the block's |B|, heading and rate into small scratch arrays that stay
+    in cache, and the sequence kernel turns them into steps at once, carrying its state
+    across blocks exactly as across chunks. One pass over memory instead of three, and
+    no (n,) temporaries."""
+    n = t.shape[0]
+    b = np.empty(_SENSOR_BLOCK)
+    rate = np.empty(_SENSOR_BLOCK)
+    tmp = np.empty(_SENSOR_BLOCK)
+    for a in range(0, n, _SENSOR_BLOCK):
+        e = min(a + _SENSOR_BLOCK, n)
+        m = e - a
+        psi = out_psi[a:e]
+        _sample_rows(gyro3[1, a:e], gyro3[2, a:e], mag3[0, a:e], mag3[1, a:e], mag3[2, a:e], roll[a:e],
+                     pitch[a:e], bias, hard, soft, tilt_mode, b[:m], psi, rate[:m], tmp[:m])
+        _sequence_kernel(t[a:e], b[:m], psi, rate[:m], st, out_db[a:e], psi, out_dpsi[a:e])
 
 
 @njit(cache=True, error_model="numpy")
@@ -301,13 +332,9 @@ def sensor_steps(t, gyro, mag, roll, pitch, bias, calibration: Calibration, tilt
     n = t.shape[0]
     state = new_sensor_state() if state is None else state
     out = SensorSteps(np.empty(n), np.empty(n), np.empty(n))
-    b = np.empty(n)
-    # the sample stage writes heading and rate into the output buffers (and uses d_norm
-    # as scratch); the sequence stage then turns them into steps in place
-    _sample_kernel(_rows(gyro, n), _rows(mag, n), _f64(roll), _f64(pitch), _f64(bias),
-                   calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt], b,
-                   out.mag_heading, out.d_yaw_gyro, out.d_norm)
-    _sequence_kernel(t, b, out.mag_heading, out.d_yaw_gyro, state, out.d_norm, out.mag_heading, out.d_yaw_gyro)
+    _sensor_kernel(t, _rows(gyro, n), _rows(mag, n), _f64(roll), _f64(pitch), _f64(bias),
+                   calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt], state,
+                   out.d_norm, out.mag_heading, out.d_yaw_gyro)
     return out
 
 
