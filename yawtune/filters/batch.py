@@ -1,0 +1,300 @@
+"""Many parameter sets over many logs in one compiled call: the optimiser's objective.
+
+An optimiser trial replays one threshold set over every training log's cached sensor
+steps and reduces the heading error to a score. :class:`BatchEvaluator` does that for
+K sets at once: one compiled call runs ``numba.prange`` over the sets (threads share
+the logs, each set gets its own output buffers), each set running the thesis filter's
+own :func:`~yawtune.filters.thesis._filter_kernel` over every log followed by
+:func:`score_pass` — the per-log statistics that ``tuning.Evaluator.values`` reduces
+today. The reduction of those statistics to the objective values happens per set in
+Python with exactly ``Evaluator``'s expressions (``np.mean`` over the logs, etc.), so
+the values are bit-identical to ``Evaluator(...).values(params)``, whatever K and the
+thread count.
+
+>>> ev = BatchEvaluator.from_logs(train, "thesis", "rmse")     # tuning.TuningLog list
+>>> ev.values([p1, p2, p3])                                     # → (3, 1) float64 array
+
+Logs scored at checkpoints (no continuous reference) are a handful of points per log:
+they go through :func:`yawtune.scoring.score_heading` per set, as in ``Evaluator``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from ..errors import YawtuneError
+from ..scoring import Reference, score_heading
+from .params import FilterParams
+from .thesis import _S2_SIZE, VARIANTS, SensorSteps, _filter_kernel, filter_steps
+
+OBJECTIVES = ("rmse", "drift", "max_abs")
+SECOND_OBJECTIVES = ("not_ready", "lag")
+# columns of the per-log statistics (the return values of score_pass)
+STAT_NAMES = ("scored", "drift", "sum_e2", "max_abs", "lag_num", "lag_den", "not_ready", "started")
+_N_STATS = len(STAT_NAMES)
+
+
+@njit(cache=True)
+def score_pass(yaw, ready, ref, mask, rate, use_rate):
+    """One pass over a run: the heading error of SPEC §7, exactly as
+    :func:`yawtune.scoring.score_heading` computes it (np.unwrap of Ψ − R over the
+    scored samples, minus its first value), reduced to what the objectives need.
+    (The same arithmetic, in the same order, as ``tuning._score_pass``.)
+
+    yaw, ref, rate (n,) float64 deg, deg, deg/s; ready, mask (n,) bool.
+    Returns (scored samples, drift deg, sum e² deg², max |e| deg, Σ e·ω, Σ ω²,
+    samples not ready after the first ready one, samples since the first ready one).
+    """
+    started = False
+    n_started = 0
+    n_not_ready = 0
+    n = 0
+    c = 0.0
+    prev = 0.0
+    corr = 0.0
+    e = 0.0
+    s2 = 0.0
+    mx = 0.0
+    lag_num = 0.0
+    lag_den = 0.0
+    for i in range(yaw.shape[0]):
+        if ready[i]:
+            started = True
+        if not started:
+            continue
+        n_started += 1
+        if not ready[i]:
+            n_not_ready += 1
+        if not mask[i]:
+            continue
+        p = yaw[i] - ref[i]
+        if n == 0:
+            c = p
+        else:
+            dd = p - prev
+            if abs(dd) >= 180.0:
+                ddmod = (dd + 180.0) % 360.0 - 180.0
+                if ddmod == -180.0 and dd > 0.0:
+                    ddmod = 180.0
+                corr += ddmod - dd
+        prev = p
+        e = p + corr - c
+        s2 += e * e
+        a = abs(e)
+        if a > mx:
+            mx = a
+        if use_rate:
+            lag_num += e * rate[i]
+            lag_den += rate[i] * rate[i]
+        n += 1
+    return n, e, s2, mx, lag_num, lag_den, n_not_ready, n_started
+
+
+@njit(cache=True, parallel=True)
+def _batch_kernel(db, psi_raw, dpsi, bounds, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff, mean_size,
+                  period, alpha_max, trust_step, absolute, hold, variant, stats):
+    """K sets × L logs. Logs are concatenated: log l is samples bounds[l] … bounds[l+1]
+    of db, psi_raw, dpsi (the sensor steps), ref, mask and rate. Per-set arrays (K,).
+    Writes stats (K, L, 8): score_pass's results per set and log."""
+    n_sets = th_gyro.shape[0]
+    n_logs = bounds.shape[0] - 1
+    longest = 0
+    for li in range(n_logs):
+        longest = max(longest, bounds[li + 1] - bounds[li])
+    for k in prange(n_sets):
+        # this set's buffers: one filter run at a time, reused log after log
+        o_yaw = np.empty(longest)
+        o_yaw_gyro = np.empty(longest)
+        o_mag = np.empty(longest)
+        o_offset = np.empty(longest)
+        o_alpha = np.empty(longest)
+        o_trust = np.empty(longest)
+        o_ready = np.empty(longest, dtype=np.bool_)
+        o_passed = np.empty(longest, dtype=np.bool_)
+        o_failed = np.empty(longest, dtype=np.int8)
+        st = np.empty(_S2_SIZE)
+        ring = np.empty(mean_size[k])
+        for li in range(n_logs):
+            a = bounds[li]
+            b = bounds[li + 1]
+            m = b - a
+            st[:] = 0.0  # new_filter_state: zeros
+            ring[:] = 0.0
+            _filter_kernel(db[a:b], psi_raw[a:b], dpsi[a:b], th_gyro[k], th_norm[k], th_diff[k], mean_size[k],
+                           period[k], alpha_max[k], trust_step[k], absolute[k], hold[k], variant, st, ring,
+                           o_yaw[:m], o_yaw_gyro[:m], o_mag[:m], o_offset[:m], o_alpha[:m], o_trust[:m],
+                           o_ready[:m], o_passed[:m], o_failed[:m])
+            n, drift, s2, mx, ln, ld, nnr, nst = score_pass(o_yaw[:m], o_ready[:m], ref[a:b], mask[a:b],
+                                                            rate[a:b], use_rate)
+            stats[k, li, 0] = n
+            stats[k, li, 1] = drift
+            stats[k, li, 2] = s2
+            stats[k, li, 3] = mx
+            stats[k, li, 4] = ln
+            stats[k, li, 5] = ld
+            stats[k, li, 6] = nnr
+            stats[k, li, 7] = nst
+
+
+def _cat(arrays) -> np.ndarray:
+    return np.ascontiguousarray(np.concatenate(arrays)) if arrays else np.zeros(0)
+
+
+@dataclass
+class BatchLog:
+    """One log as the batch evaluator sees it.
+
+    steps      sensor steps per tilt mode ('corrected', 'thesis', 'off'), or a callable
+               tilt → :class:`SensorSteps` (e.g. ``PreparedLog.steps``)
+    t          (n,) s sample times (for checkpoint references)
+    reference  what it is scored against (``values`` None: checkpoints)
+    rate       (n,) deg/s yaw rate of the reference (for ``lag``), None for checkpoints
+    """
+
+    steps: object
+    t: np.ndarray
+    reference: Reference
+    rate: np.ndarray | None = None
+
+    def steps_for(self, tilt: str) -> SensorSteps:
+        return self.steps(tilt) if callable(self.steps) else self.steps[tilt]
+
+
+class BatchEvaluator:
+    """The objective of ``tuning.Evaluator`` for many parameter sets per call.
+
+    ``values(sets)`` → (K, 1 or 2) float64: per set the objective (mean over the logs of
+    the per-log rmse, |drift| or max |e|; NaN when a log has no scored sample) and the
+    second objective (``not_ready``: mean fraction; ``lag``: |Σe·ω / Σω²| s pooled over
+    the logs). Bit-identical to ``Evaluator(logs, filter_name, objective, second).values``.
+
+    ``threads``: numba threads for the sets (None: numba's default, all cores).
+    """
+
+    def __init__(self, logs: Sequence[BatchLog], filter_name: str, objective: str, second: str | None = None,
+                 threads: int | None = None):
+        if not logs:
+            raise YawtuneError("no training logs to tune on")
+        if filter_name not in VARIANTS:
+            raise YawtuneError(f"--filter {filter_name!r}: choose one with thresholds: {', '.join(VARIANTS)}")
+        if objective not in OBJECTIVES:
+            raise YawtuneError(f"--objective {objective!r}: choose {', '.join(OBJECTIVES)}")
+        if second is not None and second not in SECOND_OBJECTIVES:
+            raise YawtuneError(f"--second-objective {second!r}: choose {', '.join(SECOND_OBJECTIVES)}")
+        if second == "lag" and any(lg.rate is None for lg in logs):
+            raise YawtuneError("--second-objective lag needs a continuous reference; a log is scored at "
+                               "checkpoints only")
+        self.logs = list(logs)
+        self.filter = filter_name
+        self.variant = VARIANTS[filter_name]
+        self.objective = objective
+        self.second = second
+        self.threads = threads
+        self.use_rate = second == "lag"
+        # logs with a continuous reference run compiled; checkpoint logs in Python
+        self._compiled = [i for i, lg in enumerate(self.logs) if lg.reference.values is not None]
+        self._checkpoint = [i for i, lg in enumerate(self.logs) if lg.reference.values is None]
+        lengths = [len(self.logs[i].t) for i in self._compiled]
+        self._bounds = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+        self._ref = _cat([self.logs[i].reference.values for i in self._compiled]).astype(np.float64)
+        self._mask = _cat([self.logs[i].reference.mask for i in self._compiled]).astype(np.bool_)
+        self._rate = (_cat([self.logs[i].rate for i in self._compiled]).astype(np.float64) if self.use_rate
+                      else np.zeros(int(self._bounds[-1])))
+        self._steps: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    @classmethod
+    def from_logs(cls, logs, filter_name: str, objective: str, second: str | None = None,
+                  threads: int | None = None) -> BatchEvaluator:
+        """From tuning logs (anything with ``prepared`` (a PreparedLog), ``reference``
+        and ``rate``, as ``tuning.TuningLog``)."""
+        return cls([BatchLog(tl.prepared.steps, tl.prepared.t, tl.reference, tl.rate) for tl in logs],
+                   filter_name, objective, second, threads)
+
+    @property
+    def n_objectives(self) -> int:
+        return 1 if self.second is None else 2
+
+    def _concatenated_steps(self, tilt: str):
+        if tilt not in self._steps:
+            steps = [self.logs[i].steps_for(tilt) for i in self._compiled]
+            self._steps[tilt] = tuple(np.ascontiguousarray(np.concatenate([getattr(s, name) for s in steps]))
+                                      if steps else np.zeros(0)
+                                      for name in ("d_norm", "mag_heading", "d_yaw_gyro"))
+        return self._steps[tilt]
+
+    def stats(self, sets: Sequence[FilterParams]) -> np.ndarray:
+        """(K, L_c, 8) float64 per-log statistics (:data:`STAT_NAMES`) of the logs with a
+        continuous reference, in their order in ``logs``."""
+        sets = list(sets)
+        out = np.empty((len(sets), len(self._compiled), _N_STATS))
+        by_tilt: dict[str, list[int]] = {}
+        for j, p in enumerate(sets):
+            by_tilt.setdefault(p.tilt, []).append(j)
+        previous = numba.get_num_threads()
+        if self.threads is not None:
+            numba.set_num_threads(self.threads)
+        try:
+            for tilt, idx in by_tilt.items():
+                db, psi, dpsi = self._concatenated_steps(tilt)
+                group = [sets[j] for j in idx]
+                part = np.empty((len(group), len(self._compiled), _N_STATS))
+                def col(name, dtype, group=group):
+                    return np.array([getattr(p, name) for p in group], dtype=dtype)
+
+                _batch_kernel(db, psi, dpsi, self._bounds, self._ref, self._mask, self._rate, self.use_rate,
+                              col("th_gyro", np.float64), col("th_norm", np.float64), col("th_diff", np.float64),
+                              col("mean_size", np.int64), col("period", np.int64), col("alpha_max", np.float64),
+                              col("trust_step", np.float64),
+                              np.array([p.heading == "absolute" for p in group], dtype=np.bool_),
+                              col("hold", np.bool_), self.variant, part)
+                out[idx] = part
+        finally:
+            if self.threads is not None:
+                numba.set_num_threads(previous)
+        return out
+
+    def values(self, sets: Sequence[FilterParams]) -> np.ndarray:
+        """(K, n_objectives) float64 objective values of ``sets`` (see the class)."""
+        sets = list(sets)
+        stats = self.stats(sets)
+        values = np.empty((len(sets), self.n_objectives))
+        n_logs = len(self.logs)
+        for j, p in enumerate(sets):
+            per_log = np.empty(n_logs)
+            not_ready = np.empty(n_logs)
+            lag_num = lag_den = 0.0
+            for c, i in enumerate(self._compiled):
+                n, drift, s2, mx, ln, ld, nnr, nst = stats[j, c]
+                n = int(n)
+                if n == 0:
+                    per_log[i] = math.nan
+                elif self.objective == "rmse":
+                    per_log[i] = math.sqrt(s2 / n)
+                elif self.objective == "drift":
+                    per_log[i] = abs(drift)
+                else:
+                    per_log[i] = mx
+                lag_num += ln
+                lag_den += ld
+                not_ready[i] = int(nnr) / max(1, int(nst))
+            for i in self._checkpoint:
+                lg = self.logs[i]
+                out = filter_steps(lg.steps_for(p.tilt), p, self.filter)
+                s = score_heading(lg.t, out["yaw"], out["ready"], lg.reference)
+                v = s.get(self.objective)
+                per_log[i] = math.nan if v is None else (abs(v) if self.objective == "drift" else float(v))
+                ready = out["ready"]
+                started = np.maximum.accumulate(ready)
+                not_ready[i] = float(((~ready) & started).sum() / max(1, started.sum()))
+            values[j, 0] = float(np.mean(per_log))
+            if self.second == "not_ready":
+                values[j, 1] = float(np.mean(not_ready))
+            elif self.second == "lag":
+                values[j, 1] = abs(lag_num / lag_den) if lag_den > 0 else math.nan
+        return values
