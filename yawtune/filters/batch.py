@@ -4,8 +4,9 @@ An optimiser trial replays one threshold set over every training log's cached se
 steps and reduces the heading error to a score. :class:`BatchEvaluator` does that for
 K sets at once: one compiled call runs ``numba.prange`` over the sets (threads share
 the logs, each set gets its own output buffers), each set running the thesis filter's
-own :func:`~yawtune.filters.thesis._filter_kernel` over every log followed by
-:func:`score_pass` — the per-log statistics that ``tuning.Evaluator.values`` reduces
+own core over every log (:func:`~yawtune.filters.thesis._filter_kernel_yaw`: the
+``_filter_core`` that replay's ``_filter_kernel`` runs, storing only yaw and ready)
+followed by :func:`score_pass` — the per-log statistics that ``tuning.Evaluator.values`` reduces
 today. The reduction of those statistics to the objective values happens per set in
 Python with exactly ``Evaluator``'s expressions (``np.mean`` over the logs, etc.), so
 the values are bit-identical to ``Evaluator(...).values(params)``, whatever K and the
@@ -31,7 +32,7 @@ from numba import njit, prange
 from ..errors import YawtuneError
 from ..scoring import Reference, score_heading
 from .params import FilterParams
-from .thesis import _S2_SIZE, VARIANTS, SensorSteps, _filter_kernel, filter_steps
+from .thesis import _S2_SIZE, VARIANTS, SensorSteps, _filter_kernel_yaw, filter_steps
 
 OBJECTIVES = ("rmse", "drift", "max_abs")
 SECOND_OBJECTIVES = ("not_ready", "lag")
@@ -96,50 +97,67 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate):
     return n, e, s2, mx, lag_num, lag_den, n_not_ready, n_started
 
 
+@njit(cache=True)
+def _one_set(k, longest, db, psi_raw, dpsi, bounds, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff,
+             mean_size, period, alpha_max, trust_step, absolute, hold, variant, stats):
+    """Set k of the batch over every log (see :func:`_batch_kernel`)."""
+    # this set's buffers: one filter run at a time, reused log after log
+    o_yaw = np.empty(longest)
+    o_ready = np.empty(longest, dtype=np.bool_)
+    st = np.empty(_S2_SIZE)
+    ring = np.empty(mean_size[k])
+    for li in range(bounds.shape[0] - 1):
+        a = bounds[li]
+        b = bounds[li + 1]
+        m = b - a
+        st[:] = 0.0  # new_filter_state: zeros
+        ring[:] = 0.0
+        _filter_kernel_yaw(db[a:b], psi_raw[a:b], dpsi[a:b], th_gyro[k], th_norm[k], th_diff[k], mean_size[k],
+                           period[k], alpha_max[k], trust_step[k], absolute[k], hold[k], variant, st, ring,
+                           o_yaw[:m], o_ready[:m])
+        n, drift, s2, mx, ln, ld, nnr, nst = score_pass(o_yaw[:m], o_ready[:m], ref[a:b], mask[a:b],
+                                                        rate[a:b], use_rate)
+        stats[k, li, 0] = n
+        stats[k, li, 1] = drift
+        stats[k, li, 2] = s2
+        stats[k, li, 3] = mx
+        stats[k, li, 4] = ln
+        stats[k, li, 5] = ld
+        stats[k, li, 6] = nnr
+        stats[k, li, 7] = nst
+
+
+@njit(cache=True)
+def _longest(bounds):
+    longest = 0
+    for li in range(bounds.shape[0] - 1):
+        longest = max(longest, bounds[li + 1] - bounds[li])
+    return longest
+
+
 @njit(cache=True, parallel=True)
 def _batch_kernel(db, psi_raw, dpsi, bounds, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff, mean_size,
                   period, alpha_max, trust_step, absolute, hold, variant, stats):
-    """K sets × L logs. Logs are concatenated: log l is samples bounds[l] … bounds[l+1]
-    of db, psi_raw, dpsi (the sensor steps), ref, mask and rate. Per-set arrays (K,).
-    Writes stats (K, L, 8): score_pass's results per set and log."""
-    n_sets = th_gyro.shape[0]
-    n_logs = bounds.shape[0] - 1
-    longest = 0
-    for li in range(n_logs):
-        longest = max(longest, bounds[li + 1] - bounds[li])
-    for k in prange(n_sets):
-        # this set's buffers: one filter run at a time, reused log after log
-        o_yaw = np.empty(longest)
-        o_yaw_gyro = np.empty(longest)
-        o_mag = np.empty(longest)
-        o_offset = np.empty(longest)
-        o_alpha = np.empty(longest)
-        o_trust = np.empty(longest)
-        o_ready = np.empty(longest, dtype=np.bool_)
-        o_passed = np.empty(longest, dtype=np.bool_)
-        o_failed = np.empty(longest, dtype=np.int8)
-        st = np.empty(_S2_SIZE)
-        ring = np.empty(mean_size[k])
-        for li in range(n_logs):
-            a = bounds[li]
-            b = bounds[li + 1]
-            m = b - a
-            st[:] = 0.0  # new_filter_state: zeros
-            ring[:] = 0.0
-            _filter_kernel(db[a:b], psi_raw[a:b], dpsi[a:b], th_gyro[k], th_norm[k], th_diff[k], mean_size[k],
-                           period[k], alpha_max[k], trust_step[k], absolute[k], hold[k], variant, st, ring,
-                           o_yaw[:m], o_yaw_gyro[:m], o_mag[:m], o_offset[:m], o_alpha[:m], o_trust[:m],
-                           o_ready[:m], o_passed[:m], o_failed[:m])
-            n, drift, s2, mx, ln, ld, nnr, nst = score_pass(o_yaw[:m], o_ready[:m], ref[a:b], mask[a:b],
-                                                            rate[a:b], use_rate)
-            stats[k, li, 0] = n
-            stats[k, li, 1] = drift
-            stats[k, li, 2] = s2
-            stats[k, li, 3] = mx
-            stats[k, li, 4] = ln
-            stats[k, li, 5] = ld
-            stats[k, li, 6] = nnr
-            stats[k, li, 7] = nst
+    """K sets × L logs, the sets spread over numba's threads. Logs are concatenated:
+    log l is samples bounds[l] … bounds[l+1] of db, psi_raw, dpsi (the sensor steps),
+    ref, mask and rate. Per-set arrays (K,). Writes stats (K, L, 8): score_pass's
+    results per set and log."""
+    longest = _longest(bounds)
+    for k in prange(th_gyro.shape[0]):
+        _one_set(k, longest, db, psi_raw, dpsi, bounds, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff,
+                 mean_size, period, alpha_max, trust_step, absolute, hold, variant, stats)
+
+
+@njit(cache=True)
+def _batch_kernel_serial(db, psi_raw, dpsi, bounds, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff,
+                         mean_size, period, alpha_max, trust_step, absolute, hold, variant, stats):
+    """:func:`_batch_kernel` in the calling thread. It starts no thread pool, so it is
+    also safe in processes forked after it ran (GNU OpenMP, numba's usual threading
+    layer on Linux, is not fork-safe); ``threads=1`` uses it."""
+    longest = _longest(bounds)
+    for k in range(th_gyro.shape[0]):
+        _one_set(k, longest, db, psi_raw, dpsi, bounds, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff,
+                 mean_size, period, alpha_max, trust_step, absolute, hold, variant, stats)
 
 
 def _cat(arrays) -> np.ndarray:
@@ -174,7 +192,9 @@ class BatchEvaluator:
     second objective (``not_ready``: mean fraction; ``lag``: |Σe·ω / Σω²| s pooled over
     the logs). Bit-identical to ``Evaluator(logs, filter_name, objective, second).values``.
 
-    ``threads``: numba threads for the sets (None: numba's default, all cores).
+    ``threads``: numba threads for the sets (None: numba's default, all cores); 1 runs
+    in the calling thread without numba's thread pool (what a worker process of a
+    multi-process study should use: one process per core, and fork-safe).
     """
 
     def __init__(self, logs: Sequence[BatchLog], filter_name: str, objective: str, second: str | None = None,
@@ -236,9 +256,10 @@ class BatchEvaluator:
         by_tilt: dict[str, list[int]] = {}
         for j, p in enumerate(sets):
             by_tilt.setdefault(p.tilt, []).append(j)
+        kernel = _batch_kernel_serial if self.threads == 1 or len(sets) == 1 else _batch_kernel
         previous = numba.get_num_threads()
-        if self.threads is not None:
-            numba.set_num_threads(self.threads)
+        if self.threads is not None and kernel is _batch_kernel:
+            numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
         try:
             for tilt, idx in by_tilt.items():
                 db, psi, dpsi = self._concatenated_steps(tilt)
@@ -247,7 +268,7 @@ class BatchEvaluator:
                 def col(name, dtype, group=group):
                     return np.array([getattr(p, name) for p in group], dtype=dtype)
 
-                _batch_kernel(db, psi, dpsi, self._bounds, self._ref, self._mask, self._rate, self.use_rate,
+                kernel(db, psi, dpsi, self._bounds, self._ref, self._mask, self._rate, self.use_rate,
                               col("th_gyro", np.float64), col("th_norm", np.float64), col("th_diff", np.float64),
                               col("mean_size", np.int64), col("period", np.int64), col("alpha_max", np.float64),
                               col("trust_step", np.float64),
@@ -255,7 +276,7 @@ class BatchEvaluator:
                               col("hold", np.bool_), self.variant, part)
                 out[idx] = part
         finally:
-            if self.threads is not None:
+            if self.threads is not None and kernel is _batch_kernel:
                 numba.set_num_threads(previous)
         return out
 

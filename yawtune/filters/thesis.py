@@ -169,6 +169,30 @@ def _sensor_kernel(t, gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, st,
 def _filter_kernel(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
                    trust_step, absolute, hold, variant, st, ring,
                    o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed):
+    """Stage 2 over (n,) sensor steps into the nine (n,) outputs (see :func:`filter_steps`)."""
+    _filter_core(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max, trust_step, absolute,
+                 hold, variant, st, ring, o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed,
+                 o_failed, True)
+
+
+@njit(cache=True, error_model="numpy")
+def _filter_kernel_yaw(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
+                       trust_step, absolute, hold, variant, st, ring, o_yaw, o_ready):
+    """:func:`_filter_kernel` storing only ``yaw`` and ``ready`` (what a score needs): the
+    same core, with the other seven stores compiled out."""
+    none_f = np.empty(0)
+    none_b = np.empty(0, dtype=np.bool_)
+    _filter_core(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max, trust_step, absolute,
+                 hold, variant, st, ring, o_yaw, none_f, none_f, none_f, none_f, none_f, o_ready, none_b,
+                 np.empty(0, dtype=np.int8), False)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _filter_core(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
+                 trust_step, absolute, hold, variant, st, ring,
+                 o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed, store_all):
+    """The filter stage, once for both kernels. Inlined into each caller with
+    ``store_all`` a constant there, so the branch on it is compiled out."""
     # State lives in locals inside the loop (registers), and goes back to ``st`` at the end.
     countdown = int(st[_COUNTDOWN]) if st[_STARTED] != 0.0 else period
     entered = int(st[_ENTERED])
@@ -261,14 +285,15 @@ def _filter_kernel(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, peri
             sum_dpsi = 0.0
             sum_db = 0.0
         o_yaw[k] = psi if hold else psi + sum_dpsi
-        o_yaw_gyro[k] = yaw_gyro
-        o_mag[k] = psi_mag
-        o_offset[k] = offset
-        o_alpha[k] = alpha
-        o_trust[k] = trust
         o_ready[k] = ready
-        o_passed[k] = passed
-        o_failed[k] = failed
+        if store_all:
+            o_yaw_gyro[k] = yaw_gyro
+            o_mag[k] = psi_mag
+            o_offset[k] = offset
+            o_alpha[k] = alpha
+            o_trust[k] = trust
+            o_passed[k] = passed
+            o_failed[k] = failed
     st[_COUNTDOWN] = countdown
     st[_ENTERED] = entered
     st[_POS] = pos
