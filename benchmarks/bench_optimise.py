@@ -29,6 +29,8 @@ def main() -> None:
     ap.add_argument("--workers", default="1,2", help="comma-separated worker counts")
     ap.add_argument("--storage", choices=("sqlite", "journal", "both"), default="sqlite")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--objective-runs", type=int, default=7, help="runs (median, spread) of the objective timing")
+    ap.add_argument("--objective-only", action="store_true", help="time the objective only, no studies")
     args = ap.parse_args()
 
     suite = tuning.THESIS_SUITE
@@ -39,18 +41,9 @@ def main() -> None:
     samples = sum(len(tl.prepared) for tl in train)
     print(f"suite: {len(train)} training logs ({samples} samples), {len(held)} held-out logs; "
           f"emulated and prepared in {t_suite:.1f} s (once per run)")
-    ev = tuning.Evaluator(train, "thesis", "rmse")
-    from yawtune.filters.params import FilterParams
-
-    p = FilterParams.preset("tab4")
-    ev.values(p)
-    n = 50
-    t0 = time.perf_counter()
-    for _ in range(n):
-        ev.values(p)
-    per_trial = (time.perf_counter() - t0) / n
-    print(f"objective alone: {1e3 * per_trial:.2f} ms per trial ({samples / per_trial / 1e6:.0f} M samples/s) "
-          f"on {os.cpu_count()} cores")
+    objective_times(train, samples, args.objective_runs)
+    if args.objective_only:
+        return
 
     kinds = ("sqlite", "journal") if args.storage == "both" else (args.storage,)
     rows = []
@@ -71,6 +64,57 @@ def main() -> None:
         print(f"{kind:8} {w:7d} {done:7d} {el:10.1f} {wall:9.1f} {rate:9.1f} {best:16.3f}")
     print("\ntrials [s]: the study's trials alone; wall [s]: with opening the storage and the result table "
           "(train + held-out scores of the best set and tab3…tab6); the suite build above comes once on top")
+
+
+def random_sets(n: int, seed: int = 0):
+    """``n`` parameter sets drawn from the default search space (log-uniform), as a
+    study's trials would be."""
+    import numpy as np
+
+    from yawtune.filters.params import FilterParams
+
+    rng = np.random.default_rng(seed)
+    r = tuning.DEFAULT_RANGES
+
+    def draw(name: str) -> float:
+        return float(np.exp(rng.uniform(np.log(r[name].low), np.log(r[name].high))))
+
+    return [FilterParams(th_gyro=draw("th_gyro"), th_norm=draw("th_norm"), th_diff=draw("th_diff"),
+                         mean_size=int(round(draw("mean_size"))), name=f"s{i}") for i in range(n)]
+
+
+def objective_times(train, samples: int, runs: int) -> None:
+    """Per-trial objective time: today's Evaluator (one set per call) against the batch
+    evaluator with K sets per call on 1 and 2 threads. Round-robin runs of 64 trials
+    each, median and spread (min … max) printed."""
+    import statistics
+
+    from yawtune.filters.batch import BatchEvaluator
+
+    sets = random_sets(64, seed=3)
+    ev = tuning.Evaluator(train, "thesis", "rmse")
+    cases = {"Evaluator (today), 1 set per call": (lambda s: [ev.values(p) for p in s], 1)}
+    for threads in (1, 2):
+        b = BatchEvaluator.from_logs(train, "thesis", "rmse", threads=threads)
+        for k in (1, 8, 32):
+            cases[f"BatchEvaluator K={k:<2d} threads={threads}"] = (b.values, k)
+    times: dict[str, list[float]] = {name: [] for name in cases}
+    for fn, k in cases.values():
+        fn(sets[:k])  # warm-up: compile / load the cache
+    for _ in range(runs):
+        for name, (fn, k) in cases.items():
+            t0 = time.perf_counter()
+            for a in range(0, len(sets), k):
+                fn(sets[a:a + k])
+            times[name].append((time.perf_counter() - t0) / len(sets))
+    load = os.getloadavg()[0]
+    print(f"objective per trial ({len(train)} logs, {samples} samples), median of {runs} runs of {len(sets)} "
+          f"trials, {os.cpu_count()} cores, load average {load:.1f}:")
+    base = statistics.median(times["Evaluator (today), 1 set per call"])
+    for name, ts in times.items():
+        med = statistics.median(ts)
+        print(f"  {name:<36s} {1e3 * med:6.2f} ms  ({1e3 * min(ts):.2f} … {1e3 * max(ts):.2f})  "
+              f"{samples / med / 1e6:5.0f} M samples/s  {base / med:4.1f}x")
 
 
 if __name__ == "__main__":
