@@ -31,6 +31,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--objective-runs", type=int, default=7, help="runs (median, spread) of the objective timing")
     ap.add_argument("--objective-only", action="store_true", help="time the objective only, no studies")
+    ap.add_argument("--runner", choices=("optimise", "batched", "both"), default="both",
+                    help="today's tuning.optimise, the batched ask/tell prototype (_batch_runner), or both")
+    ap.add_argument("--batch", type=int, default=8, help="K: trials per batch of the batched runner")
     args = ap.parse_args()
 
     suite = tuning.THESIS_SUITE
@@ -46,6 +49,10 @@ def main() -> None:
         return
 
     kinds = ("sqlite", "journal") if args.storage == "both" else (args.storage,)
+    if args.runner in ("batched", "both"):
+        batched_times(train, kinds, [int(w) for w in args.workers.split(",")], args)
+    if args.runner == "batched":
+        return
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for kind in kinds:
@@ -58,12 +65,54 @@ def main() -> None:
                 done = s["trials"]["this_run"]
                 rows.append((kind, workers, done, s["elapsed_s"], wall, done / s["elapsed_s"],
                              s["best"]["values"][0]))
-    print(f"\n{'storage':8} {'workers':>7} {'trials':>7} {'trials [s]':>10} {'wall [s]':>9} "
+    print("\ntoday's tuning.optimise (study.optimize, one trial per call):")
+    print(f"{'storage':8} {'workers':>7} {'trials':>7} {'trials [s]':>10} {'wall [s]':>9} "
           f"{'trials/s':>9} {'best rmse [deg]':>16}")
     for kind, w, done, el, wall, rate, best in rows:
         print(f"{kind:8} {w:7d} {done:7d} {el:10.1f} {wall:9.1f} {rate:9.1f} {best:16.3f}")
     print("\ntrials [s]: the study's trials alone; wall [s]: with opening the storage and the result table "
           "(train + held-out scores of the best set and tab3…tab6); the suite build above comes once on top")
+
+
+def batched_times(train, kinds, worker_counts, args) -> None:
+    """``args.trials`` trials of a fresh study with the batched ask/tell prototype
+    (yawtune/_batch_runner.py): wall time, and per worker the time in the objective
+    (BatchEvaluator, one thread per worker) and in Optuna (sampler + storage) apart."""
+    import optuna
+
+    from yawtune import _batch_runner as br
+    from yawtune.filters.batch import BatchEvaluator
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    space = tuning.parse_space()
+    ev = BatchEvaluator.from_logs(train, "thesis", "rmse", threads=1)
+    ev.values([space.base()])  # compile / load the cache before forking
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for kind in kinds:
+            for workers in worker_counts:
+                spec = str(Path(tmp) / (f"batched-{kind}-{workers}." + ("db" if kind == "sqlite" else "log")))
+                st = tuning.open_storage(spec)
+                study = optuna.create_study(study_name="bench", storage=st)
+                for values in tuning.preset_starts(space):
+                    study.enqueue_trial(values)
+                tuning.close_storage(st)
+                t0 = time.perf_counter()
+                out = br.run_workers("bench", spec, space, ev, lambda i: tuning.make_sampler("tpe", args.seed + i),
+                                     args.trials, batch=args.batch, workers=workers, seed=args.seed)
+                wall = time.perf_counter() - t0
+                st = tuning.open_storage(spec)
+                best = optuna.load_study(study_name="bench", storage=st).best_value
+                tuning.close_storage(st)
+                rows.append((kind, workers, sum(out["written"]), wall, max(out["objective_s"]),
+                             max(out["optuna_s"]), best))
+    print(f"\nbatched ask/tell prototype (K = {args.batch}), load average {os.getloadavg()[0]:.1f}:")
+    print(f"{'storage':8} {'workers':>7} {'trials':>7} {'wall [s]':>9} {'objective [s]':>14} {'optuna [s]':>11} "
+          f"{'trials/s':>9} {'best rmse [deg]':>16}")
+    for kind, w, done, wall, obj, opt, best in rows:
+        print(f"{kind:8} {w:7d} {done:7d} {wall:9.1f} {obj:14.1f} {opt:11.1f} {done / wall:9.1f} {best:16.3f}")
+    print("objective / optuna [s]: per worker (the busiest), the BatchEvaluator calls and the rest (sampler, "
+          "storage reads and writes)")
 
 
 def random_sets(n: int, seed: int = 0):
