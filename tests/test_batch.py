@@ -121,3 +121,23 @@ def test_bad_input_is_refused(truth_logs):
         BatchEvaluator.from_logs(truth_logs, "thesis", "mean")
     with pytest.raises(YawtuneError, match="no training logs"):
         BatchEvaluator.from_logs([], "thesis", "rmse")
+
+
+def _child(batch, sets, queue):
+    queue.put(batch.values(sets).tolist())
+
+
+def test_a_process_forked_after_the_parallel_kernel_still_evaluates(truth_logs):
+    import multiprocessing
+
+    sets = random_sets(4, seed=11)
+    batch = BatchEvaluator.from_logs(truth_logs[:2], "thesis", "rmse", threads=2)
+    parent = batch.values(sets)  # starts numba's thread pool in this process
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    p = ctx.Process(target=_child, args=(batch, sets, queue))
+    p.start()
+    child = queue.get(timeout=30)
+    p.join(timeout=60)
+    assert p.exitcode == 0
+    assert child == parent.tolist()

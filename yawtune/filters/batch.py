@@ -22,6 +22,7 @@ they go through :func:`yawtune.scoring.score_heading` per set, as in ``Evaluator
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -39,6 +40,11 @@ SECOND_OBJECTIVES = ("not_ready", "lag")
 # columns of the per-log statistics (the return values of score_pass)
 STAT_NAMES = ("scored", "drift", "sum_e2", "max_abs", "lag_num", "lag_den", "not_ready", "started")
 _N_STATS = len(STAT_NAMES)
+# The process that started numba's thread pool. A process forked from it must not
+# enter a parallel region (GNU OpenMP, numba's threading layer on Linux, aborts the
+# child: "fork() called from a process already using GNU OpenMP"), so there the
+# evaluator runs its serial kernel.
+_PARALLEL_PID: int | None = None
 
 
 @njit(cache=True)
@@ -194,7 +200,8 @@ class BatchEvaluator:
 
     ``threads``: numba threads for the sets (None: numba's default, all cores); 1 runs
     in the calling thread without numba's thread pool (what a worker process of a
-    multi-process study should use: one process per core, and fork-safe).
+    multi-process study should use: one process per core). In a process forked after
+    the parallel kernel ran, the serial one runs whatever ``threads`` says.
     """
 
     def __init__(self, logs: Sequence[BatchLog], filter_name: str, objective: str, second: str | None = None,
@@ -256,7 +263,11 @@ class BatchEvaluator:
         by_tilt: dict[str, list[int]] = {}
         for j, p in enumerate(sets):
             by_tilt.setdefault(p.tilt, []).append(j)
-        kernel = _batch_kernel_serial if self.threads == 1 or len(sets) == 1 else _batch_kernel
+        global _PARALLEL_PID
+        forked = _PARALLEL_PID is not None and os.getpid() != _PARALLEL_PID
+        kernel = _batch_kernel_serial if self.threads == 1 or len(sets) == 1 or forked else _batch_kernel
+        if kernel is _batch_kernel:
+            _PARALLEL_PID = os.getpid()
         previous = numba.get_num_threads()
         if self.threads is not None and kernel is _batch_kernel:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
