@@ -105,14 +105,16 @@ def batched_times(train, kinds, worker_counts, args) -> None:
                 best = optuna.load_study(study_name="bench", storage=st).best_value
                 tuning.close_storage(st)
                 rows.append((kind, workers, sum(out["written"]), wall, max(out["objective_s"]),
-                             max(out["optuna_s"]), best))
+                             max(out["optuna_s"]), best, max(out["sample_s"]), max(out["write_s"]),
+                             max(out["sync_s"])))
     print(f"\nbatched ask/tell prototype (K = {args.batch}), load average {os.getloadavg()[0]:.1f}:")
     print(f"{'storage':8} {'workers':>7} {'trials':>7} {'wall [s]':>9} {'objective [s]':>14} {'optuna [s]':>11} "
-          f"{'trials/s':>9} {'best rmse [deg]':>16}")
-    for kind, w, done, wall, obj, opt, best in rows:
-        print(f"{kind:8} {w:7d} {done:7d} {wall:9.1f} {obj:14.1f} {opt:11.1f} {done / wall:9.1f} {best:16.3f}")
-    print("objective / optuna [s]: per worker (the busiest), the BatchEvaluator calls and the rest (sampler, "
-          "storage reads and writes)")
+          f"{'(sampler':>9} {'writes':>7} {'reads)':>7} {'trials/s':>9} {'best rmse [deg]':>16}")
+    for kind, w, done, wall, obj, opt, best, smp, wr, rd in rows:
+        print(f"{kind:8} {w:7d} {done:7d} {wall:9.1f} {obj:14.1f} {opt:11.1f} {smp:9.1f} {wr:7.1f} {rd:7.1f} "
+              f"{done / wall:9.1f} {best:16.3f}")
+    print("objective / optuna [s]: per worker (the busiest), the BatchEvaluator calls and the rest; of the rest: "
+          "the TPE sampler, the storage writes (add_trials) and reads (the others' trials, the count)")
 
 
 def random_sets(n: int, seed: int = 0):

@@ -52,7 +52,9 @@ def run_batched(study_name: str, storage, space, evaluator: BatchEvaluator, samp
     batch      K: trials asked, evaluated and written together
     workers    how many runners share the study (only to split the last trials)
     seed       seeds the sampling of searched parameters an enqueued trial leaves open
-    timing     if given, gets 'objective_s' and 'optuna_s' added (seconds)
+    timing     if given, gets seconds added: 'objective_s' (the evaluator), 'optuna_s'
+               (all the rest), and of that for the batched trials 'sample_s' (the
+               mirror's asks: the sampler), 'write_s' (add_trials), 'sync_s' (reads)
     """
     import optuna
     from optuna.trial import TrialState
@@ -63,11 +65,14 @@ def run_batched(study_name: str, storage, space, evaluator: BatchEvaluator, samp
     seen: set[int] = set()  # shared trial ids already in the mirror
     base = space.base()
     t_obj = 0.0
+    t_parts = {"sample_s": 0.0, "write_s": 0.0, "sync_s": 0.0}  # of the batched trials
     written = 0
 
     def evaluate(trials) -> list:
         nonlocal t_obj
+        t0 = time.perf_counter()
         sets = [base.replace(**{r.name: r.suggest(tr) for r in space.ranges}, name="trial") for tr in trials]
+        t_parts["sample_s"] += time.perf_counter() - t0  # the sampler runs at the first suggestion
         t0 = time.perf_counter()
         values = evaluator.values(sets)
         t_obj += time.perf_counter() - t0
@@ -107,22 +112,30 @@ def run_batched(study_name: str, storage, space, evaluator: BatchEvaluator, samp
             if parent_pid is not None and os.getppid() != parent_pid:
                 break
             k = max(1, min(batch, (target - done) // max(1, workers)))
+            t0 = time.perf_counter()
             trials = [mirror.ask() for _ in range(k)]
+            t_parts["sample_s"] += time.perf_counter() - t0  # the suggestions are timed in evaluate
             values = evaluate(trials)
             frozen = []  # each finished (a NaN objective makes it FAIL, as in optimize)
             for tr, v in zip(trials, values, strict=True):
                 tr.set_user_attr(WORKER_ATTR, me)
                 frozen.append(mirror.tell(tr, v))
+            t0 = time.perf_counter()
             shared.add_trials(frozen)
+            t_parts["write_s"] += time.perf_counter() - t0
             written += len(frozen)
             if on_trial is not None:
                 for f in frozen:
                     on_trial(f)
+            t0 = time.perf_counter()
             done = sync()
+            t_parts["sync_s"] += time.perf_counter() - t0
     finally:
         if timing is not None:
             timing["objective_s"] = timing.get("objective_s", 0.0) + t_obj
             timing["optuna_s"] = timing.get("optuna_s", 0.0) + (time.perf_counter() - t_start - t_obj)
+            for key, sec in t_parts.items():
+                timing[key] = timing.get(key, 0.0) + sec
     return written
 
 
@@ -156,7 +169,8 @@ def run_workers(study_name: str, storage_spec: str, space, evaluator: BatchEvalu
     procs = [ctx.Process(target=main, args=(i,)) for i in range(workers)]
     for p in procs:
         p.start()
-    out = {"written": [0] * workers, "objective_s": [0.0] * workers, "optuna_s": [0.0] * workers}
+    keys = ("objective_s", "optuna_s", "sample_s", "write_s", "sync_s")
+    out = {"written": [0] * workers, **{key: [0.0] * workers for key in keys}}
     for _ in procs:
         i, n, timing = results.get(timeout=3600)
         if n < 0:
@@ -164,8 +178,8 @@ def run_workers(study_name: str, storage_spec: str, space, evaluator: BatchEvalu
                 p.join(timeout=60)
             raise RuntimeError(f"worker {i} failed: {timing['error']}")
         out["written"][i] = n
-        out["objective_s"][i] = timing.get("objective_s", 0.0)
-        out["optuna_s"][i] = timing.get("optuna_s", 0.0)
+        for key in keys:
+            out[key][i] = timing.get(key, 0.0)
     for p in procs:
         p.join(timeout=60)
     if any(p.exitcode != 0 for p in procs):
