@@ -59,7 +59,11 @@ def run_batched(study_name: str, storage, space, evaluator: BatchEvaluator, samp
     import optuna
     from optuna.trial import TrialState
 
-    shared = optuna.load_study(study_name=study_name, storage=storage, sampler=optuna.samplers.RandomSampler(seed=seed))
+    # derived, not ``seed`` itself: the mirror's TPE draws its start-up trials from a random
+    # sampler seeded alike, and the two would propose the same first sets
+    shared_seed = None if seed is None else (seed * 7919 + 104_729) % 2**32
+    shared = optuna.load_study(study_name=study_name, storage=storage,
+                               sampler=optuna.samplers.RandomSampler(seed=shared_seed))
     mirror = optuna.create_study(directions=shared.directions, sampler=sampler)
     me = uuid.uuid4().hex
     seen: set[int] = set()  # shared trial ids already in the mirror
@@ -101,8 +105,14 @@ def run_batched(study_name: str, storage, space, evaluator: BatchEvaluator, samp
                                     for t in shared.get_trials(deepcopy=False, states=(TrialState.WAITING,))):
             # (if another runner took the last one meanwhile, this is a random trial: as good as any)
             tr = shared.ask()
-            tr.set_user_attr(WORKER_ATTR, me)
-            frozen = shared.tell(tr, evaluate([tr])[0])
+            try:
+                tr.set_user_attr(WORKER_ATTR, me)
+                frozen = shared.tell(tr, evaluate([tr])[0])
+            except optuna.exceptions.UpdateFinishedTrialError:
+                # SQLite cannot lock the row: two runners may pop the same enqueued trial,
+                # and the other one finished it first. Its result counts; ours is dropped.
+                done = sync()
+                continue
             written += 1
             if on_trial is not None:
                 on_trial(frozen)
