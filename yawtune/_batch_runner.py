@@ -108,9 +108,11 @@ def run_batched(study_name: str, storage, space, evaluator: BatchEvaluator, samp
             try:
                 tr.set_user_attr(WORKER_ATTR, me)
                 frozen = shared.tell(tr, evaluate([tr])[0])
-            except optuna.exceptions.UpdateFinishedTrialError:
+            except (optuna.exceptions.UpdateFinishedTrialError, ValueError):
                 # SQLite cannot lock the row: two runners may pop the same enqueued trial,
                 # and the other one finished it first. Its result counts; ours is dropped.
+                if not storage.get_trial(tr._trial_id).state.is_finished():
+                    raise
                 done = sync()
                 continue
             written += 1
