@@ -115,9 +115,9 @@ def test_score_pass_hand_worked():
 
 
 def test_bad_input_is_refused(truth_logs):
-    with pytest.raises(YawtuneError, match="--filter"):
+    with pytest.raises(YawtuneError, match="^filter_name = "):
         BatchEvaluator.from_logs(truth_logs, "gyro", "rmse")
-    with pytest.raises(YawtuneError, match="--objective"):
+    with pytest.raises(YawtuneError, match="^objective = "):
         BatchEvaluator.from_logs(truth_logs, "thesis", "mean")
     with pytest.raises(YawtuneError, match="no training logs"):
         BatchEvaluator.from_logs([], "thesis", "rmse")

@@ -3,6 +3,8 @@ atomic writing (an interrupted run leaves the earlier PDF intact), the CLI."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -292,3 +294,23 @@ def test_errata_bars_and_optimisation_figure_data():
     np.testing.assert_array_equal(_line(hist, "trial").get_ydata(), [3.0, 2.0, 2.5])
     np.testing.assert_array_equal(_line(hist, "best so far").get_ydata(), [3.0, 2.0, 2.0])
     assert sorted(b.get_width() for b in fig.axes[2].patches) == [0.3, 0.7]
+
+
+BROAD_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "broad"
+
+
+def test_broad_page_scores_every_trial_with_the_benchmark_metric():
+    if not BROAD_DIR.is_dir():
+        pytest.skip(f"BROAD trials not found at {BROAD_DIR} (the shared data lies beside the repository)")
+    opt = {"params": FilterParams.preset("tab5").replace(name="optimised"), "source": "tab5 as a stand-in"}
+    fig = D._broad_page(BROAD_DIR, opt)
+    table = fig.axes[0].tables[0]
+    cells = {(r, c): cell.get_text().get_text() for (r, c), cell in table.get_celld().items()}
+    header = [cells[0, c] for c in range(len({c for (_, c) in cells}))]
+    n_rows = len({r for (r, _) in cells})
+    rows = {cells[r, 0]: [cells[r, c] for c in range(len(header))] for r in range(1, n_rows)}
+    assert header[:5] == ["filter", "02", "07", "30", "32"]
+    assert {"thesis[tab4]", "thesis[tab6]", "thesis[optimised]", "gyro", "vqf", "fusion", "madgwick"} <= set(rows)
+    # the benchmark's anchors for VQF (vqf 2.1.2 defaults): 1.31 / 1.43 / 2.25 / 7.65 deg
+    assert [float(x) for x in rows["vqf"][1:5]] == pytest.approx([1.31, 1.43, 2.25, 7.65], abs=0.011)
+    assert D.page_titles(logs=["a.csv"], broad=True)[-2:] == [D.BROAD_TITLE, "Log — a.csv"]

@@ -209,14 +209,15 @@ class BatchEvaluator:
         if not logs:
             raise YawtuneError("no training logs to tune on")
         if filter_name not in VARIANTS:
-            raise YawtuneError(f"--filter {filter_name!r}: choose one with thresholds: {', '.join(VARIANTS)}")
+            raise YawtuneError(f"choose one with thresholds: {', '.join(VARIANTS)}", param="filter_name",
+                               value=repr(filter_name))
         if objective not in OBJECTIVES:
-            raise YawtuneError(f"--objective {objective!r}: choose {', '.join(OBJECTIVES)}")
+            raise YawtuneError(f"choose {', '.join(OBJECTIVES)}", param="objective", value=repr(objective))
         if second is not None and second not in SECOND_OBJECTIVES:
-            raise YawtuneError(f"--second-objective {second!r}: choose {', '.join(SECOND_OBJECTIVES)}")
+            raise YawtuneError(f"choose {', '.join(SECOND_OBJECTIVES)}", param="second", value=repr(second))
         if second == "lag" and any(lg.rate is None for lg in logs):
-            raise YawtuneError("--second-objective lag needs a continuous reference; a log is scored at "
-                               "checkpoints only")
+            raise YawtuneError("{second} lag needs a continuous reference; a log is scored at checkpoints only",
+                               param="second")
         self.logs = list(logs)
         self.filter = filter_name
         self.variant = VARIANTS[filter_name]

@@ -15,7 +15,6 @@ report intact. Every figure is also written as PNG to ``reports/figures/``.
 from __future__ import annotations
 
 import datetime as _dt
-import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +23,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import YawtuneError
+from ..fileio import atomic_path
 from ..filters import FILTERS
 from ..filters.params import FilterParams
 from . import figures as F
@@ -43,11 +43,14 @@ SUMMARY_TITLE = "Summary — |drift| against truth per scenario and filter"
 TITLE = "yawtune evaluation report"
 
 
-def page_titles(*, logs=()) -> list[str]:
-    """The page titles in order (what the tests check the PDF against). The BROAD section
-    is not built on this branch (its benchmark module is merged separately): its page
-    goes between the optimisation and the user logs when it is wired in."""
+BROAD_TITLE = "BROAD — heading RMSE on real IMU data with optical truth (the benchmark's metric)"
+
+
+def page_titles(*, logs=(), broad: bool = False) -> list[str]:
+    """The page titles in order (what the tests check the PDF against); the BROAD page only
+    when a BROAD directory was given."""
     out = [TITLE, SUMMARY_TITLE, *FIGURE_TITLES, ERRATA_TITLE, OPT_TITLE, OPT_TABLE_TITLE]
+    out += [BROAD_TITLE] if broad else []
     out += [f"Log — {Path(p).name}" for p in logs]
     return out
 
@@ -541,6 +544,36 @@ def _title_page(seeds, opt: dict, broad_note: str, quick: bool, logs):
     return F.text_page(TITLE, lines)
 
 
+def _broad_page(directory, opt: dict, progress=None):
+    """The BROAD trials scored with the benchmark's own metric (yawtune.benchmark): one
+    row per filter, the thesis filter with tab4, tab6 and the report's optimised set,
+    one column per trial and the group means; the best per column in bold."""
+    from ..benchmark import benchmark_broad
+
+    res = benchmark_broad(directory, params=opt["params"], progress=progress)
+    trials = list(dict.fromkeys(t.trial for t in res.trials))
+    groups = res.group_names
+    rows_names = list(dict.fromkeys(t.filter for t in res.trials))
+    by = {(t.trial, t.filter): t for t in res.trials}
+    gby = {(g.group, g.filter): g for g in res.groups}
+    # a group's short name in the header ("undisturbed", "magnetic"); the caption names it in full
+    header = ["filter"] + [tr.split("_", 1)[0] for tr in trials] + [f"mean {g.split()[0]}" for g in groups]
+    rows = [[name] + [f"{by[tr, name].heading_rmse:.2f}" for tr in trials]
+            + [f"{gby[g, name].heading_rmse:.2f}" for g in groups] for name in rows_names]
+    bold = [set() for _ in rows]
+    for c in range(1, len(header)):
+        vals = [float(r[c]) if r[c] != "nan" else np.inf for r in rows]
+        bold[int(np.argmin(vals))].add(c)
+    legend = "; ".join(f"{tr.split('_', 1)[0]} = {tr} ({by[tr, rows_names[0]].group})" for tr in trials)
+    cap = (f"Heading RMSE [deg] per trial of {directory} and per group (mean of its trials). Metric of the "
+           "benchmark: q_err = q_est ⊗ q_true⁻¹ in the earth frame, heading error 2·atan(|z/w|), movement samples "
+           "only, NaN rows left out, no heading offset removed. The yaw-only filters (gyro, thesis) run on the 6D "
+           "path (VQF 6D tilt, SPEC §6.1) and start from the absolute magnetic heading. thesis[optimised] is the "
+           f"report's optimised set ({opt['source']}), tuned on emulated logs, not on BROAD. Trials: {legend}.")
+    widths = [0.16] + [0.62 / len(trials)] * len(trials) + [0.22 / len(groups)] * len(groups)
+    return F.table_page(BROAD_TITLE, header, rows, bold, cap, col_widths=widths, fontsize=9)
+
+
 def _log_page(path):
     from ..io import load_log
     from ..replay import replay
@@ -569,8 +602,8 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     study / params  the optimised set: a study name (default storage) or a TOML file;
                     neither: a short optimisation is run here (the title page says so)
     logs            user log files: a replay page each
-    broad           BROAD data directory: the section is added when the benchmark module
-                    exists (not on this branch: left out, the title page says why)
+    broad           BROAD data directory: adds the BROAD page (yawtune.benchmark); without
+                    it the page is left out and the title page says why
     seed            first seed; the report uses seeds seed … seed+4 (quick: seed, seed+1)
     progress        callable(stage: str, fraction: float) or None
     """
@@ -597,13 +630,12 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     for p in logs:
         if not p.is_file():
             raise YawtuneError("no such file", param="logs", value=p)
-    broad_note = ("not included: no --broad DIR given (and the BROAD benchmark module is not part of this build "
-                  "yet; it is wired in when that module is merged).")
+    broad_note = "not included: no BROAD directory given (--broad DIR adds it)."
     if broad is not None:
-        if not Path(broad).is_dir():
-            raise YawtuneError("no such directory", param="broad", value=broad)
-        broad_note = ("not included: the BROAD benchmark module is not part of this build yet (it is being "
-                      f"written separately); {broad} was given but cannot be evaluated.")
+        from ..benchmark import broad_trials
+
+        trials = broad_trials(broad)  # a missing or empty directory is a one-line error before the work
+        broad_note = f"{len(trials)} trials of {broad}, scored with the benchmark's metric (its own page)."
     n_seeds = 2 if quick else 5
     seeds = tuple(range(seed, seed + n_seeds))
 
@@ -629,6 +661,9 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     figs.append(F.optimisation_figure(opt["history"], opt["importances"], opt["pareto"], (
         f"Source: {opt['source']}. History: objective of every finished trial and the best so far.")))
     figs.append(_opt_table_page(opt, ev))
+    if broad is not None:
+        step("BROAD", 0.78)
+        figs.append(_broad_page(broad, opt, lambda k, n, _trial: step("BROAD", 0.78 + 0.07 * k / n)))
     for p in logs:
         figs.append(_log_page(p))
     step("writing", 0.85)
@@ -637,31 +672,20 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         st = f._suptitle.get_text() if f._suptitle is not None else ""
         titles.append(st)
     fig_dir = out.parent / "figures"
-    fig_dir.mkdir(parents=True, exist_ok=True)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
     pngs = []
-    try:
-        with PdfPages(tmp, metadata={"Title": "yawtune evaluation report", "Author": "yawtune",
-                                     "Creator": f"yawtune {__version__}",
-                                     "Producer": f"yawtune {__version__} (matplotlib)",
-                                     "CreationDate": _dt.datetime.now(_dt.UTC)}) as pdf:
-            for k, f in enumerate(figs):
-                pdf.savefig(f)
-                slug = "".join(c if c.isalnum() else "_" for c in titles[k].split(" — ")[0]).lower()
-                slug = "_".join(part for part in slug.split("_") if part)
-                png = fig_dir / f"{k:02d}_{slug or 'page'}.png"
-                f.savefig(png.with_name(png.name + ".tmp"), format="png", dpi=80)
-                os.replace(png.with_name(png.name + ".tmp"), png)
-                pngs.append(png)
-                import matplotlib.pyplot as plt
+    metadata = {"Title": "yawtune evaluation report", "Author": "yawtune", "Creator": f"yawtune {__version__}",
+                "Producer": f"yawtune {__version__} (matplotlib)", "CreationDate": _dt.datetime.now(_dt.UTC)}
+    with atomic_path(out, param="out") as tmp, PdfPages(tmp, metadata=metadata) as pdf:
+        for k, f in enumerate(figs):
+            pdf.savefig(f)
+            slug = "".join(c if c.isalnum() else "_" for c in titles[k].split(" — ")[0]).lower()
+            slug = "_".join(part for part in slug.split("_") if part)
+            png = fig_dir / f"{k:02d}_{slug or 'page'}.png"
+            with atomic_path(png) as png_tmp:
+                f.savefig(png_tmp, format="png", dpi=80)
+            pngs.append(png)
+            import matplotlib.pyplot as plt
 
-                plt.close(f)
-                step("writing", 0.85 + 0.15 * (k + 1) / len(figs))
-        os.replace(tmp, out)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+            plt.close(f)
+            step("writing", 0.85 + 0.15 * (k + 1) / len(figs))
     return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt["source"]])
