@@ -52,7 +52,7 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate):
     """One pass over a run: the heading error of SPEC §7, exactly as
     :func:`yawtune.scoring.score_heading` computes it (np.unwrap of Ψ − R over the
     scored samples, minus its first value), reduced to what the objectives need.
-    (The same arithmetic, in the same order, as ``tuning._score_pass``.)
+    (``tuning.Evaluator`` runs this same function.)
 
     yaw, ref, rate (n,) float64 deg, deg, deg/s; ready, mask (n,) bool.
     Returns (scored samples, drift deg, sum e² deg², max |e| deg, Σ e·ω, Σ ω²,

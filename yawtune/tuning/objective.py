@@ -5,74 +5,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from ..errors import YawtuneError
 from ..filters import FILTERS, run_filter
+# the batch evaluator's objectives and score pass, so that both evaluators compute the same numbers
+from ..filters.batch import OBJECTIVES, SECOND_OBJECTIVES
+from ..filters.batch import score_pass as _score_pass
 from ..filters.params import FilterParams
 from ..replay import score_run
 from ..scoring import score_heading
 from .logs import TuningLog
 
 
-OBJECTIVES = ("rmse", "drift", "max_abs")
-SECOND_OBJECTIVES = ("not_ready", "lag")
 OBJECTIVE_UNITS = {"rmse": "deg", "drift": "deg", "max_abs": "deg", "not_ready": "fraction", "lag": "s"}
-
-
-@njit(cache=True)
-def _score_pass(yaw, ready, ref, mask, rate, use_rate):
-    """One pass over a run: the heading error of SPEC §7, exactly as
-    :func:`yawtune.scoring.score_heading` computes it (np.unwrap of Ψ − R over the
-    scored samples, minus its first value), reduced to what the objectives need.
-
-    yaw, ref, rate (n,) float64 deg, deg, deg/s; ready, mask (n,) bool.
-    Returns (scored samples, drift deg, sum e² deg², max |e| deg, Σ e·ω, Σ ω²,
-    samples not ready after the first ready one, samples since the first ready one).
-    """
-    started = False
-    n_started = 0
-    n_not_ready = 0
-    n = 0
-    c = 0.0
-    prev = 0.0
-    corr = 0.0
-    e = 0.0
-    s2 = 0.0
-    mx = 0.0
-    lag_num = 0.0
-    lag_den = 0.0
-    for i in range(yaw.shape[0]):
-        if ready[i]:
-            started = True
-        if not started:
-            continue
-        n_started += 1
-        if not ready[i]:
-            n_not_ready += 1
-        if not mask[i]:
-            continue
-        p = yaw[i] - ref[i]
-        if n == 0:
-            c = p
-        else:
-            dd = p - prev
-            if abs(dd) >= 180.0:
-                ddmod = (dd + 180.0) % 360.0 - 180.0
-                if ddmod == -180.0 and dd > 0.0:
-                    ddmod = 180.0
-                corr += ddmod - dd
-        prev = p
-        e = p + corr - c
-        s2 += e * e
-        a = abs(e)
-        if a > mx:
-            mx = a
-        if use_rate:
-            lag_num += e * rate[i]
-            lag_den += rate[i] * rate[i]
-        n += 1
-    return n, e, s2, mx, lag_num, lag_den, n_not_ready, n_started
 
 
 class Evaluator:
