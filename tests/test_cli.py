@@ -288,7 +288,9 @@ def test_replay_of_a_log_without_truth_says_it_scored_against_the_magnetometer(r
     code, out, err = run("replay", DATA / "framed_en.csv", "-f", "thesis")
     assert code == 0
     assert "reference: mag (whole log, not validated" in " ".join(out.split())
-    assert err.startswith("note: scored against the magnetometer over the whole log; restrict with --clean")
+    # (after the warning that the log turns during the first 2000 samples, issue 11)
+    assert err.splitlines()[-1].startswith("note: scored against the magnetometer over the whole log; restrict "
+                                           "with --clean")
 
 
 def test_replay_json_is_one_object_with_the_documented_keys(run):

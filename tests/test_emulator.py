@@ -18,7 +18,7 @@ from yawtune.calibration import Calibration
 from yawtune.errors import YawtuneError
 from yawtune.filters.params import FilterParams
 from yawtune.filters.thesis import ThesisFilter
-from yawtune.io.i8quatplay import read_i8quatplay
+from yawtune.io.i8quatplay import read_i8quatplay, sidecar_path
 from yawtune.log import COLUMNS, MODE_FAILED, MODE_NOT_READY, MODE_PASSED
 from yawtune.tilt import tilt_compensated_heading, wrap
 from yawtune.emulator import SCENARIOS, emulate, list_scenarios, write_log
@@ -343,7 +343,7 @@ def test_same_seed_same_file_other_seed_other_noise(tmp_path):
     a = write_log(emulate("quad_tools", seed=5, duration=20), tmp_path / "a.csv")
     b = write_log(emulate("quad_tools", seed=5, duration=20), tmp_path / "b.csv")
     assert a.read_bytes() == b.read_bytes()
-    assert a.with_suffix(".json").read_bytes() == b.with_suffix(".json").read_bytes()
+    assert sidecar_path(a).read_bytes() == sidecar_path(b).read_bytes()
     c = emulate("quad_tools", seed=6, duration=20)
     la = read_i8quatplay(a)
     for col in ("gyro_z", "mag_x", "acc_z"):

@@ -33,14 +33,15 @@ def test_every_scenario_is_shipped_and_small():
     names = {p.stem for p in REPO_LOGS.glob("*.csv")}
     assert names == set(SCENARIOS), f"logs/ has {sorted(names)}; {HOW}"
     for n in SCENARIOS:
-        assert (REPO_LOGS / f"{n}.json").is_file(), f"{n}.json missing; {HOW}"
+        assert (REPO_LOGS / f"{n}.yawtune.json").is_file(), f"{n}.yawtune.json missing; {HOW}"
+        assert not (REPO_LOGS / f"{n}.json").exists(), f"{n}.json is the old sidecar name; {HOW}"
     total = sum(p.stat().st_size for p in REPO_LOGS.iterdir() if p.suffix in (".csv", ".json"))
     assert total < 20e6, total
 
 
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_shipped_log_equals_a_fresh_emulation(name, fresh):
-    for suffix in (".csv", ".json"):
+    for suffix in (".csv", ".yawtune.json"):
         shipped = (REPO_LOGS / f"{name}{suffix}").read_bytes()
         assert shipped == (fresh / f"{name}{suffix}").read_bytes(), f"{name}{suffix}: {HOW}"
 

@@ -61,5 +61,45 @@ def test_json_encoder_takes_numpy_paths_and_results():
     assert json.loads(dumps(obj)) == {"f": 0.5, "i": 3, "b": True, "a": [0, 1, 2], "p": "x/y", "r": {"r": 1}}
     with pytest.raises(TypeError):
         json_default(object())
-    with pytest.raises(ValueError):  # strict JSON: NaN is refused, not written
-        dumps({"x": float("nan")})
+    # strict JSON: NaN is never written; it becomes null and the object says where (issue 11)
+    assert json.loads(dumps({"x": float("nan")})) == {
+        "x": None, "warnings": ["1 non-finite number(s) written as null: x"]}
+
+
+def test_dumps_cannot_emit_invalid_json():
+    obj = {"warnings": ["w"], "r": [{"s": {"drift": float("inf"), "rmse": np.float64("-inf")}}, float("nan")]}
+    text = dumps(obj)
+    assert "Infinity" not in text and "NaN" not in text
+    back = json.loads(text)
+    assert back["r"] == [{"s": {"drift": None, "rmse": None}}, None]
+    assert back["warnings"] == ["w", "3 non-finite number(s) written as null: r[0].s.drift, r[0].s.rmse, r[1]"]
+    assert json.loads(dumps([1.0, float("nan")])) == [1.0, None]  # a list at the top: replaced, nowhere to say it
+    assert obj["r"][1] != obj["r"][1]  # the caller's object is left as it was
+
+
+def test_same_file_check_sees_through_spellings_and_links(tmp_path, monkeypatch):
+    from yawtune.errors import YawtuneError
+    from yawtune.fileio import check_not_input
+
+    log = tmp_path / "v.csv"
+    log.write_text("x")
+    (tmp_path / "link.csv").symlink_to(log)
+    (tmp_path / "hard.csv").hardlink_to(log)
+    monkeypatch.chdir(tmp_path)
+    for out in ("v.csv", "./v.csv", str(log), "link.csv", "hard.csv", "sub/../v.csv"):
+        with pytest.raises(YawtuneError, match="is the input"):
+            check_not_input(out, [Path("v.csv")], param="out")
+    assert check_not_input("other.csv", [log]) == Path("other.csv")
+
+
+def test_unwritable_places_are_named_before_any_work(tmp_path):
+    from yawtune.fileio import unwritable_reason
+
+    (tmp_path / "file").write_text("x")
+    assert unwritable_reason(tmp_path / "new" / "deeper" / "x.csv") is None  # to be created
+    assert not list(tmp_path.glob(".*.tmp")) and not (tmp_path / "new").exists()  # the probe leaves nothing
+    assert unwritable_reason(tmp_path / "file" / "x.csv") == f"{tmp_path / 'file'} is not a directory"
+    assert unwritable_reason(tmp_path) == "it is a directory; give a file name"
+    assert unwritable_reason("/proc/x.csv") == "cannot create a file in /proc: No such file or directory"
+    assert unwritable_reason("/proc/self/x.csv").startswith("cannot create a file in /proc/self: ")
+    assert unwritable_reason(tmp_path / ("n" * 300 + ".csv")).endswith("File name too long")

@@ -595,9 +595,20 @@ def test_missing_file_and_directory(tmp_path):
 
 def test_broken_sidecar_is_an_error_and_left_alone(tmp_path):
     p = write(tmp_path, "s.csv", "t,gyro_z\n0,1\n0.01,1\n")
-    write(tmp_path, "s.json", "{not json")
-    with pytest.raises(YawtuneError, match=r"s\.json: the sidecar is not valid JSON .*fix or remove it"):
+    write(tmp_path, "s.yawtune.json", "{not json")
+    with pytest.raises(YawtuneError, match=r"s\.yawtune\.json: the sidecar is not valid JSON .*fix or remove it"):
         read_untouched(p)
+
+
+def test_an_old_name_file_that_is_no_sidecar_is_not_read(tmp_path):
+    # `yawtune replay s.csv --json > s.json` empties s.json before yawtune runs
+    p = write(tmp_path, "s.csv", "t,gyro_z\n0,1\n0.01,1\n")
+    write(tmp_path, "s.json", "")
+    assert "seed" not in read_untouched(p).meta
+    write(tmp_path, "s.json", '{"format": "yawtune-sidecar", "seed": 3}')  # an old-name sidecar is still read
+    assert read_untouched(p).meta["seed"] == 3
+    write(tmp_path, "s.yawtune.json", '{"format": "yawtune-sidecar", "seed": 4}')  # the new name wins
+    assert read_untouched(p).meta["seed"] == 4
 
 
 # -- writer: layout --------------------------------------------------------------------------------------
@@ -632,7 +643,7 @@ def test_writer_dialects_layout(tmp_path):
     )
     assert read_untouched(de).meta["dialect"] == "semicolon-separated, decimal comma"
     assert read_untouched(en).meta["dialect"] == "comma-separated, decimal point"
-    assert not (tmp_path / "de.json").exists()  # no metadata, no sidecar
+    assert not (tmp_path / "de.yawtune.json").exists()  # no metadata, no sidecar
     with pytest.raises(YawtuneError, match=r"--dialect 'fr': choose de .* or en"):
         write_i8quatplay(_small_log(), tmp_path / "fr.csv", dialect="fr")
 
@@ -695,9 +706,9 @@ def _awkward_log(n: int, seed: int) -> Log:
 def test_round_trip_is_bit_exact_with_sidecar(tmp_path, dialect):
     log = _awkward_log(3000, seed=7 if dialect == "de" else 8)
     path = write_i8quatplay(log, tmp_path / f"rt_{dialect}.csv", dialect=dialect)
-    side = json.loads((tmp_path / f"rt_{dialect}.json").read_text(encoding="utf-8"))
+    side = json.loads((tmp_path / f"rt_{dialect}.yawtune.json").read_text(encoding="utf-8"))
     assert side["format"] == "yawtune-sidecar" and side["seed"] == 42
-    back = read_untouched(path)
+    back = read_untouched(path, check_bounds=False)  # every finite double, beyond any sensor's range
     assert back.columns == log.columns
     assert len(back) == len(log)
     for c in log.columns:
@@ -722,7 +733,8 @@ def test_awkward_values_survive_each_dialect(tmp_path):
     t = np.arange(len(AWKWARD)) * 0.01
     log = log_from_arrays(t=t, gyro_z=AWKWARD, mag_x=[-v for v in AWKWARD])
     for dialect in ("de", "en"):
-        back = read_untouched(write_i8quatplay(log, tmp_path / f"a_{dialect}.csv", dialect=dialect))
+        back = read_untouched(write_i8quatplay(log, tmp_path / f"a_{dialect}.csv", dialect=dialect),
+                              check_bounds=False)
         assert bits(back.array("gyro_z")).tolist() == bits(AWKWARD).tolist()
         assert bits(back.array("mag_x")).tolist() == bits([-v for v in AWKWARD]).tolist()
         assert back.array("gyro_z")[0] == 0.30000000000000004 and back.array("gyro_z")[1] == 1e-300
@@ -762,7 +774,7 @@ def test_overwriting_removes_the_stale_sidecar(tmp_path):
     write_i8quatplay(_small_log(calibration={"gyro_bias": [1.0, 2.0, 3.0]}), p)
     assert read_untouched(p).meta["calibration"] == {"gyro_bias": [1.0, 2.0, 3.0]}
     write_i8quatplay(_small_log(), p)
-    assert not (tmp_path / "log.json").exists()
+    assert not (tmp_path / "log.yawtune.json").exists()
     assert "calibration" not in read_untouched(p).meta
     assert sorted(x.name for x in tmp_path.iterdir()) == ["log.csv"]  # no temporary files left
 

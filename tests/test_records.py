@@ -79,7 +79,9 @@ def _sphere(n=4000, hard=(0.05, -0.02, 0.01), seed=0):
 
 
 def test_calibration_result_choose_write_and_json(tmp_path):
-    res = calibrate(_sphere(), np.zeros((4000, 3)) + [0.1, 0.2, 0.3], source="rot.csv")
+    # a tumble of random orientations is never still: the bias is given (issue 11)
+    res = calibrate(_sphere(), np.zeros((4000, 3)) + [0.1, 0.2, 0.3], source="rot.csv", rate=100.0,
+                    gyro_bias=[0.1, 0.2, 0.3])
     assert isinstance(res, CalibrationResult) and res.ellipsoid is not None
     np.testing.assert_allclose(res.choose("ellipsoid").hard_iron, [0.05, -0.02, 0.01], atol=1e-6)
     out = res.choose("minmax").write(tmp_path / "c" / "cal.toml", comment="from rot.csv (minmax)")
@@ -87,8 +89,8 @@ def test_calibration_result_choose_write_and_json(tmp_path):
     assert text.startswith("# from rot.csv (minmax)\n[calibration]\n")
     np.testing.assert_allclose(Calibration.from_toml(out).hard_iron, res.minmax.hard_iron)
     j = res.to_json(written=out)
-    assert list(j) == ["log", "gyro_bias", "minmax", "thesis_glg14_half_range", "ellipsoid", "ellipsoid_error",
-                       "spread", "written"]
+    assert list(j) == ["log", "gyro_bias", "gyro_bias_from", "minmax", "thesis_glg14_half_range", "ellipsoid",
+                       "ellipsoid_error", "spread", "written"]
     assert j["log"] == "rot.csv" and j["written"] == str(out) and j["gyro_bias"] == pytest.approx([0.1, 0.2, 0.3])
     with pytest.raises(YawtuneError) as info:
         res.choose("bogus")

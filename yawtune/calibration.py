@@ -17,6 +17,102 @@ from .records import Record
 
 BIAS_SAMPLES = 2000  # firmware: gyro bias from 2000 samples at rest (§2.5.2)
 
+# Still segments: where the gyro bias can be measured. A window of STILL_SECONDS is still
+# when every gyro axis spreads (std) less than STILL_GYRO_STD and, where the field is
+# known, every field axis less than STILL_MAG_STD (a turn at a constant rate has a quiet
+# gyro but a turning field). Measured on the emulated logs/ (MinIMU-9 noise model): at
+# rest the gyro spreads 0.24–0.28 °/s per 2 s window, 0.6–1.0 °/s with the motors on,
+# 2.7–27 °/s while rotated by hand; the field 0.003–0.005 G at rest, 0.007–0.09 G turning.
+STILL_SECONDS = 2.0
+STILL_GYRO_STD = 1.0   # deg/s
+STILL_MAG_STD = 0.01   # G
+STILL_EDGE_SECONDS = 0.25  # trimmed off both ends of a segment: a turn starts inside a still window
+
+
+@dataclass(frozen=True)
+class StillSegments:
+    """Where a log is still (see ``STILL_*``).
+
+    mask      (n,) bool, the still samples (segment edges trimmed)
+    segments  [(first, last)] sample ranges of the still segments (≥ STILL_SECONDS each)
+    rate      Hz, for messages
+    """
+
+    mask: np.ndarray
+    segments: list[tuple[int, int]]
+    rate: float
+
+    @property
+    def seconds(self) -> float:
+        return float(self.mask.sum()) / self.rate if self.rate > 0 else 0.0
+
+    def describe(self) -> str:
+        return f"{len(self.segments)} still segment(s), {self.seconds:.1f} s"
+
+
+def _rolling_std(x: np.ndarray, w: int) -> np.ndarray:
+    """(n − w + 1, k) std over each window of ``w`` rows of ``x`` (n, k)."""
+    x = x - x.mean(axis=0)  # cancellation in the sums of squares stays small
+    z = np.zeros((1, x.shape[1]))
+    c = np.cumsum(np.r_[z, x], axis=0)
+    c2 = np.cumsum(np.r_[z, x * x], axis=0)
+    mean = (c[w:] - c[:-w]) / w
+    return np.sqrt(np.maximum((c2[w:] - c2[:-w]) / w - mean * mean, 0.0))
+
+
+def still_segments(gyro: np.ndarray, rate: float, mag: np.ndarray | None = None) -> StillSegments:
+    """The still segments of ``gyro`` (n, 3) deg/s sampled at ``rate`` Hz, checked with the
+    field ``mag`` (n, 3) G too when given. A log shorter than STILL_SECONDS has none."""
+    gyro = np.asarray(gyro, dtype=np.float64).reshape(-1, 3)
+    n = len(gyro)
+    mask = np.zeros(n, dtype=bool)
+    if not (rate > 0 and np.isfinite(rate)):
+        return StillSegments(mask, [], float("nan"))
+    w = max(2, int(np.ceil(STILL_SECONDS * rate)))
+    if n < w:
+        return StillSegments(mask, [], rate)
+    ok = _rolling_std(gyro, w).max(axis=1) < STILL_GYRO_STD
+    if mag is not None:
+        ok &= _rolling_std(np.asarray(mag, dtype=np.float64).reshape(-1, 3), w).max(axis=1) < STILL_MAG_STD
+    # every sample of a still window is still: a running count of the windows covering it
+    cover = np.cumsum(np.r_[ok.astype(np.int64), np.zeros(w - 1, dtype=np.int64)])
+    cover[w:] -= np.cumsum(ok.astype(np.int64))[: n - w]
+    covered = cover[:n] > 0
+    edges = np.diff(np.r_[0, covered.astype(np.int8), 0])
+    trim = int(STILL_EDGE_SECONDS * rate)
+    segments = []
+    for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True):
+        lo, hi = a + (trim if a > 0 else 0), b - (trim if b < n - 1 else 0)  # the log's own ends are no turn
+        if hi >= lo:
+            mask[lo:hi + 1] = True
+            segments.append((int(lo), int(hi)))
+    return StillSegments(mask, segments, rate)
+
+
+def start_is_still(gyro: np.ndarray, rate: float, mag: np.ndarray | None = None,
+                   samples: int = BIAS_SAMPLES) -> bool | None:
+    """Whether the first ``samples`` rows, where the firmware takes its gyro bias, are
+    still; None when they span less than STILL_SECONDS (too short to tell)."""
+    gyro = np.asarray(gyro, dtype=np.float64).reshape(-1, 3)[:samples]
+    if not (rate > 0 and np.isfinite(rate)) or len(gyro) < STILL_SECONDS * rate:
+        return None
+    st = still_segments(gyro, rate, None if mag is None else np.asarray(mag).reshape(-1, 3)[:samples])
+    return bool(st.mask.all())
+
+
+def still_bias(gyro: np.ndarray, rate: float, mag: np.ndarray | None = None,
+               *, source: str = "log") -> tuple[np.ndarray, StillSegments]:
+    """The gyro bias (3,) deg/s as the mean over the still segments of ``gyro`` (n, 3)
+    deg/s; refused when the log has none (the bias must then be given)."""
+    st = still_segments(gyro, rate, mag)
+    if not st.segments:
+        raise YawtuneError(
+            f"{source}: no still segment (gyro spread below {STILL_GYRO_STD:g} deg/s per axis"
+            + (f" and field spread below {STILL_MAG_STD:g} G" if mag is not None else "")
+            + f" for at least {STILL_SECONDS:g} s) to measure the gyro bias in; keep the sensor still for "
+            "a few seconds in the log, or give the bias with {gyro_bias} X,Y,Z (deg/s)", also=("gyro_bias",))
+    return np.asarray(gyro, dtype=np.float64).reshape(-1, 3)[st.mask].mean(axis=0), st
+
 
 @dataclass(frozen=True)
 class Calibration:
@@ -98,6 +194,20 @@ def _vec3(v, name: str) -> np.ndarray:
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise YawtuneError(f"calibration {name} must be three finite numbers, got {v!r}")
     return a
+
+
+def parse_bias(text: str | None) -> np.ndarray | None:
+    """``"0.1,-0.2,0.05"`` → (3,) deg/s, for ``calibrate``'s given gyro bias (None: none)."""
+    if text is None:
+        return None
+    try:
+        values = [float(x) for x in text.replace(" ", "").split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(np.isfinite(values)) or max(abs(v) for v in values) > 2000.0:
+        raise YawtuneError("give three numbers X,Y,Z in deg/s (within the gyro's ±2000 deg/s)",
+                           param="gyro_bias", value=repr(text))
+    return np.array(values)
 
 
 def gyro_bias(gyro: np.ndarray, samples: int = BIAS_SAMPLES) -> np.ndarray:
@@ -204,6 +314,7 @@ class CalibrationResult(Record):
     spread_ellipsoid: float | None = None
     ellipsoid_error: str | None = None
     source: str = "log"
+    gyro_bias_from: str | None = None
 
     def choose(self, method: str) -> Calibration:
         """The calibration ``method`` names; refused when the ellipsoid fit failed."""
@@ -221,6 +332,7 @@ class CalibrationResult(Record):
         return {
             "log": self.source,
             "gyro_bias": None if mm.gyro_bias is None else mm.gyro_bias.tolist(),
+            "gyro_bias_from": self.gyro_bias_from,
             "minmax": mm.to_dict(),
             "thesis_glg14_half_range": np.asarray(self.half_range).tolist(),
             "ellipsoid": ell.to_dict() if ell else None,
@@ -230,17 +342,29 @@ class CalibrationResult(Record):
         }
 
 
-def calibrate(mag: np.ndarray, gyro: np.ndarray | None = None, *, source: str = "log") -> CalibrationResult:
+def calibrate(mag: np.ndarray, gyro: np.ndarray | None = None, *, source: str = "log", rate: float | None = None,
+              gyro_bias: np.ndarray | None = None) -> CalibrationResult:
     """Both calibrations of a rotation log: min/max (corrected Glg. 14) and ellipsoid.
 
-    mag (n, 3) G, gyro (n, 3) deg/s (None: no gyro bias). See :class:`CalibrationResult`.
+    mag (n, 3) G, gyro (n, 3) deg/s (None: no gyro bias), rate Hz. The gyro bias is
+    ``gyro_bias`` (3,) deg/s when given, else the mean over the log's still segments
+    (:func:`still_bias`; refused when there are none) — not the firmware's first 2000
+    samples, which a rotation log spends rotating. See :class:`CalibrationResult`.
     """
     m = np.asarray(mag, dtype=np.float64).reshape(-1, 3)
-    bias = gyro_bias(gyro) if gyro is not None else None
+    bias, bias_from = None, None
+    if gyro_bias is not None:
+        bias, bias_from = _vec3(gyro_bias, "gyro_bias"), "given"
+    elif gyro is not None:
+        if rate is None:
+            raise YawtuneError("the sample rate is needed to find the still segments", param="rate")
+        bias, still = still_bias(gyro, rate, m, source=source)
+        bias_from = still.describe()
     hard = hard_iron_minmax(m)
     base = {"minmax": Calibration(gyro_bias=bias, hard_iron=hard), "half_range": half_range_minmax(m),
             "spread_raw": float(np.std(np.linalg.norm(m, axis=1))),
-            "spread_minmax": float(np.std(np.linalg.norm(m - hard, axis=1))), "source": source}
+            "spread_minmax": float(np.std(np.linalg.norm(m - hard, axis=1))), "source": source,
+            "gyro_bias_from": bias_from}
     try:
         centre, soft, radius = fit_ellipsoid(m)
     except YawtuneError as exc:

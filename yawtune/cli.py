@@ -146,10 +146,13 @@ def emulate(
     out = out if out is not None else Path(f"{name}.csv")
     if out.is_dir():
         raise YawtuneError(f"--out {out}: is a directory; give a file name such as {out / (name + '.csv')}")
+    from .io.i8quatplay import check_log_output, sidecar_path
+
+    check_log_output(out, param="out")
     log = run_emulation(name, seed=seed, duration=duration)
     path = write_log(log, out, dialect=dialect)
     console.print(
-        f"wrote {path} and {path.with_suffix('.json').name}: {sc.name} ({sc.figure}, {sc.section}), "
+        f"wrote {path} and {sidecar_path(path).name}: {sc.name} ({sc.figure}, {sc.section}), "
         f"seed {seed}, {len(log) / log.rate:g} s, {len(log)} samples",
         markup=False,
         highlight=False,
@@ -184,6 +187,20 @@ def _print_table(table: Table) -> None:
             force_terminal=console.is_terminal,
             no_color=console.no_color,
         ).print(table)
+
+
+def _check_outputs(outputs: dict[str, Path | None], inputs: list) -> None:
+    """Refuse, before any work, an output that is one of the ``inputs`` (or a log's
+    sidecar) or that cannot be written, and two outputs that are one file."""
+    from .fileio import check_output, check_not_input
+    from .io.i8quatplay import sidecar_paths
+
+    files = [Path(p) for p in inputs if p is not None]
+    files += [sc for p in files for sc in sidecar_paths(p) if sc.is_file()]
+    named = [(k, v) for k, v in outputs.items() if v is not None]
+    for i, (param, path) in enumerate(named):
+        check_output(path, files, param=param)
+        check_not_input(path, [p for _, p in named[i + 1:]], param=param)
 
 
 def _load(path: Path, mapping: Path | None, rate: float | None, fix_gaps: bool):
@@ -277,6 +294,7 @@ def replay(
         from .report.figures import check_figure_path
 
         check_figure_path(plot, param="plot")
+    _check_outputs({"out": out, "plot": plot}, [log_path, mapping, calibration, *(params or [])])
     log = _load(log_path, mapping, rate, fix_gaps)
     sets = [FilterParams.preset(p) for p in preset or []] + [FilterParams.from_toml(p) for p in params or []]
     if not sets:
@@ -340,7 +358,7 @@ def _render_replay(result, out, plot) -> None:
             row.append("–" if md is None else f"{md:.1e}")
         table.add_row(*[escape(c) for c in row])
     _print_table(table)
-    for w in log.meta.get("warnings", []):
+    for w in result.warnings:
         err_console.print(f"warning: {w}", markup=False, highlight=False, soft_wrap=True)
     if not result.reference.validated:
         err_console.print(
@@ -369,15 +387,22 @@ def calibrate(
         str, typer.Option("--method", metavar="NAME", help="Which one goes into the TOML: ellipsoid or minmax.")
     ] = "ellipsoid",
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    gyro_bias: Annotated[
+        str | None,
+        typer.Option("--gyro-bias", metavar="X,Y,Z",
+                     help="Gyro bias in deg/s, for a log without a still segment to measure it in."),
+    ] = None,
     mapping: MappingOpt = None,
     rate: RateOpt = None,
 ) -> None:
     """Magnetometer hard/soft iron (min/max and ellipsoid) and gyro bias from a rotation log."""
-    from .calibration import calibrate as run_calibration, check_method
+    from .calibration import calibrate as run_calibration, check_method, parse_bias
 
     check_method(method)
+    bias = parse_bias(gyro_bias)
+    _check_outputs({"out": out}, [log_path, mapping])
     log = _load(log_path, mapping, rate, False)
-    res = run_calibration(log.mag(), log.gyro(), source=str(log_path))
+    res = run_calibration(log.mag(), log.gyro(), source=str(log_path), rate=log.rate, gyro_bias=bias)
     chosen = res.choose(method)
     if out:
         chosen.write(out, comment=f"yawtune calibration from {log_path} ({method})", param="out")
@@ -539,6 +564,7 @@ def optimise(
     from .scoring import parse_checkpoints, parse_windows
 
     space = tuning.parse_space(param, period)
+    _check_outputs({"out": out}, [*(logs or []), *((holdout or []) if logs else [])])
     data = tuning.training_set(
         logs,
         suite=suite,

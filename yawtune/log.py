@@ -33,6 +33,15 @@ GYRO = ("gyro_x", "gyro_y", "gyro_z")
 MAG = ("mag_x", "mag_y", "mag_z")
 ACC = ("acc_x", "acc_y", "acc_z")
 
+# Physical bounds at import, in canonical units: 100 × the full scale of the thesis's
+# MinIMU-9 (L3GD20 gyro ±2000 °/s, LSM303 field ±8.1 G → 8 G, accelerometer ±16 g). A
+# real sensor cannot report more; a cell beyond it is a unit mix-up or a corrupt cell,
+# which would otherwise overflow the filter silently (1e308 °/s → a 300-digit drift).
+FULL_SCALE = {"rate": 2000.0, "field": 8.0, "accel": 16.0}  # deg/s, G, g
+BOUND_FACTOR = 100.0
+SENSOR_BOUNDS: dict[str, float] = {c: BOUND_FACTOR * FULL_SCALE[q] for c, (q, _u) in COLUMNS.items()
+                                   if q in FULL_SCALE}
+
 # filter_mode codes written by the emulated firmware ("Modi" of Abb. 37/39)
 MODE_NOT_READY = 0
 MODE_FAILED = 1
@@ -121,6 +130,26 @@ class Log:
                        f"first at {self.where(int(jumps[0]) + 1)}: samples may be missing")
                 if msg not in self.meta["warnings"]:
                     self.meta["warnings"].append(msg)
+
+    def check_sensor_bounds(self) -> Log:
+        """Refuse a sensor cell beyond :data:`SENSOR_BOUNDS` (100 × the MinIMU-9's full
+        scale, in canonical units) as a one-line error naming its line and column. The
+        importers call it: a file can hold anything, a log built in memory is trusted."""
+        df = self.data
+        for col, bound in SENSOR_BOUNDS.items():
+            if col not in df.columns:
+                continue
+            values = df[col].to_numpy(dtype=np.float64)
+            bad = np.abs(values) > bound
+            if bad.any():
+                rows = np.flatnonzero(bad)
+                r = int(rows[0])
+                raise YawtuneError(
+                    f"{self.source}: {self.where(r)}, column {self._source_name(col)!r}: {float(values[r])!r} "
+                    f"{unit_of(col)} is beyond the physical bound ±{bound:g} {unit_of(col)} (100 × the sensor's "
+                    f"full scale; {len(rows)} such cell(s) in this column): check the unit or the cell"
+                )
+        return self
 
     # -- access -----------------------------------------------------------------------
     def __len__(self) -> int:

@@ -47,6 +47,16 @@ class PreparedLog:
         self.mag = log.mag()
         self.acc = log.vector(ACC) if log.has(*ACC) else None
         self.bias = self.calibration.resolved_gyro_bias(self.gyro)
+        self.warnings: list[str] = []
+        if self.calibration.gyro_bias is None:
+            from .calibration import BIAS_SAMPLES, STILL_GYRO_STD, STILL_MAG_STD, STILL_SECONDS, start_is_still
+
+            if start_is_still(self.gyro, log.rate, self.mag) is False:
+                self.warnings.append(
+                    f"the gyro bias is the mean of the first {BIAS_SAMPLES} samples (as the firmware takes it), "
+                    f"but the sensor is not still there (within {STILL_SECONDS:g} s a gyro axis spreads more than "
+                    f"{STILL_GYRO_STD:g} deg/s or a field axis more than {STILL_MAG_STD:g} G): the heading will "
+                    "drift; give the bias with a calibration file from `yawtune calibrate`")
         if attitude == "vqf6d" and self.acc is None:
             raise YawtuneError(f"{log.source}: {{attitude}} vqf6d needs accelerometer columns acc_x, acc_y, acc_z",
                                param="attitude")
@@ -124,9 +134,17 @@ class ReplayResult:
     reference: Reference
     runs: list[FilterRun] = field(default_factory=list)
 
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def warnings(self) -> list[str]:
+        """What the user should know: the log's import warnings, then the replay's own."""
+        return list(self.log.meta.get("warnings", [])) + [w for w in self.notes
+                                                          if w not in self.log.meta.get("warnings", [])]
+
     def to_json(self) -> dict:
         return {"log": self.log.source, "samples": len(self.log), "duration": self.log.duration,
-                "reference": self.reference.to_json(), "warnings": list(self.log.meta.get("warnings", [])),
+                "reference": self.reference.to_json(), "warnings": self.warnings,
                 "results": [r.to_json() for r in self.runs]}
 
     def to_frame(self) -> pd.DataFrame:
@@ -191,15 +209,35 @@ def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams
     if len(set(labels)) != len(labels):
         raise YawtuneError(f"parameter sets need distinct names to be compared, got {', '.join(labels)}")
     ref = prepared.reference(reference, clean, checkpoints)
-    result = ReplayResult(prepared.log, ref)
+    result = ReplayResult(prepared.log, ref, notes=list(prepared.warnings))
     for name in names:
         sets = param_sets if FILTERS[name].uses_params else [param_sets[0]]
         for p in sets:
             outputs = run_filter(name, prepared, p)
             run_params = p if FILTERS[name].uses_params else None
-            result.runs.append(FilterRun(name, run_params, outputs,
-                                         score_run(prepared, name, run_params, outputs, ref)))
+            run = FilterRun(name, run_params, outputs, score_run(prepared, name, run_params, outputs, ref))
+            result.runs.append(run)
+            why = unscored_reason(prepared, run, ref)
+            if why:
+                result.notes.append(why)
     return result
+
+
+def unscored_reason(prepared: PreparedLog, run: FilterRun, ref: Reference) -> str | None:
+    """Why ``run`` has no scores (every one '–'), or None when it has some."""
+    if run.scores.get("scored_samples"):
+        return None
+    n = len(prepared)
+    ready = run.outputs.get("ready")
+    p = run.params
+    if ready is not None and not np.asarray(ready, bool).any():
+        if p is not None and p.mean_size + p.period > n:
+            return (f"{run.label}: mean_size {p.mean_size} (+ period {p.period}) samples is longer than the log "
+                    f"({n} samples): the filter never becomes ready, so nothing is scored; lower mean_size")
+        return f"{run.label}: the filter never becomes ready in the {n} samples of the log, so nothing is scored"
+    if not ref.mask.any():
+        return f"{run.label}: no sample may be scored (the reference covers none), so nothing is scored"
+    return f"{run.label}: no scored sample after the filter is ready, so nothing is scored"
 
 
 REPLAY_SUFFIXES = (".csv", ".parquet")

@@ -27,6 +27,7 @@ from .errors import YawtuneError
 from .tilt import wrap
 
 REFERENCE_MEAN_SIZE = 100  # samples; the mean filter of the magnetic reference (§5.2.1)
+MAX_CHECKPOINT_HEADING = 3600.0  # deg: a checkpoint's heading change, ten turns at most
 SCORE_NAMES = ("drift", "drift_rate", "rmse", "max_abs", "rmse_abs")
 
 
@@ -82,7 +83,17 @@ def parse_checkpoints(items: list[str] | None) -> list[tuple[float, float]]:
             m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*:\s*([0-9.eE+-]+)\s*", part)
             if not m:
                 raise YawtuneError("write it as TIME:HEADING, e.g. 245:0", param="checkpoints", value=repr(part))
-            out.append((float(m.group(1)), float(m.group(2))))
+            tc, heading = float(m.group(1)), float(m.group(2))
+            if not math.isfinite(tc):
+                raise YawtuneError("the time must be a finite number of seconds", param="checkpoints",
+                                   value=repr(part.strip()))
+            # the scores wrap the error to ±180°, so a huge heading would silently score as
+            # whatever its float rounding leaves (30:1e20 scored a drift of 0.0)
+            if not (math.isfinite(heading) and abs(heading) <= MAX_CHECKPOINT_HEADING):
+                raise YawtuneError(f"the heading change must be a number of degrees within "
+                                   f"±{MAX_CHECKPOINT_HEADING:g} (ten turns)", param="checkpoints",
+                                   value=repr(part.strip()))
+            out.append((tc, heading))
     return sorted(out)
 
 
@@ -110,13 +121,22 @@ def make_reference(t: np.ndarray, *, kind: str, truth_yaw: np.ndarray | None = N
         if not mask.any():
             raise YawtuneError(f"{source}: no sample lies in the {{clean}} windows (log spans {t[0]:g}–{t[-1]:g} s)",
                                param="clean")
+    asked = kind
     if kind == "auto":
         kind = "truth" if truth_yaw is not None else ("checkpoint" if checkpoints else "mag")
+    if checkpoints and kind in ("truth", "mag"):
+        # a checkpoint the reference does not use would be dropped without a word
+        why = ("the log has ground truth, so {reference} auto scores against it" if asked == "auto"
+               else f"{{reference}} {kind} scores against the {'ground truth' if kind == 'truth' else 'magnetometer'}")
+        raise YawtuneError(f"{source}: {why} and would ignore the {{checkpoints}} TIME:HEADING; pass {{reference}} "
+                           "checkpoint to score at the checkpoints, or leave them out", param="reference",
+                           also=("checkpoints",))
     if kind == "truth":
         if truth_yaw is None:
             raise YawtuneError(f"{source}: {{reference}} truth needs a truth_yaw column, and the log has none",
                                param="reference")
-        return Reference("truth", "truth", np.asarray(truth_yaw, dtype=np.float64), mask)
+        return Reference("truth", "truth (clean windows)" if clean else "truth",
+                         np.asarray(truth_yaw, dtype=np.float64), mask)
     if kind == "checkpoint":
         if not checkpoints:
             raise YawtuneError("{reference} checkpoint needs at least one {checkpoints} TIME:HEADING",

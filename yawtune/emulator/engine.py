@@ -299,11 +299,16 @@ def write_log(log: Log, path, dialect: str = "de") -> Path:
 
 
 def write_all(directory, seed: int = 0, dialect: str = "de", short: bool = True) -> list[Path]:
-    """Emulate every scenario into ``directory`` as ``<name>.csv`` + ``<name>.json``;
+    """Emulate every scenario into ``directory`` as ``<name>.csv`` + ``<name>.yawtune.json``;
     ``short`` uses each scenario's short duration (the shipped logs/)."""
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
         raise YawtuneError("not a directory", param="directory", value=directory)
+    from ..fileio import unwritable_reason
+
+    reason = unwritable_reason(directory / f"{next(iter(SCENARIOS))}.csv")
+    if reason:
+        raise YawtuneError(f"cannot write into it ({reason})", param="directory", value=directory)
     paths = []
     for sc in SCENARIOS.values():
         log = emulate(sc.name, seed=seed, duration=sc.short_duration if short else None)

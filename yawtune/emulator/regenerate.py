@@ -28,7 +28,9 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     directory = Path(argv[0]) if argv else REPO_LOGS
     paths = regenerate(directory)
-    size = sum(p.stat().st_size + p.with_suffix(".json").stat().st_size for p in paths)
+    from ..io.i8quatplay import sidecar_path
+
+    size = sum(p.stat().st_size + sidecar_path(p).stat().st_size for p in paths)
     print(f"wrote {len(paths)} logs to {directory} ({size / 1e6:.1f} MB)")
 
 

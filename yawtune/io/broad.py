@@ -98,7 +98,7 @@ def read_broad(path: str | Path) -> Log:
         cols["movement"] = movement.astype(np.float64)
     meta = {"format": "BROAD", "sampling_rate": rate, "frames": "sensor z-up → body FRD, ENU → NED",
             "score_mask": "movement" if movement is not None else None, "info": info}
-    return Log(pd.DataFrame(cols), source=str(path), meta=meta)
+    return Log(pd.DataFrame(cols), source=str(path), meta=meta).check_sensor_bounds()
 
 
 def describe_broad(path: str | Path) -> dict:

@@ -10,7 +10,8 @@ problem is a one-line :class:`~yawtune.errors.YawtuneError` naming the file and 
 The writer produces the same layout (firmware names with units in the header, ``;``
 and decimal comma by default, ``dialect="en"`` for ``,`` and a point), with every float
 written in its shortest exact form so that write → read round-trips bit for bit. A JSON
-sidecar ``<name>.json`` beside the CSV carries calibration and firmware parameters.
+sidecar ``<name>.yawtune.json`` (formerly ``<name>.json``, still read) beside the CSV
+carries calibration and firmware parameters.
 """
 
 from __future__ import annotations
@@ -352,12 +353,15 @@ NO_HEADER_HINT = ("no header row; name the columns by position in a mapping file
 
 
 def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = None,
-                    rate: float | None = None, fix_gaps: bool = False, max_gap: int = 10) -> Log:
+                    rate: float | None = None, fix_gaps: bool = False, max_gap: int = 10,
+                    check_bounds: bool = True) -> Log:
     """Read an I8QuatPlay CSV export into a :class:`Log` (canonical names and units).
 
     ``rate`` (Hz) is required when the file has no time column. With ``fix_gaps``,
     runs of up to ``max_gap`` empty or NaN cells are linearly interpolated (reported in
-    the log's warnings); longer gaps stay an error.
+    the log's warnings); longer gaps stay an error. Sensor cells beyond the physical
+    bounds (:meth:`Log.check_sensor_bounds`) are refused unless ``check_bounds`` is off
+    (for files that hold other data than an IMU's).
     """
     plan = plan_read(path, mapping, rate)
     path = plan.path
@@ -415,7 +419,8 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     meta = {"first_line": plan.first_data_line, "dialect": plan.dialect, "warnings": gaps,
             "columns": [c.__dict__ for c in plan.columns]}
     meta.update(read_sidecar(path))
-    return Log(df, source=str(path), meta=meta)
+    log = Log(df, source=str(path), meta=meta)
+    return log.check_sensor_bounds() if check_bounds else log
 
 
 def _read_table(path: Path, plan: ReadPlan, used: list[ColumnPlan], common: dict, nfields: int, skip: set,
@@ -508,22 +513,63 @@ def _fill_gaps(values: np.ndarray, max_gap: int, source: str, path: Path, first_
 
 
 # -- sidecar -----------------------------------------------------------------------------
+SIDECAR_SUFFIX = ".yawtune.json"
+
+
 def sidecar_path(path: str | Path) -> Path:
+    """Where the sidecar of the log ``path`` goes: ``x.csv`` → ``x.yawtune.json``, a name
+    nobody gives their own output (``x.json`` is what ``--json > x.json`` would empty)."""
+    return Path(path).with_suffix(SIDECAR_SUFFIX)
+
+
+def old_sidecar_path(path: str | Path) -> Path:
+    """The sidecar name of yawtune before 0.x (``x.csv`` → ``x.json``), still read."""
     return Path(path).with_suffix(".json")
 
 
+def sidecar_paths(path: str | Path) -> list[Path]:
+    """Both sidecar names of the log ``path`` (the files a command reading it reads)."""
+    return [sidecar_path(path), old_sidecar_path(path)]
+
+
 def read_sidecar(path: str | Path) -> dict:
-    """Calibration, firmware parameters and scenario data from ``<name>.json`` if present."""
+    """Calibration, firmware parameters and scenario data from ``<name>.yawtune.json``,
+    else from the old ``<name>.json`` when that one is a yawtune sidecar (any other file
+    of that name is the user's, and not read)."""
     p = sidecar_path(path)
     if not p.exists():
-        return {}
+        old = old_sidecar_path(path)
+        return _sidecar_data(old) if old != Path(path) and old.is_file() and _is_own_sidecar(old) else {}
+    return _sidecar_data(p)
+
+
+def _sidecar_data(p: Path) -> dict:
     try:
         data = json.loads(p.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise YawtuneError(f"{p}: the sidecar is not valid JSON ({exc}); fix or remove it") from None
+    except OSError as exc:
+        raise YawtuneError(f"{p}: cannot read the sidecar ({exc.strerror or exc})") from None
     if not isinstance(data, dict) or data.get("format") != "yawtune-sidecar":
         return {}
     return {k: v for k, v in data.items() if k != "format"}
+
+
+def check_log_output(path: str | Path, *, param: str | None = None) -> Path:
+    """Refuse, before the work, a CSV name whose sidecar would be the same file (a link)
+    or that cannot be written (see :func:`yawtune.fileio.check_writable`)."""
+    from ..fileio import check_not_input, check_writable
+
+    path = Path(path)
+    sp = sidecar_path(path)
+    try:
+        check_not_input(sp, [path])
+    except YawtuneError:
+        message = f"the CSV and its sidecar {sp} would be one file; give another name"
+        raise (YawtuneError(message, param=param, value=path) if param else
+               YawtuneError(f"{path}: {message}")) from None
+    check_writable(path, param=param)
+    return path
 
 
 # -- writer ------------------------------------------------------------------------------
@@ -536,7 +582,7 @@ def header_name(column: str) -> str:
 
 def write_i8quatplay(log: Log, path: str | Path, dialect: str = "de", *, sidecar: bool = True) -> Path:
     """Write ``log`` as an I8QuatPlay CSV (``de``: ``;`` and decimal comma; ``en``: ``,``
-    and point) and, with ``sidecar``, its metadata as ``<name>.json``. Floats are written
+    and point) and, with ``sidecar``, its metadata as ``<name>.yawtune.json``. Floats are written
     in their shortest exact form (``repr``), so reading the file back is exact."""
     check_dialect(dialect)
     path = Path(path)
@@ -575,6 +621,9 @@ def write_i8quatplay(log: Log, path: str | Path, dialect: str = "de", *, sidecar
             write_atomic(sp, json.dumps({"format": "yawtune-sidecar", **meta}, indent=2, default=json_default) + "\n")
         elif sp.exists() and _is_own_sidecar(sp):
             sp.unlink()  # a sidecar of an earlier log would otherwise be read with this one
+        old = old_sidecar_path(path)
+        if old != path and old.is_file() and _is_own_sidecar(old):
+            old.unlink()  # an old-name sidecar of an earlier log: superseded
     return path
 
 

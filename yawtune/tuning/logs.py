@@ -54,6 +54,10 @@ def tuning_log(log: Log, label: str, split: str, *, clean=None, checkpoints=None
     with none of these is refused: scoring against the whole-log magnetic heading
     rewards a filter for copying the magnetometer (SPEC §7)."""
     prepared = PreparedLog(log)
+    if log.has("truth_yaw") and checkpoints:
+        raise YawtuneError(f"{label}: the log has ground truth, which optimise scores against, so the "
+                           "{checkpoints} TIME:HEADING would be ignored; leave them out (they are for logs "
+                           "without truth)", also=("checkpoints",))
     if log.has("truth_yaw"):
         kind = "truth"
     elif checkpoints:
@@ -146,6 +150,10 @@ def training_set(paths=None, *, suite: str | None = None, holdout=None, scenario
         held = file_logs(holdout or [], SPLIT_HELDOUT, clean=windows, checkpoints=marks)
         source = TrainingSource(tuple(map(str, paths)), None, tuple(windows), tuple(marks))
         return TrainingSet(train, held, None, source)
+    for name, value in (("clean", windows), ("checkpoints", marks)):
+        if value:  # an emulated log is scored against its ground truth: the option would be dropped
+            raise YawtuneError("{" + name + "} is for log files without ground truth; the emulated suite is "
+                               "scored against its truth, so give {paths} or leave it out", param=name, also=("paths",))
     suite_def = get_suite(suite or "thesis").with_changes(scenarios=scenarios, train_seeds=train_seeds,
                                                          heldout_seeds=heldout_seeds, holdout=holdout,
                                                          duration=duration)
