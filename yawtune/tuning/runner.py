@@ -14,7 +14,7 @@ from ..errors import YawtuneError
 from .space import SearchSpace
 from .logs import TuningLog
 from .objective import Evaluator
-from .storage import open_storage, close_storage, _one_line
+from .storage import open_storage, close_storage, _one_line, storage_errors
 from .samplers import make_sampler
 from .progress_bar import _Progress
 
@@ -65,8 +65,9 @@ def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials
     optuna.logging.set_verbosity(optuna.logging.ERROR)
     storage = open_storage(setup.storage)
     seed = None if setup.seed is None else setup.seed + index
-    study = optuna.load_study(study_name=setup.study_name, storage=storage,
-                              sampler=make_sampler(setup.sampler, seed, evaluator.n_objectives))
+    with storage_errors(setup.storage, "open"):
+        study = optuna.load_study(study_name=setup.study_name, storage=storage,
+                                  sampler=make_sampler(setup.sampler, seed, evaluator.n_objectives))
 
     last_check = [time.monotonic()]
 
@@ -89,8 +90,9 @@ def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials
             study.stop()
 
     try:
-        study.optimize(_objective_fn(evaluator, setup.space), n_trials=n_trials, callbacks=[callback],
-                       gc_after_trial=False)
+        with storage_errors(setup.storage, "write to"):
+            study.optimize(_objective_fn(evaluator, setup.space), n_trials=n_trials, callbacks=[callback],
+                           gc_after_trial=False)
     finally:
         close_storage(storage)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 from pathlib import Path
 from typing import Any
@@ -182,3 +183,50 @@ def _one_line(exc: BaseException) -> str:
     text = str(exc).strip() or type(exc).__name__
     first = text.splitlines()[0].strip()
     return first[:300]
+
+
+def _is_storage_error(exc: BaseException) -> bool:
+    """Whether ``exc`` comes from the storage (database or journal), not from yawtune."""
+    import sqlite3
+
+    import optuna
+
+    if isinstance(exc, (optuna.exceptions.StorageInternalError, sqlite3.Error)):
+        return True
+    try:
+        from sqlalchemy.exc import SQLAlchemyError
+    except ImportError:  # pragma: no cover - optuna depends on sqlalchemy
+        return False
+    return isinstance(exc, SQLAlchemyError)
+
+
+def _storage_reason(exc: BaseException) -> str:
+    """The most telling line of a storage error: the database's own words (optuna wraps
+    them in "An exception is raised during the commit …")."""
+    seen = exc
+    while seen.__cause__ is not None or seen.__context__ is not None:
+        seen = seen.__cause__ or seen.__context__
+    orig = getattr(seen, "orig", None)  # a SQLAlchemy DBAPIError carries the driver's error
+    return _one_line(orig if orig is not None else seen)
+
+
+@contextlib.contextmanager
+def storage_errors(spec: str | None, what: str = "use"):
+    """Turn every error the storage raises inside the block (a read-only file, a corrupt
+    page, a lost connection) into a one-line :class:`YawtuneError` naming the storage."""
+    try:
+        yield
+    except YawtuneError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - filtered below; anything else keeps its traceback
+        if not _is_storage_error(exc):
+            raise
+        reason = _storage_reason(exc)
+        hint = ""
+        low = reason.lower()
+        if "readonly" in low or "read-only" in low or "permission" in low:
+            hint = "; the storage is read-only: use a writable copy, or another {storage}"
+        elif "malformed" in low or "not a database" in low or "corrupt" in low:
+            hint = "; the file is damaged: restore a backup, or start a new study in another {storage}"
+        raise YawtuneError(f"cannot {what} the study storage {describe_storage(spec)}: {reason}{hint}",
+                           also=("storage",)) from None

@@ -4,13 +4,18 @@ from __future__ import annotations
 
 
 from ..errors import YawtuneError
-from .storage import describe_storage, open_storage, close_storage
+from .storage import describe_storage, open_storage, close_storage, storage_errors
 from .records import StudyDetail, StudySummary
 from .results import best_trial, importances, finite
 
 
 def list_studies(storage: str | None = None) -> list[StudySummary]:
     """Every study in a storage: name, objectives, trial counts, best value."""
+    with storage_errors(storage, "read"):
+        return _list_studies(storage)
+
+
+def _list_studies(storage: str | None) -> list[StudySummary]:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.ERROR)
@@ -33,6 +38,11 @@ def list_studies(storage: str | None = None) -> list[StudySummary]:
 
 def show_study(name: str, storage: str | None = None, top: int = 10) -> StudyDetail:
     """One study read back: its configuration, counts, best set(s), top trials, importances."""
+    with storage_errors(storage, "read"):
+        return _show_study(name, storage, top)
+
+
+def _show_study(name: str, storage: str | None, top: int) -> StudyDetail:
     import optuna
     from optuna.trial import TrialState
 

@@ -15,7 +15,7 @@ from .space import SearchSpace, parse_space
 from .suite import SuiteDefinition
 from .logs import TuningLog
 from .objective import Evaluator
-from .storage import open_storage, close_storage
+from .storage import open_storage, close_storage, storage_errors
 from .samplers import make_sampler
 from .progress_bar import _Progress
 from .records import OptimiseResult
@@ -98,7 +98,8 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
     config = _config_of(space, filter_name, objective, second, train, suite)
     study_name = study_name or default_study_name(suite, objective)
     _warm_up(evaluator, space)
-    done_before, best_before = _open_study(study_name, storage, evaluator.n_objectives, config, space)
+    with storage_errors(storage, "open"):
+        done_before, best_before = _open_study(study_name, storage, evaluator.n_objectives, config, space)
 
     remaining = max(0, trials - done_before)
     setup = OptimiseSetup(study_name, storage, space, filter_name, objective, second, sampler, seed, trials, build)
@@ -107,7 +108,8 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
     interrupted = _run(setup, evaluator, remaining, workers, progress, start_method)
     elapsed = time.perf_counter() - t0
 
-    summary = _summary_of(study_name, storage, evaluator, train, heldout, space, suite, out)
+    with storage_errors(storage, "read"):
+        summary = _summary_of(study_name, storage, evaluator, train, heldout, space, suite, out)
     # this_run: finished by this command's workers (other processes on the study not counted)
     summary["trials"].update(target=trials, before=done_before, this_run=progress.completed)
     summary.update(elapsed_s=round(elapsed, 3), workers=workers, sampler=sampler, seed=seed,
