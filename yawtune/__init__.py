@@ -6,6 +6,10 @@
 
 __version__ = "0.1.0"
 
+from ._numba_cache import ensure_cache_dir  # noqa: E402
+
+ensure_cache_dir()  # before any kernel is compiled: a read-only install still imports
+
 from .calibration import Calibration  # noqa: E402
 from .errors import YawtuneError  # noqa: E402
 from .filters.params import PRESETS, FilterParams  # noqa: E402
