@@ -18,7 +18,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from . import __version__
-from .errors import YawtuneError
+from .errors import Interrupted, YawtuneError
 
 app = typer.Typer(
     name="yawtune",
@@ -837,6 +837,9 @@ def main() -> None:
     except YawtuneError as exc:
         err_console.print(f"yawtune: error: {exc.render(flag_of)}", markup=False, highlight=False, soft_wrap=True)
         sys.exit(2)
+    except Interrupted as exc:
+        err_console.print(f"yawtune: {exc}", markup=False, highlight=False, soft_wrap=True)
+        sys.exit(130)
     except KeyboardInterrupt:
         err_console.print("yawtune: interrupted", markup=False)
         sys.exit(130)

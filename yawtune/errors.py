@@ -63,6 +63,14 @@ class YawtuneError(Exception):
         return _rebuild, (self.message, self.param, self.value, self.also)
 
 
+class Interrupted(Exception):
+    """The user interrupted (Ctrl-C, SIGTERM) at a point where the message says what was
+    kept; the CLI prints ``yawtune: <message>`` and exits with status 130."""
+
+
+NOTHING_STORED = "interrupted before the first trial; nothing stored"
+
+
 def _rebuild(message, param, value, also) -> YawtuneError:
     return YawtuneError(message, param=param, value=value, also=also)
 

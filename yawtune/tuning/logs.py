@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import YawtuneError
+from ..errors import NOTHING_STORED, Interrupted, YawtuneError
 from ..log import Log
 from ..replay import PreparedLog
 from ..scoring import Reference
@@ -137,6 +137,19 @@ def training_set(paths=None, *, suite: str | None = None, holdout=None, scenario
     ``clean`` [(start, end)] s windows and ``checkpoints`` [(time s, heading deg)] give the
     reference of files without truth. ``announce`` is called with the suite before its
     logs are emulated (the CLI prints what is about to be built)."""
+    from .runner import sigterm_as_interrupt
+
+    try:
+        with sigterm_as_interrupt():  # emulating the suite takes a while: Ctrl-C or kill may come now
+            return _training_set(paths, suite=suite, holdout=holdout, scenarios=scenarios, train_seeds=train_seeds,
+                                 heldout_seeds=heldout_seeds, duration=duration, clean=clean,
+                                 checkpoints=checkpoints, announce=announce)
+    except KeyboardInterrupt:
+        raise Interrupted(NOTHING_STORED) from None
+
+
+def _training_set(paths, *, suite, holdout, scenarios, train_seeds, heldout_seeds, duration, clean, checkpoints,
+                  announce) -> TrainingSet:
     windows, marks = list(clean or []), list(checkpoints or [])
     if paths and suite:
         raise YawtuneError("give either {paths} or {suite}, not both", param="paths", also=("suite",))

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import queue as _queue
+import signal
+import socket
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -43,10 +46,118 @@ _CHECK_EVERY = 0.5    # s: and at least this often
 _INHERITED_EVALUATOR: Evaluator | None = None  # set in the parent right before forking
 
 
+_STOP_WITHIN = 2.5    # s: after an interrupt, how long workers get to end their trial before being killed
+OWNER_ATTR = "yawtune_owner"  # trial user attribute: "host:pid" of the process running it
+
+
+def owner_tag(pid: int | None = None) -> str:
+    """``host:pid`` of the process that runs a trial (so a later run can tell whether the
+    process that left it RUNNING is gone)."""
+    return f"{socket.gethostname()}:{os.getpid() if pid is None else pid}"
+
+
+def _process_gone(owner: str | None) -> bool:
+    """Whether the ``host:pid`` owner of a trial is a process of this machine that no
+    longer exists (one of another machine, or an unknown owner, is never assumed gone)."""
+    if not owner or ":" not in owner:
+        return False
+    host, _, pid = owner.rpartition(":")
+    if host != socket.gethostname() or not pid.isdigit():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return True
+    except OSError:  # exists, but is not ours to signal
+        return False
+    return False
+
+
+def fail_orphaned_trials(study, owners: set[str] | None = None) -> int:
+    """Mark FAIL the RUNNING trials of ``study`` whose process is gone: those owned by
+    ``owners`` (processes of this run that have ended), or, with None, those whose owner
+    no longer exists on this machine (a killed run, on resume). Returns how many."""
+    from optuna.trial import TrialState
+
+    failed = 0
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        owner = t.user_attrs.get(OWNER_ATTR)
+        if (owner in owners) if owners is not None else _process_gone(owner):
+            with contextlib.suppress(Exception):  # finished meanwhile by its own process: leave it
+                study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+                failed += 1
+    return failed
+
+
+def _raise_interrupt(signum, _frame):
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """SIGTERM (``kill``, a scheduler ending the job) handled like Ctrl-C inside the block:
+    the running trial is marked FAIL and the finished ones are kept. Only the main thread
+    can handle signals; elsewhere the block runs unchanged."""
+    try:
+        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+_STOP = {"requested": False}  # set by a signal; the trial loop stops after the running trial
+
+
+def _request_stop(signum, frame) -> None:
+    """The first SIGINT/SIGTERM asks the trial loop to stop after the running trial (a
+    trial is milliseconds long, and cutting one mid-commit leaves the database driver
+    complaining); a second one in the main process stops at once."""
+    if _STOP["requested"]:
+        raise KeyboardInterrupt
+    _STOP["requested"] = True
+
+
+def _worker_signals() -> None:
+    """In a worker: the first SIGINT or SIGTERM asks it to stop after its running trial,
+    later ones are ignored (the parent kills a worker that takes longer than
+    ``_STOP_WITHIN`` s, and marks its trial FAIL)."""
+
+    def once(signum, frame):
+        _STOP["requested"] = True
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+    _STOP["requested"] = False
+    signal.signal(signal.SIGINT, once)
+    signal.signal(signal.SIGTERM, once)
+
+
+@contextlib.contextmanager
+def stop_on_signals():
+    """Inside the block, SIGINT and SIGTERM ask the trial loop to stop after the running
+    trial (:func:`_request_stop`). Yields nothing; ``_STOP["requested"]`` says whether one came."""
+    _STOP["requested"] = False
+    try:
+        previous = {s: signal.signal(s, _request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
 def _objective_fn(evaluator: Evaluator, space: SearchSpace):
     base = space.base()
 
     def objective(trial):
+        trial.set_user_attr(OWNER_ATTR, owner_tag())
         values = {r.name: r.suggest(trial) for r in space.ranges}
         v = evaluator.values(base.replace(**values, name="trial"))
         return v[0] if len(v) == 1 else v
@@ -55,10 +166,10 @@ def _objective_fn(evaluator: Evaluator, space: SearchSpace):
 
 
 def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials: int,
-                on_trial: Callable[[Any], None], parent_pid: int | None = None) -> None:
+                on_trial: Callable[[Any], None], parent_pid: int | None = None) -> bool:
     """Run up to ``n_trials`` trials of the study in this process; stop early when the
-    study has ``setup.target`` finished trials (other workers or machines count too) or
-    when the parent process is gone."""
+    study has ``setup.target`` finished trials (other workers or machines count too), when
+    the parent process is gone, or when a signal asked to stop (then returns True)."""
     import optuna
     from optuna.trial import TrialState
 
@@ -73,7 +184,7 @@ def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials
 
     def callback(study, trial):
         on_trial(trial)
-        if parent_pid is not None and os.getppid() != parent_pid:
+        if _STOP["requested"] or (parent_pid is not None and os.getppid() != parent_pid):
             study.stop()
             return
         # Count the study's finished trials (all workers, all machines) — a storage round
@@ -89,16 +200,42 @@ def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials
         if done >= setup.target:
             study.stop()
 
+    ran = [0]
+    stopped = [_STOP["requested"]]
+
+    def counting(study, trial):
+        ran[0] += 1
+        callback(study, trial)
+        stopped[0] = stopped[0] or study._stop_flag
+
     try:
         with storage_errors(setup.storage, "write to"):
-            study.optimize(_objective_fn(evaluator, setup.space), n_trials=n_trials, callbacks=[callback],
-                           gc_after_trial=False)
+            while ran[0] < n_trials and not stopped[0]:
+                try:
+                    study.optimize(_objective_fn(evaluator, setup.space), n_trials=n_trials - ran[0],
+                                   callbacks=[counting], gc_after_trial=False)
+                    break
+                except Exception as exc:  # noqa: BLE001 - only the one race below is retried
+                    if not _lost_a_race(exc):
+                        raise
+                    ran[0] += 1  # that trial ran in another worker: take the next one
     finally:
         close_storage(storage)
+    return _STOP["requested"]
+
+
+def _lost_a_race(exc: Exception) -> bool:
+    """Two workers on SQLite can both take the same waiting (enqueued) trial: the one that
+    finishes second cannot update or tell it. The trial was run all the same; not an error."""
+    import optuna
+
+    return isinstance(exc, optuna.exceptions.UpdateFinishedTrialError) or (
+        isinstance(exc, ValueError) and str(exc).startswith("Cannot tell a ") and "trial" in str(exc))
 
 
 def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent_pid: int) -> None:
     """Entry point of a worker process: events go to the parent through ``events``."""
+    _worker_signals()
     try:
         evaluator = _INHERITED_EVALUATOR
         if evaluator is None:  # spawned: load the logs once, here
@@ -108,8 +245,8 @@ def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent
             events.put(("trial", index, trial.number, trial.state.name,
                         None if trial.values is None else list(trial.values)))
 
-        _run_trials(index, setup, evaluator, n_trials, on_trial, parent_pid)
-        events.put(("done", index, None, None, None))
+        stopped = _run_trials(index, setup, evaluator, n_trials, on_trial, parent_pid)
+        events.put(("interrupted" if stopped else "done", index, None, None, None))
     except KeyboardInterrupt:
         events.put(("interrupted", index, None, None, None))
     except YawtuneError as exc:
@@ -133,11 +270,60 @@ def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, wor
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        _join(procs)
+        with _ignoring_signals():  # a second Ctrl-C must not cut the ending short
+            if interrupted:
+                _stop(procs, events, progress)
+            _join(procs, events, progress)
+            if interrupted or any(p.exitcode != 0 for p in procs):
+                _fail_trials_of(setup, procs)
     bad = [p.exitcode for p in procs if p.exitcode not in (0, None) and not interrupted]
     if bad and not errors:
         errors.append(YawtuneError(f"a worker process exited with status {bad[0]}"))
     return errors, interrupted
+
+
+@contextlib.contextmanager
+def _ignoring_signals():
+    try:
+        previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def _stop(procs: list, events, progress: _Progress) -> None:
+    """End the workers after an interrupt: SIGTERM (each ends its trial as FAIL), and
+    SIGKILL for one still there after ``_STOP_WITHIN`` s. The queue is drained meanwhile:
+    a worker cannot exit while its last events are unread."""
+    for p in procs:
+        if p.is_alive():
+            with contextlib.suppress(OSError):
+                os.kill(p.pid, signal.SIGTERM)
+    deadline = time.monotonic() + _STOP_WITHIN
+    while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
+        _drain(events, progress)
+        time.sleep(0.02)
+    for p in procs:
+        if p.is_alive():
+            p.kill()
+
+
+def _fail_trials_of(setup: OptimiseSetup, procs: list) -> None:
+    """Trials left RUNNING by this run's ended workers (killed mid-trial) become FAIL."""
+    import optuna
+
+    owners = {owner_tag(p.pid) for p in procs}
+    storage = open_storage(setup.storage)
+    try:
+        with storage_errors(setup.storage, "write to"):
+            fail_orphaned_trials(optuna.load_study(study_name=setup.study_name, storage=storage), owners)
+    finally:
+        close_storage(storage)
 
 
 def _context(start_method: str | None, setup: OptimiseSetup):
@@ -203,10 +389,14 @@ def _drain(events, progress: _Progress) -> None:
         pass
 
 
-def _join(procs: list) -> None:
-    for p in procs:
-        p.join(timeout=30)
+def _join(procs: list, events, progress: _Progress) -> None:
+    deadline = time.monotonic() + 30
+    while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
+        _drain(events, progress)
+        for p in procs:
+            p.join(timeout=0.05)
     for p in procs:
         if p.is_alive():  # a worker that ignored the interrupt: end it, it is ours
-            p.terminate()
-            p.join(timeout=5)
+            p.kill()
+        p.join(timeout=5)
+    _drain(events, progress)

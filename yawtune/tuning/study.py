@@ -10,7 +10,7 @@ from pathlib import Path
 from collections.abc import Callable
 
 from .. import __version__
-from ..errors import YawtuneError
+from ..errors import NOTHING_STORED, Interrupted, YawtuneError
 from .space import SearchSpace, parse_space
 from .suite import SuiteDefinition
 from .logs import TuningLog
@@ -19,7 +19,8 @@ from .storage import open_storage, close_storage, storage_errors
 from .samplers import make_sampler
 from .progress_bar import _Progress
 from .records import OptimiseResult
-from .runner import OptimiseSetup, _run_trials, _run_workers
+from .runner import (OptimiseSetup, _run_trials, _run_workers, fail_orphaned_trials, owner_tag,
+                     sigterm_as_interrupt, stop_on_signals)
 from .results import preset_starts, _summarise
 
 
@@ -91,13 +92,24 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
     Returns the :class:`OptimiseResult` (``to_json()`` is what ``yawtune optimise --json`` prints). Raises
     :class:`YawtuneError` for bad input before the study is touched.
     """
+    with sigterm_as_interrupt():
+        return _optimise(train, heldout, trials=trials, space=space, filter_name=filter_name, objective=objective,
+                         second=second, storage=storage, study_name=study_name, workers=workers, sampler=sampler,
+                         seed=seed, out=out, suite=suite, console=console, build=build, start_method=start_method)
+
+
+def _optimise(train, heldout, *, trials, space, filter_name, objective, second, storage, study_name, workers,
+              sampler, seed, out, suite, console, build, start_method) -> OptimiseResult:
     space = space or parse_space()
-    evaluator = _checked_evaluator(train, heldout, trials=trials, workers=workers, filter_name=filter_name,
-                                   objective=objective, second=second, sampler=sampler, seed=seed)
-    out = _checked_out(out)
-    config = _config_of(space, filter_name, objective, second, train, suite)
-    study_name = study_name or default_study_name(suite, objective)
-    _warm_up(evaluator, space)
+    try:
+        evaluator = _checked_evaluator(train, heldout, trials=trials, workers=workers, filter_name=filter_name,
+                                       objective=objective, second=second, sampler=sampler, seed=seed)
+        out = _checked_out(out)
+        config = _config_of(space, filter_name, objective, second, train, suite)
+        study_name = study_name or default_study_name(suite, objective)
+        _warm_up(evaluator, space)
+    except KeyboardInterrupt:
+        raise Interrupted(NOTHING_STORED) from None
     with storage_errors(storage, "open"):
         done_before, best_before = _open_study(study_name, storage, evaluator.n_objectives, config, space)
 
@@ -173,6 +185,7 @@ def _open_study(study_name: str, storage: str | None, n_objectives: int, config:
                                    "{study_name} name", param="study_name")
             _check_resume(existing, config)
             study = existing
+            fail_orphaned_trials(study)  # RUNNING forever: their process was killed
         else:
             study = optuna.create_study(study_name=study_name, storage=st, directions=directions,
                                         load_if_exists=True)
@@ -197,17 +210,33 @@ def _run(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: in
     interrupted = False
     try:
         if remaining and workers == 1:
-            _run_trials(0, setup, evaluator, remaining, lambda tr: progress.update(
-                tr.state.name, None if tr.values is None else list(tr.values)))
+            with stop_on_signals():
+                interrupted = _run_trials(0, setup, evaluator, remaining, lambda tr: progress.update(
+                    tr.state.name, None if tr.values is None else list(tr.values)))
         elif remaining:
             errors, interrupted = _run_workers(setup, evaluator, remaining, workers, progress, start_method)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         progress.stop()
+    if interrupted and workers == 1:
+        _fail_own_trials(setup)
     if errors:
         raise errors[0]
     return interrupted
+
+
+def _fail_own_trials(setup: OptimiseSetup) -> None:
+    """A trial this process left RUNNING (interrupted outside the objective, where optuna
+    does not mark it) becomes FAIL."""
+    import optuna
+
+    st = open_storage(setup.storage)
+    try:
+        with storage_errors(setup.storage, "write to"):
+            fail_orphaned_trials(optuna.load_study(study_name=setup.study_name, storage=st), {owner_tag()})
+    finally:
+        close_storage(st)
 
 
 def _summary_of(study_name: str, storage: str | None, evaluator: Evaluator, train, heldout, space, suite,
