@@ -122,7 +122,7 @@ def _rdb_storage(url: str, shown: str, create: bool):
                            value=shown) from None
     except Exception as exc:  # noqa: BLE001 - SQLAlchemy/driver errors of every kind
         raise YawtuneError(f"cannot connect to storage {shown}: {_one_line(exc)}") from None
-    if backend == "sqlite":
+    if backend == "sqlite" and create:  # reading a study (study list/show) leaves its file as it is
         _sqlite_wal(storage)
     return storage
 
@@ -162,11 +162,17 @@ def _sqlite_wal(storage) -> None:
     a power loss may roll back the last commits (the file stays consistent)."""
     from sqlalchemy import event
 
+    import sqlite3
+
     def on_connect(dbapi_conn, _record):
         cur = dbapi_conn.cursor()
-        cur.execute("PRAGMA journal_mode=WAL")
-        cur.execute("PRAGMA synchronous=NORMAL")
-        cur.close()
+        try:
+            cur.execute("PRAGMA journal_mode=WAL")
+            cur.execute("PRAGMA synchronous=NORMAL")
+        except sqlite3.OperationalError:
+            pass  # a read-only file: reading it needs no WAL, and a write says so itself
+        finally:
+            cur.close()
 
     event.listen(storage.engine, "connect", on_connect)
     storage.engine.dispose()  # connections made from here on get the pragmas

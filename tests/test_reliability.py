@@ -1,0 +1,471 @@
+"""Issue 11: nothing a user gives yawtune is lost, and no fault ends in a traceback.
+
+One CLI case (at least) per numbered item of the issue. Each runs ``python -m yawtune``
+as a real process and checks the exit status, that stderr is ONE line, that there is no
+traceback, and that every input file's checksum is unchanged. The signal cases send real
+signals to a real child process.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import signal
+import socket
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = REPO / "tests" / "data"
+LOGS = REPO / "logs"
+
+
+# -- helpers --------------------------------------------------------------------------------------------
+def env(**extra) -> dict[str, str]:
+    e = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""), COLUMNS="100",
+             PYTHONUNBUFFERED="1")
+    e.update(extra)
+    return e
+
+
+def yawtune(*args, cwd: Path = REPO, stdout=None, **extra) -> tuple[int, str, str]:
+    p = subprocess.run([sys.executable, "-m", "yawtune", *map(str, args)], cwd=cwd, env=env(**extra),
+                       stdout=stdout if stdout is not None else subprocess.PIPE, stderr=subprocess.PIPE,
+                       text=True, timeout=180)
+    return p.returncode, p.stdout or "", p.stderr
+
+
+def checksums(*paths: Path) -> dict[str, str]:
+    """sha256 of every file named, and of every file in the directories named."""
+    out = {}
+    for p in paths:
+        files = sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p]
+        for f in files:
+            out[str(f)] = hashlib.sha256(f.read_bytes()).hexdigest()
+    return out
+
+
+def one_line(code: int, err: str, status: int, *, contains: str | tuple[str, ...] = ()) -> str:
+    assert "Traceback" not in err, err
+    assert code == status, (code, err)
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    for text in (contains,) if isinstance(contains, str) else contains:
+        assert text in lines[0], (text, lines[0])
+    return lines[0]
+
+
+@pytest.fixture
+def victim(tmp_path) -> Path:
+    """A copy of a shipped log with its sidecar (the files a careless --out could destroy)."""
+    shutil.copy(LOGS / "static.csv", tmp_path / "victim.csv")
+    shutil.copy(LOGS / "static.yawtune.json", tmp_path / "victim.yawtune.json")
+    return tmp_path / "victim.csv"
+
+
+def can_unshare() -> bool:
+    if not shutil.which("unshare") or not shutil.which("mount"):
+        return False
+    return subprocess.run(["unshare", "-m", "--propagation", "private", "true"], capture_output=True).returncode == 0
+
+
+needs_unshare = pytest.mark.skipif(not can_unshare(), reason="unshare -m (a private mount namespace) not permitted "
+                                   "here; a read-only bind mount is how these cases make a place unwritable to root")
+
+
+def in_readonly_mount(target: Path, *args, **extra) -> tuple[int, str, str]:
+    """``python -m yawtune ARGS`` with ``target`` bind-mounted read-only (for this child only)."""
+    cmd = " ".join([f"mount --bind -o ro '{target}' '{target}' &&", sys.executable, "-m", "yawtune",
+                    *[f"'{a}'" for a in map(str, args)]])
+    p = subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c", cmd], cwd=REPO, env=env(**extra),
+                       capture_output=True, text=True, timeout=180)
+    return p.returncode, p.stdout, p.stderr
+
+
+# -- 1. --out onto an input ---------------------------------------------------------------------------
+@pytest.mark.parametrize("spelling", ["victim.csv", "./victim.csv", "ABS", "link.csv", "hard.csv"])
+def test_1_replay_out_onto_its_input_is_refused(victim, spelling):
+    d = victim.parent
+    (d / "link.csv").symlink_to(victim)
+    os.link(victim, d / "hard.csv")
+    before = checksums(d)
+    out = str(victim) if spelling == "ABS" else spelling
+    code, _, err = yawtune("replay", "victim.csv", "-f", "gyro", "--out", out, cwd=d)
+    one_line(code, err, 2, contains=(f"--out {Path(out)}", "is the input", "give another file name"))
+    assert checksums(d) == before
+    assert (d / "link.csv").is_symlink()  # not replaced by a plain file
+
+
+@pytest.mark.parametrize("command", [["calibrate", "victim.csv", "--method", "minmax", "--out", "victim.csv"],
+                                     ["calibrate", "victim.csv", "--out", "victim.yawtune.json"],
+                                     ["optimise", "victim.csv", "-n", "2", "--out", "victim.csv"],
+                                     ["replay", "victim.csv", "--out", "x.csv", "--plot", "x.csv"]])
+def test_1_calibrate_and_optimise_out_onto_an_input_or_its_sidecar_are_refused(victim, command):
+    d = victim.parent
+    before = checksums(d)
+    code, _, err = yawtune(*command, cwd=d)
+    line = one_line(code, err, 2, contains="--")
+    assert "is the input" in line or "use a .png" in line, line
+    assert checksums(d) == before
+
+
+# -- 2. sidecar clashes ---------------------------------------------------------------------------------
+def test_2_sidecar_cannot_collide_with_the_output_users_name(tmp_path):
+    code, out, err = yawtune("emulate", "static", "--duration", "3", "--out", "foo.json", cwd=tmp_path)
+    assert code == 0 and err == "", err
+    assert "wrote foo.json and foo.yawtune.json" in out
+    side = json.loads((tmp_path / "foo.yawtune.json").read_text(encoding="utf-8"))
+    assert side["format"] == "yawtune-sidecar" and side["scenario"]["name"] == "static"
+    assert (tmp_path / "foo.json").read_text(encoding="utf-8").startswith("Zeit [s];")  # the CSV, whole
+
+
+def test_2_replay_json_into_x_json_leaves_the_sidecar_alone(victim):
+    d = victim.parent
+    before = checksums(victim, d / "victim.yawtune.json")
+    with open(d / "victim.json", "w", encoding="utf-8") as fh:  # what `… --json > victim.json` does
+        code, _, err = yawtune("replay", "victim.csv", "-f", "thesis", "--json", cwd=d, stdout=fh)
+    assert code == 0 and "Traceback" not in err and err == "", err
+    obj = json.loads((d / "victim.json").read_text(encoding="utf-8"))
+    assert obj["results"][0]["label"] == "thesis[firmware]"  # the sidecar's firmware parameters were read
+    assert checksums(victim, d / "victim.yawtune.json") == before
+
+
+def test_2_emulate_out_whose_sidecar_is_the_csv_is_refused(tmp_path):
+    (tmp_path / "x.csv").write_text("keep me\n")
+    (tmp_path / "x.yawtune.json").symlink_to(tmp_path / "x.csv")
+    before = checksums(tmp_path / "x.csv")
+    code, _, err = yawtune("emulate", "static", "--duration", "3", "--out", "x.csv", cwd=tmp_path)
+    one_line(code, err, 2, contains=("--out x.csv", "the CSV and its sidecar", "would be one file"))
+    assert checksums(tmp_path / "x.csv") == before
+
+
+# -- 3. non-finite or absurd sensor values --------------------------------------------------------------
+def _csv_with(tmp_path: Path, column: str, value: str, row: int = 40) -> Path:
+    text = (LOGS / "static.csv").read_text(encoding="utf-8").splitlines()
+    header = text[0].split(";")
+    j = next(i for i, h in enumerate(header) if h.startswith(column))
+    cells = text[row].split(";")
+    cells[j] = value
+    text[row] = ";".join(cells)
+    p = tmp_path / "absurd.csv"
+    p.write_text("\n".join(text) + "\n", encoding="utf-8")
+    return p
+
+
+@pytest.mark.parametrize("column, value, bound, command", [
+    ("gyro_z", "1e308", "±200000 deg/s", ["replay", "-f", "thesis"]),
+    ("gyro_z", "1e308", "±200000 deg/s", ["replay", "--json"]),  # was a traceback: no valid JSON for 1e308²
+    ("gyro_z", "-1e308", "±200000 deg/s", ["optimise", "-n", "2"]),  # was '# train rmse = inf'
+    ("mag_x", "5e307", "±800 G", ["calibrate", "--method", "minmax"]),  # was hard_iron = [5e+307, …]
+    ("mag_x", "-900", "±800 G", ["replay", "--json"]),
+    ("acc_z", "1700", "±1600 g", ["replay", "-f", "thesis"]),
+])
+def test_3_absurd_sensor_cells_are_a_one_line_error_naming_line_and_column(tmp_path, column, value, bound,
+                                                                           command):
+    p = _csv_with(tmp_path, column, value, row=40)
+    before = checksums(tmp_path)
+    code, out, err = yawtune(command[0], p, *command[1:], "--out", tmp_path / ("o.toml" if command[0] != "replay"
+                                                                                else "o.csv"))
+    one_line(code, err, 2, contains=(f"{p}: line 41, column '{column}", "beyond the physical bound", bound))
+    assert out == "" and checksums(tmp_path) == before
+
+
+def test_3_broad_trial_beyond_the_bound_is_refused(tmp_path):
+    h5py = pytest.importorskip("h5py")
+    p = tmp_path / "trial.hdf5"
+    n = 500
+    with h5py.File(p, "w") as h:
+        h.attrs["sampling_rate"] = 100.0
+        gyr = np.zeros((n, 3))
+        gyr[7, 2] = 4000.0  # rad/s: 229 183 deg/s
+        h["imu_gyr"] = gyr
+        h["imu_acc"] = np.tile([0.0, 0.0, 9.81], (n, 1))
+        h["imu_mag"] = np.tile([20.0, 0.0, -40.0], (n, 1))
+    before = checksums(p)
+    code, _, err = yawtune("replay", p, "-f", "gyro", "--json")
+    one_line(code, err, 2, contains=(str(p), "row 7, column 'gyro_z'", "beyond the physical bound ±200000 deg/s"))
+    assert checksums(p) == before
+
+
+# -- 4. options never silently ignored ------------------------------------------------------------------
+@pytest.mark.parametrize("args, contains", [
+    (["--checkpoint", "99999:0"], ("--reference auto scores against it", "would ignore the --checkpoint")),
+    (["-r", "mag", "--checkpoint", "10:0"], ("--reference mag scores against the magnetometer",)),
+    (["-r", "checkpoint", "--checkpoint", "30:1e20"], ("--checkpoint '30:1e20'", "within ±3600")),
+    (["-r", "checkpoint", "--checkpoint", "nan:0"], ("--checkpoint 'nan:0'", "TIME:HEADING")),
+])
+def test_4_replay_options_that_would_be_dropped_are_refused(args, contains):
+    log = LOGS / "static_magnet.csv"  # has ground truth
+    before = checksums(log, LOGS / "static_magnet.yawtune.json")
+    code, _, err = yawtune("replay", log, "-f", "gyro", *args)
+    one_line(code, err, 2, contains=contains)
+    assert checksums(log, LOGS / "static_magnet.yawtune.json") == before
+
+
+def test_4_truth_with_clean_windows_is_applied_and_says_so():
+    code, out, err = yawtune("replay", LOGS / "static_magnet.csv", "-f", "gyro", "-r", "truth", "--clean", "0:10",
+                             "--json")
+    assert code == 0 and err == "", err
+    ref = json.loads(out)["reference"]
+    assert ref["label"] == "truth (clean windows)" and ref["scored_samples"] == 1001  # 0…10 s at 100 Hz
+
+
+@pytest.mark.parametrize("option", [["--clean", "0:10"], ["--checkpoint", "5:0"]])
+def test_4_optimise_refuses_what_a_truth_log_or_the_suite_would_ignore(tmp_path, option):
+    code, _, err = yawtune("optimise", "--scenario", "static", "--duration", "5", "-n", "2", *option,
+                           "--storage", tmp_path / "s.db", "--out", tmp_path / "b.toml")
+    one_line(code, err, 2, contains=(option[0], "the emulated suite is scored against its truth"))
+    code, _, err = yawtune("optimise", LOGS / "static_magnet.csv", "-n", "2", "--checkpoint", "5:0",
+                           "--storage", tmp_path / "s.db", "--out", tmp_path / "b.toml")
+    one_line(code, err, 2, contains=("the log has ground truth", "--checkpoint TIME:HEADING would be ignored"))
+    assert not (tmp_path / "s.db").exists() and not (tmp_path / "b.toml").exists()
+
+
+# -- 5. gyro bias from still segments -------------------------------------------------------------------
+def test_5_calibrate_takes_the_gyro_bias_from_the_still_segments():
+    log = LOGS / "quad_calibration.csv"
+    before = checksums(log, LOGS / "quad_calibration.yawtune.json")
+    code, out, err = yawtune("calibrate", log, "--method", "minmax", "--json")
+    assert code == 0 and err == "", err
+    got = json.loads(out)
+    true_bias = json.loads((LOGS / "quad_calibration.yawtune.json").read_text())["calibration"]["gyro_bias"]
+    # the first 2000 samples (the vehicle turning, z std 11.2 deg/s) gave +8.94 deg/s on z
+    assert abs(got["gyro_bias"][2] - true_bias[2]) < 0.1, (got["gyro_bias"], true_bias)
+    assert np.allclose(got["gyro_bias"], true_bias, atol=0.1)
+    assert re.fullmatch(r"\d+ still segment\(s\), \d+\.\d s", got["gyro_bias_from"]), got["gyro_bias_from"]
+    assert checksums(log, LOGS / "quad_calibration.yawtune.json") == before
+
+
+def test_5_calibrate_refuses_a_log_without_a_still_segment_unless_a_bias_is_given(tmp_path):
+    p = DATA / "framed_en.csv"  # 3 s, turning all the time
+    before = checksums(p)
+    code, _, err = yawtune("calibrate", p, "--method", "minmax")
+    one_line(code, err, 2, contains=(str(p), "no still segment", "--gyro-bias X,Y,Z"))
+    code, out, err = yawtune("calibrate", p, "--method", "minmax", "--gyro-bias", "0.5,-0.25,1", "--json")
+    assert code == 0 and err == "", err
+    assert json.loads(out)["gyro_bias"] == [0.5, -0.25, 1.0] and json.loads(out)["gyro_bias_from"] == "given"
+    assert checksums(p) == before
+
+
+def test_5_replay_warns_when_its_first_2000_samples_are_not_still():
+    p = DATA / "framed_en.csv"  # no calibration with it: the bias comes from its start, which turns
+    code, out, err = yawtune("replay", p, "-f", "thesis", "--clean", "0:2")
+    line = one_line(code, err, 0, contains=("warning: the gyro bias is the mean of the first 2000 samples",
+                                            "not still"))
+    assert line.endswith("give the bias with a calibration file from `yawtune calibrate`")
+    code, _, err = yawtune("replay", LOGS / "static.csv", "-f", "thesis")  # still at the start: no warning
+    assert code == 0 and "not still" not in err
+
+
+# -- 6. mean_size longer than the log -------------------------------------------------------------------
+def test_6_mean_size_longer_than_the_log_is_explained():
+    p = DATA / "small_de.csv"  # 500 samples
+    code, out, err = yawtune("replay", p, "-f", "thesis", "--set", "mean_size=9000", "--json")
+    assert code == 0 and err == "", err
+    obj = json.loads(out)
+    assert all(v is None for k, v in obj["results"][0]["scores"].items() if k in ("drift", "rmse"))
+    assert obj["warnings"] == ["thesis[tab4+set]: mean_size 9000 (+ period 10) samples is longer than the log "
+                               "(500 samples): the filter never becomes ready, so nothing is scored; lower mean_size"]
+    code, out, err = yawtune("replay", p, "-f", "thesis", "--set", "mean_size=9000")
+    one_line(code, err, 0, contains="warning: thesis[tab4+set]: mean_size 9000")
+
+
+# -- 7. unwritable outputs, before any work -------------------------------------------------------------
+@pytest.mark.parametrize("command, shown", [
+    (["replay", "NOLOG.csv", "--out", "/proc/x.csv"], "--out /proc/x.csv"),
+    (["replay", "NOLOG.csv", "--plot", "/proc/self/x.png"], "--plot /proc/self/x.png"),
+    (["calibrate", "NOLOG.csv", "--out", "/sys/x.toml"], "--out /sys/x.toml"),
+    (["replay", "NOLOG.csv", "--out", "FILE/x.csv"], "is not a directory"),
+    (["emulate", "static", "--out", "/proc/a.csv"], "--out /proc/a.csv"),
+    (["emulate", "--all", "/proc/logs"], "--all /proc/logs"),
+    (["optimise", "NOLOG.csv", "--out", "/proc/best.toml"], "--out /proc/best.toml"),
+])
+def test_7_unwritable_outputs_are_refused_before_any_work(tmp_path, command, shown):
+    (tmp_path / "FILE").write_text("a file, not a directory")
+    before = checksums(tmp_path)
+    # NOLOG.csv does not exist: an error about the output proves it came before reading the log
+    t0 = time.monotonic()
+    code, out, err = yawtune(*command, cwd=tmp_path)
+    one_line(code, err, 2, contains=(shown, "cannot write"))
+    assert "NOLOG" not in err and out == "" and checksums(tmp_path) == before
+    assert time.monotonic() - t0 < 30
+
+
+@needs_unshare
+def test_7_read_only_directory_is_refused_before_any_work(tmp_path, victim):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    before = checksums(tmp_path)
+    code, out, err = in_readonly_mount(ro, "replay", victim, "-f", "gyro", "--out", ro / "r.csv")
+    one_line(code, err, 2, contains=(f"--out {ro / 'r.csv'}", "Read-only file system"))
+    code, out, err = in_readonly_mount(ro, "emulate", "static", "--out", ro / "e.csv")
+    one_line(code, err, 2, contains=(f"--out {ro / 'e.csv'}", "Read-only file system"))
+    assert checksums(tmp_path) == before and not list(ro.iterdir())
+
+
+# -- 8. storage errors ----------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def study_db(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("study")
+    code, _, err = yawtune("optimise", DATA / "small_de.csv", "-n", "12", "--study", "s", "--storage", d / "s.db",
+                           "--no-progress", "--out", d / "b.toml", "--seed", "1")
+    assert code == 0, err
+    with sqlite3.connect(d / "s.db") as con:  # fold the write-ahead log into the file
+        con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        con.execute("PRAGMA journal_mode=DELETE")
+    return d / "s.db"
+
+
+def test_8_corrupt_page_is_one_line_naming_the_storage(tmp_path, study_db):
+    db = tmp_path / "corrupt.db"
+    raw = bytearray(study_db.read_bytes())
+    page = int.from_bytes(raw[16:18], "big")
+    with sqlite3.connect(study_db) as con:  # the root page of the trials table: every command reads it
+        root = con.execute("SELECT rootpage FROM sqlite_master WHERE name = 'trials'").fetchone()[0]
+    at = (root - 1) * page
+    raw[at: at + page // 2] = b"\xa5" * (page // 2)  # that one page, half overwritten
+    db.write_bytes(bytes(raw))
+    before = checksums(db, DATA / "small_de.csv")
+    for args in (["study", "show", "s"], ["study", "list"],
+                 ["optimise", DATA / "small_de.csv", "-n", "20", "--study", "s", "--no-progress",
+                  "--out", tmp_path / "b.toml"]):
+        code, _, err = yawtune(*args, "--storage", db)
+        one_line(code, err, 2, contains=(f"the study storage {db}", "malformed", "the file is damaged"))
+        if args[0] == "study":  # reading a study leaves its file as it is (optimise may set WAL mode)
+            assert checksums(db) == {str(db): before[str(db)]}
+    assert checksums(DATA / "small_de.csv") == {str(DATA / "small_de.csv"): before[str(DATA / "small_de.csv")]}
+
+
+@needs_unshare
+def test_8_read_only_sqlite_study_is_one_line_naming_the_storage(tmp_path, study_db):
+    db = tmp_path / "ro.db"
+    shutil.copy(study_db, db)
+    before = checksums(db)
+    code, _, err = in_readonly_mount(db, "optimise", DATA / "small_de.csv", "-n", "20", "--study", "s",
+                                     "--no-progress", "--storage", db, "--out", tmp_path / "b.toml")
+    one_line(code, err, 2, contains=(f"the study storage {db}", "readonly database", "the storage is read-only"))
+    code, out, err = in_readonly_mount(db, "study", "show", "s", "--storage", db)
+    assert code == 0 and "Traceback" not in err  # reading a read-only study is fine
+    assert checksums(db) == before
+
+
+# -- 9. numba cache fallback ----------------------------------------------------------------------------
+@needs_unshare
+def test_9_read_only_install_with_unwritable_home_still_runs(tmp_path):
+    pkg = tmp_path / "install"
+    shutil.copytree(REPO / "yawtune", pkg / "yawtune", ignore=shutil.ignore_patterns("__pycache__"))
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    before = checksums(LOGS / "static.csv")
+    cmd = (f"mount --bind -o ro '{pkg}' '{pkg}' && {sys.executable} -m yawtune replay '{LOGS / 'static.csv'}' "
+           "-f thesis --json")
+    e = env(PYTHONPATH=str(pkg), HOME="/proc/no-home", TMPDIR=str(tmp))
+    e.pop("NUMBA_CACHE_DIR", None)
+    e.pop("XDG_CACHE_HOME", None)
+    p = subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c", cmd], cwd=tmp_path, env=e,
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0 and "Traceback" not in p.stderr and p.stderr == "", p.stderr
+    assert json.loads(p.stdout)["results"][0]["label"] == "thesis[firmware]"
+    cache = tmp / f"yawtune-numba-cache-{os.getuid()}"
+    assert cache.is_dir() and any(cache.rglob("*.nbi")), "the kernels were cached in the temporary directory"
+    assert not list((pkg / "yawtune").rglob("__pycache__"))  # nothing written into the install
+    assert checksums(LOGS / "static.csv") == before
+
+
+# -- 10. SIGINT / SIGTERM with workers ------------------------------------------------------------------
+def _trial_states(db: Path) -> dict[str, int]:
+    with sqlite3.connect(db) as con:
+        return dict(con.execute("SELECT state, COUNT(*) FROM trials GROUP BY state").fetchall())
+
+
+def _start_optimise(tmp_path: Path, *args) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "yawtune", "optimise", str(DATA / "small_de.csv"), "-n", "100000",
+                             "--study", "s", "--storage", str(tmp_path / "s.db"), "--no-progress",
+                             "--out", str(tmp_path / "b.toml"), *args],
+                            cwd=tmp_path, env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_trials(db: Path, n: int, timeout: float = 20.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            if _trial_states(db).get("COMPLETE", 0) >= n:
+                return
+        except sqlite3.Error:
+            pass
+        time.sleep(0.1)
+    raise AssertionError(f"no {n} finished trials within {timeout} s")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_10_signal_with_two_workers_stops_within_3_s_and_keeps_finished_trials(tmp_path, sig):
+    before = checksums(DATA / "small_de.csv", DATA / "small_de.json")
+    p = _start_optimise(tmp_path, "--workers", "2")
+    try:
+        _wait_for_trials(tmp_path / "s.db", 5)
+        t0 = time.monotonic()
+        p.send_signal(sig)  # to the parent only (a terminal's Ctrl-C would reach the workers too)
+        out, err = p.communicate(timeout=30)
+        took = time.monotonic() - t0
+    finally:
+        if p.poll() is None:
+            p.kill()
+    one_line(p.returncode, err, 130, contains="interrupted: finished trials are kept in the study")
+    assert took < 3.0, took
+    states = _trial_states(tmp_path / "s.db")
+    assert "RUNNING" not in states and states["COMPLETE"] >= 5, states
+    assert "to continue it: yawtune optimise … --study s --trials 100000" in out
+    assert checksums(DATA / "small_de.csv", DATA / "small_de.json") == before
+
+
+def test_10_resume_marks_trials_of_a_killed_process_fail(tmp_path):
+    import optuna
+
+    from yawtune.tuning.runner import OWNER_ATTR
+
+    code, _, err = yawtune("optimise", DATA / "small_de.csv", "-n", "6", "--study", "s", "--storage",
+                           tmp_path / "s.db", "--no-progress", "--out", tmp_path / "b.toml")
+    assert code == 0, err
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead_pid = int(gone.stdout)  # a process that has ended: what `kill -9` leaves behind
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    study = optuna.load_study(study_name="s", storage=f"sqlite:///{tmp_path / 's.db'}")
+    orphan = study.ask()
+    orphan.set_user_attr(OWNER_ATTR, f"{socket.gethostname()}:{dead_pid}")
+    alive = study.ask()  # owned by this (living) test process: another run's, left alone
+    alive.set_user_attr(OWNER_ATTR, f"{socket.gethostname()}:{os.getpid()}")
+    assert _trial_states(tmp_path / "s.db")["RUNNING"] == 2
+    code, _, err = yawtune("optimise", DATA / "small_de.csv", "-n", "8", "--study", "s", "--storage",
+                           tmp_path / "s.db", "--no-progress", "--out", tmp_path / "b.toml")
+    assert code == 0 and err == "", err
+    trials = {t.number: t.state.name for t in study.get_trials()}
+    assert trials[orphan.number] == "FAIL" and trials[alive.number] == "RUNNING"
+
+
+# -- 11. Ctrl-C while the suite is emulated -------------------------------------------------------------
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_11_interrupt_while_the_suite_is_emulated_says_nothing_was_stored(tmp_path, sig):
+    p = subprocess.Popen([sys.executable, "-m", "yawtune", "optimise", "-n", "5", "--storage", str(tmp_path / "s.db"),
+                          "--no-progress", "--out", str(tmp_path / "b.toml")],
+                         cwd=tmp_path, env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        first = p.stdout.readline()  # printed right before the suite is emulated (seconds of work)
+        assert first.startswith("suite 'thesis'"), first
+        time.sleep(0.3)
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    line = one_line(p.returncode, err, 130)
+    assert line == "yawtune: interrupted before the first trial; nothing stored"
+    assert not (tmp_path / "s.db").exists() and not (tmp_path / "b.toml").exists()
