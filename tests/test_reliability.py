@@ -108,6 +108,7 @@ def test_1_replay_out_onto_its_input_is_refused(victim, spelling):
 @pytest.mark.parametrize("command", [["calibrate", "victim.csv", "--method", "minmax", "--out", "victim.csv"],
                                      ["calibrate", "victim.csv", "--out", "victim.yawtune.json"],
                                      ["optimise", "victim.csv", "-n", "2", "--out", "victim.csv"],
+                                     ["optimise", "victim.csv", "-n", "2", "--storage", "journal:victim.csv"],
                                      ["replay", "victim.csv", "--out", "x.csv", "--plot", "x.csv"]])
 def test_1_calibrate_and_optimise_out_onto_an_input_or_its_sidecar_are_refused(victim, command):
     d = victim.parent

@@ -189,14 +189,18 @@ def _print_table(table: Table) -> None:
         ).print(table)
 
 
-def _check_outputs(outputs: dict[str, Path | None], inputs: list) -> None:
+def _check_outputs(outputs: dict[str, Path | None], inputs: list, more: dict[str, Path | None] | None = None) -> None:
     """Refuse, before any work, an output that is one of the ``inputs`` (or a log's
-    sidecar) or that cannot be written, and two outputs that are one file."""
+    sidecar) or that cannot be written, and two outputs that are one file; ``more`` are
+    files written that must only not be inputs (a study storage reports its own errors)."""
     from .fileio import check_output, check_not_input
     from .io.i8quatplay import sidecar_paths
 
     files = [Path(p) for p in inputs if p is not None]
     files += [sc for p in files for sc in sidecar_paths(p) if sc.is_file()]
+    for param, path in (more or {}).items():
+        if path is not None:
+            check_not_input(path, files, param=param)
     named = [(k, v) for k, v in outputs.items() if v is not None]
     for i, (param, path) in enumerate(named):
         check_output(path, files, param=param)
@@ -564,7 +568,8 @@ def optimise(
     from .scoring import parse_checkpoints, parse_windows
 
     space = tuning.parse_space(param, period)
-    _check_outputs({"out": out}, [*(logs or []), *((holdout or []) if logs else [])])
+    _check_outputs({"out": out}, [*(logs or []), *((holdout or []) if logs else [])], more={
+        "storage": tuning.storage_file(storage)})  # a journal named like a log would be appended to
     data = tuning.training_set(
         logs,
         suite=suite,

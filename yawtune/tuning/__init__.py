@@ -57,7 +57,7 @@ from .suite import (SPLIT_HELDOUT, SPLIT_HELDOUT_SCENARIOS, SPLIT_HELDOUT_SEEDS,
                     SuiteDefinition, emulated_log, get_suite)
 from .logs import TrainingSet, TrainingSource, TuningLog, file_logs, suite_logs, training_set, tuning_log
 from .objective import OBJECTIVES, OBJECTIVE_UNITS, SECOND_OBJECTIVES, Evaluator, score_sets
-from .storage import DEFAULT_STORAGE, close_storage, describe_storage, open_storage, storage_kind
+from .storage import DEFAULT_STORAGE, close_storage, describe_storage, open_storage, storage_file, storage_kind
 from .samplers import SAMPLERS, TPE_STARTUP_TRIALS, make_sampler
 from .runner import OptimiseSetup
 from .records import (BestTrial, HeldoutGain, OptimiseResult, ResultRow, StudyDetail, StudySummary, TrialCounts,
@@ -109,6 +109,7 @@ __all__ = [
     "list_studies",
     "make_sampler",
     "open_storage",
+    "storage_file",
     "optimise",
     "parse_space",
     "preset_sets",

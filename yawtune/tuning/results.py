@@ -143,7 +143,8 @@ def write_params(params: FilterParams, path: str | Path, *, study: str, objectiv
                  storage: str) -> Path:
     """Write ``params`` as TOML (atomically) with a comment naming where they came from."""
     head = (f"# optimised by yawtune optimise: study {study!r} in {storage}\n"
-            f"# train {objective} = {value:.6g} {OBJECTIVE_UNITS[objective]} (mean over the training logs)\n")
+            + (f"# train {objective} = {value:.6g} {OBJECTIVE_UNITS[objective]} (mean over the training logs)\n"
+               if math.isfinite(value) else f"# train {objective}: not finite (no trial gave a finite score)\n"))
     return write_atomic(path, head + params.to_toml(), param="out")
 
 def finite(obj):

@@ -56,6 +56,14 @@ def storage_kind(spec: str | None) -> tuple[str, str]:
                        "journal:PATH) or a database URL (postgresql://…)", param="storage", value=repr(spec))
 
 
+def storage_file(spec: str | None) -> Path | None:
+    """The file a SQLite or journal ``--storage`` writes (None for a database URL)."""
+    kind, target = storage_kind(spec)
+    if kind == "url":
+        return None
+    return Path(target)
+
+
 def open_storage(spec: str | None = None, *, create: bool = True):
     """Open an Optuna storage (see :func:`storage_kind`). With ``create=False`` a file
     storage must exist already (for ``study list/show``). Failures to open or connect
