@@ -180,6 +180,20 @@ def test_3_absurd_sensor_cells_are_a_one_line_error_naming_line_and_column(tmp_p
     assert out == "" and checksums(tmp_path) == before
 
 
+@pytest.mark.parametrize("scale", ["inf", "nan", "0"])
+def test_3_a_mapping_scale_that_is_not_finite_is_refused(tmp_path, scale):
+    log = tmp_path / "raw.csv"
+    log.write_text("t,counts\n0,1\n0.01,2\n", encoding="utf-8")
+    mapping = tmp_path / "map.toml"
+    mapping.write_text(f'[columns]\ncounts = {{ name = "gyro_z", scale = {scale} }}\n', encoding="utf-8")
+    before = checksums(tmp_path)
+    for command in ("columns", "replay"):
+        code, out, err = yawtune(command, log, "--mapping", mapping, "--json")
+        one_line(code, err, 2, contains=(str(mapping), "column 'counts': scale must be a finite number other than 0"))
+        assert out == ""
+    assert checksums(tmp_path) == before
+
+
 def test_3_broad_trial_beyond_the_bound_is_refused(tmp_path):
     h5py = pytest.importorskip("h5py")
     p = tmp_path / "trial.hdf5"
