@@ -192,8 +192,9 @@ def load_mapping(path: str | Path) -> Mapping:
                 f"{path}: column {key!r}: {spec['name']!r} is not a yawtune column; "
                 f"use one of {', '.join(COLUMNS)} or \"ignore\""
             )
-        if "scale" in spec and (isinstance(spec["scale"], bool) or not isinstance(spec["scale"], (int, float))
-                                or not math.isfinite(spec["scale"]) or spec["scale"] == 0):
+        if "scale" in spec and not isinstance(spec["scale"], (int, float)):
+            raise YawtuneError(f"{path}: column {key!r}: scale must be a number")
+        if "scale" in spec and not (math.isfinite(spec["scale"]) and spec["scale"] != 0):
             # TOML has inf and nan: a scale of inf (or 0) would turn every cell into nonsense
             raise YawtuneError(f"{path}: column {key!r}: scale must be a finite number other than 0, "
                                f"got {spec['scale']!r}")
