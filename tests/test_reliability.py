@@ -406,7 +406,8 @@ def _start_optimise(tmp_path: Path, *args) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "yawtune", "optimise", str(DATA / "small_de.csv"), "-n", "100000",
                              "--study", "s", "--storage", str(tmp_path / "s.db"), "--no-progress",
                              "--out", str(tmp_path / "b.toml"), *args],
-                            cwd=tmp_path, env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=tmp_path, env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
 
 
 def _wait_for_trials(db: Path, n: int, timeout: float = 20.0) -> None:
@@ -421,14 +422,20 @@ def _wait_for_trials(db: Path, n: int, timeout: float = 20.0) -> None:
     raise AssertionError(f"no {n} finished trials within {timeout} s")
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_10_signal_with_two_workers_stops_within_3_s_and_keeps_finished_trials(tmp_path, sig):
+@pytest.mark.parametrize("sig, workers, group", [(signal.SIGINT, 2, False), (signal.SIGTERM, 2, False),
+                                                 (signal.SIGINT, 2, True), (signal.SIGTERM, 1, False)],
+                         ids=["SIGINT-parent-2-workers", "SIGTERM-parent-2-workers", "SIGINT-group-2-workers",
+                              "SIGTERM-1-worker"])
+def test_10_signal_with_two_workers_stops_within_3_s_and_keeps_finished_trials(tmp_path, sig, workers, group):
     before = checksums(DATA / "small_de.csv", DATA / "small_de.json")
-    p = _start_optimise(tmp_path, "--workers", "2")
+    p = _start_optimise(tmp_path, "--workers", str(workers))
     try:
         _wait_for_trials(tmp_path / "s.db", 5)
         t0 = time.monotonic()
-        p.send_signal(sig)  # to the parent only (a terminal's Ctrl-C would reach the workers too)
+        if group:  # what a terminal's Ctrl-C does: every process of the group gets it
+            os.killpg(p.pid, sig)
+        else:  # the parent only (kill PID, a job scheduler)
+            p.send_signal(sig)
         out, err = p.communicate(timeout=30)
         took = time.monotonic() - t0
     finally:

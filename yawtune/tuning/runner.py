@@ -122,18 +122,18 @@ def _request_stop(signum, frame) -> None:
 
 
 def _worker_signals() -> None:
-    """In a worker: the first SIGINT or SIGTERM asks it to stop after its running trial,
-    later ones are ignored (the parent kills a worker that takes longer than
+    """In a worker: a SIGINT or SIGTERM asks it to stop after its running trial, and
+    more of them change nothing (the parent kills a worker that takes longer than
     ``_STOP_WITHIN`` s, and marks its trial FAIL)."""
 
-    def once(signum, frame):
+    def flag(signum, frame):
+        # (never switched to SIG_IGN from here: a signal already pending would then raise
+        # "Signal 15 ignored due to race condition" in the middle of a database commit)
         _STOP["requested"] = True
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
     _STOP["requested"] = False
-    signal.signal(signal.SIGINT, once)
-    signal.signal(signal.SIGTERM, once)
+    signal.signal(signal.SIGINT, flag)
+    signal.signal(signal.SIGTERM, flag)
 
 
 @contextlib.contextmanager
@@ -282,10 +282,15 @@ def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, wor
     return errors, interrupted
 
 
+def _no_op(signum, frame) -> None:
+    pass
+
+
 @contextlib.contextmanager
 def _ignoring_signals():
+    # a Python no-op rather than SIG_IGN: see _worker_signals
     try:
-        previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+        previous = {s: signal.signal(s, _no_op) for s in (signal.SIGINT, signal.SIGTERM)}
     except ValueError:  # not the main thread
         yield
         return
