@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 from pathlib import Path
 from typing import Any
@@ -53,6 +54,14 @@ def storage_kind(spec: str | None) -> tuple[str, str]:
         return "sqlite", spec
     raise YawtuneError("give a SQLite file (.db), an Optuna journal file (.log or "
                        "journal:PATH) or a database URL (postgresql://…)", param="storage", value=repr(spec))
+
+
+def storage_file(spec: str | None) -> Path | None:
+    """The file a SQLite or journal ``--storage`` writes (None for a database URL)."""
+    kind, target = storage_kind(spec)
+    if kind == "url":
+        return None
+    return Path(target)
 
 
 def open_storage(spec: str | None = None, *, create: bool = True):
@@ -121,7 +130,7 @@ def _rdb_storage(url: str, shown: str, create: bool):
                            value=shown) from None
     except Exception as exc:  # noqa: BLE001 - SQLAlchemy/driver errors of every kind
         raise YawtuneError(f"cannot connect to storage {shown}: {_one_line(exc)}") from None
-    if backend == "sqlite":
+    if backend == "sqlite" and create:  # reading a study (study list/show) leaves its file as it is
         _sqlite_wal(storage)
     return storage
 
@@ -161,11 +170,17 @@ def _sqlite_wal(storage) -> None:
     a power loss may roll back the last commits (the file stays consistent)."""
     from sqlalchemy import event
 
+    import sqlite3
+
     def on_connect(dbapi_conn, _record):
         cur = dbapi_conn.cursor()
-        cur.execute("PRAGMA journal_mode=WAL")
-        cur.execute("PRAGMA synchronous=NORMAL")
-        cur.close()
+        try:
+            cur.execute("PRAGMA journal_mode=WAL")
+            cur.execute("PRAGMA synchronous=NORMAL")
+        except sqlite3.OperationalError:
+            pass  # a read-only file: reading it needs no WAL, and a write says so itself
+        finally:
+            cur.close()
 
     event.listen(storage.engine, "connect", on_connect)
     storage.engine.dispose()  # connections made from here on get the pragmas
@@ -182,3 +197,50 @@ def _one_line(exc: BaseException) -> str:
     text = str(exc).strip() or type(exc).__name__
     first = text.splitlines()[0].strip()
     return first[:300]
+
+
+def _is_storage_error(exc: BaseException) -> bool:
+    """Whether ``exc`` comes from the storage (database or journal), not from yawtune."""
+    import sqlite3
+
+    import optuna
+
+    if isinstance(exc, (optuna.exceptions.StorageInternalError, sqlite3.Error)):
+        return True
+    try:
+        from sqlalchemy.exc import SQLAlchemyError
+    except ImportError:  # pragma: no cover - optuna depends on sqlalchemy
+        return False
+    return isinstance(exc, SQLAlchemyError)
+
+
+def _storage_reason(exc: BaseException) -> str:
+    """The most telling line of a storage error: the database's own words (optuna wraps
+    them in "An exception is raised during the commit …")."""
+    seen = exc
+    while seen.__cause__ is not None or seen.__context__ is not None:
+        seen = seen.__cause__ or seen.__context__
+    orig = getattr(seen, "orig", None)  # a SQLAlchemy DBAPIError carries the driver's error
+    return _one_line(orig if orig is not None else seen)
+
+
+@contextlib.contextmanager
+def storage_errors(spec: str | None, what: str = "use"):
+    """Turn every error the storage raises inside the block (a read-only file, a corrupt
+    page, a lost connection) into a one-line :class:`YawtuneError` naming the storage."""
+    try:
+        yield
+    except YawtuneError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - filtered below; anything else keeps its traceback
+        if not _is_storage_error(exc):
+            raise
+        reason = _storage_reason(exc)
+        hint = ""
+        low = reason.lower()
+        if "readonly" in low or "read-only" in low or "permission" in low:
+            hint = "; the storage is read-only: use a writable copy, or another {storage}"
+        elif "malformed" in low or "not a database" in low or "corrupt" in low:
+            hint = "; the file is damaged: restore a backup, or start a new study in another {storage}"
+        raise YawtuneError(f"cannot {what} the study storage {describe_storage(spec)}: {reason}{hint}",
+                           also=("storage",)) from None
