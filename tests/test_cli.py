@@ -15,6 +15,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import shutil
 import struct
 import subprocess
@@ -263,10 +264,30 @@ def _library(path: Path, filters, **kw):
     return run_replay(load_log(path, **kw), filters)
 
 
+def _rows(out: str) -> dict[str, list[str]]:
+    return {cells[0]: cells[1:] for cells in
+            ([c.strip() for c in line.split("│")[1:-1]] for line in out.splitlines() if line.startswith("│"))}
+
+
+def test_replay_prints_the_compact_table_by_default(run):
+    """filter, drift, rmse, max_abs, detections, not ready: what fits 80 columns."""
+    path = DATA / "small_de.csv"
+    code, out, err = run("replay", path)
+    assert code == 0, err
+    rows = _rows(out)
+    lib = {r.label: r.scores for r in _library(path, ("gyro", "concept1", "reject", "thesis")).runs}
+    assert list(rows) == list(lib)
+    for label, s in lib.items():
+        assert rows[label][:3] == [f"{s[k]:.3f}" for k in ("drift", "rmse", "max_abs")], label
+    assert rows["thesis[tab4]"][3:] == ["4", "84.0 %"] and rows["gyro"][3:] == ["–", "–"]
+    assert "drift_rate" not in out and "precision" not in out
+    assert max(len(line) for line in out.splitlines()) <= 80
+
+
 def test_replay_prints_the_table(run):
     path = DATA / "small_de.csv"
     before = snapshot(DATA)
-    code, out, err = run("replay", path)
+    code, out, err = run("replay", path, "--wide")
     assert code == 0, err
     assert snapshot(DATA) == before
     assert "500 samples, 5.0 s, reference: truth" in out
@@ -357,7 +378,7 @@ def test_replay_out_csv_has_the_logged_and_the_replayed_columns(run, tmp_path):
     out_path = tmp_path / "out" / "replayed.csv"
     code, out, err = run("replay", DATA / "small_de.csv", "-f", "thesis", "-f", "gyro", "--out", out_path)
     assert code == 0, err
-    assert f"wrote {out_path}" in out
+    assert f"wrote {out_path}" in " ".join(out.split())  # wrapped at 80 columns where the path is long
     frame = pd.read_csv(out_path)
     logged = load_log(DATA / "small_de.csv")
     assert len(frame) == len(logged) == 500
@@ -406,8 +427,13 @@ def test_replay_plot_writes_a_png(run, tmp_path):
 def test_columns_shows_source_canonical_unit_scale(run):
     code, out, err = run("columns", DATA / "framed_en.csv")
     assert code == 0, err
-    assert out.startswith(f"{DATA / 'framed_en.csv'}: I8QuatPlay CSV, comma-separated, decimal point")
-    rows = [[c.strip() for c in line.split("│")[1:-1]] for line in out.splitlines() if line.startswith("│")]
+    # the first line(s): the file and its format, wrapped at the terminal's width
+    assert " ".join(out.split()).startswith(f"{DATA / 'framed_en.csv'}: I8QuatPlay CSV, comma-separated, "
+                                            "decimal point")
+    # a listing: columns separated by runs of blanks (cells hold single blanks at most)
+    lines = out.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("#")) + 2
+    rows = [re.split(r"\s{2,}", line.strip()) for line in lines[start:start + 10]]
     assert rows[1] == ["2", "Zeit [ms]", "t", "ms", "0.001", "header unit"]
     assert rows[2] == ["3", "gyro_z [rad/s]", "gyro_z", "rad/s", "57.2958", "header unit"]
     assert rows[3] == ["4", "mag_x (uT)", "mag_x", "uT", "0.01", "header unit"]

@@ -9,6 +9,9 @@ behaviour that has to be looked at and then accepted by regenerating:
 
     python tests/test_golden.py            # or: YAWTUNE_REGEN_GOLDEN=1 pytest tests/test_golden.py
 
+Cases named ``*_80.*`` run at ``COLUMNS=80`` (the width rich uses for piped output too), the
+others at 100; every line of an 80-column case must fit 80 columns.
+
 and reviewing ``git diff tests/golden``.
 """
 
@@ -38,13 +41,28 @@ CASES: dict[str, list[str]] = {
                               "--preset", "tab5", "--preset", "tab6", "--set", "mean_size=50"],
     "replay_headerless_clean.json": ["replay", "tests/data/headerless.csv", "--mapping", "tests/data/headerless.toml",
                                      "--json", "-f", "thesis", "-f", "gyro", "--clean", "0:1,2:3"],
+    # an 80-column terminal (or output piped, which rich renders at 80): every line must fit
+    "replay_small_de_80.txt": ["replay", "tests/data/small_de.csv"],
+    "replay_small_de_wide_80.txt": ["replay", "tests/data/small_de.csv", "--wide"],
+    "replay_framed_en_80.txt": ["replay", "tests/data/framed_en.csv", "-p", "tab4", "-p", "tab6"],
+    "columns_framed_en_80.txt": ["columns", "tests/data/framed_en.csv"],
+    "columns_small_de_80.txt": ["columns", "tests/data/small_de.csv"],
+    "scenarios_80.txt": ["scenarios"],
+    "scenarios_static_magnet_80.txt": ["scenarios", "static_magnet"],
 }
+#: cases whose output may be wider than their terminal (asked for with --wide)
+WIDE = {"replay_small_de_wide_80.txt"}
 
 
-def run_cli(args: list[str]) -> tuple[int, str, str]:
+def width_of(name: str) -> int:
+    """The terminal width a case runs at: 80 for ``*_80.*``, else 100."""
+    return 80 if name.rsplit(".", 1)[0].endswith("_80") else 100
+
+
+def run_cli(args: list[str], columns: int = 100) -> tuple[int, str, str]:
     env = {k: v for k, v in os.environ.items()
            if k not in ("FORCE_COLOR", "NO_COLOR", "TTY_COMPATIBLE", "TTY_INTERACTIVE", "COLUMNS", "LINES")}
-    env.update(PYTHONPATH=str(REPO) + os.pathsep + env.get("PYTHONPATH", ""), COLUMNS="100", LINES="40")
+    env.update(PYTHONPATH=str(REPO) + os.pathsep + env.get("PYTHONPATH", ""), COLUMNS=str(columns), LINES="40")
     p = subprocess.run([sys.executable, "-m", "yawtune", *args], cwd=REPO, env=env, capture_output=True,
                        text=True, encoding="utf-8", timeout=120)
     return p.returncode, p.stdout, p.stderr
@@ -57,7 +75,7 @@ def normalise(text: str) -> str:
 
 def render(name: str, args: list[str]) -> str:
     """What the golden file holds: the output, and for text cases a header and stderr."""
-    code, out, err = run_cli(args)
+    code, out, err = run_cli(args, width_of(name))
     assert "Traceback" not in err, err
     if name.endswith(".json"):
         assert code == 0 and err == "", (code, err)
@@ -83,6 +101,14 @@ def test_golden(name):
         assert obj  # the golden file is a real result, not an empty object
         if name.startswith("replay_"):
             assert all(isinstance(r["scores"]["rmse"], float) for r in obj["results"])
+
+
+@pytest.mark.parametrize("name", sorted(n for n in CASES if width_of(n) == 80 and n not in WIDE))
+def test_80_column_output_fits_80_columns(name):
+    """What a person at an 80-column terminal (or a pipe) sees: no line is wider."""
+    text = (GOLDEN / name).read_text(encoding="utf-8")
+    wide = [line for line in text.splitlines() if len(line) > 80]
+    assert not wide, f"{name}: {len(wide)} line(s) over 80 columns, e.g. {wide[0]!r}"
 
 
 def test_every_golden_file_has_a_case():

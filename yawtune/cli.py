@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich import box
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
@@ -20,12 +21,35 @@ from rich.table import Table
 from . import __version__
 from .errors import YawtuneError
 
+
+
+def _help_without_type_names() -> None:
+    """Help that a person reads: typer's rich help prints a type column (``<bool>`` beside a
+    flag that takes no value, ``<list[Path]>`` beside an argument). Flags get no value column;
+    an argument is shown by its name (its metavar, e.g. ``LOG``) only; every option that takes
+    a value has a metavar (``FILE``, ``N``, ``NAME``), which typer shows instead of its type."""
+    from typer.core import TyperArgument, TyperOption
+
+    if getattr(TyperOption, "_yawtune_plain", False):
+        return
+    typed = TyperOption.display_type_rich
+
+    def option_type(self, ctx):
+        return None if (self.is_flag or self.count) else typed(self, ctx)
+
+    TyperOption.display_type_rich = option_type
+    TyperArgument.display_type_rich = lambda self, ctx: None
+    TyperOption._yawtune_plain = True
+
+
+_help_without_type_names()
+
 app = typer.Typer(
     name="yawtune",
     help="Replay, score, tune and emulate the AQopter18 magnetic yaw-drift compensation filter.",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
-    add_completion=False,
+    add_completion=True,
 )
 console = Console()
 err_console = Console(stderr=True)
@@ -72,59 +96,98 @@ def _root(
 # (command functions are added below; keep each one thin)
 
 
-def _thesis_numbers(numbers: dict) -> str:
-    return "; ".join(f"{k.replace('_', ' ')}: {v}" for k, v in numbers.items())
-
-
 @app.command()
 def scenarios(
+    name: Annotated[
+        str | None, typer.Argument(metavar="NAME", help="One scenario, shown in full.", show_default=False)
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
 ) -> None:
-    """List the emulated experiments of the thesis (one scenario per figure)."""
-    from .emulator import list_scenarios
+    """List the emulated experiments of the thesis (one scenario per figure).
 
+    Example: yawtune scenarios static_magnet
+    """
+    from .emulator import get_scenario, list_scenarios
+
+    if name is not None:
+        emit(get_scenario(name).summary(), as_json, _render_scenario)
+        return
     emit([s.summary() for s in list_scenarios()], as_json, _render_scenarios)
 
 
 def _render_scenarios(items: list[dict]) -> None:
-    table = Table(title="Emulated experiments of the thesis — yawtune emulate NAME [--seed S]", show_lines=True)
+    say("Emulated experiments of the thesis. One in full: yawtune scenarios NAME; "
+        "write one: yawtune emulate NAME --seed S")
+    table = _listing()
     table.add_column("name", no_wrap=True, style="bold")
     table.add_column("figure", no_wrap=True)
-    table.add_column("duration", justify="right", no_wrap=True)
+    table.add_column("length", justify="right", no_wrap=True)
     table.add_column("what happens")
-    table.add_column("thesis reports")
     for s in items:
-        table.add_row(
-            s["name"],
-            f"{s['figure']}\n{s['section']}\n{s['preset']}",
-            f"{s['duration']:g} s",
-            escape(s["description"]),
-            escape(_thesis_numbers(s["thesis"])),
-        )
-    console.print(table)
+        table.add_row(escape(s["name"]), escape(s["figure"]), f"{s['duration']:g} s", escape(s["description"]))
+    _print_table(table)
+
+
+def _render_scenario(s: dict) -> None:
+    """One scenario in full: every field, the thesis's reported numbers one per line."""
+    table = Table(box=None, show_header=False, pad_edge=False)
+    table.add_column("key", no_wrap=True, style="bold")
+    table.add_column("value")
+    rows = [
+        ("name", s["name"]),
+        ("figure", f"{s['figure']} (thesis {s['section']})"),
+        ("what happens", s["description"]),
+        ("duration", f"{s['duration']:g} s (logs/: {s['short_duration']:g} s)"),
+        ("preset", s["preset"]),
+        ("vehicle", s["vehicle"]),
+    ]
+    if s.get("control_yaw") is not None:
+        rows.append(("yaw control", str(s["control_yaw"])))
+    for k, v in s["thesis"].items():
+        rows.append((f"thesis: {k.replace('_', ' ')}" if len(rows) else k, str(v)))
+    for k, v in rows:
+        table.add_row(escape(k), escape(v))
+    _print_table(table)
+    say(f"write it: yawtune emulate {s['name']} --seed S --out {s['name']}.csv")
 
 
 @app.command()
 def emulate(
-    name: Annotated[str | None, typer.Argument(help="Scenario (see `yawtune scenarios`).", show_default=False)] = None,
-    seed: Annotated[int, typer.Option("--seed", help="Random seed: the same seed gives the same file.")] = 0,
+    name: Annotated[
+        str | None,
+        typer.Argument(metavar="NAME", help="Scenario (see `yawtune scenarios`).", show_default=False),
+    ] = None,
+    seed: Annotated[
+        int,
+        typer.Option("--seed", metavar="N", help="Random seed: the same seed gives the same file."),
+    ] = 0,
     duration: Annotated[
-        float | None, typer.Option("--duration", help="Seconds (default: the scenario's own, as in the thesis).")
+        float | None,
+        typer.Option(
+            "--duration", metavar="S", help="Seconds (default: the scenario's own, as in the thesis).",
+        )
     ] = None,
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="CSV to write (default: NAME.csv); the JSON sidecar goes beside it."),
+        typer.Option(
+            "--out", "-o", metavar="FILE", help="CSV to write (default: NAME.csv); the JSON sidecar goes beside it.",
+        ),
     ] = None,
     dialect: Annotated[
-        str, typer.Option("--dialect", help="de: ';' and decimal comma; en: ',' and decimal point.")
+        str, typer.Option("--dialect", metavar="de|en", help="de: ';' and decimal comma; en: ',' and decimal point.")
     ] = "de",
     all_dir: Annotated[
         Path | None,
-        typer.Option("--all", help="Write every scenario into this directory (the short durations of logs/)."),
+        typer.Option(
+            "--all", metavar="DIR", help="Write every scenario into this directory (the short durations of logs/).",
+        ),
     ] = None,
     full: Annotated[bool, typer.Option("--full", help="With --all: each scenario's full thesis duration.")] = False,
 ) -> None:
-    """Emulate an experiment of the thesis: an I8QuatPlay CSV with ground truth and a sidecar."""
+    """Emulate an experiment of the thesis: an I8QuatPlay CSV with ground truth and a sidecar.
+
+    Example: yawtune emulate quad_tools --seed 7 --out quad_tools.csv
+    """
     from .emulator import get_scenario, write_all, write_log
     from .emulator import emulate as run_emulation
     from .io.i8quatplay import check_dialect
@@ -136,7 +199,7 @@ def emulate(
                 "--all DIR writes every scenario with its own duration; give no NAME, --out or --duration"
             )
         paths = write_all(all_dir, seed=seed, dialect=dialect, short=not full)
-        console.print(f"wrote {len(paths)} logs (CSV + JSON sidecar) to {all_dir}", markup=False, highlight=False)
+        say(f"wrote {len(paths)} logs (CSV + JSON sidecar) to {all_dir}")
         return
     if full:
         raise YawtuneError("--full goes with --all DIR; for one scenario use --duration")
@@ -148,12 +211,8 @@ def emulate(
         raise YawtuneError(f"--out {out}: is a directory; give a file name such as {out / (name + '.csv')}")
     log = run_emulation(name, seed=seed, duration=duration)
     path = write_log(log, out, dialect=dialect)
-    console.print(
-        f"wrote {path} and {path.with_suffix('.json').name}: {sc.name} ({sc.figure}, {sc.section}), "
-        f"seed {seed}, {len(log) / log.rate:g} s, {len(log)} samples",
-        markup=False,
-        highlight=False,
-    )
+    say(f"wrote {path} and {path.with_suffix('.json').name}: {sc.name} ({sc.figure}, {sc.section}), "
+        f"seed {seed}, {len(log) / log.rate:g} s, {len(log)} samples")
 
 
 def _fmt(v, digits: int = 3) -> str:
@@ -164,26 +223,75 @@ def _fmt(v, digits: int = 3) -> str:
     return str(v)
 
 
-def _print_table(table: Table) -> None:
-    """Print ``table`` at least at its natural width: a narrow console (80 columns when the
-    output is piped) would otherwise cut numbers short ("-10.…")."""
+def say(text: str, *, err: bool = False) -> None:
+    """One plain line (no markup), wrapped at word boundaries to the terminal width: every
+    line a person reads fits an 80-column terminal, and the words stay whole."""
+    _print_trimmed(err_console if err else console, text, markup=False, highlight=False, overflow="fold")
+
+
+def say_command(intro: str, words: list[str]) -> None:
+    """``intro`` and then a command that can be pasted into a shell: on its own line, broken
+    where it is wider than the terminal with `` \\`` continuations (a line that rich wrapped
+    would run the first half when pasted)."""
+    import shlex
+
+    say(intro)
+    width = max(40, console.width)
+    lines, line = [], "  "
+    for w in (shlex.quote(w) for w in words):
+        if line.strip() and len(line) + 1 + len(w) + 2 > width:
+            lines.append(line + " \\")
+            line = "    " + w
+        else:
+            line = f"{line} {w}" if line.strip() else line + w
+    lines.append(line)
+    console.file.write("".join(x + "\n" for x in lines))
+    console.file.flush()
+
+
+def _print_trimmed(con: Console, renderable, **kw) -> None:
+    """``con.print(renderable)`` without the blanks rich pads each line with up to the
+    table's (or the console's) width."""
+    with con.capture() as cap:
+        con.print(renderable, **kw)
+    text = cap.get()
+    con.file.write("".join(line.rstrip() + "\n" for line in text.splitlines()))
+    con.file.flush()
+
+
+def _listing(**kw) -> Table:
+    """A table without vertical rules (a header and its underline): the style of the
+    listings (scenarios, columns, params, studies), which need every column they can get."""
+    return Table(box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, **kw)
+
+
+def _print_table(table: Table, *, natural: bool = False) -> None:
+    """Print ``table`` to fit the terminal (80 columns when the output is piped): cells wrap at
+    word boundaries and, only where a word is longer than its column, fold, so nothing is cut
+    short with "…". ``natural``: at least the table's natural width (``replay --wide``, for a
+    wide terminal or a pager)."""
     import io
 
     from rich.cells import cell_len
 
+    for col in table.columns:
+        if col.overflow == "ellipsis":
+            col.overflow = "fold"
+    if not natural:
+        _print_trimmed(console, table)
+        return
     probe = Console(width=10_000, file=io.StringIO(), color_system=None)
     probe.print(table)
-    natural = max((cell_len(line.rstrip()) for line in probe.file.getvalue().splitlines()), default=0)
-    if natural <= console.width:
-        console.print(table)
-    else:  # Console.print(width=…) cannot go beyond the console's own width
-        Console(
-            width=natural,
-            file=console.file,
-            color_system=console.color_system,
-            force_terminal=console.is_terminal,
-            no_color=console.no_color,
-        ).print(table)
+    widest = max((cell_len(line.rstrip()) for line in probe.file.getvalue().splitlines()), default=0)
+    # Console.print(width=…) cannot go beyond the console's own width
+    wide = console if widest <= console.width else Console(
+        width=widest,
+        file=console.file,
+        color_system=console.color_system,
+        force_terminal=console.is_terminal,
+        no_color=console.no_color,
+    )
+    _print_trimmed(wide, table)
 
 
 def _load(path: Path, mapping: Path | None, rate: float | None, fix_gaps: bool):
@@ -254,6 +362,11 @@ def replay(
         Path | None, typer.Option("--plot", metavar="FILE", help="Write a figure (.png/.pdf/.svg).")
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")] = False,
+    wide: Annotated[
+        bool,
+        typer.Option("--wide", help="Every score column (drift rate, rmse_abs, precision, recall, vs onboard); "
+                                    "wider than 80 columns."),
+    ] = False,
     attitude: Annotated[
         str,
         typer.Option("--attitude", metavar="SOURCE",
@@ -263,7 +376,10 @@ def replay(
     rate: RateOpt = None,
     fix_gaps: FixGapsOpt = False,
 ) -> None:
-    """Re-run filters over a logged flight and score the heading drift."""
+    """Re-run filters over a logged flight and score the heading drift.
+
+    Example: yawtune replay logs/static_magnet.csv -f gyro -f thesis -p tab4 -p tab6
+    """
     from .calibration import Calibration
     from .filters import DEFAULT_FILTERS
     from .filters.params import FilterParams
@@ -299,61 +415,70 @@ def replay(
         from .report.figures import replay_figure, save_figure
 
         save_figure(replay_figure(result), plot, param="plot")
-    emit(result, as_json, lambda r: _render_replay(r, out, plot))
+    emit(result, as_json, lambda r: _render_replay(r, out, plot, wide))
 
 
-def _render_replay(result, out, plot) -> None:
+#: replay's score columns: (key in the scores, header, unit, digits, in the compact default)
+_REPLAY_COLUMNS = (
+    ("drift", "drift", "deg", 3, True),
+    ("drift_rate", "drift_rate", "deg/min", 3, False),
+    ("rmse", "rmse", "deg", 3, True),
+    ("max_abs", "max_abs", "deg", 3, True),
+    ("rmse_abs", "rmse_abs", "deg", 3, False),
+    ("detections", "detections", "", 0, True),
+    ("precision", "precision", "", 2, False),
+    ("recall", "recall", "", 2, False),
+    ("not_ready", "not ready", "", 1, True),
+    ("max_diff_onboard", "vs onboard", "deg", 1, False),
+)
+_DETECTION = ("detections", "precision", "recall", "not_ready")
+
+
+def _replay_cell(key: str, value, digits: int) -> str:
+    if value is None:
+        return "–"
+    if key == "not_ready":
+        return f"{100 * value:.1f} %"
+    if key == "max_diff_onboard":
+        return f"{value:.1e}"
+    return _fmt(value, digits)
+
+
+def _render_replay(result, out, plot, wide: bool = False) -> None:
+    """The replay table: the compact default fits 80 columns (filter, drift, rmse, max_abs,
+    detections, not ready); ``wide`` adds drift_rate, rmse_abs, precision, recall and the
+    largest difference to the logged onboard heading."""
     log = result.log
-    table = Table(
-        title=escape(f"{log.source} — {len(log)} samples, {log.duration:.1f} s, reference: {result.reference.label}"),
-        title_justify="left",
-    )
-    table.add_column("filter")
-    for col, unit in (
-        ("drift", "deg"),
-        ("drift_rate", "deg/min"),
-        ("rmse", "deg"),
-        ("max_abs", "deg"),
-        ("rmse_abs", "deg"),
-    ):
-        table.add_column(escape(f"{col}\n[{unit}]"), justify="right")
-    detection = any("precision" in r.scores for r in result.runs)
-    if detection:
-        for col in ("detections", "precision", "recall", "not ready"):
-            table.add_column(col, justify="right")
-    onboard = any("max_diff_onboard" in r.scores for r in result.runs)
-    if onboard:
-        table.add_column(escape("vs onboard\n[deg]"), justify="right")
+    say(f"{log.source} — {len(log)} samples, {log.duration:.1f} s, reference: {result.reference.label}")
+    scored = [set(r.scores) for r in result.runs]
+    columns = []
+    for key, header, unit, digits, compact in _REPLAY_COLUMNS:
+        if not (compact or wide):
+            continue
+        if key in _DETECTION and not any("precision" in s for s in scored):
+            continue
+        if key == "max_diff_onboard" and not any(key in s for s in scored):
+            continue
+        columns.append((key, header, unit, digits))
+    table = Table()
+    table.add_column("filter", no_wrap=True)
+    for _key, header, unit, _digits in columns:
+        table.add_column(escape(f"{header}\n[{unit}]" if unit else header), justify="right", no_wrap=True)
     for r in result.runs:
-        s = r.scores
-        row = [r.label] + [_fmt(s.get(k)) for k in ("drift", "drift_rate", "rmse", "max_abs", "rmse_abs")]
-        if detection:
-            nr = s.get("not_ready")
-            row += [
-                _fmt(s.get("detections")),
-                _fmt(s.get("precision"), 2),
-                _fmt(s.get("recall"), 2),
-                "–" if nr is None else f"{100 * nr:.1f} %",
-            ]
-        if onboard:
-            md = s.get("max_diff_onboard")
-            row.append("–" if md is None else f"{md:.1e}")
-        table.add_row(*[escape(c) for c in row])
-    _print_table(table)
+        cells = [_replay_cell(key, r.scores.get(key), digits) for key, _h, _u, digits in columns]
+        table.add_row(*[escape(c) for c in [r.label, *cells]])
+    _print_table(table, natural=wide)
+    if not wide:
+        say("more columns: --wide; every number: --json")
     for w in log.meta.get("warnings", []):
-        err_console.print(f"warning: {w}", markup=False, highlight=False, soft_wrap=True)
+        say(f"warning: {w}", err=True)
     if not result.reference.validated:
-        err_console.print(
-            "note: scored against the magnetometer over the whole log; restrict with --clean or "
-            "--checkpoint where you know the field was undisturbed",
-            markup=False,
-            highlight=False,
-            soft_wrap=True,
-        )
+        say("note: scored against the magnetometer over the whole log; restrict with --clean or "
+            "--checkpoint where you know the field was undisturbed", err=True)
     if out:
-        console.print(f"wrote {out}", markup=False, highlight=False, soft_wrap=True)
+        say(f"wrote {out}")
     if plot:
-        console.print(f"wrote {plot}", markup=False, highlight=False, soft_wrap=True)
+        say(f"wrote {plot}")
 
 
 @app.command()
@@ -372,7 +497,10 @@ def calibrate(
     mapping: MappingOpt = None,
     rate: RateOpt = None,
 ) -> None:
-    """Magnetometer hard/soft iron (min/max and ellipsoid) and gyro bias from a rotation log."""
+    """Magnetometer hard/soft iron (min/max and ellipsoid) and gyro bias from a rotation log.
+
+    Example: yawtune calibrate rotation.csv --out calibration.toml
+    """
     from .calibration import calibrate as run_calibration, check_method
 
     check_method(method)
@@ -389,7 +517,8 @@ def calibrate(
 
 def _render_calibration(res, samples: int, method: str, out: Path | None) -> None:
     mm, ell = res.minmax, res.ellipsoid
-    table = Table(title=escape(f"{res.source}: {samples} samples"), title_justify="left")
+    say(f"{res.source}: {samples} samples")
+    table = Table()
     table.add_column("")
     for c in ("x", "y", "z", "|B| spread [G]"):
         table.add_column(escape(c), justify="right")
@@ -402,11 +531,11 @@ def _render_calibration(res, samples: int, method: str, out: Path | None) -> Non
         table.add_row("hard iron, ellipsoid [G]", *v(ell.hard_iron), f"{res.spread_ellipsoid:.4f}")
         for i, row in enumerate(ell.soft_iron):
             table.add_row("soft iron, ellipsoid" if i == 0 else "", *[f"{x:.4f}" for x in row], "")
-    console.print(table)
+    _print_table(table)
     if ell is None:
-        err_console.print(f"note: no ellipsoid fit: {res.ellipsoid_error}", markup=False, highlight=False)
+        say(f"note: no ellipsoid fit: {res.ellipsoid_error}", err=True)
     if out:
-        console.print(f"wrote {out} ({method})", markup=False, highlight=False)
+        say(f"wrote {out} ({method})")
 
 
 @app.command()
@@ -416,17 +545,20 @@ def columns(
     rate: RateOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
-    """Show how each column of a file would be read (name, unit, scale)."""
+    """Show how each column of a file would be read (name, unit, scale).
+
+    Example: yawtune columns export.csv --mapping map.toml
+    """
     from .io.columns import describe
 
     emit(describe(log_path, mapping=mapping, rate=rate), as_json, _render_columns)
 
 
 def _render_columns(info: dict) -> None:
-    console.print(f"{info['file']}: {info['format']}", markup=False, highlight=False, soft_wrap=True)
-    table = Table(show_header=True)
+    say(f"{info['file']}: {info['format']}")
+    table = _listing()
     for c in ("#", "source", "read as", "unit", "scale", "how"):
-        table.add_column(c)
+        table.add_column(c, no_wrap=c != "how")
     for c in info["columns"]:
         table.add_row(
             *[
@@ -443,7 +575,7 @@ def _render_columns(info: dict) -> None:
         )
     _print_table(table)
     for line in info.get("notes", []):
-        console.print(line, markup=False, highlight=False, soft_wrap=True)
+        say(line)
 
 
 # ---- optimise / study (SPEC §9; the work is in yawtune.tuning) ------------------------------
@@ -462,46 +594,69 @@ def _seeds(text: str | None, option: str) -> list[int] | None:
 def optimise(
     logs: Annotated[
         list[Path] | None,
-        typer.Argument(help="Training logs (CSV or .hdf5). Default: the thesis suite.", show_default=False),
+        typer.Argument(
+            metavar="LOGS", help="Training logs (CSV or .hdf5). Default: the thesis suite.", show_default=False,
+        ),
     ] = None,
     suite: Annotated[
-        str | None, typer.Option("--suite", help="Emulated suite to tune on: thesis (the default without LOGS).")
+        str | None,
+        typer.Option(
+            "--suite", metavar="NAME", help="Emulated suite to tune on: thesis (the default without LOGS).",
+        )
     ] = None,
     trials: Annotated[
         int,
         typer.Option(
-            "--trials", "-n", help="Finished trials the study should have (a rerun continues; raise it to extend)."
+            "--trials", "-n", metavar="N",
+            help="Finished trials the study should have (a rerun continues; raise it to extend).",
         ),
     ] = 100,
     objective: Annotated[
-        str, typer.Option("--objective", help="rmse, drift (|drift|) or max_abs, mean over the logs.")
+        str, typer.Option("--objective", metavar="NAME", help="rmse, drift (|drift|) or max_abs, mean over the logs.")
     ] = "rmse",
     second_objective: Annotated[
-        str | None, typer.Option("--second-objective", help="not_ready or lag: a second objective, for a Pareto front.")
+        str | None,
+        typer.Option(
+            "--second-objective", metavar="NAME", help="not_ready or lag: a second objective, for a Pareto front.",
+        )
     ] = None,
     param: Annotated[
         list[str] | None,
-        typer.Option("--param", help="name=LOW:HIGH to search a range, name=VALUE to fix (repeatable)."),
+        typer.Option(
+            "--param", metavar="NAME=RANGE", help="name=LOW:HIGH to search a range, name=VALUE to fix (repeatable).",
+        ),
     ] = None,
     period: Annotated[
-        int | None, typer.Option("--period", help="Filter period in samples (fixed; default 10).")
+        int | None, typer.Option("--period", metavar="N", help="Filter period in samples (fixed; default 10).")
     ] = None,
     filter_name: Annotated[
-        str, typer.Option("--filter", help="Filter to tune: thesis, reject or concept1.")
+        str, typer.Option("--filter", metavar="NAME", help="Filter to tune: thesis, reject or concept1.")
     ] = "thesis",
     holdout: Annotated[
         list[str] | None,
-        typer.Option("--holdout", help="Suite: scenario held out entirely. LOGS: a held-out log file (repeatable)."),
+        typer.Option(
+            "--holdout", metavar="NAME|FILE",
+            help="Suite: scenario held out entirely. LOGS: a held-out log file (repeatable).",
+        ),
     ] = None,
     scenario: Annotated[
-        list[str] | None, typer.Option("--scenario", help="Suite: use only these scenarios (repeatable).")
+        list[str] | None,
+        typer.Option(
+            "--scenario", metavar="NAME", help="Suite: use only these scenarios (repeatable).",
+        )
     ] = None,
-    train_seeds: Annotated[str | None, typer.Option("--train-seeds", help="Suite: training seeds, e.g. 1,2,3.")] = None,
+    train_seeds: Annotated[
+        str | None,
+        typer.Option("--train-seeds", metavar="SEEDS", help="Suite: training seeds, e.g. 1,2,3."),
+    ] = None,
     heldout_seeds: Annotated[
-        str | None, typer.Option("--heldout-seeds", help="Suite: held-out seeds, e.g. 101,102.")
+        str | None, typer.Option("--heldout-seeds", metavar="SEEDS", help="Suite: held-out seeds, e.g. 101,102.")
     ] = None,
     duration: Annotated[
-        float | None, typer.Option("--duration", help="Suite: seconds per emulated log (default: each scenario's own).")
+        float | None,
+        typer.Option(
+            "--duration", metavar="S", help="Suite: seconds per emulated log (default: each scenario's own).",
+        )
     ] = None,
     clean: Annotated[
         str | None,
@@ -521,20 +676,35 @@ def optimise(
         str | None,
         typer.Option(
             "--storage",
+            metavar="STORAGE",
             help="reports/yawtune.db (SQLite, default), a .log/journal:PATH journal file, or a database URL.",
         ),
     ] = None,
-    study: Annotated[str | None, typer.Option("--study", help="Study name; an existing study is resumed.")] = None,
-    workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes on the one study.")] = 1,
-    sampler: Annotated[str, typer.Option("--sampler", help="tpe, gp, cmaes or random.")] = "tpe",
-    seed: Annotated[int | None, typer.Option("--seed", help="Sampler seed (worker i uses seed+i).")] = None,
+    study: Annotated[
+        str | None,
+        typer.Option("--study", metavar="NAME", help="Study name; an existing study is resumed."),
+    ] = None,
+    workers: Annotated[
+        int,
+        typer.Option("--workers", "-j", metavar="N", help="Worker processes on the one study."),
+    ] = 1,
+    sampler: Annotated[str, typer.Option("--sampler", metavar="NAME", help="tpe, gp, cmaes or random.")] = "tpe",
+    seed: Annotated[
+        int | None,
+        typer.Option("--seed", metavar="N", help="Sampler seed (worker i uses seed+i)."),
+    ] = None,
     out: Annotated[
-        Path, typer.Option("--out", "-o", help="Best parameters as TOML (replay --params reads it).")
-    ] = Path("reports/best_params.toml"),
+        Path | None,
+        typer.Option("--out", "-o", metavar="FILE",
+                     help="Best parameters as TOML, for replay --params (default: reports/STUDY.toml)."),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON summary object.")] = False,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
 ) -> None:
-    """Tune the thresholds and the mean-filter size with Optuna, with held-out scores."""
+    """Tune the thresholds and the mean-filter size with Optuna, with held-out scores.
+
+    Example: yawtune optimise --suite thesis --trials 200 --study mine
+    """
     from . import tuning
     from .scoring import parse_checkpoints, parse_windows
 
@@ -554,14 +724,9 @@ def optimise(
     )
     train, held = data.train, data.heldout
     if not as_json:
-        console.print(f"search: {space.describe()}", markup=False, highlight=False, soft_wrap=True)
-        console.print(
-            f"storage: {tuning.describe_storage(storage)}; {len(train)} training and {len(held)} "
-            f"held-out logs; {workers} worker(s), sampler {sampler}",
-            markup=False,
-            highlight=False,
-            soft_wrap=True,
-        )
+        say(f"search: {space.describe()}")
+        say(f"storage: {tuning.describe_storage(storage)}; {len(train)} training and {len(held)} "
+            f"held-out logs; {workers} worker(s), sampler {sampler}")
     summary = tuning.optimise(
         train,
         held,
@@ -575,7 +740,7 @@ def optimise(
         workers=workers,
         sampler=sampler,
         seed=seed,
-        out=out,
+        out=out if out is not None else tuning.DEFAULT_OUT,
         suite=data.suite,
         console=None if (as_json or no_progress) else err_console,
         build=data.source,
@@ -585,8 +750,29 @@ def optimise(
         raise typer.Exit(130)
 
 
+def _rerun_command(study: str, trials: int, argv: list[str] | None = None) -> list[str]:
+    """The command line of this run (``argv``, default ``sys.argv``) as one that can be pasted
+    to continue or extend the study: the same options with ``--study`` and ``--trials``
+    set, ``--json`` dropped."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    kept: list[str] = []
+    takes_value = {"--study", "--trials", "-n"}
+    i = 0
+    while i < len(args):
+        a = args[i]
+        if a in takes_value:
+            i += 2
+            continue
+        if a == "--json" or a.startswith(("--study=", "--trials=")) or (a.startswith("-n") and a[2:].isdigit()):
+            i += 1
+            continue
+        kept.append(a)
+        i += 1
+    return ["yawtune", *kept, "--study", study, "--trials", str(trials)]
+
+
 def _print_suite(suite) -> None:
-    console.print(suite.describe(), markup=False, highlight=False, soft_wrap=True)
+    say(suite.describe())
 
 
 def _render_optimise(s) -> None:
@@ -594,121 +780,83 @@ def _render_optimise(s) -> None:
     unit = s.unit
     obj = s.objective + (" (|drift|)" if s.objective == "drift" else "")
     n = s.trials
-    console.print(
-        f"study {s.study}: {n.finished} finished trials ({n.this_run} this run"
+    say(f"study {s.study}: {n.finished} finished trials ({n.this_run} this run"
         + (f", {n.failed} failed" if n.failed else "")
-        + ")",
-        markup=False,
-        highlight=False,
-        soft_wrap=True,
-    )
-    table = Table(
-        title=escape(f"{obj} [{unit}], mean over the logs"),
-        title_justify="left",
-        title_style="bold",
-        caption="thresholds per filter period: th_gyro deg, th_norm G, th_diff deg; mean_size in samples; "
-        "gap = held-out − train",
-        caption_justify="left",
-    )
-    table.add_column("set", no_wrap=True)
-    for c in ("th_gyro", "th_norm", "th_diff", "mean_size"):
-        table.add_column(c, justify="right", no_wrap=True)
-    splits = [k for k in (s.table[0].by_split if s.table else {}) if k != "train"]
-    table.add_column("train", justify="right")
-    table.add_column("held-out", justify="right")
-    if len(splits) > 1:
-        for k in splits:
-            table.add_column(escape(k), justify="right")
-    table.add_column("gap", justify="right")
-    second = s.second_objective
-    if second:
-        table.add_column(escape(f"{second} train"), justify="right")
+        + ")")
+    say("the sets (thresholds per filter period):")
+    sets = Table()
+    sets.add_column("set", no_wrap=True)
+    for c, u in (("th_gyro", "deg"), ("th_norm", "G"), ("th_diff", "deg"), ("mean_size", "samples")):
+        sets.add_column(escape(f"{c}\n[{u}]"), justify="right", no_wrap=True)
     for r in s.table:
         p = r.params
-        row = [
-            r.name,
-            f"{p['th_gyro']:.4g}",
-            f"{p['th_norm']:.4g}",
-            f"{p['th_diff']:.4g}",
-            str(p["mean_size"]),
-            _fmt(r.train),
-            _fmt(r.heldout),
-        ]
+        sets.add_row(*[escape(c) for c in (r.name, f"{p['th_gyro']:.4g}", f"{p['th_norm']:.4g}",
+                                           f"{p['th_diff']:.4g}", str(p["mean_size"]))])
+    _print_table(sets)
+    say(f"{obj} [{unit}], mean over the logs (gap = held-out − train):")
+    scores = Table()
+    scores.add_column("set", no_wrap=True)
+    splits = [k for k in (s.table[0].by_split if s.table else {}) if k != "train"]
+    scores.add_column("train", justify="right", no_wrap=True)
+    scores.add_column("held-out", justify="right", no_wrap=True)
+    if len(splits) > 1:
+        for k in splits:
+            scores.add_column(escape(k.replace(" ", "\n", 1)), justify="right", no_wrap=True)
+    scores.add_column("gap", justify="right", no_wrap=True)
+    second = s.second_objective
+    if second:
+        scores.add_column(escape(f"{second}\ntrain"), justify="right", no_wrap=True)
+    for r in s.table:
+        row = [r.name, _fmt(r.train), _fmt(r.heldout)]
         if len(splits) > 1:
             row += [_fmt(r.by_split.get(k)) for k in splits]
         row.append("–" if r.gap is None else f"{r.gap:+.3f}")
         if second:
             row.append(_fmt((r.second_by_split or {}).get("train")))
-        table.add_row(*[escape(c) for c in row])
-    _print_table(table)
+        scores.add_row(*[escape(c) for c in row])
+    _print_table(scores)
     g = s.heldout_gain
     if g:
         pct = "" if g.gain_pct is None else f" ({g.gain_pct:+.1f} %)"
-        console.print(
-            f"held-out gain over the best thesis preset ({g.best_preset}): {g.gain:+.3f} {unit}{pct}",
-            markup=False,
-            highlight=False,
-            soft_wrap=True,
-        )
+        say(f"held-out gain over the best thesis preset ({g.best_preset}): {g.gain:+.3f} {unit}{pct}")
     imp = s.importances
     if isinstance(imp, dict):
-        console.print(
-            "importances: " + ", ".join(f"{k} {v:.2f}" for k, v in imp.items()),
-            markup=False,
-            highlight=False,
-            soft_wrap=True,
-        )
+        say("importances: " + ", ".join(f"{k} {v:.2f}" for k, v in imp.items()))
     elif imp:
-        console.print(f"importances: {imp}", markup=False, highlight=False, soft_wrap=True)
+        say(f"importances: {imp}")
     if s.pareto_front:
-        console.print(
-            f"Pareto front ({s.objective}, {second}): "
-            + "; ".join(f"#{t.trial} {t.values[0]:.3f}/{t.values[1]:.3g}" for t in s.pareto_front[:10]),
-            markup=False,
-            highlight=False,
-            soft_wrap=True,
-        )
+        say(f"Pareto front ({s.objective}, {second}): "
+            + "; ".join(f"#{t.trial} {t.values[0]:.3f}/{t.values[1]:.3g}" for t in s.pareto_front[:10]))
     if s.params_file:
-        console.print(
-            f"wrote {s.params_file} (yawtune replay LOG --params {s.params_file})",
-            markup=False,
-            highlight=False,
-            soft_wrap=True,
-        )
+        import shlex
+
+        say(f"wrote {s.params_file}; use it: yawtune replay LOG --params {shlex.quote(s.params_file)}")
     if s.trials_per_s:
-        console.print(
-            f"{n.this_run} trials in {s.elapsed_s:.1f} s ({s.trials_per_s:.1f} trials/s)",
-            markup=False,
-            highlight=False,
-            soft_wrap=True,
-        )
-    more = (
-        f"continue it: yawtune optimise … --study {s.study} --trials {n.target}"
-        if s.interrupted
-        else f"extend it: yawtune optimise … --study {s.study} --trials N (N > {n.finished})"
-    )
-    console.print(
-        f"to {more}" + ("" if s.storage == "reports/yawtune.db" else f" --storage {s.storage}"),
-        markup=False,
-        highlight=False,
-        soft_wrap=True,
-    )
+        say(f"{n.this_run} trials in {s.elapsed_s:.1f} s ({s.trials_per_s:.1f} trials/s)")
     if s.interrupted:
-        err_console.print(
-            "interrupted: finished trials are kept in the study", markup=False, highlight=False, soft_wrap=True
-        )
+        say_command("to continue it:", _rerun_command(s.study, n.target))
+    else:
+        say_command(f"to extend it to {2 * n.finished} trials:", _rerun_command(s.study, 2 * n.finished))
+    if s.interrupted:
+        say("interrupted: finished trials are kept in the study", err=True)
 
 
-study_app = typer.Typer(help="Read optimisation studies back (list, show).", no_args_is_help=True)
+study_app = typer.Typer(help="Read optimisation studies back (list, show, export the best set).",
+                        no_args_is_help=True)
 app.add_typer(study_app, name="study")
-StorageOpt = Annotated[str | None, typer.Option("--storage", help="Study storage (default reports/yawtune.db).")]
+StorageOpt = Annotated[
+    str | None, typer.Option("--storage", metavar="STORAGE", help="Study storage (default reports/yawtune.db).")
+]
 
 
 @study_app.command("list")
 def study_list(
     storage: StorageOpt = None, as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False
 ) -> None:
-    """List the studies in a storage."""
+    """List the studies in a storage.
+
+    Example: yawtune study list --storage reports/yawtune.db
+    """
     from .tuning import describe_storage, list_studies
 
     emit(list_studies(storage), as_json,
@@ -716,7 +864,8 @@ def study_list(
 
 
 def _render_studies(studies, where: str) -> None:
-    table = Table(title=escape(f"studies in {where}"), title_justify="left")
+    say(f"studies in {where}")
+    table = Table()
     for c in ("study", "objective", "trials", "best", "started"):
         table.add_column(c)
     for st in studies:
@@ -730,12 +879,18 @@ def _render_studies(studies, where: str) -> None:
 
 @study_app.command("show")
 def study_show(
-    name: Annotated[str, typer.Argument(help="Study name.")],
+    name: Annotated[
+        str,
+        typer.Argument(metavar="NAME", help="Study name (see `yawtune study list`).", show_default=False),
+    ],
     storage: StorageOpt = None,
-    top: Annotated[int, typer.Option("--top", help="How many of the best trials to list.")] = 10,
+    top: Annotated[int, typer.Option("--top", metavar="N", help="How many of the best trials to list.")] = 10,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
-    """Show one study: configuration, trial counts, best trials, importances."""
+    """Show one study: configuration, trial counts, best trials, importances.
+
+    Example: yawtune study show mine --top 5
+    """
     from .tuning import show_study
 
     emit(show_study(name, storage, top), as_json, _render_study)
@@ -744,23 +899,14 @@ def study_show(
 def _render_study(s) -> None:
     """One study (a :class:`~yawtune.tuning.StudyDetail`) as lines and a table."""
     cfg = s.config
-    console.print(
-        f"study {s.study} in {s.storage}: " + ", ".join(f"{k} {v}" for k, v in s.counts.items()),
-        markup=False,
-        highlight=False,
-        soft_wrap=True,
-    )
+    say(f"study {s.study} in {s.storage}: " + ", ".join(f"{k} {v}" for k, v in s.counts.items()))
     if cfg:
-        console.print(
-            f"filter {cfg.get('filter')}, objective {cfg.get('objective')}"
+        say(f"filter {cfg.get('filter')}, objective {cfg.get('objective')}"
             + (f" + {cfg['second_objective']}" if cfg.get("second_objective") else "")
             + f", {len(cfg.get('train', []))} training logs"
-            + (f", suite {cfg['suite']['name']}" if cfg.get("suite") else ""),
-            markup=False,
-            highlight=False,
-            soft_wrap=True,
-        )
-    table = Table(title="best trials", title_justify="left")
+            + (f", suite {cfg['suite']['name']}" if cfg.get("suite") else ""))
+    say("best trials:")
+    table = Table()
     names = list(s.top[0].params) if s.top else []
     for c in ["trial", "value(s)"] + names:
         table.add_column(escape(c), justify="right")
@@ -775,12 +921,33 @@ def _render_study(s) -> None:
         )
     _print_table(table)
     imp = s.importances
-    console.print(
-        "importances: " + (", ".join(f"{k} {v:.2f}" for k, v in imp.items()) if isinstance(imp, dict) else imp),
-        markup=False,
-        highlight=False,
-        soft_wrap=True,
-    )
+    say("importances: " + (", ".join(f"{k} {v:.2f}" for k, v in imp.items()) if isinstance(imp, dict) else imp))
+
+
+@study_app.command("export")
+def study_export(
+    name: Annotated[str, typer.Argument(metavar="NAME", help="Study name (see `yawtune study list`).",
+                                        show_default=False)],
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", metavar="FILE", help="Parameter TOML to write (default: reports/NAME.toml)."),
+    ] = None,
+    storage: StorageOpt = None,
+) -> None:
+    """Write the best parameter set of a stored study as TOML (replay --params reads it).
+
+    Example: yawtune study export mine --out best.toml
+    """
+    import shlex
+
+    from .tuning import export_study
+    from .tuning.study import file_name
+
+    path, params = export_study(name, out if out is not None else Path("reports") / f"{file_name(name)}.toml",
+                                storage)
+    say(f"wrote {path}: th_gyro {params.th_gyro:.4g}, th_norm {params.th_norm:.4g}, "
+        f"th_diff {params.th_diff:.4g}, mean_size {params.mean_size}")
+    say(f"use it: yawtune replay LOG --params {shlex.quote(str(path))}")
 
 
 #: Library parameter names (``YawtuneError.param``) whose flag is not ``--`` + the name
@@ -843,7 +1010,10 @@ def benchmark_broad_cmd(
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")] = False,
 ) -> None:
-    """Heading, inclination and total RMSE per trial and group (BROAD metric, movement phase)."""
+    """Heading, inclination and total RMSE per trial and group (BROAD metric, movement phase).
+
+    Example: yawtune benchmark broad ../shared/data/broad -f vqf -f thesis
+    """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from .benchmark import benchmark_broad, broad_trials, select_rows
@@ -864,19 +1034,19 @@ def benchmark_broad_cmd(
     for group in result.group_names:
         names = [tr for tr in trials if any(t.trial == tr and t.group == group for t in result.trials)]
         best = result.best(group)
-        table = Table(title=f"{group} ({len(names)} trial{'s' if len(names) != 1 else ''}): RMSE in deg",
-                      title_justify="left")
-        table.add_column("filter")
-        for tr in names:
-            table.add_column(escape(f"{tr.split('_', 1)[0]} heading"), justify="right")
+        say(f"{group} ({len(names)} trial{'s' if len(names) != 1 else ''}): RMSE in deg")
+        table = Table()
+        table.add_column("filter", no_wrap=True)
+        for tr in names:  # the trial's number: 02_undisturbed_slow_rotation_B → "02"
+            table.add_column(escape(f"{tr.split('_', 1)[0]}\nheading"), justify="right", no_wrap=True)
         for c in ("heading", "inclination", "total"):
-            table.add_column(f"mean {c}", justify="right")
-        table.add_column("")
+            table.add_column(f"mean\n{c}", justify="right", no_wrap=True)
+        table.add_column("", no_wrap=True)
         for g in (g for g in result.groups if g.group == group):
             by_trial = {t.trial: t for t in result.trials if t.group == group and t.filter == g.filter}
             table.add_row(escape(g.filter), *[_fmt(by_trial[tr].heading_rmse, 2) for tr in names],
                           _fmt(g.heading_rmse, 2), _fmt(g.inclination_rmse, 2), _fmt(g.total_rmse, 2),
                           "best" if g.filter == best else "")
         _print_table(table)
-    console.print("metric: q_err = q_est ⊗ q_true⁻¹ (earth frame), movement samples, no heading offset removed; "
-                  "best = lowest mean heading RMSE", markup=False, highlight=False, soft_wrap=True)
+    say("metric: q_err = q_est ⊗ q_true⁻¹ (earth frame), movement samples, no heading offset removed; "
+        "best = lowest mean heading RMSE")

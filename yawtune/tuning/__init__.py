@@ -63,11 +63,12 @@ from .runner import OptimiseSetup
 from .records import (BestTrial, HeldoutGain, OptimiseResult, ResultRow, StudyDetail, StudySummary, TrialCounts,
                       TrialView)
 from .results import best_trial, finite, importances, preset_sets, preset_starts, write_params
-from .study import default_study_name, optimise
-from .studies import list_studies, show_study
+from .study import DEFAULT_OUT, default_study_name, optimise
+from .studies import best_params, export_study, list_studies, show_study
 
 __all__ = [
     "BestTrial",
+    "DEFAULT_OUT",
     "DEFAULT_RANGES",
     "DEFAULT_STORAGE",
     "Evaluator",
@@ -97,11 +98,13 @@ __all__ = [
     "TrialView",
     "TuningLog",
     "UNITS",
+    "best_params",
     "best_trial",
     "close_storage",
     "default_study_name",
     "describe_storage",
     "emulated_log",
+    "export_study",
     "file_logs",
     "finite",
     "get_suite",

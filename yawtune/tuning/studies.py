@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 
 from ..errors import YawtuneError
 from .storage import describe_storage, open_storage, close_storage
 from .records import StudyDetail, StudySummary
-from .results import best_trial, importances, finite
+from ..filters.params import FilterParams
+from .objective import OBJECTIVE_UNITS
+from .results import best_trial, finite, importances, write_params
 
 
 def list_studies(storage: str | None = None) -> list[StudySummary]:
@@ -31,6 +35,55 @@ def list_studies(storage: str | None = None) -> list[StudySummary]:
         close_storage(st)
 
 
+def _load_study(name: str, st, storage: str | None):
+    import optuna
+
+    try:
+        return optuna.load_study(study_name=name, storage=st)
+    except KeyError:
+        names = [s.study_name for s in optuna.get_all_study_summaries(st)]
+        raise YawtuneError(f"no study {name!r} in {describe_storage(storage)}; it has "
+                           f"{', '.join(names) if names else 'no studies'} (see `yawtune study list`)") from None
+
+
+def _best(name: str, storage: str | None) -> tuple[FilterParams, float, str]:
+    """(best set, its train value, the objective) of a stored study."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    st = open_storage(storage, create=False)
+    try:
+        study = _load_study(name, st, storage)
+        bt = best_trial(study)
+        if bt is None:
+            raise YawtuneError(f"study {name!r} has no finished trial yet; give it trials with optimise")
+        cfg = study.user_attrs.get("yawtune", {})
+        try:
+            params = FilterParams().replace(**cfg.get("space", {}).get("fixed", {}), **bt.params, name=name)
+        except YawtuneError as exc:
+            raise YawtuneError(f"study {name!r}: its best trial is not a yawtune parameter set ({exc})") from None
+        objective = cfg.get("objective")
+        return params, float(bt.values[0]), objective if objective in OBJECTIVE_UNITS else "rmse"
+    finally:
+        close_storage(st)
+
+
+def best_params(name: str, storage: str | None = None) -> FilterParams:
+    """The best set of a stored study as :class:`FilterParams` (named after the study): the
+    best trial's searched values on top of the study's fixed settings (``--param
+    name=VALUE``, ``--period``), exactly the set ``optimise`` wrote."""
+    return _best(name, storage)[0]
+
+
+def export_study(name: str, out, storage: str | None = None) -> tuple[Path, FilterParams]:
+    """Write the best set of study ``name`` as a parameter TOML (``replay --params`` reads
+    it, atomically); returns (the path, the set)."""
+    params, value, objective = _best(name, storage)
+    path = write_params(params, out, study=name, objective=objective, value=value,
+                        storage=describe_storage(storage))
+    return path, params
+
+
 def show_study(name: str, storage: str | None = None, top: int = 10) -> StudyDetail:
     """One study read back: its configuration, counts, best set(s), top trials, importances."""
     import optuna
@@ -39,12 +92,7 @@ def show_study(name: str, storage: str | None = None, top: int = 10) -> StudyDet
     optuna.logging.set_verbosity(optuna.logging.ERROR)
     st = open_storage(storage, create=False)
     try:
-        try:
-            study = optuna.load_study(study_name=name, storage=st)
-        except KeyError:
-            names = [s.study_name for s in optuna.get_all_study_summaries(st)]
-            raise YawtuneError(f"no study {name!r} in {describe_storage(storage)}; it has "
-                               f"{', '.join(names) if names else 'no studies'}") from None
+        study = _load_study(name, st, storage)
         trials = study.get_trials(deepcopy=False)
         counts: dict[str, int] = {}
         for t in trials:

@@ -60,6 +60,17 @@ def _short(v) -> str:
     return text if len(text) <= 80 else text[:77] + "…"
 
 
+#: Where ``yawtune optimise`` writes the best set unless told otherwise: one file per study.
+DEFAULT_OUT = "reports/{study}.toml"
+
+
+def file_name(study_name: str) -> str:
+    """``study_name`` as one file name: a name like ``a/b`` or ``../x`` must not pick a folder."""
+    import re
+
+    return re.sub(r"[^A-Za-z0-9._+-]", "_", study_name).lstrip(".") or "study"
+
+
 def default_study_name(suite: SuiteDefinition | None, objective: str) -> str:
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     return f"{suite.name if suite else 'logs'}-{objective}-{stamp}"
@@ -68,7 +79,7 @@ def default_study_name(suite: SuiteDefinition | None, objective: str) -> str:
 def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, space: SearchSpace | None = None,
              filter_name: str = "thesis", objective: str = "rmse", second: str | None = None,
              storage: str | None = None, study_name: str | None = None, workers: int = 1, sampler: str = "tpe",
-             seed: int | None = None, out: str | Path | None = "reports/best_params.toml",
+             seed: int | None = None, out: str | Path | None = None,
              suite: SuiteDefinition | None = None, console=None,
              build: Callable[[], list[TuningLog]] | None = None,
              start_method: str | None = None) -> OptimiseResult:
@@ -81,7 +92,9 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
     seed            sampler seed; worker i uses seed + i (one worker + same seed → the
                     same trials)
     out             where the best parameters go as TOML (``replay --params`` reads it);
-                    None: not written
+                    ``{study}`` in it is replaced by the study's name (the CLI's default is
+                    :data:`DEFAULT_OUT`, ``reports/{study}.toml``, so a short test run never
+                    overwrites another study's result); None: not written
     console         a rich Console for the progress bar, or None
     build           re-creates the training logs in a spawned worker (e.g. a
                     :class:`TrainingSource`); needed only where workers are spawned
@@ -94,9 +107,9 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
     space = space or parse_space()
     evaluator = _checked_evaluator(train, heldout, trials=trials, workers=workers, filter_name=filter_name,
                                    objective=objective, second=second, sampler=sampler, seed=seed)
-    out = _checked_out(out)
     config = _config_of(space, filter_name, objective, second, train, suite)
     study_name = study_name or default_study_name(suite, objective)
+    out = _checked_out(None if out is None else str(out).replace("{study}", file_name(study_name)))
     _warm_up(evaluator, space)
     done_before, best_before = _open_study(study_name, storage, evaluator.n_objectives, config, space)
 
