@@ -49,6 +49,8 @@ CASES: dict[str, list[str]] = {
     "columns_small_de_80.txt": ["columns", "tests/data/small_de.csv"],
     "scenarios_80.txt": ["scenarios"],
     "scenarios_static_magnet_80.txt": ["scenarios", "static_magnet"],
+    "params_80.txt": ["params"],
+    "params_tab6_80.txt": ["params", "--preset", "tab6"],
 }
 #: cases whose output may be wider than their terminal (asked for with --wide)
 WIDE = {"replay_small_de_wide_80.txt"}

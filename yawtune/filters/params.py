@@ -48,23 +48,9 @@ class FilterParams:
     name: str = field(default="custom", compare=False)
 
     def __post_init__(self) -> None:
-        # finite: an infinite threshold would also make every score table unprintable as JSON
-        checks = [
-            ("th_gyro", 0 < self.th_gyro < math.inf, "a finite number > 0 (1e9 disables the criterion)"),
-            ("th_norm", 0 < self.th_norm < math.inf, "a finite number > 0 (1e9 disables the criterion)"),
-            ("th_diff", 0 < self.th_diff < math.inf, "a finite number > 0 (1e9 disables the criterion)"),
-            ("mean_size", 1 <= self.mean_size <= 100_000, "an integer from 1 to 100000"),
-            ("period", 1 <= self.period <= 100_000, "an integer from 1 to 100000"),
-            ("alpha_max", 0 <= self.alpha_max <= 1, "between 0 and 1"),
-            ("trust_step", 0 < self.trust_step <= 1, "in (0, 1]"),
-        ]
-        for name, ok, what in checks:
-            if not ok:
-                raise YawtuneError(f"parameter {name} = {getattr(self, name)!r} is out of range: it must be {what}")
-        if self.tilt not in TILT_MODES:
-            raise YawtuneError(f"parameter tilt = {self.tilt!r}: choose one of {', '.join(TILT_MODES)}")
-        if self.heading not in HEADING_MODES:
-            raise YawtuneError(f"parameter heading = {self.heading!r}: choose one of {', '.join(HEADING_MODES)}")
+        # the ranges are the catalogue's (PARAMETERS), so `yawtune params` shows what is checked
+        for spec in PARAMETERS.values():
+            spec.check(getattr(self, spec.name))
 
     # -- construction -----------------------------------------------------------------
     @classmethod
@@ -114,9 +100,15 @@ class FilterParams:
         base = cls.preset(data["preset"]) if "preset" in data else cls()
         return base.replace(**data)
 
-    def to_toml(self) -> str:
+    def to_toml(self, annotated: bool = False) -> str:
+        """The set as the ``[filter]`` table that :meth:`from_toml` reads; ``annotated``: each
+        parameter with a comment line (unit, valid values, meaning, thesis section), for
+        editing by hand."""
         lines = ["# yawtune filter parameters (thresholds are per filter period)", "[filter]"]
         for k, v in self.to_dict().items():
+            spec = PARAMETERS.get(k)
+            if annotated and spec is not None:
+                lines.append(f"# {k} [{spec.unit}; {spec.valid}]: {spec.meaning}; {spec.source}")
             if isinstance(v, bool):
                 lines.append(f"{k} = {'true' if v else 'false'}")
             elif isinstance(v, str):
@@ -151,6 +143,87 @@ class FilterParams:
 
 
 PARAM_NAMES = tuple(f.name for f in fields(FilterParams) if f.name != "name")
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """What a person needs to know about one parameter of :class:`FilterParams`.
+
+    unit      the unit ("deg/period": accumulated over one filter period of ``period``
+              samples; "-": a plain number; "choice"/"bool" for the settings)
+    valid     the valid values as a person reads them ("> 0", "1 … 100000", "0 … 1")
+    meaning   one line: what it does
+    section   where it comes from in the thesis (or "yawtune" for a yawtune decision)
+    low, high the numeric range checked (inclusive unless ``open_low``/``open_high``)
+    must      how the range is said in the error message
+    choices   the allowed values of a setting
+    """
+
+    name: str
+    unit: str
+    valid: str
+    meaning: str
+    section: str
+    low: float | None = None
+    high: float | None = None
+    open_low: bool = False
+    open_high: bool = False
+    must: str = ""
+    choices: tuple[str, ...] = ()
+
+    @property
+    def source(self) -> str:
+        return "a yawtune setting, not in the thesis" if self.section == "yawtune" else f"thesis {self.section}"
+
+    def ok(self, value) -> bool:
+        if self.choices:
+            return value in self.choices
+        if self.low is None:
+            return True
+        above = value > self.low if self.open_low else value >= self.low
+        below = value < self.high if self.open_high else value <= self.high
+        return bool(above and below)
+
+    def check(self, value) -> None:
+        """Raise the one-line YawtuneError for a value outside the valid range."""
+        if self.ok(value):
+            return
+        if self.choices:
+            raise YawtuneError(f"parameter {self.name} = {value!r}: choose one of {', '.join(self.choices)}")
+        raise YawtuneError(f"parameter {self.name} = {value!r} is out of range: it must be {self.must}")
+
+
+_THRESHOLD = dict(low=0.0, high=math.inf, open_low=True, open_high=True, valid="> 0 (1e9: off)",
+                  # finite: an infinite threshold would also make every score table unprintable as JSON
+                  must="a finite number > 0 (1e9 disables the criterion)")
+#: The parameter catalogue, in the order of :class:`FilterParams`: one source for
+#: ``yawtune params``, the ranges :meth:`FilterParams.__post_init__` checks and the tuner's units.
+PARAMETERS: dict[str, ParamSpec] = {p.name: p for p in (
+    ParamSpec("th_gyro", "deg/period", meaning="criterion 1: the gyro's heading change |ΣΔΨ_gyro| in one period "
+              "must stay below it (turning fast: no magnetic correction)", section="§3.3, §4.2.2, Tab. 3",
+              **_THRESHOLD),
+    ParamSpec("th_norm", "G/period", meaning="criterion 2: the change of the field Σ|ΔB| in one period must stay "
+              "below it (a disturbance changes the field)", section="§3.3, §4.2.2, Tab. 3", **_THRESHOLD),
+    ParamSpec("th_diff", "deg/period", meaning="criterion 3: the magnetic and the gyro heading change may differ "
+              "by less than it, |ΔΨ_mag − ΣΔΨ_gyro|", section="§3.3, §4.2.2, Tab. 3", **_THRESHOLD),
+    ParamSpec("mean_size", "samples", "1 … 100000", "length of the moving average of the magnetic heading "
+              "(1 = off); the filter is not ready until it has run once through", "§4.2.1, §5.2.1",
+              low=1, high=100_000, must="an integer from 1 to 100000"),
+    ParamSpec("period", "samples", "1 … 100000", "samples between two runs of correct_yaw(), the filter period "
+              "T_f the thresholds are per", "§4.2.2", low=1, high=100_000, must="an integer from 1 to 100000"),
+    ParamSpec("alpha_max", "-", "0 … 1", "upper limit of the weight α of the magnetic heading (Glg. 19, the "
+              "Schwellwert 0.1)", "§4.2.2", low=0.0, high=1.0, must="between 0 and 1"),
+    ParamSpec("trust_step", "-", "(0, 1]", "the trust factor's increment per passed test (0.2: full trust "
+              "after five)", "§4.2.2", low=0.0, high=1.0, open_low=True, must="in (0, 1]"),
+    ParamSpec("tilt", "choice", " | ".join(TILT_MODES), "tilt compensation of the magnetometer: corrected, "
+              "thesis (Glg. 16/17 as printed, roll and pitch exchanged: erratum) or off", "§2.6, §4.2.1",
+              choices=TILT_MODES),
+    ParamSpec("heading", "choice", " | ".join(HEADING_MODES), "start at 0° as the thesis plots it (relative) "
+              "or at the first magnetic heading (absolute)", "yawtune", choices=HEADING_MODES),
+    ParamSpec("hold", "bool", "true | false", "between two periods: hold the last period's heading (true) or "
+              "propagate it with the gyro (false)", "yawtune"),
+)}
+assert tuple(PARAMETERS) == PARAM_NAMES, "every FilterParams field has its entry in PARAMETERS"
 _INT_PARAMS = {"mean_size", "period"}
 _BOOL_PARAMS = {"hold"}
 _STR_PARAMS = {"tilt", "heading", "name"}

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import YawtuneError
-from ..filters.params import PARAM_NAMES, FilterParams
+from ..filters.params import PARAM_NAMES, PARAMETERS, FilterParams
 
 
 #: Default ranges. Wide on purpose: each spans the thesis's four presets (0.1 … 1.5) by
@@ -55,8 +55,7 @@ DEFAULT_RANGES: dict[str, Range] = {
 _SEARCHABLE = {"th_gyro": (True, False), "th_norm": (True, False), "th_diff": (True, False),
                "mean_size": (True, True), "period": (True, True),
                "alpha_max": (False, False), "trust_step": (False, False)}
-UNITS = {"th_gyro": "deg/period", "th_norm": "G/period", "th_diff": "deg/period", "mean_size": "samples",
-         "period": "samples", "alpha_max": "-", "trust_step": "-"}
+UNITS = {name: PARAMETERS[name].unit for name in _SEARCHABLE}
 
 
 @dataclass(frozen=True)
