@@ -27,7 +27,8 @@ def _help_without_type_names() -> None:
     """Help that a person reads: typer's rich help prints a type column (``<bool>`` beside a
     flag that takes no value, ``<list[Path]>`` beside an argument). Flags get no value column;
     an argument is shown by its name (its metavar, e.g. ``LOG``) only; every option that takes
-    a value has a metavar (``FILE``, ``N``, ``NAME``), which typer shows instead of its type."""
+    a value has a metavar (``FILE``, ``N``, ``NAME``), which typer shows instead of its type. The
+    usage line writes arguments as man pages do (``LOG``, ``[NAME]``, ``[LOGS]...``)."""
     from typer.core import TyperArgument, TyperOption
 
     if getattr(TyperOption, "_yawtune_plain", False):
@@ -37,8 +38,15 @@ def _help_without_type_names() -> None:
     def option_type(self, ctx):
         return None if (self.is_flag or self.count) else typed(self, ctx)
 
+    def usage_name(self) -> str:
+        # the usage line of man pages: LOG required, [NAME] optional, LOGS... repeatable
+        # (typer writes {LOG} for a required argument)
+        name = self.display_name_raw if self.required else f"[{self.display_name_raw}]"
+        return name + ("..." if self.nargs != 1 else "")
+
     TyperOption.display_type_rich = option_type
     TyperArgument.display_type_rich = lambda self, ctx: None
+    TyperArgument._usage_display_name = usage_name
     TyperOption._yawtune_plain = True
 
 
