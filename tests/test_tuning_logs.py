@@ -39,3 +39,4 @@ def test_suite_options_with_log_files_are_refused(kwargs, library, cli):
     with pytest.raises(YawtuneError) as info:
         tuning.training_set([LOGS / "static.csv"], **kwargs)
     assert str(info.value) == library and info.value.render(flag_of) == cli
+

@@ -26,8 +26,8 @@ def make_sampler(name: str, seed: int | None, n_objectives: int = 1):
         try:
             import torch  # noqa: F401
         except ImportError:
-            raise YawtuneError("{sampler} gp needs PyTorch, which is not installed (pip install torch)",
-                               param="sampler") from None
+            raise YawtuneError("{sampler} gp needs PyTorch, which is not installed; install yawtune's gp extra: "
+                               "pip install 'yawtune[gp]'", param="sampler") from None
         return optuna.samplers.GPSampler(seed=seed)
     if name == "cmaes":
         if n_objectives > 1:
