@@ -232,9 +232,20 @@ def _fmt(v, digits: int = 3) -> str:
 
 
 def say(text: str, *, err: bool = False) -> None:
-    """One plain line (no markup), wrapped at word boundaries to the terminal width: every
-    line a person reads fits an 80-column terminal, and the words stay whole."""
-    _print_trimmed(err_console if err else console, text, markup=False, highlight=False, overflow="fold")
+    """Plain text (no markup), each line wrapped at word boundaries to the terminal width with
+    a hanging indent: every line a person reads fits an 80-column terminal. Words stay
+    whole: a path longer than the terminal gets a line of its own rather than being cut."""
+    import textwrap
+
+    con = err_console if err else console
+    width = max(40, con.width)
+    lines = []
+    for line in text.splitlines() or [""]:
+        indent = " " * (len(line) - len(line.lstrip(" ")))
+        lines += textwrap.wrap(line, width=width, subsequent_indent=indent + "  ",
+                               break_long_words=False, break_on_hyphens=False) or [""]
+    con.file.write("".join(x + "\n" for x in lines))
+    con.file.flush()
 
 
 def say_command(intro: str, words: list[str]) -> None:
@@ -711,7 +722,9 @@ def optimise(
                      help="Best parameters as TOML, for replay --params (default: reports/STUDY.toml)."),
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON summary object.")] = False,
-    no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
+    no_progress: Annotated[
+        bool, typer.Option("--no-progress", help="No progress (a bar on a terminal, else a line every 5 s).")
+    ] = False,
 ) -> None:
     """Tune the thresholds and the mean-filter size with Optuna, with held-out scores.
 
@@ -720,7 +733,10 @@ def optimise(
     from . import tuning
     from .scoring import parse_checkpoints, parse_windows
 
+    from .tuning.progress import Reporter
+
     space = tuning.parse_space(param, period)
+    reporter = None if (as_json or no_progress) else Reporter(err_console)
     data = tuning.training_set(
         logs,
         suite=suite,
@@ -733,6 +749,7 @@ def optimise(
         clean=parse_windows(clean),
         checkpoints=parse_checkpoints(checkpoint),
         announce=None if as_json else _print_suite,
+        progress=reporter,
     )
     train, held = data.train, data.heldout
     if not as_json:
@@ -754,7 +771,7 @@ def optimise(
         seed=seed,
         out=out if out is not None else tuning.DEFAULT_OUT,
         suite=data.suite,
-        console=None if (as_json or no_progress) else err_console,
+        console=reporter,
         build=data.source,
     )
     emit(summary, as_json, _render_optimise)
@@ -1166,19 +1183,15 @@ def benchmark_broad_cmd(
 
     Example: yawtune benchmark broad ../shared/data/broad -f vqf -f thesis
     """
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
     from .benchmark import benchmark_broad, broad_trials, select_rows
+    from .tuning.progress import Reporter, stage
     from .filters.params import FilterParams
 
     p = FilterParams.from_toml(params) if params else None
     n = len(broad_trials(directory))  # a bad DIR fails here, before the bar is drawn
     select_rows(filter, p)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  console=err_console, transient=True) as bar:
-        task = bar.add_task("BROAD trials", total=n)
-        result = benchmark_broad(directory, filter, p,
-                                 progress=lambda k, total, trial: bar.update(task, completed=k, description=trial))
+    with stage(None if as_json else Reporter(err_console), "BROAD trials", n) as bar:
+        result = benchmark_broad(directory, filter, p, progress=lambda k, total, trial: bar.update(k))
     if as_json:
         print_json(result.to_json())
         return

@@ -12,6 +12,7 @@ from ..errors import YawtuneError
 from ..log import Log
 from ..replay import PreparedLog
 from ..scoring import Reference
+from .progress import Reporter, stage
 from .suite import SPLIT_HELDOUT, SPLIT_TRAIN, SuiteDefinition, emulated_log, get_suite
 
 
@@ -73,14 +74,18 @@ def tuning_log(log: Log, label: str, split: str, *, clean=None, checkpoints=None
     return TuningLog(label, split, prepared, ref, rate)
 
 
-def suite_logs(suite: SuiteDefinition) -> tuple[list[TuningLog], list[TuningLog]]:
-    """(train, held-out) tuning logs of an emulated suite."""
+def suite_logs(suite: SuiteDefinition, progress: Reporter | None = None) -> tuple[list[TuningLog], list[TuningLog]]:
+    """(train, held-out) tuning logs of an emulated suite; ``progress`` reports the stage
+    (emulating and preparing take seconds for the thesis suite)."""
     suite.check()
     train, held = [], []
-    for scenario, seed, split in suite.members():
-        log = emulated_log(scenario, seed, suite.duration)
-        tl = tuning_log(log, f"{scenario}#{seed}", split)
-        (train if split == SPLIT_TRAIN else held).append(tl)
+    members = list(suite.members())
+    with stage(progress, "emulating the suite", len(members)) as bar:
+        for scenario, seed, split in members:
+            log = emulated_log(scenario, seed, suite.duration)
+            tl = tuning_log(log, f"{scenario}#{seed}", split)
+            (train if split == SPLIT_TRAIN else held).append(tl)
+            bar.advance()
     return train, held
 
 
@@ -101,11 +106,17 @@ class TrainingSource:
                          checkpoints=list(self.checkpoints) or None)
 
 
-def file_logs(paths, split: str, *, clean=None, checkpoints=None) -> list[TuningLog]:
+def file_logs(paths, split: str, *, clean=None, checkpoints=None, progress: Reporter | None = None,
+              label: str = "preparing logs") -> list[TuningLog]:
     """Load log files (any format :func:`yawtune.io.load_log` reads) as tuning logs."""
     from ..io import load_log
 
-    return [tuning_log(load_log(p), str(p), split, clean=clean, checkpoints=checkpoints) for p in paths]
+    out = []
+    with stage(progress, label, len(paths)) as bar:
+        for p in paths:
+            out.append(tuning_log(load_log(p), str(p), split, clean=clean, checkpoints=checkpoints))
+            bar.advance()
+    return out
 
 
 @dataclass(frozen=True)
@@ -125,14 +136,16 @@ class TrainingSet:
 
 def training_set(paths=None, *, suite: str | None = None, holdout=None, scenarios=None, train_seeds=None,
                  heldout_seeds=None, duration: float | None = None, clean=None, checkpoints=None,
-                 announce: Callable[[SuiteDefinition], None] | None = None) -> TrainingSet:
+                 announce: Callable[[SuiteDefinition], None] | None = None,
+                 progress: Reporter | None = None) -> TrainingSet:
     """Log files (``paths``, with ``holdout`` files held out) or an emulated suite
     (``suite`` name, default ``thesis``, changed by ``scenarios``, ``train_seeds``,
     ``heldout_seeds``, ``holdout`` scenario names and ``duration`` s), prepared for tuning.
 
     ``clean`` [(start, end)] s windows and ``checkpoints`` [(time s, heading deg)] give the
     reference of files without truth. ``announce`` is called with the suite before its
-    logs are emulated (the CLI prints what is about to be built)."""
+    logs are emulated (the CLI prints what is about to be built); ``progress`` reports the
+    emulating and preparing of the logs (:mod:`.progress`)."""
     windows, marks = list(clean or []), list(checkpoints or [])
     if paths and suite:
         raise YawtuneError("give either {paths} or {suite}, not both", param="paths", also=("suite",))
@@ -142,8 +155,10 @@ def training_set(paths=None, *, suite: str | None = None, holdout=None, scenario
             if value:
                 raise YawtuneError("{" + name + "} belongs to {suite}; with {paths}, hold logs out with {holdout} FILE",
                                    param=name, also=("suite", "paths", "holdout"))
-        train = file_logs(paths, SPLIT_TRAIN, clean=windows, checkpoints=marks)
-        held = file_logs(holdout or [], SPLIT_HELDOUT, clean=windows, checkpoints=marks)
+        train = file_logs(paths, SPLIT_TRAIN, clean=windows, checkpoints=marks, progress=progress,
+                          label="preparing the training logs")
+        held = file_logs(holdout or [], SPLIT_HELDOUT, clean=windows, checkpoints=marks, progress=progress,
+                         label="preparing the held-out logs")
         source = TrainingSource(tuple(map(str, paths)), None, tuple(windows), tuple(marks))
         return TrainingSet(train, held, None, source)
     suite_def = get_suite(suite or "thesis").with_changes(scenarios=scenarios, train_seeds=train_seeds,
@@ -151,5 +166,5 @@ def training_set(paths=None, *, suite: str | None = None, holdout=None, scenario
                                                          duration=duration)
     if announce is not None:
         announce(suite_def)
-    train, held = suite_logs(suite_def)
+    train, held = suite_logs(suite_def, progress)
     return TrainingSet(train, held, suite_def, TrainingSource((), suite_def, tuple(windows), tuple(marks)))

@@ -1,15 +1,17 @@
-"""The progress bar with the best score so far."""
+"""The trials' progress bar with the best score so far."""
 
 from __future__ import annotations
 
 import math
 
-
 from .objective import OBJECTIVE_UNITS
+from .progress import Reporter, finish, start
 
 
 class _Progress:
-    """The rich progress bar with the best score so far (or the Pareto front size)."""
+    """The trials' progress with the best score so far (or the Pareto front size): a rich
+    bar on a terminal, a plain line every few seconds without one (:mod:`.progress`).
+    ``console`` is a rich Console, a :class:`~.progress.Reporter`, or None (silent)."""
 
     def __init__(self, console, total: int, done: int, best: list[float] | None, objective: str,
                  n_objectives: int):
@@ -18,17 +20,12 @@ class _Progress:
         self.n_objectives = n_objectives
         self.front: list[list[float]] = []  # Pareto front of this run's trials (two objectives)
         self.completed = 0  # trials finished by this process and its workers
-        self.bar = None
+        self.stage = None
         if console is None:
             return
-        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
-                                   TimeRemainingColumn)
-
-        self.bar = Progress(TextColumn("[bold]optimise[/]"), BarColumn(), MofNCompleteColumn(),
-                            TextColumn("{task.fields[best]}"), TimeElapsedColumn(), TextColumn("eta"),
-                            TimeRemainingColumn(), console=console, transient=False)
-        self.task = self.bar.add_task("trials", total=max(total, done), completed=done, best=self._label())
-        self.bar.start()
+        reporter = console if isinstance(console, Reporter) else Reporter(console)
+        self.stage = start(reporter, "optimise", max(total, done), keep=True, describe=self._label)
+        self.stage.update(done)
 
     def _label(self) -> str:
         if self.best is None:
@@ -45,12 +42,13 @@ class _Progress:
                 self.front = [f for f in self.front if not _dominates(values, f)] + [values]
             if self.best is None or values[0] < self.best[0]:
                 self.best = values
-            if self.bar is not None:
-                self.bar.update(self.task, advance=1, best=self._label())
+            if self.stage is not None:
+                self.stage.advance()
 
     def stop(self) -> None:
-        if self.bar is not None:
-            self.bar.stop()
+        if self.stage is not None:
+            finish(self.stage)
+            self.stage = None
 
 
 def _dominates(a: list[float], b: list[float]) -> bool:

@@ -17,6 +17,7 @@ from .logs import TuningLog
 from .objective import Evaluator
 from .storage import open_storage, close_storage
 from .samplers import make_sampler
+from .progress import Reporter, stage
 from .progress_bar import _Progress
 from .records import OptimiseResult
 from .runner import OptimiseSetup, _run_trials, _run_workers
@@ -95,7 +96,8 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
                     ``{study}`` in it is replaced by the study's name (the CLI's default is
                     :data:`DEFAULT_OUT`, ``reports/{study}.toml``, so a short test run never
                     overwrites another study's result); None: not written
-    console         a rich Console for the progress bar, or None
+    console         a rich Console (or a :class:`~.progress.Reporter`) for the progress of
+                    each stage (a bar on a terminal, plain lines without), or None
     build           re-creates the training logs in a spawned worker (e.g. a
                     :class:`TrainingSource`); needed only where workers are spawned
     start_method    'fork' or 'spawn' for the workers; default fork where the platform
@@ -110,17 +112,20 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
     config = _config_of(space, filter_name, objective, second, train, suite)
     study_name = study_name or default_study_name(suite, objective)
     out = _checked_out(None if out is None else str(out).replace("{study}", file_name(study_name)))
-    _warm_up(evaluator, space)
+    reporter = None if console is None else console if isinstance(console, Reporter) else Reporter(console)
+    with stage(reporter, "compiling the filter"):  # numba: seconds on a first run, then cached
+        _warm_up(evaluator, space)
     done_before, best_before = _open_study(study_name, storage, evaluator.n_objectives, config, space)
 
     remaining = max(0, trials - done_before)
     setup = OptimiseSetup(study_name, storage, space, filter_name, objective, second, sampler, seed, trials, build)
-    progress = _Progress(console, trials, done_before, best_before, objective, evaluator.n_objectives)
+    progress = _Progress(reporter, trials, done_before, best_before, objective, evaluator.n_objectives)
     t0 = time.perf_counter()
     interrupted = _run(setup, evaluator, remaining, workers, progress, start_method)
     elapsed = time.perf_counter() - t0
 
-    summary = _summary_of(study_name, storage, evaluator, train, heldout, space, suite, out)
+    with stage(reporter, "scoring the best set and the presets"):
+        summary = _summary_of(study_name, storage, evaluator, train, heldout, space, suite, out)
     # this_run: finished by this command's workers (other processes on the study not counted)
     summary["trials"].update(target=trials, before=done_before, this_run=progress.completed)
     summary.update(elapsed_s=round(elapsed, 3), workers=workers, sampler=sampler, seed=seed,
