@@ -619,6 +619,11 @@ def optimise(
             metavar="LOGS", help="Training logs (CSV or .hdf5). Default: the thesis suite.", show_default=False,
         ),
     ] = None,
+    manifest: Annotated[
+        Path | None,
+        typer.Option("--manifest", metavar="FILE",
+                     help="A log manifest (TOML): logs with their split, clean windows, checkpoints, calibration."),
+    ] = None,
     suite: Annotated[
         str | None,
         typer.Option(
@@ -739,12 +744,13 @@ def optimise(
     reporter = None if (as_json or no_progress) else Reporter(err_console)
     data = tuning.training_set(
         logs,
+        manifest=manifest,
         suite=suite,
         holdout=holdout,
         scenarios=scenario,
         # with LOGS a seed list is refused whatever it holds: parse it only for a suite
-        train_seeds=train_seeds if logs else _seeds(train_seeds, "--train-seeds"),
-        heldout_seeds=heldout_seeds if logs else _seeds(heldout_seeds, "--heldout-seeds"),
+        train_seeds=train_seeds if (logs or manifest) else _seeds(train_seeds, "--train-seeds"),
+        heldout_seeds=heldout_seeds if (logs or manifest) else _seeds(heldout_seeds, "--heldout-seeds"),
         duration=duration,
         clean=parse_windows(clean),
         checkpoints=parse_checkpoints(checkpoint),

@@ -49,12 +49,13 @@ class TuningLog:
                 "duration_s": float(self.prepared.t[-1] - self.prepared.t[0]), "reference": self.reference.label}
 
 
-def tuning_log(log: Log, label: str, split: str, *, clean=None, checkpoints=None) -> TuningLog:
+def tuning_log(log: Log, label: str, split: str, *, clean=None, checkpoints=None, calibration=None) -> TuningLog:
     """Prepare ``log`` for tuning with its best reference: truth where the log has it,
     else checkpoints, else the magnetic heading restricted to ``clean`` windows. A log
     with none of these is refused: scoring against the whole-log magnetic heading
-    rewards a filter for copying the magnetometer (SPEC §7)."""
-    prepared = PreparedLog(log)
+    rewards a filter for copying the magnetometer (SPEC §7). ``calibration`` (a
+    :class:`~yawtune.calibration.Calibration`) replaces the log's own."""
+    prepared = PreparedLog(log, calibration)
     if log.has("truth_yaw"):
         kind = "truth"
     elif checkpoints:
@@ -98,10 +99,15 @@ class TrainingSource:
     suite: SuiteDefinition | None = None
     clean: tuple[tuple[float, float], ...] = ()
     checkpoints: tuple[tuple[float, float], ...] = ()
+    manifest: str | None = None
 
     def __call__(self) -> list[TuningLog]:
         if self.suite is not None:
             return suite_logs(self.suite)[0]
+        if self.manifest is not None:
+            from ..manifest import read_manifest
+
+            return manifest_logs(read_manifest(self.manifest).train, SPLIT_TRAIN, source=self.manifest)
         return file_logs(self.paths, SPLIT_TRAIN, clean=list(self.clean) or None,
                          checkpoints=list(self.checkpoints) or None)
 
@@ -115,6 +121,34 @@ def file_logs(paths, split: str, *, clean=None, checkpoints=None, progress: Repo
     with stage(progress, label, len(paths)) as bar:
         for p in paths:
             out.append(tuning_log(load_log(p), str(p), split, clean=clean, checkpoints=checkpoints))
+            bar.advance()
+    return out
+
+
+def manifest_logs(entries, split: str, *, source: str = "manifest", progress: Reporter | None = None,
+                  label: str = "preparing logs") -> list[TuningLog]:
+    """The logs of manifest entries (:class:`~yawtune.manifest.ManifestEntry`), each with its
+    own clean windows, checkpoints and calibration, labelled with the entry's label. A log
+    that cannot be read or scored is one line naming the manifest (``source``) and entry."""
+    out = []
+    with stage(progress, label, len(entries)) as bar:
+        for e in entries:
+            where = f"{source}: log {e.index} ({e.label})"
+            try:
+                log = e.load()
+                if not (log.has("truth_yaw") or e.clean or e.checkpoints):
+                    raise YawtuneError("the log has no ground truth (truth_yaw); give its [[log]] table "
+                                       "clean = [[START, END], …] windows known to be undisturbed, or "
+                                       "checkpoints = [[TIME, HEADING], …]")
+                tl = tuning_log(log, e.label, split, clean=e.clean or None, checkpoints=e.checkpoints or None,
+                                calibration=e.load_calibration())
+            except YawtuneError as exc:
+                if str(e.path) in exc.message:  # the reader named the file already
+                    raise YawtuneError(f"{source}: log {e.index}: {exc.message}", param=exc.param,
+                                       value=exc.value, also=exc.also) from None
+                raise YawtuneError(f"{where}: {exc.message}", param=exc.param, value=exc.value,
+                                   also=exc.also) from None
+            out.append(tl)
             bar.advance()
     return out
 
@@ -134,11 +168,14 @@ class TrainingSet:
     source: TrainingSource
 
 
-def training_set(paths=None, *, suite: str | None = None, holdout=None, scenarios=None, train_seeds=None,
+def training_set(paths=None, *, manifest=None, suite: str | None = None, holdout=None, scenarios=None,
+                 train_seeds=None,
                  heldout_seeds=None, duration: float | None = None, clean=None, checkpoints=None,
                  announce: Callable[[SuiteDefinition], None] | None = None,
                  progress: Reporter | None = None) -> TrainingSet:
-    """Log files (``paths``, with ``holdout`` files held out) or an emulated suite
+    """Log files (``paths``, with ``holdout`` files held out), a log ``manifest`` (a TOML
+    file, :mod:`yawtune.manifest`: each log with its own split, clean windows, checkpoints
+    and calibration) or an emulated suite
     (``suite`` name, default ``thesis``, changed by ``scenarios``, ``train_seeds``,
     ``heldout_seeds``, ``holdout`` scenario names and ``duration`` s), prepared for tuning.
 
@@ -147,6 +184,10 @@ def training_set(paths=None, *, suite: str | None = None, holdout=None, scenario
     logs are emulated (the CLI prints what is about to be built); ``progress`` reports the
     emulating and preparing of the logs (:mod:`.progress`)."""
     windows, marks = list(clean or []), list(checkpoints or [])
+    if manifest is not None:
+        return _manifest_set(manifest, paths=paths, suite=suite, holdout=holdout, scenarios=scenarios,
+                             train_seeds=train_seeds, heldout_seeds=heldout_seeds, duration=duration,
+                             clean=windows, checkpoints=marks, progress=progress)
     if paths and suite:
         raise YawtuneError("give either {paths} or {suite}, not both", param="paths", also=("suite",))
     if paths:
@@ -168,3 +209,22 @@ def training_set(paths=None, *, suite: str | None = None, holdout=None, scenario
         announce(suite_def)
     train, held = suite_logs(suite_def, progress)
     return TrainingSet(train, held, suite_def, TrainingSource((), suite_def, tuple(windows), tuple(marks)))
+
+
+def _manifest_set(manifest, *, progress, **others) -> TrainingSet:
+    """The training set of a manifest; every other source of logs or references is refused
+    (a manifest gives each log its own clean windows, checkpoints and split)."""
+    from ..manifest import read_manifest
+
+    for name, value in others.items():
+        if value:
+            where = "each [[log]] table gives its own " + name if name in ("clean", "checkpoints") else \
+                "a manifest lists every log, its split with split = \"held-out\""
+            raise YawtuneError("{" + name + "} does not go with {manifest}: " + where,
+                               param=name, also=("manifest",))
+    m = read_manifest(manifest)
+    train = manifest_logs(m.train, SPLIT_TRAIN, source=str(m.path), progress=progress,
+                          label="preparing the training logs")
+    held = manifest_logs(m.held_out, SPLIT_HELDOUT, source=str(m.path), progress=progress,
+                         label="preparing the held-out logs")
+    return TrainingSet(train, held, None, TrainingSource(manifest=str(m.path)))
