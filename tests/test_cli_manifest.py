@@ -47,7 +47,6 @@ def test_training_set_of_a_manifest(flights):
 def test_a_manifest_entry_gives_its_log_clean_windows_checkpoints_and_calibration(tmp_path, flights):
     cal = tmp_path / "cal.toml"
     cal.write_text("[calibration]\nhard_iron = [0.01, -0.02, 0.03]\n", encoding="utf-8")
-    flights.write_text(MANIFEST + '\n[[log]]\npath = "flights/static.csv"\n', encoding="utf-8")
     text = MANIFEST.replace('label = "hall"', 'label = "hall"\ncheckpoints = [[20, 0]]\ncalibration = "cal.toml"')
     flights.write_text(text, encoding="utf-8")
     data = tuning.training_set(manifest=flights)
