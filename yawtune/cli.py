@@ -281,7 +281,7 @@ def _print_trimmed(con: Console, renderable, **kw) -> None:
 def _listing(**kw) -> Table:
     """A table without vertical rules (a header and its underline): the style of the
     listings (scenarios, columns, params, studies), which need every column they can get."""
-    return Table(box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, **kw)
+    return Table(box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, padding=(0, 1, 0, 0), **kw)
 
 
 def _print_table(table: Table, *, natural: bool = False) -> None:
