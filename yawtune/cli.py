@@ -132,7 +132,8 @@ def _render_scenarios(items: list[dict]) -> None:
     table.add_column("length", justify="right", no_wrap=True)
     table.add_column("what happens")
     for s in items:
-        table.add_row(escape(s["name"]), escape(s["figure"]), f"{s['duration']:g} s", escape(s["description"]))
+        table.add_row(escape(s["name"]), escape(f"{s['figure']}\n{s['section']}"), f"{s['duration']:g} s",
+                      escape(s["description"]))
     _print_table(table)
 
 
