@@ -91,16 +91,23 @@ class FilterOutputs(TypedDict):
 def _sample_kernel(gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, out_b, out_psi, out_rate, tmp):
     """Per sample, independent of its neighbours: calibrate the field, its magnitude
     |B|, tilt compensation, the raw heading, the Euler yaw rate. ``gyro3``/``mag3`` are
-    (3, n) with contiguous rows, and the heading's atan2 has a loop of its own: both
-    keep the loops simple enough for LLVM to vectorise them. (The kernels use numba's
-    numpy error model: Python's zero-division checks would also stop vectorisation.)"""
+    (3, n) with contiguous rows (see :func:`_sample_rows`)."""
+    _sample_rows(gyro3[1], gyro3[2], mag3[0], mag3[1], mag3[2], roll, pitch, bias, hard, soft, tilt_mode,
+                 out_b, out_psi, out_rate, tmp)
+
+
+@njit(cache=True, error_model="numpy")
+def _sample_rows(gyro_y, gyro_z, mag_x, mag_y, mag_z, roll, pitch, bias, hard, soft, tilt_mode,
+                 out_b, out_psi, out_rate, tmp):
+    """:func:`_sample_kernel` over one contiguous (n,) array per sensor axis. One array
+    per axis, and the heading's atan2 in a loop of its own: both keep the loops simple
+    enough for LLVM to vectorise them. (The kernels use numba's numpy error model:
+    Python's zero-division checks would also stop vectorisation.)"""
     h0, h1, h2 = hard[0], hard[1], hard[2]
     s00, s01, s02 = soft[0, 0], soft[0, 1], soft[0, 2]
     s10, s11, s12 = soft[1, 0], soft[1, 1], soft[1, 2]
     s20, s21, s22 = soft[2, 0], soft[2, 1], soft[2, 2]
     b1, b2 = bias[1], bias[2]
-    mag_x, mag_y, mag_z = mag3[0], mag3[1], mag3[2]
-    gyro_y, gyro_z = gyro3[1], gyro3[2]
     n = roll.shape[0]
     for i in range(n):
         rx = mag_x[i] - h0
@@ -149,10 +156,58 @@ def _sequence_kernel(t, b, psi, rate, st, out_db, out_psi, out_dpsi):
         st[_S1_PSI_UNWRAPPED] = u_prev
 
 
+# Samples per block of the fused sensor stage: its scratch (four arrays) stays in L1.
+_SENSOR_BLOCK = 512
+
+
+@njit(cache=True, error_model="numpy")
+def _sensor_kernel(t, gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, st, out_db, out_psi, out_dpsi):
+    """Both sensor kernels block by block (:data:`_SENSOR_BLOCK` samples): the sample
+    kernel writes the block's |B|, heading and rate into small scratch arrays that stay
+    in cache, and the sequence kernel turns them into steps at once, carrying its state
+    across blocks exactly as across chunks. One pass over memory instead of three, and
+    no (n,) temporaries."""
+    n = t.shape[0]
+    b = np.empty(_SENSOR_BLOCK)
+    rate = np.empty(_SENSOR_BLOCK)
+    tmp = np.empty(_SENSOR_BLOCK)
+    for a in range(0, n, _SENSOR_BLOCK):
+        e = min(a + _SENSOR_BLOCK, n)
+        m = e - a
+        psi = out_psi[a:e]
+        _sample_rows(gyro3[1, a:e], gyro3[2, a:e], mag3[0, a:e], mag3[1, a:e], mag3[2, a:e], roll[a:e],
+                     pitch[a:e], bias, hard, soft, tilt_mode, b[:m], psi, rate[:m], tmp[:m])
+        _sequence_kernel(t[a:e], b[:m], psi, rate[:m], st, out_db[a:e], psi, out_dpsi[a:e])
+
+
 @njit(cache=True, error_model="numpy")
 def _filter_kernel(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
                    trust_step, absolute, hold, variant, st, ring,
                    o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed):
+    """Stage 2 over (n,) sensor steps into the nine (n,) outputs (see :func:`filter_steps`)."""
+    _filter_core(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max, trust_step, absolute,
+                 hold, variant, st, ring, o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed,
+                 o_failed, True)
+
+
+@njit(cache=True, error_model="numpy")
+def _filter_kernel_yaw(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
+                       trust_step, absolute, hold, variant, st, ring, o_yaw, o_ready):
+    """:func:`_filter_kernel` storing only ``yaw`` and ``ready`` (what a score needs): the
+    same core, with the other seven stores compiled out."""
+    none_f = np.empty(0)
+    none_b = np.empty(0, dtype=np.bool_)
+    _filter_core(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max, trust_step, absolute,
+                 hold, variant, st, ring, o_yaw, none_f, none_f, none_f, none_f, none_f, o_ready, none_b,
+                 np.empty(0, dtype=np.int8), False)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _filter_core(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
+                 trust_step, absolute, hold, variant, st, ring,
+                 o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed, store_all):
+    """The filter stage, once for both kernels. Inlined into each caller with
+    ``store_all`` a constant there, so the branch on it is compiled out."""
     # State lives in locals inside the loop (registers), and goes back to ``st`` at the end.
     countdown = int(st[_COUNTDOWN]) if st[_STARTED] != 0.0 else period
     entered = int(st[_ENTERED])
@@ -245,14 +300,15 @@ def _filter_kernel(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, peri
             sum_dpsi = 0.0
             sum_db = 0.0
         o_yaw[k] = psi if hold else psi + sum_dpsi
-        o_yaw_gyro[k] = yaw_gyro
-        o_mag[k] = psi_mag
-        o_offset[k] = offset
-        o_alpha[k] = alpha
-        o_trust[k] = trust
         o_ready[k] = ready
-        o_passed[k] = passed
-        o_failed[k] = failed
+        if store_all:
+            o_yaw_gyro[k] = yaw_gyro
+            o_mag[k] = psi_mag
+            o_offset[k] = offset
+            o_alpha[k] = alpha
+            o_trust[k] = trust
+            o_passed[k] = passed
+            o_failed[k] = failed
     st[_COUNTDOWN] = countdown
     st[_ENTERED] = entered
     st[_POS] = pos
@@ -316,13 +372,9 @@ def sensor_steps(t, gyro, mag, roll, pitch, bias, calibration: Calibration, tilt
     n = t.shape[0]
     state = new_sensor_state() if state is None else state
     out = SensorSteps(np.empty(n), np.empty(n), np.empty(n))
-    b = np.empty(n)
-    # the sample stage writes heading and rate into the output buffers (and uses d_norm
-    # as scratch); the sequence stage then turns them into steps in place
-    _sample_kernel(_rows(gyro, n), _rows(mag, n), _f64(roll), _f64(pitch), _f64(bias),
-                   calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt], b,
-                   out.mag_heading, out.d_yaw_gyro, out.d_norm)
-    _sequence_kernel(t, b, out.mag_heading, out.d_yaw_gyro, state, out.d_norm, out.mag_heading, out.d_yaw_gyro)
+    _sensor_kernel(t, _rows(gyro, n), _rows(mag, n), _f64(roll), _f64(pitch), _f64(bias),
+                   calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt], state,
+                   out.d_norm, out.mag_heading, out.d_yaw_gyro)
     return out
 
 

@@ -1,0 +1,294 @@
+"""The PDF report (issue 8): page titles in order, figures plotting the expected series,
+atomic writing (an interrupted run leaves the earlier PDF intact), the CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from yawtune.emulator import emulate
+from yawtune.errors import YawtuneError
+from yawtune.filters import run_filter
+from yawtune.filters.params import FilterParams
+from yawtune.replay import PreparedLog
+from yawtune.report import document as D
+from yawtune.report import figures as F
+from yawtune.scoring import moving_mean
+
+pypdf = pytest.importorskip("pypdf")
+
+
+@pytest.fixture(scope="module")
+def quick_pdf(tmp_path_factory):
+    """``yawtune report --quick`` through the CLI (with --params, which skips the study and
+    keeps this fast; the study path is tested in test_short_optimisation)."""
+    from typer.testing import CliRunner
+
+    from yawtune import cli
+
+    out = tmp_path_factory.mktemp("rep") / "evaluation.pdf"
+    params = out.parent / "p.toml"
+    params.write_text(FilterParams.preset("tab6").to_toml(), encoding="utf-8")
+    res = CliRunner().invoke(cli.app, ["report", "--quick", "--out", str(out), "--params", str(params),
+                                       "--logs", "logs/static_magnet.csv"])
+    assert res.exit_code == 0, res.output
+    assert f"wrote {out} (23 pages, 23 PNGs" in " ".join(res.stdout.split())
+    figures = sorted((out.parent / "figures").glob("*.png"))
+    return out, figures
+
+
+def _page_texts(pdf):
+    reader = pypdf.PdfReader(str(pdf))
+    return [" ".join((page.extract_text() or "").split()) for page in reader.pages], reader
+
+
+def test_quick_pdf_page_titles_in_order(quick_pdf):
+    out, figures = quick_pdf
+    texts, reader = _page_texts(out)
+    expected = D.page_titles(logs=["logs/static_magnet.csv"])
+    # one page per title, in order (the text order inside a page is the drawing order,
+    # so each page's text must contain its own title and no later one's)
+    assert len(texts) == len(expected)
+    for k, title in enumerate(expected):
+        assert " ".join(title.split()) in texts[k], (k, title, texts[k][:200])
+    assert [t.split(" — ")[0] for t in expected if t.startswith("Abb.")] == [
+        "Abb. 8", "Abb. 12/13", "Abb. 15/16", "Abb. 17/18", "Abb. 30", "Abb. 31", "Abb. 32", "Abb. 33", "Abb. 34",
+        "Abb. 35", "Abb. 37", "Abb. 38", "Abb. 39", "Abb. 40", "Abb. 41/42", "Abb. 44", "Abb. 45/46"]
+    meta = reader.metadata
+    assert meta.title == "yawtune evaluation report"
+    from yawtune import __version__
+
+    assert __version__ in meta.producer
+    assert len(figures) == len(expected) and all(p.stat().st_size > 1000 for p in figures)
+    assert figures[2].name == "02_abb_8.png" and figures[-1].name == "22_log.png"
+    # the title page says where the optimised set and the BROAD section come from
+    first = reader.pages[0].extract_text()
+    assert "parameters from" in first and "BROAD section: not included" in first
+
+
+def test_summary_row_has_a_number_for_every_filter(quick_pdf):
+    out, _ = quick_pdf
+    text = pypdf.PdfReader(str(out)).pages[1].extract_text()
+    assert "static_magnet" in text and "dcm" in text and "optimised" in text and "n = 2" in text
+
+
+def test_interrupted_report_leaves_the_earlier_pdf(tmp_path, monkeypatch):
+    out = tmp_path / "evaluation.pdf"
+    out.write_bytes(b"%PDF-1.4 the earlier good report")
+    before = out.read_bytes()
+    calls = {"n": 0}
+    real = F.table_page
+
+    def boom(*a, **k):
+        calls["n"] += 1
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(F, "optimisation_figure", boom)
+    params = tmp_path / "p.toml"
+    params.write_text(FilterParams.preset("tab4").to_toml(), encoding="utf-8")
+    with pytest.raises(KeyboardInterrupt):
+        D.build_report(out, params=params, quick=True)
+    assert calls["n"] == 1 and real is F.table_page
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")) == []
+
+
+def test_interrupted_while_writing_pages(tmp_path, monkeypatch):
+    """Killed in the middle of writing the PDF pages: the temporary file is removed and
+    the earlier report is untouched."""
+    from matplotlib.backends import backend_pdf
+
+    out = tmp_path / "evaluation.pdf"
+    out.write_bytes(b"%PDF-1.4 good")
+    real = backend_pdf.PdfPages.savefig
+    count = {"n": 0}
+
+    def savefig(self, *a, **k):
+        count["n"] += 1
+        if count["n"] == 5:
+            raise KeyboardInterrupt
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(backend_pdf.PdfPages, "savefig", savefig)
+    params = tmp_path / "p.toml"
+    params.write_text(FilterParams.preset("tab4").to_toml(), encoding="utf-8")
+    with pytest.raises(KeyboardInterrupt):
+        D.build_report(out, params=params, quick=True)
+    assert out.read_bytes() == b"%PDF-1.4 good"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".evaluation")]
+
+
+def test_bad_options_are_one_line_errors(tmp_path):
+    with pytest.raises(YawtuneError, match="^out = .*give a .pdf file name"):
+        D.build_report(tmp_path / "x.txt", quick=True)
+    with pytest.raises(YawtuneError, match="^logs = .*no such file"):
+        D.build_report(tmp_path / "x.pdf", quick=True, logs=[tmp_path / "missing.csv"])
+    with pytest.raises(YawtuneError, match="either"):
+        D.build_report(tmp_path / "x.pdf", quick=True, study="s", params="p.toml")
+
+
+# ---- figure functions: the plotted data are the expected series ---------------------------
+def _line(ax, label):
+    for ln in ax.get_lines():
+        if ln.get_label() == label:
+            return ln
+    raise AssertionError(f"no line {label!r}: {[ln.get_label() for ln in ax.get_lines()]}")
+
+
+def test_heading_figure_plots_the_series_mag_on_the_right_and_the_modi_strip():
+    pr = PreparedLog(emulate("quad_tools", seed=1, duration=30.0))
+    p = FilterParams.preset("tab5")
+    th = run_filter("thesis", pr, p)
+    gy = run_filter("gyro", pr, p)
+    modi = np.where(th["passed"], 2.0, np.where(th["failed"] > 0, 1.0, 0.0))
+    fig = F.heading_figure("Abb. 39 — x", pr.t, {"gyro": gy["yaw"], "thesis": th["yaw"]}, mag=th["mag_angle"],
+                           mag_right=True, modi=modi, events=[("pliers", 16.0, 18.0)], caption="c")
+    ax, ax_modi, ax_right = fig.axes[0], fig.axes[1], fig.axes[2]
+    np.testing.assert_array_equal(_line(ax, "gyro").get_ydata(), gy["yaw"])
+    np.testing.assert_array_equal(_line(ax, "thesis").get_ydata(), th["yaw"])
+    assert _line(ax, "thesis").get_color() == F.COLORS["thesis"]
+    np.testing.assert_array_equal(_line(ax_right, "magnetic angle Ψ_mag (right axis)").get_ydata(), th["mag_angle"])
+    assert "Ψ_mag" in ax_right.get_ylabel() and "[deg]" in ax_right.get_ylabel()
+    np.testing.assert_array_equal(_line(ax_modi, "Modi").get_ydata(), modi)
+    assert ax.get_ylabel() == "yaw angle [deg]" and ax_modi.get_xlabel() == "time t [s]"
+
+
+def test_mean_filter_figure_three_sizes():
+    pr = PreparedLog(emulate("noise_mean_filter", seed=1, duration=10.0))
+    raw = pr.steps("corrected").mag_heading
+    fig = F.mean_filter_figure(pr.t, raw, (1, 50, 100), "c")
+    ax = fig.axes[0]
+    assert [ln.get_label() for ln in ax.get_lines()] == ["MW-F 1", "MW-F 50", "MW-F 100"]
+    y100 = moving_mean(np.unwrap(raw, period=360.0), 100)
+    np.testing.assert_allclose(_line(ax, "MW-F 100").get_ydata(), y100 - y100[100:].mean())
+    # the 100-sample filter is quieter than the raw heading by about √100
+    assert np.std(_line(ax, "MW-F 1").get_ydata()) > 5 * np.std(_line(ax, "MW-F 100").get_ydata()[100:])
+
+
+def test_motor_noise_figure_marker_and_fitted_curves():
+    pr = PreparedLog(emulate("motor_noise", seed=1, duration=60.0))
+    fig = F.motor_noise_figure(pr.t, pr.mag, 40.0, "c", window=2.0, degree=3)
+    top, bottom = fig.axes[0], fig.axes[1]
+    np.testing.assert_allclose(_line(top, "mag_x").get_ydata(),
+                               (pr.mag[:, 0] - pr.mag[pr.t < 40.0, 0].mean()) * 1000.0)
+    assert list(_line(top, "motors on").get_xdata()) == [40.0, 40.0]
+    fit = _line(bottom, "fit (degree 3) x").get_ydata()
+    noise = _line(bottom, "noise mag_x").get_ydata()
+    tc = _line(bottom, "noise mag_x").get_xdata()
+    assert abs(np.mean(noise[tc < 38])) < 5.0  # % change before the motors: ≈0 by construction
+    assert np.mean(noise[tc > 45]) > 10.0      # the motors raise the noise
+    assert np.sqrt(np.mean((fit - noise) ** 2)) < np.std(noise)
+
+
+def test_gyro_drift_and_calibration_figures():
+    pr = PreparedLog(emulate("gyro_drift", seed=1, duration=20.0))
+    gy = run_filter("gyro", pr, FilterParams.preset("tab4"))["yaw"]
+    fig = F.gyro_drift_figure(pr.t, gy, "c")
+    np.testing.assert_allclose(_line(fig.axes[0], "gyro").get_ydata(), gy - gy[0])
+    old = np.linspace(0, 90, len(pr.t))
+    fig = F.calibration_figure(pr.t, gy, old, old * 0.5, "c")
+    np.testing.assert_allclose(_line(fig.axes[0], "magnetic angle, calibration of §5.2").get_ydata(), old)
+    np.testing.assert_allclose(_line(fig.axes[1], "magnetic angle, current calibration").get_ydata(), old * 0.5)
+
+
+def test_one_colour_per_filter():
+    labels = ["gyro", "concept1", "reject", "dcm", "thesis[tab3]", "thesis[tab5]", "thesis[tab6]", "optimised"]
+    colours = [F.color_of(lab) for lab in labels]
+    assert len(set(colours)) == len(colours)
+    assert F.color_of("thesis[tab5]") == F.COLORS["tab5"] and F.color_of("vqf") == F.COLORS["vqf"]
+    assert F.color_of("reject[firmware]") == F.COLORS["reject"] != F.color_of("thesis[firmware]")
+
+
+def test_summary_columns_include_every_registered_filter(monkeypatch):
+    from yawtune.filters import FILTERS, FilterInfo
+
+    monkeypatch.setitem(FILTERS, "peerx", FilterInfo("peerx", "a peer", False))
+    cols = [c[0] for c in D._columns(FilterParams.preset("tab4"))]
+    peers = [n for n in FILTERS if n not in ("gyro", "concept1", "reject", "dcm", "thesis")]
+    assert {"vqf", "fusion", "madgwick"} <= set(peers) and peers[-1] == "peerx"
+    assert cols == ["gyro", "concept1", "reject", "dcm", "thesis tab3", "thesis tab4", "thesis tab5", "thesis tab6",
+                    "optimised", *peers]
+    cols = [c[0] for c in D._columns(FilterParams.preset("tab4"), (101,))]
+    assert cols[8:] == ["optimised train", "optimised held-out", *peers]
+
+
+def test_cli_refuses_study_and_params_together(run, tmp_path):
+    code, out, err = run("report", "--quick", "--out", tmp_path / "r.pdf", "--study", "x", "--params", "p.toml")
+    assert code == 2 and "either" in err and not (tmp_path / "r.pdf").exists()
+
+
+def test_short_optimisation():
+    """No study given: the report runs a short seeded study itself (quick: 8 trials on
+    training seed 101), held out on the report's seeds."""
+    opt = D.run_optimisation(study=None, params=None, seed=1, quick=True, heldout_seeds=(1,))
+    assert len(opt["history"]) == 8 and opt["train_seeds"] == (101,)
+    assert "short study run by this report: 8 trials" in opt["source"]
+    names = [r["name"] for r in opt["table"]]
+    assert names == ["optimised", "tab3", "tab4", "tab5", "tab6"]
+    best = opt["table"][0]
+    # the optimised set is the best on its training logs among the sets tried (the presets
+    # are the study's first trials)
+    assert best["train"] <= min(r["train"] for r in opt["table"][1:]) + 1e-9
+    assert min(v for _, v in opt["history"]) == pytest.approx(best["train"], rel=1e-6)
+    assert opt["params"].name == "optimised" and isinstance(opt["importances"], (dict, str))
+
+
+def test_every_reproduced_figure_has_its_function_and_title():
+    for number, title in F.TITLES.items():
+        fn = getattr(F, "abb" + number.replace("/", "_"))
+        assert callable(fn) and title.startswith(f"Abb. {number} — ")
+    assert list(F.TITLES.values()) == D.FIGURE_TITLES
+
+
+def test_abb15_16_dcm_rest_and_shaded_magnet_and_screwdriver():
+    rest = PreparedLog(emulate("dcm_static", seed=1, duration=10.0))
+    dist = PreparedLog(emulate("dcm_magnet", seed=1))
+    p = FilterParams.preset("tab4")
+    y_rest, y_dist = run_filter("dcm", rest, p)["yaw"], run_filter("dcm", dist, p)["yaw"]
+    events = [(e["label"], e["t0"], e["t1"]) for e in dist.log.meta["scenario"]["events"]]
+    fig = F.abb15_16((rest.t, y_rest, rest.t * 0), (dist.t, y_dist, dist.t * 0, events), "c")
+    top, bottom = fig.axes[0], fig.axes[1]
+    label = "dcm (Pololu MinIMU-9 AHRS)"
+    np.testing.assert_array_equal(_line(top, label).get_ydata(), y_rest)
+    np.testing.assert_array_equal(_line(bottom, label).get_ydata(), y_dist)
+    assert _line(bottom, label).get_color() == F.COLORS["dcm"]
+    spans = {p.get_label(): p for p in bottom.patches}
+    assert set(spans) == {"magnet at ≈10 cm", "steel screwdriver"}
+    # red magnet, orange screwdriver (the thesis's colours), over the scripted intervals
+    x0 = spans["magnet at ≈10 cm"].get_x()
+    assert x0 == pytest.approx(14.0) and x0 + spans["magnet at ≈10 cm"].get_width() == pytest.approx(36.0)
+    assert spans["magnet at ≈10 cm"].get_facecolor()[0] > spans["magnet at ≈10 cm"].get_facecolor()[2]
+    # the time axes are separate (300 s beside 90 s)
+    assert top.get_xlim() != bottom.get_xlim()
+
+
+def test_abb17_18_reject_on_rotations_and_at_rest():
+    t = np.arange(100) / 100.0
+    fig = F.abb17_18((t, t * 2, t * 2.1), (t, t * 0 + 1, t * 0), "c")
+    np.testing.assert_array_equal(_line(fig.axes[0], "reject").get_ydata(), t * 2)
+    np.testing.assert_array_equal(_line(fig.axes[0], "truth").get_ydata(), t * 2.1)
+    np.testing.assert_array_equal(_line(fig.axes[1], "reject").get_ydata(), t * 0 + 1)
+    assert _line(fig.axes[1], "reject").get_color() == F.COLORS["reject"]
+
+
+def test_abb45_46_markers_and_modi():
+    t = np.arange(300) * 1.0
+    series = {"gyro": t * 0.01, "thesis": t * 0.02, "truth": t * 0}
+    modi = (t > 10).astype(float) * 2
+    fig = F.abb45_46(t, series, t * 0.03, modi, [(230.0, "landing"), (245.0, "aligned")], "c")
+    ax = fig.axes[0]
+    vlines = [ln.get_xdata()[0] for ln in ax.get_lines() if ln.get_linestyle() == ":"]
+    assert vlines == [230.0, 245.0]
+    np.testing.assert_array_equal(_line(fig.axes[1], "Modi").get_ydata(), modi)
+    np.testing.assert_array_equal(_line(ax, "magnetic angle Ψ_mag").get_ydata(), t * 0.03)
+
+
+def test_errata_bars_and_optimisation_figure_data():
+    fig = F.bar_figure("Errata — x", {"Glg. 14": {"corrected": 1.0, "as printed": 5.0}}, "rmse [deg]", "c")
+    heights = sorted(b.get_height() for b in fig.axes[0].patches)
+    assert heights == [1.0, 5.0]
+    fig = F.optimisation_figure([(0, 3.0), (1, 2.0), (2, 2.5)], {"th_diff": 0.7, "mean_size": 0.3}, None, "c")
+    hist = fig.axes[0]
+    np.testing.assert_array_equal(_line(hist, "trial").get_ydata(), [3.0, 2.0, 2.5])
+    np.testing.assert_array_equal(_line(hist, "best so far").get_ydata(), [3.0, 2.0, 2.0])
+    assert sorted(b.get_width() for b in fig.axes[2].patches) == [0.3, 0.7]
