@@ -25,6 +25,11 @@ def run(capsys, monkeypatch):
     """run("replay", "x.csv", …) -> (exit status, stdout, stderr), through cli.main()."""
     from yawtune import cli
 
+    # the width rich gives piped output, whatever COLUMNS the shell running pytest has
+    # (the 80-column tests hold in any terminal)
+    monkeypatch.setattr(cli.console, "width", 80)
+    monkeypatch.setattr(cli.err_console, "width", 80)
+
     def _run(*args):
         monkeypatch.setattr(sys, "argv", ["yawtune", *map(str, args)])
         capsys.readouterr()

@@ -44,3 +44,10 @@ def test_benchmark_bad_dir_is_one_line(run, tmp_path):
         code, out, err = run("benchmark", "broad", target)
         assert code == 2 and out == ""
         assert err.startswith("yawtune: error: ") and msg in err and err.count("\n") == 1
+
+
+def test_benchmark_tables_fit_80_columns(run, broad_dir, tmp_path):
+    code, out, err = run("benchmark", "broad", _one_trial(broad_dir, tmp_path), "-f", "thesis", "-f", "gyro",
+                         "-f", "vqf")
+    assert code == 0, err
+    assert max(len(line) for line in out.splitlines()) <= 80, out

@@ -42,7 +42,8 @@ def test_the_walk_finds_every_command():
 
 
 @pytest.mark.parametrize("path", COMMANDS, ids=lambda c: " ".join(c) or "yawtune")
-def test_help_has_no_type_names_and_an_example(run, path):
+def test_help_has_no_type_names_and_an_example(run, path, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "80")  # typer draws help on a console of its own, sized from COLUMNS
     code, out, err = run(*path, "--help")
     assert code == 0, err
     for bad in ("<bool>", "list[", "<str>", "<int>", "<float>", "<path>", "<Path>"):
