@@ -51,6 +51,7 @@ CASES: dict[str, list[str]] = {
     "scenarios_static_magnet_80.txt": ["scenarios", "static_magnet"],
     "params_80.txt": ["params"],
     "params_tab6_80.txt": ["params", "--preset", "tab6"],
+    "calibrate_quad_calibration_80.txt": ["calibrate", "logs/quad_calibration.csv", "--method", "minmax"],
 }
 #: cases whose output may be wider than their terminal (asked for with --wide)
 WIDE = {"replay_small_de_wide_80.txt"}

@@ -545,12 +545,12 @@ def _render_calibration(res, samples: int, method: str, out: Path | None) -> Non
     for c in ("x", "y", "z", "|B| spread [G]"):
         table.add_column(escape(c), justify="right")
     v = lambda a: [f"{x:+.4f}" for x in a]  # noqa: E731
-    table.add_row("gyro bias [deg/s]", *v(mm.gyro_bias), "")
+    table.add_row(escape("gyro bias [deg/s]"), *v(mm.gyro_bias), "")
     table.add_row("raw field", "", "", "", f"{res.spread_raw:.4f}")
-    table.add_row("hard iron, min/max (Max+Min)/2 [G]", *v(mm.hard_iron), f"{res.spread_minmax:.4f}")
-    table.add_row("thesis Glg. 14 (Max−Min)/2 [G] (erratum: a scale)", *v(res.half_range), "")
+    table.add_row(escape("hard iron, min/max (Max+Min)/2 [G]"), *v(mm.hard_iron), f"{res.spread_minmax:.4f}")
+    table.add_row(escape("thesis Glg. 14 (Max−Min)/2 [G] (erratum: a scale)"), *v(res.half_range), "")
     if ell is not None:
-        table.add_row("hard iron, ellipsoid [G]", *v(ell.hard_iron), f"{res.spread_ellipsoid:.4f}")
+        table.add_row(escape("hard iron, ellipsoid [G]"), *v(ell.hard_iron), f"{res.spread_ellipsoid:.4f}")
         for i, row in enumerate(ell.soft_iron):
             table.add_row("soft iron, ellipsoid" if i == 0 else "", *[f"{x:.4f}" for x in row], "")
     _print_table(table)
