@@ -54,6 +54,19 @@ def checksums(*paths: Path) -> dict[str, str]:
     return out
 
 
+def one_message(code: int, err: str, status: int, *, contains: str | tuple[str, ...] = ()) -> str:
+    """A warning or note: one message, which the CLI wraps to the terminal's width (its
+    continuation lines are indented); returned with its lines joined."""
+    assert "Traceback" not in err, err
+    assert code == status, (code, err)
+    lines = err.splitlines()
+    assert lines and not lines[0].startswith(" ") and all(x.startswith("  ") for x in lines[1:]), err
+    text = " ".join(x.strip() for x in lines)
+    for part in (contains,) if isinstance(contains, str) else contains:
+        assert part in text, (part, text)
+    return text
+
+
 def one_line(code: int, err: str, status: int, *, contains: str | tuple[str, ...] = ()) -> str:
     assert "Traceback" not in err, err
     assert code == status, (code, err)
@@ -274,8 +287,8 @@ def test_5_calibrate_refuses_a_log_without_a_still_segment_unless_a_bias_is_give
 def test_5_replay_warns_when_its_first_2000_samples_are_not_still():
     p = DATA / "framed_en.csv"  # no calibration with it: the bias comes from its start, which turns
     code, out, err = yawtune("replay", p, "-f", "thesis", "--clean", "0:2")
-    line = one_line(code, err, 0, contains=("warning: the gyro bias is the mean of the first 2000 samples",
-                                            "not still"))
+    line = one_message(code, err, 0, contains=("warning: the gyro bias is the mean of the first 2000 samples",
+                                                "not still"))
     assert line.endswith("give the bias with a calibration file from `yawtune calibrate`")
     code, _, err = yawtune("replay", LOGS / "static.csv", "-f", "thesis")  # still at the start: no warning
     assert code == 0 and "not still" not in err
@@ -291,7 +304,7 @@ def test_6_mean_size_longer_than_the_log_is_explained():
     assert obj["warnings"] == ["thesis[tab4+set]: mean_size 9000 (+ period 10) samples is longer than the log "
                                "(500 samples): the filter never becomes ready, so nothing is scored; lower mean_size"]
     code, out, err = yawtune("replay", p, "-f", "thesis", "--set", "mean_size=9000")
-    one_line(code, err, 0, contains="warning: thesis[tab4+set]: mean_size 9000")
+    one_message(code, err, 0, contains="warning: thesis[tab4+set]: mean_size 9000")
 
 
 # -- 7. unwritable outputs, before any work -------------------------------------------------------------
@@ -445,7 +458,10 @@ def test_10_signal_with_two_workers_stops_within_3_s_and_keeps_finished_trials(t
     assert took < 3.0, took
     states = _trial_states(tmp_path / "s.db")
     assert "RUNNING" not in states and states["COMPLETE"] >= 5, states
-    assert "to continue it: yawtune optimise … --study s --trials 100000" in out
+    # the hint is a command that can be pasted: on its own lines after "to continue it:"
+    hint = out[out.index("to continue it:"):].replace(" \\\n", " ")
+    command = " ".join(hint.split()[3:])
+    assert command.startswith("yawtune optimise") and command.endswith("--study s --trials 100000"), hint
     assert checksums(DATA / "small_de.csv", DATA / "small_de.json") == before
 
 

@@ -17,6 +17,7 @@ from .logs import TuningLog
 from .objective import Evaluator
 from .storage import open_storage, close_storage, storage_errors
 from .samplers import make_sampler
+from .progress import Reporter, stage
 from .progress_bar import _Progress
 from .records import OptimiseResult
 from .runner import (OptimiseSetup, _run_trials, _run_workers, fail_orphaned_trials, owner_tag,
@@ -61,6 +62,17 @@ def _short(v) -> str:
     return text if len(text) <= 80 else text[:77] + "…"
 
 
+#: Where ``yawtune optimise`` writes the best set unless told otherwise: one file per study.
+DEFAULT_OUT = "reports/{study}.toml"
+
+
+def file_name(study_name: str) -> str:
+    """``study_name`` as one file name: a name like ``a/b`` or ``../x`` must not pick a folder."""
+    import re
+
+    return re.sub(r"[^A-Za-z0-9._+-]", "_", study_name).lstrip(".") or "study"
+
+
 def default_study_name(suite: SuiteDefinition | None, objective: str) -> str:
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     return f"{suite.name if suite else 'logs'}-{objective}-{stamp}"
@@ -69,7 +81,7 @@ def default_study_name(suite: SuiteDefinition | None, objective: str) -> str:
 def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, space: SearchSpace | None = None,
              filter_name: str = "thesis", objective: str = "rmse", second: str | None = None,
              storage: str | None = None, study_name: str | None = None, workers: int = 1, sampler: str = "tpe",
-             seed: int | None = None, out: str | Path | None = "reports/best_params.toml",
+             seed: int | None = None, out: str | Path | None = None,
              suite: SuiteDefinition | None = None, console=None,
              build: Callable[[], list[TuningLog]] | None = None,
              start_method: str | None = None) -> OptimiseResult:
@@ -82,8 +94,11 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
     seed            sampler seed; worker i uses seed + i (one worker + same seed → the
                     same trials)
     out             where the best parameters go as TOML (``replay --params`` reads it);
-                    None: not written
-    console         a rich Console for the progress bar, or None
+                    ``{study}`` in it is replaced by the study's name (the CLI's default is
+                    :data:`DEFAULT_OUT`, ``reports/{study}.toml``, so a short test run never
+                    overwrites another study's result); None: not written
+    console         a rich Console (or a :class:`~.progress.Reporter`) for the progress of
+                    each stage (a bar on a terminal, plain lines without), or None
     build           re-creates the training logs in a spawned worker (e.g. a
                     :class:`TrainingSource`); needed only where workers are spawned
     start_method    'fork' or 'spawn' for the workers; default fork where the platform
@@ -104,10 +119,12 @@ def _optimise(train, heldout, *, trials, space, filter_name, objective, second, 
     try:
         evaluator = _checked_evaluator(train, heldout, trials=trials, workers=workers, filter_name=filter_name,
                                        objective=objective, second=second, sampler=sampler, seed=seed)
-        out = _checked_out(out)
         config = _config_of(space, filter_name, objective, second, train, suite)
         study_name = study_name or default_study_name(suite, objective)
-        _warm_up(evaluator, space)
+        out = _checked_out(None if out is None else str(out).replace("{study}", file_name(study_name)))
+        reporter = None if console is None else console if isinstance(console, Reporter) else Reporter(console)
+        with stage(reporter, "compiling the filter"):  # numba: seconds on a first run, then cached
+            _warm_up(evaluator, space)
     except KeyboardInterrupt:
         raise Interrupted(NOTHING_STORED) from None
     with storage_errors(storage, "open"):
@@ -115,12 +132,12 @@ def _optimise(train, heldout, *, trials, space, filter_name, objective, second, 
 
     remaining = max(0, trials - done_before)
     setup = OptimiseSetup(study_name, storage, space, filter_name, objective, second, sampler, seed, trials, build)
-    progress = _Progress(console, trials, done_before, best_before, objective, evaluator.n_objectives)
+    progress = _Progress(reporter, trials, done_before, best_before, objective, evaluator.n_objectives)
     t0 = time.perf_counter()
     interrupted = _run(setup, evaluator, remaining, workers, progress, start_method)
     elapsed = time.perf_counter() - t0
 
-    with storage_errors(storage, "read"):
+    with storage_errors(storage, "read"), stage(reporter, "scoring the best set and the presets"):
         summary = _summary_of(study_name, storage, evaluator, train, heldout, space, suite, out)
     # this_run: finished by this command's workers (other processes on the study not counted)
     summary["trials"].update(target=trials, before=done_before, this_run=progress.completed)
