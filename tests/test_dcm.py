@@ -119,3 +119,80 @@ def test_output_held_on_the_log_grid_at_50_hz():
     changes = np.flatnonzero(np.diff(out["yaw"]) != 0.0) + 1
     assert len(changes) > 100
     assert np.all(np.diff(changes) % 2 == 0)
+
+
+def tumble_log(duration: float = 60.0, rate: float = 100.0, speed: float = 1.0):
+    """A noise-free tumble from rest: yaw turning through ±150°, pitch to ±70°, roll to
+    ±75° (slow sines faded in over the first 4 s, rates ≤ 60·speed °/s), in a 0.2 G north,
+    0.44 G down field, gravity only. The gyro is the exact body rate (the log of R_iᵀ·R_i+1
+    over each step, deg/s). Returns the log, the true orientation (n, 4) body → NED and
+    the true (yaw, pitch, roll) (n,) deg."""
+    from yawtune.attitude import quat_from_euler
+    from yawtune.tilt import body_field, rotation_body_to_ned
+
+    n = int(duration * rate)
+    t = np.arange(n + 1) / rate
+    s = np.minimum(t / 4.0, 1.0)
+    fade = s * s * (3.0 - 2.0 * s)  # smoothstep: at rest and level at t = 0
+    u = speed * t
+    yaw = fade * (150.0 * np.sin(2 * np.pi * u / 41.0) + 20.0 * np.sin(2 * np.pi * u / 7.0))
+    pitch = fade * 70.0 * np.sin(2 * np.pi * u / 23.0) * np.sin(2 * np.pi * u / 60.0 + 0.4)
+    roll = fade * 75.0 * np.sin(2 * np.pi * u / 17.0 + 1.0)
+    r = rotation_body_to_ned(np.radians(yaw), np.radians(pitch), np.radians(roll))
+    step = np.einsum("nji,njk->nik", r[:-1], r[1:])  # R_iᵀ·R_i+1, the body's turn over one step
+    angle = np.arccos(np.clip((np.trace(step, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+    axis = np.stack([step[:, 2, 1] - step[:, 1, 2], step[:, 0, 2] - step[:, 2, 0], step[:, 1, 0] - step[:, 0, 1]], 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k = np.where(angle > 1e-12, angle / (2 * np.sin(angle)), 0.5)
+    gyro = np.degrees(axis * k[:, None]) * rate  # deg/s over [t_i, t_i+1]
+    # the DCM applies the sample read at a loop instant over the interval before it: the
+    # rate over [t_i−1, t_i] is the sample at t_i
+    gyro = np.vstack([gyro[:1], gyro])[:n]
+    yaw, pitch, roll, t = yaw[:n], pitch[:n], roll[:n], t[:n]
+    mag = body_field(yaw, pitch, roll, np.array([0.2, 0.0, 0.44]))
+    acc = np.einsum("nji,j->ni", r[:n], np.array([0.0, 0.0, -1.0]))  # specific force: −gravity in the body
+    log = log_from_arrays(t=t, gyro_x=gyro[:, 0], gyro_y=gyro[:, 1], gyro_z=gyro[:, 2], mag_x=mag[:, 0],
+                          mag_y=mag[:, 1], mag_z=mag[:, 2], acc_x=acc[:, 0], acc_y=acc[:, 1], acc_z=acc[:, 2],
+                          meta={"calibration": {"gyro_bias": [0.0, 0.0, 0.0]}})
+    return log, quat_from_euler(yaw, pitch, roll), (yaw, pitch, roll)
+
+
+def test_own_orientation_on_a_noise_free_tumble():
+    """The DCM returns its own attitude (quaternion body → NED and Euler roll/pitch): on a
+    tumble to ±70° pitch and ±75° roll it matches the truth, heading and tilt, within the
+    lag of its 50 Hz loop and 120 ms compass hold — which shrinks with the turn rate, so
+    it is dynamics, not a frame or conversion error (those would not scale with speed)."""
+    from yawtune.benchmark import orientation_errors, run_row
+    from yawtune.filters.peers import orientation_of
+
+    measured = {}
+    for speed, duration in ((1.0, 60.0), (0.25, 240.0)):
+        log, q_true, (yaw, pitch, roll) = tumble_log(duration, speed=speed)
+        assert np.max(np.abs(pitch)) > 65.0 and np.max(np.abs(roll)) > 70.0
+        pr = PreparedLog(log)
+        out = run_filter("dcm", pr, P.replace(heading="absolute"))
+        heading, inclination, total = orientation_errors(orientation_of(out), q_true)
+        measured[speed] = (float(np.max(total)), float(np.max(inclination)), float(np.sqrt(np.mean(heading ** 2))))
+        # the quaternion, the Euler outputs and ``yaw`` are one orientation
+        roll_err = np.abs((out["roll"] - roll + 180.0) % 360.0 - 180.0)
+        euler_err = max(np.max(np.abs(out["pitch"] - pitch)), np.max(roll_err))
+        assert euler_err <= 1.2 * measured[speed][1] + 0.05
+        assert np.max(np.abs((out["yaw"] - yaw + 180.0) % 360.0 - 180.0)) <= 1.2 * measured[speed][0]
+        # the benchmark scores that orientation, not the Euler yaw on another tilt
+        np.testing.assert_array_equal(run_row("dcm", pr), orientation_of(out))
+    # measured: (max total, max inclination, heading RMSE) = (3.5°, 0.75°, 1.33°) at ≤ 60 °/s,
+    # (1.54°, 0.16°, 0.34°) at a quarter of the rates
+    assert measured[1.0][0] < 4.5 and measured[1.0][1] < 1.0 and measured[1.0][2] < 1.6
+    assert measured[0.25][0] < 2.0 and measured[0.25][1] < 0.25 and measured[0.25][2] < 0.45
+    assert measured[0.25][1] < 0.3 * measured[1.0][1] and measured[0.25][2] < 0.3 * measured[1.0][2]
+
+
+def test_relative_heading_turns_the_quaternion_too():
+    log, _, _ = tumble_log(10.0)
+    from yawtune.attitude import yaw_of
+    from yawtune.filters.peers import orientation_of
+
+    out = run_filter("dcm", PreparedLog(log), P)
+    assert abs(out["yaw"][0]) < 1e-9
+    q_yaw = np.unwrap(yaw_of(orientation_of(out)), period=360.0)
+    np.testing.assert_allclose(q_yaw - q_yaw[0], out["yaw"] - out["yaw"][0], atol=1e-6)

@@ -16,8 +16,9 @@ Rows: the thesis filter with ``tab4`` and ``tab6`` (and a given parameter set), 
 ``dcm`` when it is registered, and the peers ``vqf``, ``fusion``, ``madgwick``. The yaw-only
 filters start from the absolute magnetic heading (``heading="absolute"``) and their
 heading is composed with the 6D orientation (:mod:`yawtune.attitude`) into a full
-orientation; the peers give their own full orientation. A registered filter that gives
-neither a quaternion nor roll/pitch (``dcm``, if so) has its Euler yaw put on the 6D tilt.
+orientation; the peers and ``dcm`` give their own full orientation (quaternion). A
+registered filter that gives neither a quaternion nor roll/pitch has its Euler yaw put on
+the 6D tilt.
 
 >>> result = benchmark_broad("../shared/data/broad")
 >>> result.to_json()["groups"]

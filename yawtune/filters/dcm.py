@@ -45,8 +45,10 @@ import math
 import numpy as np
 from numba import njit
 
+from ..attitude import quat_about_z, quat_from_matrix, quat_mul
 from ..log import ACC
 from .params import FilterParams
+from .peers import QUAT_OUTPUTS
 
 KP_ROLLPITCH = 0.02
 KI_ROLLPITCH = 0.00002
@@ -75,13 +77,14 @@ def _compass_heading(mx, my, mz, r):
 
 @njit(cache=True)
 def _dcm_kernel(t, loop_t, gyro, acc, mag, bias, centre, scale, r, kp_rp, ki_rp, kp_y, ki_y, every,
-                out_yaw, out_ready):
+                out_yaw, out_ready, out_r):
     """The 50 Hz loop over a log.
 
     t (n,) s log times; loop_t (m,) s loop instants; gyro (n, 3) deg/s raw; acc (n, 3)
     g specific force; mag (n, 3) G raw; bias, centre (3,) deg/s, G; scale (3,) 1/range;
     r (3, 3) initial DCM (updated in place). Writes out_yaw (n,) rad (wrapped, the
-    newest loop's) and out_ready (n,) bool (a compass reading has entered)."""
+    newest loop's), out_ready (n,) bool (a compass reading has entered) and out_r
+    (n, 3, 3) the newest loop's DCM (body → NED)."""
     n = t.shape[0]
     m = loop_t.shape[0]
     omega_i = np.zeros(3)
@@ -99,6 +102,7 @@ def _dcm_kernel(t, loop_t, gyro, acc, mag, bias, centre, scale, r, kp_rp, ki_rp,
     while i_out < n and (m == 0 or t[i_out] < loop_t[0] - 1e-9):
         out_yaw[i_out] = yaw
         out_ready[i_out] = False
+        out_r[i_out] = r
         i_out += 1
     for k in range(m):
         tau = loop_t[k]
@@ -159,6 +163,7 @@ def _dcm_kernel(t, loop_t, gyro, acc, mag, bias, centre, scale, r, kp_rp, ki_rp,
         while i_out < n and t[i_out] < next_t - 1e-9:
             out_yaw[i_out] = yaw
             out_ready[i_out] = have_heading
+            out_r[i_out] = r
             i_out += 1
 
 
@@ -175,8 +180,11 @@ def dcm_filter(prepared, params: FilterParams) -> dict[str, np.ndarray]:
     Returns ``yaw`` (n,) deg, continuous (relative to the start unless
     ``params.heading == 'absolute'``), ``ready`` (n,) bool (from the first compass
     reading), ``mag_angle`` (n,) deg, the tilt-compensated heading it is pulled to
-    (the log's own roll/pitch; for plots). Only ``params.heading`` is used: the DCM
-    has no thresholds."""
+    (the log's own roll/pitch; for plots), and the DCM's own attitude: ``roll``,
+    ``pitch`` (n,) deg (its Euler angles) and ``quat_w``…``quat_z`` (n,) the matrix as
+    a quaternion body → NED (turned about the vertical like ``yaw`` when relative), as
+    the peers give theirs — so the benchmark scores the DCM's tilt, not the 6D one.
+    Only ``params.heading`` is used: the DCM has no thresholds."""
     log = prepared.log
     t = np.ascontiguousarray(prepared.t, dtype=np.float64)
     n = t.shape[0]
@@ -200,9 +208,20 @@ def dcm_filter(prepared, params: FilterParams) -> dict[str, np.ndarray]:
     loop_t = t[0] + LOOP_DT * np.arange(int(np.floor((t[-1] - t[0]) / LOOP_DT + 1e-9)) + 1) if n else np.zeros(0)
     yaw = np.empty(n)
     ready = np.empty(n, dtype=np.bool_)
+    dcm = np.empty((n, 3, 3))
     _dcm_kernel(t, loop_t, gyro, acc, mag, bias, centre, scale, r0, KP_ROLLPITCH, KI_ROLLPITCH, KP_YAW,
-                KI_YAW, COMPASS_EVERY, yaw, ready)
+                KI_YAW, COMPASS_EVERY, yaw, ready, dcm)
     yaw_deg = np.unwrap(yaw, period=2 * math.pi) * _R2D
+    out = {"yaw": yaw_deg, "ready": ready, "mag_angle": steps.mag_heading.copy()}
+    # the DCM's own attitude: its Euler roll/pitch (the sketch's Euler_angles) and the
+    # matrix itself as a quaternion, which the benchmark scores without the Euler detour
+    out["pitch"] = np.degrees(-np.arcsin(np.clip(dcm[:, 2, 0], -1.0, 1.0)))
+    out["roll"] = np.degrees(np.arctan2(dcm[:, 2, 1], dcm[:, 2, 2]))
+    q = quat_from_matrix(dcm) if n else np.zeros((0, 4))
     if params.heading != "absolute" and n:
-        yaw_deg = yaw_deg - yaw_deg[0]
-    return {"yaw": yaw_deg, "ready": ready, "mag_angle": steps.mag_heading.copy()}
+        # a relative heading turns the whole orientation about the vertical, so that the
+        # quaternion and ``yaw`` tell the same story
+        q = quat_mul(quat_about_z(np.full(n, -yaw_deg[0])), q)
+        out["yaw"] = yaw_deg - yaw_deg[0]
+    out.update({k: np.ascontiguousarray(q[:, j]) for j, k in enumerate(QUAT_OUTPUTS)})
+    return out
