@@ -314,3 +314,57 @@ def test_broad_page_scores_every_trial_with_the_benchmark_metric():
     # the benchmark's anchors for VQF (vqf 2.1.2 defaults): 1.31 / 1.43 / 2.25 / 7.65 deg
     assert [float(x) for x in rows["vqf"][1:5]] == pytest.approx([1.31, 1.43, 2.25, 7.65], abs=0.011)
     assert D.page_titles(logs=["a.csv"], broad=True)[-2:] == [D.BROAD_TITLE, "Log — a.csv"]
+
+
+def test_table_cells_fit_and_overflow_is_detected():
+    """Every cell of a table page fits its cell at ≥ 7 pt; a cell that cannot fit is found."""
+    header = ["filter", "a long header\nin two lines", *[f"c{k}" for k in range(14)]]
+    rows = [[f"row {r}", "unfilt. 5.0°,\nfilt. 0.5°", *["92±17"] * 14] for r in range(18)]
+    bold = [{2}] * len(rows)
+    fig = F.table_page("t", header, rows, bold, "caption", fontsize=9)
+    table = fig.axes[0].tables[0]
+    assert F.table_overflow(fig) == []
+    sizes = {cell.get_text().get_fontsize() for cell in table.get_celld().values()}
+    assert len(sizes) == 1 and F.MIN_TABLE_FONT <= sizes.pop() <= 9
+    assert table[1, 2].get_text().get_fontweight() == "bold" and table[1, 3].get_text().get_fontweight() != "bold"
+    # a 40-character cell in a column given 2 % of the width cannot fit, even at the minimum font
+    widths = [0.2, 0.2, 0.02] + [0.56 / 13] * 13
+    rows[0][2] = "x" * 40
+    fig = F.table_page("t", header, rows, bold, "caption", col_widths=widths, fontsize=9)
+    bad = F.table_overflow(fig)
+    assert (1, 2) in [(r, c) for r, c, _ in bad]
+    assert fig.axes[0].tables[0][1, 2].get_text().get_fontsize() == F.MIN_TABLE_FONT
+
+
+def test_summary_cells_mean_sd_to_the_means_precision():
+    assert D._ms(np.array([80.0, 104.52])) == "92±17"
+    assert D._ms(np.array([1.3, 1.5])) == "1.4±0.1"
+    assert D._ms(np.array([0.12, 0.14])) == "0.13±0.01"
+    assert D._ms(np.array([0.5])) == "0.50" and D._ms(np.array([])) == "n/a"
+
+
+def test_summary_page_fits_with_every_column(monkeypatch):
+    """The summary table with all 15 columns and its widest numbers fits at ≥ 7 pt, the
+    headers are the short ones the caption spells out, the best per row is marked."""
+    monkeypatch.setattr(D, "_peer_filters", lambda: ["vqf", "fusion", "madgwick"])
+
+    class Ev:
+        seeds = (1, 2, 3)
+        train_seeds = (101,)
+        optimised = FilterParams.preset("tab5").replace(name="optimised")
+
+        def drifts(self, scen, name, which):
+            # worst case: three-digit means with two-digit spreads; the reject column the best
+            return np.array([1.1, 1.3]) if name == "reject" else np.array([48.0, 506.0, 95.0])
+
+    fig = D._summary_page(Ev())
+    table = fig.axes[0].tables[0]
+    assert F.table_overflow(fig) == []
+    assert table[1, 0].get_text().get_fontsize() >= F.MIN_TABLE_FONT
+    header = [table[0, c].get_text().get_text() for c in range(15)]
+    assert header[2:] == ["gyro", "concept1", "reject", "dcm", "tab3", "tab4", "tab5", "tab6", "opt.\ntrain",
+                          "opt.\nheld-out", "vqf", "fusion", "madgwick"]
+    assert table[1, 4].get_text().get_text() == "1.2±0.1" and table[1, 4].get_text().get_fontweight() == "bold"
+    assert table[1, 2].get_text().get_text() == "216±252"  # mean 216.3, sd 251.96
+    caption = " ".join(t.get_text() for t in fig.texts).replace("\n", " ")
+    assert "'tab3' = thesis tab3" in caption and "'opt. held-out' = optimised held-out" in caption

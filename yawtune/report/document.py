@@ -201,9 +201,13 @@ class Evaluation:
 
 
 def _ms(v: np.ndarray) -> str:
+    """mean±sd (sample sd) of ``v`` (n,) for a table cell, both to the mean's precision: no
+    decimals from 10 on, one from 1, two below ("92±17", "1.4±0.2", "0.13±0.01")."""
     if v.size == 0:
         return "n/a"
-    return f"{v.mean():.2f}±{v.std(ddof=1):.2f}" if v.size > 1 else f"{v.mean():.2f}"
+    m = float(v.mean())
+    d = 0 if abs(m) >= 9.95 else (1 if abs(m) >= 0.995 else 2)
+    return f"{m:.{d}f}±{v.std(ddof=1):.{d}f}" if v.size > 1 else f"{m:.{d}f}"
 
 
 def _stat(v: np.ndarray) -> str:
@@ -460,7 +464,8 @@ def _summary_page(ev: Evaluation, progress=None):
     from ..emulator import get_scenario
 
     cols = _columns(ev.optimised, ev.train_seeds)
-    header = ["scenario (Abb.)", "thesis reports", *[c[0].replace(" ", "\n") for c in cols]]
+    header = ["scenario\n(Abb.)", "thesis\nreports", *[_SHORT_HEADERS.get(c[0], c[0]).replace(" ", "\n")
+                                                     for c in cols]]
     rows, bold = [], []
     for scen in SUMMARY_SCENARIOS:
         sc = get_scenario(scen)
@@ -471,22 +476,32 @@ def _summary_page(ev: Evaluation, progress=None):
             # the training column is on other seeds: not a fair contender for "best"
             means.append(v.mean() if v.size and which != "optimised train" else np.inf)
         best = int(np.argmin(means))
-        rows.append([f"{scen} ({sc.figure.replace('Abb. ', '')})", _thesis_number(sc), *cells])
+        # long scenario names and two thesis numbers go on two lines, so the columns stay narrow
+        name = scen if len(scen) <= 16 else scen.replace("_", "_\n", 1)
+        rows.append([f"{name} ({sc.figure.replace('Abb. ', '')})", _thesis_number(sc).replace(", ", ",\n"),
+                     *cells])
         bold.append({best + 2})
         if progress:
             progress()
     peers = _peer_filters()
+    short = [f"'{_SHORT_HEADERS[c[0]]}' = {c[0]}" for c in cols if c[0] in _SHORT_HEADERS]
     cap = (f"Cells: |drift| against the emulator's truth [deg] (SPEC §7: error at the end minus the error at the "
-           f"first ready sample), mean ± sd over n = {len(ev.seeds)} seeds ({ev.seeds[0]}–{ev.seeds[-1]}), every "
-           f"filter scored the same way; best (lowest mean over these seeds) per row in bold. Baselines use the "
+           f"first ready sample), mean±sd over n = {len(ev.seeds)} seeds ({ev.seeds[0]}–{ev.seeds[-1]}), every "
+           f"filter scored the same way; best (lowest mean over these seeds) per row in bold on green. Columns: "
+           f"{', '.join(short)} (the thesis filter with that parameter set). Baselines use the "
            f"scenario's thesis preset; 'optimised held-out' = the optimised set on these seeds, which the study "
            f"never saw; "
            f"'optimised train' = the same set on the study's training seeds "
            f"({', '.join(map(str, ev.train_seeds)) or 'not known for a given study or file'}). "
            f"Peer filters registered: {', '.join(peers) if peers else 'none on this branch'}. "
            f"The thesis column quotes what the thesis reports (often a different quantity).")
-    widths = [0.15, 0.12] + [0.73 / len(cols)] * len(cols)
-    return F.table_page(SUMMARY_TITLE, header, rows, bold, cap, col_widths=widths, fontsize=7.5)
+    return F.table_page(SUMMARY_TITLE, header, rows, bold, cap, fontsize=9)
+
+
+# the summary's column headers, shortened so that 16 columns fit; the caption spells them out
+_SHORT_HEADERS = {"thesis tab3": "tab3", "thesis tab4": "tab4", "thesis tab5": "tab5",
+                  "thesis tab6": "tab6", "optimised train": "opt. train", "optimised held-out": "opt. held-out",
+                  "optimised": "opt."}
 
 
 def _opt_table_page(opt: dict, ev: Evaluation):
@@ -557,7 +572,7 @@ def _broad_page(directory, opt: dict, progress=None):
     by = {(t.trial, t.filter): t for t in res.trials}
     gby = {(g.group, g.filter): g for g in res.groups}
     # a group's short name in the header ("undisturbed", "magnetic"); the caption names it in full
-    header = ["filter"] + [tr.split("_", 1)[0] for tr in trials] + [f"mean {g.split()[0]}" for g in groups]
+    header = ["filter"] + [tr.split("_", 1)[0] for tr in trials] + [f"mean\n{g.split()[0]}" for g in groups]
     rows = [[name] + [f"{by[tr, name].heading_rmse:.2f}" for tr in trials]
             + [f"{gby[g, name].heading_rmse:.2f}" for g in groups] for name in rows_names]
     bold = [set() for _ in rows]
@@ -568,10 +583,12 @@ def _broad_page(directory, opt: dict, progress=None):
     cap = (f"Heading RMSE [deg] per trial of {directory} and per group (mean of its trials). Metric of the "
            "benchmark: q_err = q_est ⊗ q_true⁻¹ in the earth frame, heading error 2·atan(|z/w|), movement samples "
            "only, NaN rows left out, no heading offset removed. The yaw-only filters (gyro, thesis) run on the 6D "
-           "path (VQF 6D tilt, SPEC §6.1) and start from the absolute magnetic heading. thesis[optimised] is the "
+           "path (VQF 6D tilt, SPEC §6.1) and start from the absolute magnetic heading; dcm and the peers are "
+           "scored with their own full orientation. dcm (the Pololu sketch: 50 Hz loop, first-order DCM update, "
+           "Kp_ROLLPITCH 0.02, no disturbance rejection) loses its tilt in BROAD's fast turns, and its compass "
+           "heading is tilt-compensated with that tilt. thesis[optimised] is the "
            f"report's optimised set ({opt['source']}), tuned on emulated logs, not on BROAD. Trials: {legend}.")
-    widths = [0.16] + [0.62 / len(trials)] * len(trials) + [0.22 / len(groups)] * len(groups)
-    return F.table_page(BROAD_TITLE, header, rows, bold, cap, col_widths=widths, fontsize=9)
+    return F.table_page(BROAD_TITLE, header, rows, bold, cap, fontsize=10)
 
 
 def _log_page(path):

@@ -371,26 +371,70 @@ def text_page(title: str, lines: list[str], *, mono: bool = False, fontsize: flo
     return fig
 
 
+MIN_TABLE_FONT = 7.0  # pt: the smallest table font the report prints
+
+
+def _cell_overflow(fig, table) -> list[tuple[int, int, float]]:
+    """Cells whose text is wider or taller than the cell: [(row, col, excess px)] (drawn first)."""
+    renderer = fig.canvas.get_renderer()
+    fig.draw_without_rendering()
+    bad = []
+    for (r, c), cell in table.get_celld().items():
+        box = cell.get_window_extent(renderer)
+        text = cell.get_text().get_window_extent(renderer)
+        pad = 2.0  # px kept free on either side, so neighbouring cells never touch
+        excess = max(text.width + 2 * pad - box.width, text.height - box.height)
+        if excess > 0:
+            bad.append((r, c, float(excess)))
+    return bad
+
+
+def table_overflow(fig) -> list[tuple[int, int, float]]:
+    """The cells of a :func:`table_page` whose text does not fit: [(row, col, excess px)]."""
+    return [x for ax in fig.axes for tab in ax.tables for x in _cell_overflow(fig, tab)]
+
+
 def table_page(title: str, header: list[str], rows: list[list[str]], bold: list[set], caption: str,
-               col_widths=None, fontsize: float = 7.0):
-    """A table page: ``bold`` [set of column indices per row] marks the best cells."""
+               col_widths=None, fontsize: float = 9.0):
+    """A table page: ``bold`` [set of column indices per row] marks the best cells.
+
+    A cell may hold several lines ("\n"); its row grows with them. Without ``col_widths``
+    each column is as wide as its longest line. The font starts at ``fontsize`` pt and
+    shrinks in 0.25 pt steps while a cell's text does not fit, never below
+    :data:`MIN_TABLE_FONT`."""
     fig = plt.figure(figsize=(11.0, 7.2))
     fig.suptitle(title, fontsize=13, x=0.02, ha="left", fontweight="bold")
     ax = fig.add_axes((0.01, 0.14, 0.98, 0.78))
     ax.axis("off")
+    table_rows = [header, *rows]
+    if col_widths is None:
+        # the longest line per column, in characters (bold headers count a little wider)
+        chars = [max(max((len(x) for x in str(row[c]).split("\n")), default=1) * (1.1 if k == 0 else 1.0)
+                     for k, row in enumerate(table_rows)) + 1.5 for c in range(len(header))]
+        col_widths = [w / sum(chars) for w in chars]
     tab = ax.table(cellText=rows, colLabels=header, loc="upper center", cellLoc="center", colWidths=col_widths)
     tab.auto_set_font_size(False)
-    tab.set_fontsize(fontsize)
-    tab.scale(1.0, 1.25)
+    lines = [max(str(x).count("\n") + 1 for x in row) for row in table_rows]
+    # a line is 1.6 font sizes high; the rows fill at most the table's axes
+    ax_h_pt = 0.78 * 7.2 * 72.0
+
+    def layout(size: float) -> None:
+        tab.set_fontsize(size)
+        line_h = min(1.6 * size, ax_h_pt / (sum(lines) + 0.25 * len(lines))) / ax_h_pt  # axes fraction
+        for (r, _c), cell in tab.get_celld().items():
+            cell.set_height(line_h * lines[r] + 0.25 * line_h)
     for (r, c), cell in tab.get_celld().items():
         if r == 0:
             cell.set_text_props(fontweight="bold")
             cell.set_facecolor("#eeeeee")
-            if any("\n" in h for h in header):
-                cell.set_height(cell.get_height() * 2.0)
         elif c in bold[r - 1]:
             cell.set_text_props(fontweight="bold")
             cell.set_facecolor("#d9f0d3")
+    size = fontsize
+    layout(size)
+    while _cell_overflow(fig, tab) and size > MIN_TABLE_FONT:
+        size = max(MIN_TABLE_FONT, size - 0.25)
+        layout(size)
     _caption(fig, caption)
     return fig
 
