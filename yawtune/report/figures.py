@@ -191,8 +191,11 @@ def heading_figure(title: str, t, series: dict, *, mag=None, mag_right: bool = F
             ax.axvspan(t0, t1, color=c, alpha=0.35, lw=0, label=label if first else "_nolegend_")
     for k, (tm, label) in enumerate(markers):
         ax.axvline(tm, color="k", lw=0.8, ls=":")
-        ax.annotate(label, (tm, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12 - 11 * k),
-                    textcoords="offset points", fontsize=8)
+        # above the axes, so a label never sits on the data; neighbouring markers alternate
+        # sides of their line, so close ones (landing 230 s, aligned 245 s) do not collide
+        left = k % 2 == 0 and len(markers) > 1
+        ax.annotate(label, (tm, 1.0), xycoords=("data", "axes fraction"), xytext=(-3 if left else 3, 2),
+                    textcoords="offset points", fontsize=8, ha="right" if left else "left", va="bottom")
     ax.set_ylabel("yaw angle [deg]")
     handles, labels = ax.get_legend_handles_labels()
     if mag is not None:
@@ -233,7 +236,8 @@ def motor_noise_figure(t, mag, t_on: float, caption: str, window: float = 2.0, d
     w = max(2, int(round(window / dt)))
     for j, ax_name in enumerate("xyz"):
         comp = mag[:, j] - mag[off, j].mean()
-        axes[0].plot(t, comp * 1000.0, lw=0.5, color=axc[j], label=f"mag_{ax_name}")
+        # translucent: the three axes share one panel and the last drawn must not hide the others
+        axes[0].plot(t, comp * 1000.0, lw=0.4, color=axc[j], alpha=0.55, label=f"mag_{ax_name}")
         x = mag[:, j]
         c1 = np.convolve(x, np.ones(w) / w, "valid")
         c2 = np.convolve(x * x, np.ones(w) / w, "valid")
