@@ -326,6 +326,10 @@ def optimisation_figure(history, importances, pareto, caption: str):
         ax.plot(n, v, "o", ms=3, color="#7f7f7f", label="trial")
         ax.plot(n, np.minimum.accumulate(v), color=COLORS["optimised"], lw=1.5, label="best so far")
         ax.legend(fontsize=8)
+        finite = v[np.isfinite(v) & (v > 0)]
+        if finite.size and finite.max() > 10.0 * finite.min():
+            # a few bad trials (45° against a best of 2°) would flatten the best-so-far line
+            ax.set_yscale("log")
     ax.set_xlabel("trial number")
     ax.set_ylabel("objective: rmse vs truth [deg]")
     ax.set_title("history", fontsize=10)
