@@ -25,7 +25,9 @@ Frame conventions, and how each one is converted (quaternions [w, x, y, z], body
               rejection 10°, magnetic rejection 10°, rejection timeout (the recovery
               trigger period of Fusion < 1.3) 5 s — in seconds in 1.3 (measured: a
               timeout of 1 s ignores a rotated field for 200 samples at 200 Hz).
-``madgwick``  ahrs 0.4 ``Madgwick`` (MARG, default gain 0.041), started from its own
+``madgwick``  ahrs 0.4 ``Madgwick`` MARG updates (gain 0.033: built without a field array,
+              ahrs takes its ``gain_imu`` default, not ``gain_marg`` 0.041), run by the
+              compiled replica in :mod:`yawtune.filters.madgwick`, started from its own
               accelerometer/magnetometer orientation of the first sample. Its earth
               frame is north, west, up (gravity reference (0, 0, 1), field (b_x, 0, b_z);
               its ``ecompass(frame='NED')`` start is that frame too); gyro rad/s,
@@ -117,16 +119,19 @@ def quat_from_acc_mag(acc: np.ndarray, mag: np.ndarray) -> np.ndarray:
 def run_madgwick(prepared) -> dict[str, np.ndarray]:
     from ahrs.filters import Madgwick
 
+    from .madgwick import madgwick_marg
+
     gyro, acc, mag = _inputs(prepared)
     gyr, accm, magu = np.radians(gyro), acc * G_STD, mag * 100.0
+    # the ahrs object only supplies its gain and sample period; the per-sample updates run
+    # in the compiled replica of its updateMARG (a Python call per sample took 3.7 s per
+    # 30 000 samples)
     f = Madgwick(frequency=1.0 / sample_time(prepared.t))
     # Madgwick(gyr=…, mag=…) would start from ahrs's ecompass, whose matrix → quaternion
     # step returns the identity for 180° rotations — exactly a level body x-fwd/z-down in
     # its north-west-up frame; so the same loop is run from a TRIAD start
-    q = np.empty((len(gyr), 4))
-    q[0] = quat_mul(quat_conj(Q_NWU_TO_NED), quat_from_acc_mag(acc[0], mag[0]))
-    for i in range(1, len(gyr)):
-        q[i] = f.updateMARG(q[i - 1], gyr[i], accm[i], magu[i])
+    q0 = quat_mul(quat_conj(Q_NWU_TO_NED), quat_from_acc_mag(acc[0], mag[0]))
+    q = madgwick_marg(np.ascontiguousarray(q0, dtype=np.float64), gyr, accm, magu, float(f.gain), float(f.Dt))
     return _outputs(quat_mul(Q_NWU_TO_NED, q))
 
 
