@@ -14,7 +14,7 @@ from yawtune.log import log_from_arrays
 from yawtune.replay import PreparedLog
 
 # ahrs's norms and Jᵀf go through BLAS (dot, gemv) whose order/FMA use depends on the CPU
-# kernel, so bit identity is not guaranteed; measured max difference on this machine 4e-16
+# kernel, so bit identity is not guaranteed; measured max difference on this machine 2.1e-15
 TOL = 1e-12
 
 

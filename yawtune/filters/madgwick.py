@@ -10,8 +10,10 @@ norm 0 → gyro integration only) and its gain (``self.gain``, used by both upda
 
 Not bit-identical on every machine: ahrs's norms go through numpy's BLAS ``dot`` and
 its gradient Jᵀf through BLAS ``gemv``, whose summation order and FMA use depend on the
-CPU kernel OpenBLAS picks; here they are plain left-to-right sums. Measured difference
-to ahrs's own per-sample updates: ≤ 1e-15 per quaternion component (tests/test_madgwick.py
+CPU kernel OpenBLAS picks (here: FMA chains; its gemv order was not reproduced); here they are
+plain left-to-right sums. Measured max difference
+to ahrs's own per-sample updates: 2.1e-15 (emulated quad_tools log), 6.7e-16 (noisy
+±80° tumble) per quaternion component (tests/test_madgwick.py
 asserts ≤ 1e-12).
 """
 
