@@ -8,13 +8,14 @@ explicit normalisation —, its zero-norm rules (gyro norm 0 → the normalised 
 returned unchanged; field norm 0 → ``updateIMU``; accelerometer norm 0 or objective
 norm 0 → gyro integration only) and its gain (``self.gain``, used by both updates).
 
-Not bit-identical on every machine: ahrs's norms go through numpy's BLAS ``dot`` and
-its gradient Jᵀf through BLAS ``gemv``, whose summation order and FMA use depend on the
-CPU kernel OpenBLAS picks (here: FMA chains; its gemv order was not reproduced); here they are
-plain left-to-right sums. Measured max difference
-to ahrs's own per-sample updates: 2.1e-15 (emulated quad_tools log), 6.7e-16 (noisy
-±80° tumble) per quaternion component (tests/test_madgwick.py
-asserts ≤ 1e-12).
+Not bit-identical: ahrs's norms go through numpy's BLAS ``dot`` and its gradient Jᵀf
+through BLAS ``gemv``, whose summation order and FMA use depend on the CPU kernel
+OpenBLAS picks (on the development machine ``dot`` is a chain of FMAs; the ``gemv``
+order was not reproduced); this loop uses plain left-to-right sums. Measured max
+difference to ahrs's own per-sample updates per quaternion component: 2.1e-15 on an
+emulated quad_tools log, 6.7e-16 on a noisy ±80° tumble (tests/test_madgwick.py asserts
+≤ 1e-12). On noise-free input the objective is zero to rounding and ahrs's normalised
+gradient is rounding noise, so there any two implementations part (2.5e-4, measured).
 """
 
 from __future__ import annotations
