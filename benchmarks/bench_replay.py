@@ -173,12 +173,12 @@ def sensor_kernels(t, gyro, mag, roll, pitch, bias, cal):
     sample-to-sample kernel each over the whole log."""
     n = t.shape[0]
     code = thesis.TILT_CODES["corrected"]
-    out = [np.empty(n) for _ in range(4)]
+    out = [np.empty(n) for _ in range(5)]
     g3, m3 = thesis._rows(gyro, n), thesis._rows(mag, n)
-    b, psi, rate, tmp = out
+    b, psi, rate, tmp, vert = out
 
     def sample():
-        thesis._sample_kernel(g3, m3, roll, pitch, bias, cal.hard_iron, cal.soft_iron, code, b, psi, rate, tmp)
+        thesis._sample_kernel(g3, m3, roll, pitch, bias, cal.hard_iron, cal.soft_iron, code, b, psi, rate, vert, tmp)
 
     def sequence():
         thesis._sequence_kernel(t, b, psi, rate, thesis.new_sensor_state(), tmp, psi, rate)
@@ -188,7 +188,7 @@ def sensor_kernels(t, gyro, mag, roll, pitch, bias, cal):
     if hasattr(thesis, "_sensor_kernel"):
         def fused():
             thesis._sensor_kernel(t, g3, m3, roll, pitch, bias, cal.hard_iron, cal.soft_iron, code,
-                                  thesis.new_sensor_state(), b, psi, rate)
+                                  thesis.new_sensor_state(), b, psi, rate, tmp, vert)
 
         kernels.insert(0, ("    fused sensor kernel (pre-allocated)", fused))
     return kernels
@@ -196,13 +196,16 @@ def sensor_kernels(t, gyro, mag, roll, pitch, bias, cal):
 
 def filter_kernel(steps, p):
     n = len(steps)
-    outs = [np.empty(n) for _ in range(6)] + [np.empty(n, np.bool_), np.empty(n, np.bool_), np.empty(n, np.int8)]
+    outs = [np.empty(n) for _ in range(6)] + [np.empty(n, np.bool_), np.empty(n, np.bool_), np.empty(n, np.int8),
+                                              np.empty(n, np.int32)]
+    opts = thesis.variant_options(p)
+    norm, vert = thesis.field_arrays(steps, p)
 
     def run():
         st, ring = thesis.new_filter_state(p)
-        thesis._filter_kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro, p.th_gyro, p.th_norm, p.th_diff,
-                              p.mean_size, p.period, p.alpha_max, p.trust_step, False, False,
-                              thesis.VARIANT_THESIS, st, ring, *outs)
+        thesis._filter_kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro, norm, vert, p.th_gyro, p.th_norm,
+                              p.th_diff, p.mean_size, p.period, p.alpha_max, p.trust_step, False, False,
+                              thesis.VARIANT_THESIS, opts, st, ring, *outs)
 
     return run
 

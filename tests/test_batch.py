@@ -141,3 +141,42 @@ def test_a_process_forked_after_the_parallel_kernel_still_evaluates(truth_logs):
     p.join(timeout=60)
     assert p.exitcode == 0
     assert child == parent.tolist()
+
+
+def variant_sets(k: int, seed: int) -> list[FilterParams]:
+    """Random threshold sets with random variants (SPEC §10) switched on, and their own
+    parameters drawn wide."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for j, p in enumerate(random_sets(k, seed)):
+        out.append(p.replace(
+            bias_estimation=bool(rng.integers(2)), bias_gain=float(rng.uniform(0.001, 0.5)),
+            bias_max=float(rng.uniform(0, 0.2)), lag_align=bool(rng.integers(2)), guard=bool(rng.integers(2)),
+            guard_rate=float(rng.uniform(0, 0.5)), ref_criterion=bool(rng.integers(2)),
+            th_ref_norm=float(rng.uniform(0.005, 0.2)), th_ref_dip=float(rng.uniform(0.5, 10)),
+            ref_gain=float(rng.uniform(0, 0.05)), ref_timeout=int(rng.integers(0, 50)),
+            mean_reset=bool(rng.integers(2)), trust_weight=("gyro", "mag")[int(rng.integers(2))],
+            sum_db=("absolute", "signed")[int(rng.integers(2))], name=f"v{j}"))
+    return out
+
+
+@pytest.mark.parametrize("filter_name, objective, second", [
+    ("thesis", "rmse", None), ("thesis", "max_abs", "lag"), ("reject", "drift", "not_ready")])
+def test_batch_equals_evaluator_with_variants(truth_logs, filter_name, objective, second):
+    sets = variant_sets(24, seed=5) + [FilterParams.preset("tab4")]  # a plain set among them
+    assert {v for p in sets for v in p.variants_on} == {"bias_estimation", "lag_align", "guard", "ref_criterion",
+                                                         "mean_reset", "trust_weight", "sum_db"}
+    ev = tuning.Evaluator(truth_logs, filter_name, objective, second)
+    want = [ev.values(p) for p in sets]
+    got = BatchEvaluator.from_logs(truth_logs, filter_name, objective, second).values(sets)
+    assert_same(got, want)
+    assert np.isfinite(got).all()
+    serial = BatchEvaluator.from_logs(truth_logs, filter_name, objective, second, threads=1)
+    assert_same(np.concatenate([serial.values(sets[:5]), serial.values(sets[5:])]), want)
+
+
+def test_batch_equals_evaluator_with_variants_and_checkpoints(mixed_logs):
+    sets = variant_sets(12, seed=9)
+    ev = tuning.Evaluator(mixed_logs, "thesis", "rmse", "not_ready")
+    got = BatchEvaluator.from_logs(mixed_logs, "thesis", "rmse", "not_ready").values(sets)
+    assert_same(got, [ev.values(p) for p in sets])

@@ -222,5 +222,6 @@ def sixd_inputs(t, gyro, acc, mag, bias, calibration: Calibration, quat: np.ndar
     d_norm = np.zeros(n)
     d_norm[1:] = np.abs(np.diff(b))
     steps = SensorSteps(np.ascontiguousarray(d_norm), np.ascontiguousarray(g + (c - north)),
-                        np.ascontiguousarray(d_yaw))
+                        np.ascontiguousarray(d_yaw), np.ascontiguousarray(b),
+                        np.ascontiguousarray(m_earth[:, 2]))  # |B| and (R·m)_z: the reference criterion
     return SixD(q, g, c, steps)

@@ -33,7 +33,7 @@ from numba import njit, prange
 from ..errors import YawtuneError
 from ..scoring import Reference, score_heading
 from .params import FilterParams
-from .thesis import _S2_SIZE, VARIANTS, SensorSteps, _filter_kernel_yaw, filter_steps
+from .thesis import _S2_SIZE, VARIANTS, SensorSteps, _filter_kernel_yaw, field_arrays, filter_steps, variant_options
 
 OBJECTIVES = ("rmse", "drift", "max_abs")
 SECOND_OBJECTIVES = ("not_ready", "lag")
@@ -104,23 +104,26 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate):
 
 
 @njit(cache=True)
-def _one_set(k, longest, db, psi_raw, dpsi, bounds, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff,
-             mean_size, period, alpha_max, trust_step, absolute, hold, variant, stats):
+def _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, ref, mask, rate, use_rate, th_gyro, th_norm,
+             th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats):
     """Set k of the batch over every log (see :func:`_batch_kernel`)."""
     # this set's buffers: one filter run at a time, reused log after log
     o_yaw = np.empty(longest)
     o_ready = np.empty(longest, dtype=np.bool_)
     st = np.empty(_S2_SIZE)
-    ring = np.empty(mean_size[k])
+    ring = np.empty(2 * mean_size[k])
+    uses_field = norm.shape[0] > 0
     for li in range(bounds.shape[0] - 1):
         a = bounds[li]
         b = bounds[li + 1]
         m = b - a
         st[:] = 0.0  # new_filter_state: zeros
         ring[:] = 0.0
-        _filter_kernel_yaw(db[a:b], psi_raw[a:b], dpsi[a:b], th_gyro[k], th_norm[k], th_diff[k], mean_size[k],
-                           period[k], alpha_max[k], trust_step[k], absolute[k], hold[k], variant, st, ring,
-                           o_yaw[:m], o_ready[:m])
+        nk = norm[a:b] if uses_field else norm
+        vk = vert[a:b] if uses_field else vert
+        _filter_kernel_yaw(db[a:b], psi_raw[a:b], dpsi[a:b], nk, vk, th_gyro[k], th_norm[k], th_diff[k],
+                           mean_size[k], period[k], alpha_max[k], trust_step[k], absolute[k], hold[k], variant,
+                           opts[k], st, ring, o_yaw[:m], o_ready[:m])
         n, drift, s2, mx, ln, ld, nnr, nst = score_pass(o_yaw[:m], o_ready[:m], ref[a:b], mask[a:b],
                                                         rate[a:b], use_rate)
         stats[k, li, 0] = n
@@ -142,28 +145,30 @@ def _longest(bounds):
 
 
 @njit(cache=True, parallel=True)
-def _batch_kernel(db, psi_raw, dpsi, bounds, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff, mean_size,
-                  period, alpha_max, trust_step, absolute, hold, variant, stats):
+def _batch_kernel(db, psi_raw, dpsi, norm, vert, bounds, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff,
+                  mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats):
     """K sets × L logs, the sets spread over numba's threads. Logs are concatenated:
     log l is samples bounds[l] … bounds[l+1] of db, psi_raw, dpsi (the sensor steps),
-    ref, mask and rate. Per-set arrays (K,). Writes stats (K, L, 8): score_pass's
-    results per set and log."""
+    norm, vert (|B| and vertical field: empty when no set's variants read them),
+    ref, mask and rate. Per-set arrays (K,), opts (K, N_OPTS) the variants' options
+    (:func:`~yawtune.filters.thesis.variant_options`). Writes stats (K, L, 8):
+    score_pass's results per set and log."""
     longest = _longest(bounds)
     for k in prange(th_gyro.shape[0]):
-        _one_set(k, longest, db, psi_raw, dpsi, bounds, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff,
-                 mean_size, period, alpha_max, trust_step, absolute, hold, variant, stats)
+        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, ref, mask, rate, use_rate, th_gyro, th_norm,
+                 th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats)
 
 
 @njit(cache=True)
-def _batch_kernel_serial(db, psi_raw, dpsi, bounds, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff,
-                         mean_size, period, alpha_max, trust_step, absolute, hold, variant, stats):
+def _batch_kernel_serial(db, psi_raw, dpsi, norm, vert, bounds, ref, mask, rate, use_rate, th_gyro, th_norm,
+                         th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats):
     """:func:`_batch_kernel` in the calling thread. It starts no thread pool, so it is
     also safe in processes forked after it ran (GNU OpenMP, numba's usual threading
     layer on Linux, is not fork-safe); ``threads=1`` uses it."""
     longest = _longest(bounds)
     for k in range(th_gyro.shape[0]):
-        _one_set(k, longest, db, psi_raw, dpsi, bounds, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff,
-                 mean_size, period, alpha_max, trust_step, absolute, hold, variant, stats)
+        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, ref, mask, rate, use_rate, th_gyro, th_norm,
+                 th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats)
 
 
 def _cat(arrays) -> np.ndarray:
@@ -233,7 +238,8 @@ class BatchEvaluator:
         self._mask = _cat([self.logs[i].reference.mask for i in self._compiled]).astype(np.bool_)
         self._rate = (_cat([self.logs[i].rate for i in self._compiled]).astype(np.float64) if self.use_rate
                       else np.zeros(int(self._bounds[-1])))
-        self._steps: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._steps: dict[str, tuple[np.ndarray, ...]] = {}
+        self._fields: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
     @classmethod
     def from_logs(cls, logs, filter_name: str, objective: str, second: str | None = None,
@@ -255,6 +261,17 @@ class BatchEvaluator:
                                       for name in ("d_norm", "mag_heading", "d_yaw_gyro"))
         return self._steps[tilt]
 
+    def _concatenated_fields(self, tilt: str, sets) -> tuple[np.ndarray, np.ndarray]:
+        """|B| and the vertical field of every compiled log, concatenated, when a set of
+        ``sets`` reads them (reference criterion, signed ΣΔB); else empty arrays."""
+        needing = [p for p in sets if p.ref_criterion or p.sum_db == "signed"]
+        if not needing:
+            return np.zeros(0), np.zeros(0)
+        if tilt not in self._fields:
+            pairs = [field_arrays(self.logs[i].steps_for(tilt), needing[0]) for i in self._compiled]
+            self._fields[tilt] = (_cat([a for a, _ in pairs]), _cat([b for _, b in pairs]))
+        return self._fields[tilt]
+
     def stats(self, sets: Sequence[FilterParams]) -> np.ndarray:
         """(K, L_c, 8) float64 per-log statistics (:data:`STAT_NAMES`) of the logs with a
         continuous reference, in their order in ``logs``."""
@@ -275,16 +292,18 @@ class BatchEvaluator:
             for tilt, idx in by_tilt.items():
                 db, psi, dpsi = self._concatenated_steps(tilt)
                 group = [sets[j] for j in idx]
+                norm, vert = self._concatenated_fields(tilt, group)
+                opts = np.ascontiguousarray(np.stack([variant_options(p) for p in group]))
                 part = np.empty((len(group), len(self._compiled), _N_STATS))
                 def col(name, dtype, group=group):
                     return np.array([getattr(p, name) for p in group], dtype=dtype)
 
-                kernel(db, psi, dpsi, self._bounds, self._ref, self._mask, self._rate, self.use_rate,
+                kernel(db, psi, dpsi, norm, vert, self._bounds, self._ref, self._mask, self._rate, self.use_rate,
                               col("th_gyro", np.float64), col("th_norm", np.float64), col("th_diff", np.float64),
                               col("mean_size", np.int64), col("period", np.int64), col("alpha_max", np.float64),
                               col("trust_step", np.float64),
                               np.array([p.heading == "absolute" for p in group], dtype=np.bool_),
-                              col("hold", np.bool_), self.variant, part)
+                              col("hold", np.bool_), self.variant, opts, part)
                 out[idx] = part
         finally:
             if self.threads is not None and kernel is _batch_kernel:

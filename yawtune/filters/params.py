@@ -16,6 +16,8 @@ from ..errors import YawtuneError, read_toml
 
 TILT_MODES = ("corrected", "thesis", "off")
 HEADING_MODES = ("relative", "absolute")
+TRUST_WEIGHTS = ("gyro", "mag")
+SUM_DB_MODES = ("absolute", "signed")
 
 
 @dataclass(frozen=True)
@@ -32,6 +34,33 @@ class FilterParams:
     tilt       corrected|thesis|off   tilt compensation of the magnetometer (§6)
     heading    relative|absolute      start at 0 (thesis) or at the first magnetic heading
     hold       bool             output the heading of the last period between periods
+
+    Variants beyond the thesis (SPEC §10, docs/variants.md); every default is the plain
+    filter of SPEC §3, bit for bit:
+    bias_estimation bool        run-time gyro drift b, learned while the test passes:
+                                b ← b + bias_gain·((ΣΔΨ_gyro − ΔΨ_mag) − b), |b| ≤ bias_max;
+                                the gyro steps become ΣΔΨ_gyro − b (not-ready phases de-drift)
+    bias_gain    – per period   low-pass gain of b (time constant ≈ period/bias_gain)
+    bias_max     deg per period bound of |b|
+    lag_align    bool           the gyro heading G passes the same mean filter: the magnetic
+                                heading is taken as Ψ_mag + (G − mean(G)) in criterion 3,
+                                Glg. 18 and the offset, so a turn is no disturbance
+    guard        bool           worst-case guard: a correction may move Ψ away from the
+                                (de-drifted) gyro heading by at most guard_rate per period;
+                                each bounded correction is a trip (output guard_trips)
+    guard_rate   deg per period the bound (0.05 = 0.5 deg/s at T_f = 100 ms)
+    ref_criterion bool          criterion 4: the period's mean |B| and dip angle must stay
+                                within th_ref_norm / th_ref_dip of a reference learned while
+                                the test passes (VQF's magnetic disturbance test)
+    th_ref_norm  G              allowed deviation of |B| from the reference
+    th_ref_dip   deg            allowed deviation of the dip angle
+    ref_gain     – per period   low-pass gain of the reference while undisturbed
+    ref_timeout  periods        a deviation that lasts that long becomes the new reference
+                                (0: never)
+    mean_reset   bool           §5.3.1: a failed test empties the mean filter
+    trust_weight gyro|mag       Glg. 18 scales α (gyro, the default) or, as §4.2.2 says,
+                                the magnetometer's weight 1 − α by the trust
+    sum_db       absolute|signed criterion 2 on Σ|ΔB| (default) or |ΣΔB| (signed changes)
     """
 
     th_gyro: float = 0.5
@@ -44,6 +73,21 @@ class FilterParams:
     tilt: str = "corrected"
     heading: str = "relative"
     hold: bool = False
+    # -- variants beyond the thesis (SPEC §10); the defaults are the plain filter
+    bias_estimation: bool = False
+    bias_gain: float = 0.005
+    bias_max: float = 0.05
+    lag_align: bool = False
+    guard: bool = False
+    guard_rate: float = 0.05
+    ref_criterion: bool = False
+    th_ref_norm: float = 0.05
+    th_ref_dip: float = 3.0
+    ref_gain: float = 0.002
+    ref_timeout: int = 0
+    mean_reset: bool = False
+    trust_weight: str = "gyro"
+    sum_db: str = "absolute"
     # Not a filter parameter but part of a set's identity in tables and TOML.
     name: str = field(default="custom", compare=False)
 
@@ -57,6 +101,13 @@ class FilterParams:
             ("period", 1 <= self.period <= 100_000, "an integer from 1 to 100000"),
             ("alpha_max", 0 <= self.alpha_max <= 1, "between 0 and 1"),
             ("trust_step", 0 < self.trust_step <= 1, "in (0, 1]"),
+            ("bias_gain", 0 < self.bias_gain <= 1, "in (0, 1]"),
+            ("bias_max", 0 <= self.bias_max < math.inf, "a finite number ≥ 0 (deg per period)"),
+            ("guard_rate", 0 <= self.guard_rate < math.inf, "a finite number ≥ 0 (deg per period)"),
+            ("th_ref_norm", 0 < self.th_ref_norm < math.inf, "a finite number > 0 (G)"),
+            ("th_ref_dip", 0 < self.th_ref_dip < math.inf, "a finite number > 0 (deg)"),
+            ("ref_gain", 0 <= self.ref_gain <= 1, "between 0 and 1"),
+            ("ref_timeout", 0 <= self.ref_timeout <= 10_000_000, "an integer from 0 (never) to 10000000"),
         ]
         for name, ok, what in checks:
             if not ok:
@@ -65,6 +116,16 @@ class FilterParams:
             raise YawtuneError(f"parameter tilt = {self.tilt!r}: choose one of {', '.join(TILT_MODES)}")
         if self.heading not in HEADING_MODES:
             raise YawtuneError(f"parameter heading = {self.heading!r}: choose one of {', '.join(HEADING_MODES)}")
+        if self.trust_weight not in TRUST_WEIGHTS:
+            raise YawtuneError(f"parameter trust_weight = {self.trust_weight!r}: choose one of "
+                               f"{', '.join(TRUST_WEIGHTS)}")
+        if self.sum_db not in SUM_DB_MODES:
+            raise YawtuneError(f"parameter sum_db = {self.sum_db!r}: choose one of {', '.join(SUM_DB_MODES)}")
+
+    @property
+    def variants_on(self) -> tuple[str, ...]:
+        """The names of the variants (SPEC §10) this set switches on, in :data:`VARIANT_SWITCHES` order."""
+        return tuple(name for name, off in VARIANT_SWITCHES.items() if getattr(self, name) != off)
 
     # -- construction -----------------------------------------------------------------
     @classmethod
@@ -151,9 +212,58 @@ class FilterParams:
 
 
 PARAM_NAMES = tuple(f.name for f in fields(FilterParams) if f.name != "name")
-_INT_PARAMS = {"mean_size", "period"}
-_BOOL_PARAMS = {"hold"}
-_STR_PARAMS = {"tilt", "heading", "name"}
+_INT_PARAMS = {"mean_size", "period", "ref_timeout"}
+_BOOL_PARAMS = {"hold", "bias_estimation", "lag_align", "guard", "ref_criterion", "mean_reset"}
+_STR_PARAMS = {"tilt", "heading", "name", "trust_weight", "sum_db"}
+
+# The variants' switches (SPEC §10) and their "off" value (the plain filter of SPEC §3).
+VARIANT_SWITCHES: dict[str, Any] = {
+    "bias_estimation": False, "lag_align": False, "guard": False, "ref_criterion": False,
+    "mean_reset": False, "trust_weight": "gyro", "sum_db": "absolute",
+}
+# The "on" value of each switch.
+VARIANT_ON: dict[str, Any] = {
+    "bias_estimation": True, "lag_align": True, "guard": True, "ref_criterion": True,
+    "mean_reset": True, "trust_weight": "mag", "sum_db": "signed",
+}
+# Each variant's own parameters (tuned with it).
+VARIANT_PARAMS: dict[str, tuple[str, ...]] = {
+    "bias_estimation": ("bias_gain", "bias_max"), "guard": ("guard_rate",),
+    "ref_criterion": ("th_ref_norm", "th_ref_dip", "ref_gain", "ref_timeout"),
+}
+
+# --- catalogue entries for the variants' fields (for filters/params.py's parameter
+# catalogue of the `params` command, when that is merged): unit, range, meaning, section.
+VARIANT_CATALOGUE: dict[str, dict[str, str]] = {
+    "bias_estimation": {"unit": "bool", "range": "true|false", "section": "SPEC §10, thesis §6.2",
+                        "meaning": "run-time gyro drift, learned while the test passes, de-drifts the gyro"},
+    "bias_gain": {"unit": "– per period", "range": "(0, 1]", "section": "SPEC §10",
+                  "meaning": "low-pass gain of the gyro drift estimate"},
+    "bias_max": {"unit": "deg per period", "range": "≥ 0", "section": "SPEC §10",
+                 "meaning": "bound of the gyro drift estimate"},
+    "lag_align": {"unit": "bool", "range": "true|false", "section": "SPEC §10, thesis §5.3.1",
+                  "meaning": "gyro heading through the same mean filter before comparison and offset"},
+    "guard": {"unit": "bool", "range": "true|false", "section": "SPEC §10, thesis §5.4.2",
+              "meaning": "worst-case guard: bound the magnetic correction per period, count trips"},
+    "guard_rate": {"unit": "deg per period", "range": "≥ 0", "section": "SPEC §10",
+                   "meaning": "largest departure from the gyro heading per period"},
+    "ref_criterion": {"unit": "bool", "range": "true|false", "section": "SPEC §10",
+                      "meaning": "criterion 4: |B| and dip against a reference learned while undisturbed"},
+    "th_ref_norm": {"unit": "G", "range": "> 0", "section": "SPEC §10",
+                    "meaning": "allowed deviation of |B| from its reference"},
+    "th_ref_dip": {"unit": "deg", "range": "> 0", "section": "SPEC §10",
+                   "meaning": "allowed deviation of the dip angle from its reference"},
+    "ref_gain": {"unit": "– per period", "range": "[0, 1]", "section": "SPEC §10",
+                 "meaning": "low-pass gain of the reference field while undisturbed"},
+    "ref_timeout": {"unit": "periods", "range": "0 (never) … 10000000", "section": "SPEC §10",
+                    "meaning": "a deviation lasting this long becomes the new reference"},
+    "mean_reset": {"unit": "bool", "range": "true|false", "section": "SPEC §10, thesis §5.3.1",
+                   "meaning": "a failed test empties the mean filter"},
+    "trust_weight": {"unit": "–", "range": "gyro|mag", "section": "SPEC §10, thesis §4.2.2, Glg. 18",
+                     "meaning": "which weight of Glg. 18 the trust scales"},
+    "sum_db": {"unit": "–", "range": "absolute|signed", "section": "SPEC §3, §10",
+               "meaning": "criterion 2 on the sum of absolute or of signed changes of |B|"},
+}
 
 
 def _coerce(name: str, value: Any) -> Any:

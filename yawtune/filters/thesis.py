@@ -47,7 +47,8 @@ import numpy as np
 from numba import njit
 
 from ..calibration import Calibration
-from ..tilt import (TILT_CODES, heading_from_horizontal, horizontal_field, tilt_terms, wrap180,
+from ..errors import YawtuneError
+from ..tilt import (TILT_CODES, TILT_OFF, heading_from_horizontal, horizontal_field, tilt_terms, wrap180,
                     yaw_rate_from_terms)
 from .params import FilterParams
 
@@ -61,14 +62,24 @@ FAILED_NONE = 0  # passed, or not tested (not ready)
 FAILED_GYRO = 1  # criterion 1: |ΣΔΨ_gyro| ≥ th_gyro (a fast turn)
 FAILED_NORM = 2  # criterion 2: Σ|ΔB| ≥ th_norm (a strong field)
 FAILED_DIFF = 3  # criterion 3: |ΔΨ_mag − ΣΔΨ_gyro| ≥ th_diff (a ferromagnetic body)
+FAILED_REF = 4   # reference criterion (variant): |B| or dip off its learned reference
 
 # Stage-1 state slots
 _S1_STARTED, _S1_T, _S1_B, _S1_PSI_RAW, _S1_PSI_UNWRAPPED = range(5)
 _S1_SIZE = 5
 # Stage-2 state slots
 (_COUNTDOWN, _ENTERED, _POS, _COUNT, _SUM, _PSI, _SUM_DPSI, _SUM_DB, _PSI_MAG_PREV, _OFFSET,
- _TRUST, _ALPHA, _FIRST_DONE, _PASSED, _FAILED, _YAW_GYRO, _STARTED) = range(17)
-_S2_SIZE = 17
+ _TRUST, _ALPHA, _FIRST_DONE, _PASSED, _FAILED, _YAW_GYRO, _STARTED,
+ # the variants of SPEC §10 (all stay 0 with every variant off)
+ _GYRO_SUM, _BIAS, _NORM_PREV, _SUM_NORM, _SUM_VERT, _REF_SET, _REF_NORM, _REF_DIP, _REF_FAILS,
+ _GUARD_TRIPS) = range(27)
+_S2_SIZE = 27
+
+# Options of the variants (SPEC §10), one float64 array per parameter set: see
+# :func:`variant_options`. Switches are 0/1.
+(OPT_BIAS, OPT_BIAS_GAIN, OPT_BIAS_MAX, OPT_LAG, OPT_GUARD, OPT_GUARD_RATE, OPT_REF, OPT_TH_REF_NORM,
+ OPT_TH_REF_DIP, OPT_REF_GAIN, OPT_REF_TIMEOUT, OPT_MEAN_RESET, OPT_TRUST_MAG, OPT_SUM_SIGNED) = range(14)
+N_OPTS = 14
 
 OUTPUT_NAMES = ("yaw", "yaw_gyro", "mag_angle", "offset", "alpha", "trust", "ready", "passed", "failed")
 
@@ -88,21 +99,25 @@ class FilterOutputs(TypedDict):
 
 
 @njit(cache=True, error_model="numpy")
-def _sample_kernel(gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, out_b, out_psi, out_rate, tmp):
+def _sample_kernel(gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, out_b, out_psi, out_rate, out_vert, tmp):
     """Per sample, independent of its neighbours: calibrate the field, its magnitude
-    |B|, tilt compensation, the raw heading, the Euler yaw rate. ``gyro3``/``mag3`` are
-    (3, n) with contiguous rows (see :func:`_sample_rows`)."""
+    |B|, tilt compensation, the raw heading, the Euler yaw rate, the field's vertical
+    component. ``gyro3``/``mag3`` are (3, n) with contiguous rows (see :func:`_sample_rows`)."""
     _sample_rows(gyro3[1], gyro3[2], mag3[0], mag3[1], mag3[2], roll, pitch, bias, hard, soft, tilt_mode,
-                 out_b, out_psi, out_rate, tmp)
+                 out_b, out_psi, out_rate, out_vert, tmp)
 
 
 @njit(cache=True, error_model="numpy")
 def _sample_rows(gyro_y, gyro_z, mag_x, mag_y, mag_z, roll, pitch, bias, hard, soft, tilt_mode,
-                 out_b, out_psi, out_rate, tmp):
+                 out_b, out_psi, out_rate, out_vert, tmp):
     """:func:`_sample_kernel` over one contiguous (n,) array per sensor axis. One array
     per axis, and the heading's atan2 in a loop of its own: both keep the loops simple
     enough for LLVM to vectorise them. (The kernels use numba's numpy error model:
-    Python's zero-division checks would also stop vectorisation.)"""
+    Python's zero-division checks would also stop vectorisation.)
+
+    ``out_vert`` G is the calibrated field's down component in the level frame
+    (−mx·sinΘ + my·sinΦ·cosΘ + mz·cosΦ·cosΘ; mz with tilt off), which with |B| gives
+    the dip angle of the reference criterion (SPEC §10)."""
     h0, h1, h2 = hard[0], hard[1], hard[2]
     s00, s01, s02 = soft[0, 0], soft[0, 1], soft[0, 2]
     s10, s11, s12 = soft[1, 0], soft[1, 1], soft[1, 2]
@@ -119,6 +134,8 @@ def _sample_rows(gyro_y, gyro_z, mag_x, mag_y, mag_z, roll, pitch, bias, hard, s
         out_b[i] = math.sqrt(mx * mx + my * my + mz * mz)
         sphi, cphi, sth, cth = tilt_terms(roll[i], pitch[i])
         out_psi[i], tmp[i] = horizontal_field(mx, my, mz, sphi, cphi, sth, cth, tilt_mode)
+        v = cth * (my * sphi + mz * cphi) - mx * sth
+        out_vert[i] = mz if tilt_mode == TILT_OFF else v
         out_rate[i] = yaw_rate_from_terms(gyro_y[i] - b1, gyro_z[i] - b2, sphi, cphi, cth)
     for i in range(n):
         out_psi[i] = heading_from_horizontal(out_psi[i], tmp[i])
@@ -161,53 +178,63 @@ _SENSOR_BLOCK = 512
 
 
 @njit(cache=True, error_model="numpy")
-def _sensor_kernel(t, gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, st, out_db, out_psi, out_dpsi):
+def _sensor_kernel(t, gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, st, out_db, out_psi, out_dpsi,
+                   out_norm, out_vert):
     """Both sensor kernels block by block (:data:`_SENSOR_BLOCK` samples): the sample
-    kernel writes the block's |B|, heading and rate into small scratch arrays that stay
-    in cache, and the sequence kernel turns them into steps at once, carrying its state
-    across blocks exactly as across chunks. One pass over memory instead of three, and
-    no (n,) temporaries."""
+    kernel writes the block's heading and rate into small scratch arrays that stay
+    in cache (|B| and the vertical field straight into their outputs), and the sequence
+    kernel turns them into steps at once, carrying its state across blocks exactly as
+    across chunks. One pass over memory instead of three, and no (n,) temporaries."""
     n = t.shape[0]
-    b = np.empty(_SENSOR_BLOCK)
     rate = np.empty(_SENSOR_BLOCK)
     tmp = np.empty(_SENSOR_BLOCK)
     for a in range(0, n, _SENSOR_BLOCK):
         e = min(a + _SENSOR_BLOCK, n)
         m = e - a
         psi = out_psi[a:e]
+        b = out_norm[a:e]
         _sample_rows(gyro3[1, a:e], gyro3[2, a:e], mag3[0, a:e], mag3[1, a:e], mag3[2, a:e], roll[a:e],
-                     pitch[a:e], bias, hard, soft, tilt_mode, b[:m], psi, rate[:m], tmp[:m])
-        _sequence_kernel(t[a:e], b[:m], psi, rate[:m], st, out_db[a:e], psi, out_dpsi[a:e])
+                     pitch[a:e], bias, hard, soft, tilt_mode, b, psi, rate[:m], out_vert[a:e], tmp[:m])
+        _sequence_kernel(t[a:e], b, psi, rate[:m], st, out_db[a:e], psi, out_dpsi[a:e])
 
 
 @njit(cache=True, error_model="numpy")
-def _filter_kernel(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
-                   trust_step, absolute, hold, variant, st, ring,
-                   o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed):
-    """Stage 2 over (n,) sensor steps into the nine (n,) outputs (see :func:`filter_steps`)."""
-    _filter_core(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max, trust_step, absolute,
-                 hold, variant, st, ring, o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed,
-                 o_failed, True)
+def _filter_kernel(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
+                   trust_step, absolute, hold, variant, opts, st, ring,
+                   o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed, o_guard):
+    """Stage 2 over (n,) sensor steps into the ten (n,) outputs (see :func:`filter_steps`)."""
+    _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
+                 trust_step, absolute, hold, variant, opts, st, ring, o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha,
+                 o_trust, o_ready, o_passed, o_failed, o_guard, True)
 
 
 @njit(cache=True, error_model="numpy")
-def _filter_kernel_yaw(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
-                       trust_step, absolute, hold, variant, st, ring, o_yaw, o_ready):
+def _filter_kernel_yaw(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
+                       trust_step, absolute, hold, variant, opts, st, ring, o_yaw, o_ready):
     """:func:`_filter_kernel` storing only ``yaw`` and ``ready`` (what a score needs): the
-    same core, with the other seven stores compiled out."""
+    same core, with the other eight stores compiled out."""
     none_f = np.empty(0)
     none_b = np.empty(0, dtype=np.bool_)
-    _filter_core(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max, trust_step, absolute,
-                 hold, variant, st, ring, o_yaw, none_f, none_f, none_f, none_f, none_f, o_ready, none_b,
-                 np.empty(0, dtype=np.int8), False)
+    _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
+                 trust_step, absolute, hold, variant, opts, st, ring, o_yaw, none_f, none_f, none_f, none_f, none_f,
+                 o_ready, none_b, np.empty(0, dtype=np.int8), np.empty(0, dtype=np.int32), False)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _filter_core(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
-                 trust_step, absolute, hold, variant, st, ring,
-                 o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed, store_all):
+def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
+                 trust_step, absolute, hold, variant, opts, st, ring,
+                 o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed, o_guard,
+                 store_all):
     """The filter stage, once for both kernels. Inlined into each caller with
-    ``store_all`` a constant there, so the branch on it is compiled out."""
+    ``store_all`` a constant there, so the branch on it is compiled out.
+
+    ``opts`` (:data:`N_OPTS`,) switches the variants of SPEC §10 on (see
+    :func:`variant_options`); with every one off, each expression the plain filter
+    computes is computed unchanged (the variants only add terms that are then exactly
+    0, or branches that are not taken), so the outputs are bit for bit the plain ones.
+    ``norm``/``vert`` (n,) G (|B|, vertical field) are read only by the reference
+    criterion and the signed ΣΔB; ``ring`` holds 2·mean_size slots (the second half:
+    the gyro heading's mean filter of the lag alignment)."""
     # State lives in locals inside the loop (registers), and goes back to ``st`` at the end.
     countdown = int(st[_COUNTDOWN]) if st[_STARTED] != 0.0 else period
     entered = int(st[_ENTERED])
@@ -226,9 +253,36 @@ def _filter_core(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period
     failed = int(st[_FAILED])
     yaw_gyro = st[_YAW_GYRO]
     started = st[_STARTED] != 0.0
+    # the variants' state and options
+    gyro_sum = st[_GYRO_SUM]
+    bias = st[_BIAS]
+    norm_prev = st[_NORM_PREV]
+    sum_norm = st[_SUM_NORM]
+    sum_vert = st[_SUM_VERT]
+    ref_set = st[_REF_SET] != 0.0
+    ref_norm = st[_REF_NORM]
+    ref_dip = st[_REF_DIP]
+    ref_fails = int(st[_REF_FAILS])
+    guard_trips = int(st[_GUARD_TRIPS])
+    use_bias = opts[OPT_BIAS] != 0.0
+    bias_gain = opts[OPT_BIAS_GAIN]
+    bias_max = opts[OPT_BIAS_MAX]
+    use_lag = opts[OPT_LAG] != 0.0
+    use_guard = opts[OPT_GUARD] != 0.0
+    guard_rate = opts[OPT_GUARD_RATE]
+    use_ref = opts[OPT_REF] != 0.0
+    th_ref_norm = opts[OPT_TH_REF_NORM]
+    th_ref_dip = opts[OPT_TH_REF_DIP]
+    ref_gain = opts[OPT_REF_GAIN]
+    ref_timeout = int(opts[OPT_REF_TIMEOUT])
+    mean_reset = opts[OPT_MEAN_RESET] != 0.0
+    trust_mag = opts[OPT_TRUST_MAG] != 0.0
+    sum_signed = opts[OPT_SUM_SIGNED] != 0.0
     for k in range(db.shape[0]):
         # --- calculate_mag_angle: mean filter over the last mean_size raw headings
         x = psi_raw[k]
+        slot = pos
+        filling = count < mean_size
         if count < mean_size:
             ring_sum += x
             count += 1
@@ -245,58 +299,131 @@ def _filter_core(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period
             psi = psi_mag if absolute else 0.0
             yaw_gyro = psi
             started = True
+            if sum_signed:
+                norm_prev = norm[k]
         sum_dpsi += dpsi[k]
         sum_db += db[k]
         yaw_gyro += dpsi[k]
+        if use_lag:
+            # the gyro heading through the same mean filter (same slots, same count)
+            if filling:
+                gyro_sum += yaw_gyro
+            else:
+                gyro_sum += yaw_gyro - ring[mean_size + slot]
+            ring[mean_size + slot] = yaw_gyro
+        if use_ref:
+            sum_norm += norm[k]
+            sum_vert += vert[k]
         # --- correct_yaw after samples period−1, 2·period−1, …
         countdown -= 1
         if countdown == 0:
             countdown = period
+            # lag alignment: the magnetic heading plus the mean filter's lag of the gyro
+            # heading (G − mean(G)), i.e. ΔΨ_mag is compared with the mean-filtered gyro
+            # change, and the offset is taken against the aligned heading
+            pm = psi_mag + (yaw_gyro - gyro_sum / count) if use_lag else psi_mag
             if not first_done:
                 # First period: Ψ_mag_prev = Ψ_mag and offset = Ψ − Ψ_mag, so the first
                 # update is gyro-only whichever branch runs.
-                target = psi_mag if absolute else psi + sum_dpsi
-                offset = target - psi_mag
+                target = pm if absolute else psi + sum_dpsi
+                offset = target - pm
                 psi = target - sum_dpsi
-                psi_mag_prev = psi_mag
+                psi_mag_prev = pm
                 first_done = True
-            d_mag = wrap180(psi_mag - psi_mag_prev)
+            d_mag = wrap180(pm - psi_mag_prev)
             d_gm = d_mag - sum_dpsi
             alpha = alpha_max if d_gm == 0.0 else min(abs(1.0 / d_gm), alpha_max)
-            alpha *= trust
+            if trust_mag:
+                # §4.2.2's reading: the magnetometer's weight (1 − α) is scaled by the trust
+                alpha = 1.0 - (1.0 - alpha) * trust
+            else:
+                alpha *= trust
             failed = FAILED_NONE
+            b_now = 0.0
+            dip_now = 0.0
+            if use_ref:
+                b_now = sum_norm / period
+                dip_now = math.degrees(math.asin(max(-1.0, min(1.0, sum_vert / period / b_now)))) \
+                    if b_now > 0.0 else 0.0
             if variant == VARIANT_CONCEPT1:
                 ok = ready and abs(d_mag) <= abs(sum_dpsi)
                 if ready and not ok:
                     failed = FAILED_DIFF
                 alpha = 0.0
             elif ready:
+                field_change = abs(norm[k] - norm_prev) if sum_signed else sum_db
                 if not abs(sum_dpsi) < th_gyro:
                     failed = FAILED_GYRO
-                elif not sum_db < th_norm:
+                elif not field_change < th_norm:
                     failed = FAILED_NORM
                 elif not abs(d_gm) < th_diff:
                     failed = FAILED_DIFF
+                elif use_ref and ref_set and not (abs(b_now - ref_norm) < th_ref_norm
+                                                  and abs(dip_now - ref_dip) < th_ref_dip):
+                    failed = FAILED_REF
                 ok = failed == FAILED_NONE
             else:
                 ok = False
+            # the gyro's prediction; bias is 0.0 with bias estimation off (x − 0.0 == x)
+            predicted = psi + (sum_dpsi - bias)
             if ok:
                 if variant == VARIANT_CONCEPT1:
-                    psi = psi_mag + offset
+                    psi = pm + offset
                 else:
-                    psi = alpha * (psi + sum_dpsi) + (1.0 - alpha) * (psi_mag + offset)
+                    psi = alpha * predicted + (1.0 - alpha) * (pm + offset)
+                if use_guard:
+                    # the worst-case guard: the magnetometer may move the heading away
+                    # from the (de-drifted) gyro heading by at most guard_rate per period
+                    correction = psi - predicted
+                    if correction > guard_rate:
+                        psi = predicted + guard_rate
+                        guard_trips += 1
+                    elif correction < -guard_rate:
+                        psi = predicted - guard_rate
+                        guard_trips += 1
+                if use_bias:
+                    # trusted: the gyro's excess over the magnetic change is its drift
+                    bias += bias_gain * (-d_gm - bias)
+                    bias = max(-bias_max, min(bias_max, bias))
                 trust = min(1.0, trust + trust_step)
             else:
-                psi += sum_dpsi
+                psi += sum_dpsi - bias
                 if variant != VARIANT_REJECT:
-                    offset = psi - psi_mag
+                    offset = psi - pm
                 trust = 0.0
                 if failed != FAILED_NONE:
                     # a failed test makes the status not ready until the mean filter has
                     # taken mean_size new samples; a not-ready period does not restart it
                     entered = 0
+                    if mean_reset:
+                        # §5.3.1's reading: the mean filter restarts empty
+                        count = 0
+                        pos = 0
+                        ring_sum = 0.0
+                        gyro_sum = 0.0
+            if use_ref:
+                if failed == FAILED_REF:
+                    ref_fails += 1
+                    if ref_timeout > 0 and ref_fails >= ref_timeout:
+                        # a field that stays: take it as the new reference (VQF does too)
+                        ref_norm = b_now
+                        ref_dip = dip_now
+                        ref_fails = 0
+                elif ok:
+                    if ref_set:
+                        ref_norm += ref_gain * (b_now - ref_norm)
+                        ref_dip += ref_gain * (dip_now - ref_dip)
+                    else:
+                        ref_norm = b_now
+                        ref_dip = dip_now
+                        ref_set = True
+                    ref_fails = 0
+                sum_norm = 0.0
+                sum_vert = 0.0
+            if sum_signed:
+                norm_prev = norm[k]
             passed = ok
-            psi_mag_prev = psi_mag
+            psi_mag_prev = pm
             sum_dpsi = 0.0
             sum_db = 0.0
         o_yaw[k] = psi if hold else psi + sum_dpsi
@@ -309,6 +436,7 @@ def _filter_core(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period
             o_trust[k] = trust
             o_passed[k] = passed
             o_failed[k] = failed
+            o_guard[k] = guard_trips
     st[_COUNTDOWN] = countdown
     st[_ENTERED] = entered
     st[_POS] = pos
@@ -326,6 +454,16 @@ def _filter_core(db, psi_raw, dpsi, th_gyro, th_norm, th_diff, mean_size, period
     st[_FAILED] = failed
     st[_YAW_GYRO] = yaw_gyro
     st[_STARTED] = 1.0 if started else 0.0
+    st[_GYRO_SUM] = gyro_sum
+    st[_BIAS] = bias
+    st[_NORM_PREV] = norm_prev
+    st[_SUM_NORM] = sum_norm
+    st[_SUM_VERT] = sum_vert
+    st[_REF_SET] = 1.0 if ref_set else 0.0
+    st[_REF_NORM] = ref_norm
+    st[_REF_DIP] = ref_dip
+    st[_REF_FAILS] = ref_fails
+    st[_GUARD_TRIPS] = guard_trips
 
 
 @dataclass
@@ -335,11 +473,17 @@ class SensorSteps:
     d_norm      G    |B_i − B_{i−1}| of the calibrated field (0 for the first sample)
     mag_heading deg  raw tilt-compensated magnetic heading, unwrapped
     d_yaw_gyro  deg  ψ̇_i·(t_i − t_{i−1}), the Euler yaw increment of the gyro
+    norm        G    |B_i| of the calibrated field (the signed ΣΔB and the reference criterion)
+    vertical    G    its down component in the level frame (the dip of the reference criterion)
+
+    ``norm`` and ``vertical`` may be None where no variant needs them (hand-made steps).
     """
 
     d_norm: np.ndarray
     mag_heading: np.ndarray
     d_yaw_gyro: np.ndarray
+    norm: np.ndarray | None = None
+    vertical: np.ndarray | None = None
 
     def __len__(self) -> int:
         return self.d_norm.shape[0]
@@ -350,7 +494,44 @@ def new_sensor_state() -> np.ndarray:
 
 
 def new_filter_state(params: FilterParams) -> tuple[np.ndarray, np.ndarray]:
-    return np.zeros(_S2_SIZE), np.zeros(params.mean_size)
+    """(state (:data:`_S2_SIZE`,), ring (2·mean_size,)): the mean filter's ring of the
+    magnetic heading, then that of the gyro heading (lag alignment)."""
+    return np.zeros(_S2_SIZE), np.zeros(2 * params.mean_size)
+
+
+def variant_options(params: FilterParams) -> np.ndarray:
+    """(:data:`N_OPTS`,) float64: the variants' switches (0/1) and parameters of
+    ``params`` in the kernel's slots (``OPT_*``). All zero switches = the plain filter."""
+    o = np.zeros(N_OPTS)
+    o[OPT_BIAS] = float(params.bias_estimation)
+    o[OPT_BIAS_GAIN] = params.bias_gain
+    o[OPT_BIAS_MAX] = params.bias_max
+    o[OPT_LAG] = float(params.lag_align)
+    o[OPT_GUARD] = float(params.guard)
+    o[OPT_GUARD_RATE] = params.guard_rate
+    o[OPT_REF] = float(params.ref_criterion)
+    o[OPT_TH_REF_NORM] = params.th_ref_norm
+    o[OPT_TH_REF_DIP] = params.th_ref_dip
+    o[OPT_REF_GAIN] = params.ref_gain
+    o[OPT_REF_TIMEOUT] = params.ref_timeout
+    o[OPT_MEAN_RESET] = float(params.mean_reset)
+    o[OPT_TRUST_MAG] = float(params.trust_weight == "mag")
+    o[OPT_SUM_SIGNED] = float(params.sum_db == "signed")
+    return o
+
+
+_EMPTY = np.zeros(0)
+
+
+def field_arrays(steps: SensorSteps, params: FilterParams) -> tuple[np.ndarray, np.ndarray]:
+    """``(norm, vertical)`` of ``steps`` for the kernel: empty arrays when no variant of
+    ``params`` reads them, else the steps' own (an error when they have none)."""
+    if not (params.ref_criterion or params.sum_db == "signed"):
+        return _EMPTY, _EMPTY
+    if steps.norm is None or steps.vertical is None:
+        raise YawtuneError("these sensor steps have no |B| or vertical field: ref_criterion and sum_db=signed "
+                           "need steps from sensor_steps or the 6D path", param="params")
+    return steps.norm, steps.vertical
 
 
 def _f64(a, shape=None) -> np.ndarray:
@@ -371,10 +552,10 @@ def sensor_steps(t, gyro, mag, roll, pitch, bias, calibration: Calibration, tilt
     t = _f64(t)
     n = t.shape[0]
     state = new_sensor_state() if state is None else state
-    out = SensorSteps(np.empty(n), np.empty(n), np.empty(n))
+    out = SensorSteps(np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
     _sensor_kernel(t, _rows(gyro, n), _rows(mag, n), _f64(roll), _f64(pitch), _f64(bias),
                    calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt], state,
-                   out.d_norm, out.mag_heading, out.d_yaw_gyro)
+                   out.d_norm, out.mag_heading, out.d_yaw_gyro, out.norm, out.vertical)
     return out
 
 
@@ -385,22 +566,28 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
     Returns a dict of (n,) arrays: ``yaw`` deg (continuous, not wrapped), ``yaw_gyro``
     deg (gyro integration only), ``mag_angle`` deg (Ψ_mag, mean-filtered), ``offset``
     deg, ``alpha`` –, ``trust`` 0..1, ``ready`` bool (status when the sample arrived),
-    ``passed`` bool and ``failed`` int8 (criterion 1/2/3, 0 = none) of the latest test.
-    ``state`` (from :func:`new_filter_state`) is updated in place for chunked use.
+    ``passed`` bool and ``failed`` int8 (criterion 1/2/3, 4 = the reference criterion,
+    0 = none) of the latest test; with ``params.guard`` also ``guard_trips`` int32, the
+    worst-case guard's trips so far. ``state`` (from :func:`new_filter_state`) is
+    updated in place for chunked use.
     """
     n = len(steps)
     st, ring = new_filter_state(params) if state is None else state
+    norm, vertical = field_arrays(steps, params)
     out: FilterOutputs = {name: np.empty(n) for name in OUTPUT_NAMES[:6]}  # type: ignore[assignment]
     out["ready"] = np.empty(n, dtype=np.bool_)
     out["passed"] = np.empty(n, dtype=np.bool_)
     out["failed"] = np.empty(n, dtype=np.int8)
-    _filter_kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro,
+    guard = np.empty(n, dtype=np.int32)
+    _filter_kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro, norm, vertical,
                    float(params.th_gyro), float(params.th_norm), float(params.th_diff),
                    int(params.mean_size), int(params.period), float(params.alpha_max),
                    float(params.trust_step), params.heading == "absolute", bool(params.hold),
-                   VARIANTS[variant], st, ring,
+                   VARIANTS[variant], variant_options(params), st, ring,
                    out["yaw"], out["yaw_gyro"], out["mag_angle"], out["offset"], out["alpha"],
-                   out["trust"], out["ready"], out["passed"], out["failed"])
+                   out["trust"], out["ready"], out["passed"], out["failed"], guard)
+    if params.guard:
+        out["guard_trips"] = guard  # type: ignore[typeddict-unknown-key]
     return out
 
 
@@ -433,6 +620,11 @@ class FilterState:
     period_field_sum    G, Σ|ΔB| over the current period
     mean_count          samples in the mean filter's ring (≤ mean_size)
     mean_sum            deg, their sum; mean_pos: the ring slot written next
+
+    Variants (SPEC §10; 0 while off):
+    gyro_bias_estimate  deg per period, the run-time gyro drift (bias_estimation)
+    ref_norm, ref_dip   G, deg: the learned reference field (ref_criterion)
+    guard_trips         corrections the worst-case guard has bounded (guard)
     """
 
     sensor_started: bool
@@ -457,6 +649,10 @@ class FilterState:
     mean_count: int
     mean_sum: float
     mean_pos: int
+    gyro_bias_estimate: float = 0.0
+    ref_norm: float = 0.0
+    ref_dip: float = 0.0
+    guard_trips: int = 0
 
     @classmethod
     def of(cls, sensor: np.ndarray, filt: np.ndarray) -> FilterState:
@@ -472,6 +668,8 @@ class FilterState:
             first_done=bool(f[_FIRST_DONE]), countdown=int(f[_COUNTDOWN]), entered=int(f[_ENTERED]),
             period_gyro_sum=float(f[_SUM_DPSI]), period_field_sum=float(f[_SUM_DB]),
             mean_count=int(f[_COUNT]), mean_sum=float(f[_SUM]), mean_pos=int(f[_POS]),
+            gyro_bias_estimate=float(f[_BIAS]), ref_norm=float(f[_REF_NORM]), ref_dip=float(f[_REF_DIP]),
+            guard_trips=int(f[_GUARD_TRIPS]),
         )
 
 
