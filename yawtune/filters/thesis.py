@@ -367,10 +367,7 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
             # the gyro's prediction; bias is 0.0 with bias estimation off (x − 0.0 == x)
             predicted = psi + (sum_dpsi - bias)
             if ok:
-                if variant == VARIANT_CONCEPT1:
-                    psi = pm + offset
-                else:
-                    psi = alpha * predicted + (1.0 - alpha) * (pm + offset)
+                psi = pm + offset if variant == VARIANT_CONCEPT1 else alpha * predicted + (1.0 - alpha) * (pm + offset)
                 if use_guard:
                     # the worst-case guard: the magnetometer may move the heading away
                     # from the (de-drifted) gyro heading by at most guard_rate per period
