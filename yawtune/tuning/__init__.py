@@ -52,7 +52,7 @@ Decisions (SPEC §9 leaves them open; each is documented where it is made):
   compares threshold sets and nothing else.
 """
 
-from .space import DEFAULT_RANGES, UNITS, Range, SearchSpace, parse_space
+from .space import DEFAULT_RANGES, UNITS, VARIANT_RANGES, Choice, Range, SearchSpace, parse_space
 from .suite import (SPLIT_HELDOUT, SPLIT_HELDOUT_SCENARIOS, SPLIT_HELDOUT_SEEDS, SPLIT_TRAIN, SUITES, THESIS_SUITE,
                     SuiteDefinition, emulated_log, get_suite)
 from .logs import TrainingSet, TrainingSource, TuningLog, file_logs, suite_logs, training_set, tuning_log
@@ -69,6 +69,8 @@ from .studies import list_studies, show_study
 __all__ = [
     "BestTrial",
     "DEFAULT_RANGES",
+    "VARIANT_RANGES",
+    "Choice",
     "DEFAULT_STORAGE",
     "Evaluator",
     "HeldoutGain",

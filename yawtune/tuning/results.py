@@ -39,9 +39,9 @@ def preset_starts(space: SearchSpace) -> list[dict]:
         p = PRESETS[name]
         values = {}
         for r in space.ranges:
-            v = getattr(p, r.name)
-            if r.low <= v <= r.high:
-                values[r.name] = int(v) if r.integer else float(v)
+            v = r.start(getattr(p, r.name))
+            if v is not None:
+                values[r.name] = v
         if values and values not in starts:
             starts.append(values)
     return starts

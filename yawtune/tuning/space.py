@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import YawtuneError
-from ..filters.params import PARAM_NAMES, FilterParams
+from ..filters.params import PARAM_NAMES, VARIANT_ON, VARIANT_PARAMS, VARIANT_SWITCHES, FilterParams
 
 
 #: Default ranges. Wide on purpose: each spans the thesis's four presets (0.1 … 1.5) by
@@ -44,6 +44,46 @@ class Range:
         lo, hi = (f"{int(self.low)}", f"{int(self.high)}") if self.integer else (f"{self.low:g}", f"{self.high:g}")
         return f"{self.name} {lo}…{hi} ({'log' if self.log else 'linear'}{', int' if self.integer else ''})"
 
+    def middle(self) -> float | int:
+        """A value inside the range (the warm-up evaluation's)."""
+        if self.integer:
+            return int(self.low)
+        return math.sqrt(self.low * self.high) if self.log else (self.low + self.high) / 2
+
+    def start(self, value) -> float | int | None:
+        """``value`` (a preset's) as a starting point of the study, None when outside the range."""
+        if not self.low <= value <= self.high:
+            return None
+        return int(value) if self.integer else float(value)
+
+
+@dataclass(frozen=True)
+class Choice:
+    """One categorical searched parameter: a variant's switch (SPEC §10), e.g.
+    ``bias_estimation`` over (False, True) or ``trust_weight`` over ("gyro", "mag")."""
+
+    name: str
+    choices: tuple
+
+    def suggest(self, trial):
+        return trial.suggest_categorical(self.name, list(self.choices))
+
+    def to_json(self) -> dict:
+        return {"choices": list(self.choices), "type": "categorical"}
+
+    def describe(self) -> str:
+        return f"{self.name} {'|'.join(_show(c) for c in self.choices)}"
+
+    def middle(self):
+        return self.choices[-1]  # the variant switched on: its code is compiled in the warm-up
+
+    def start(self, value):
+        return value if value in self.choices else None
+
+
+def _show(v) -> str:
+    return ("true" if v else "false") if isinstance(v, bool) else str(v)
+
 
 DEFAULT_RANGES: dict[str, Range] = {
     "th_gyro": Range("th_gyro", 0.01, 30.0, log=True, integer=False),
@@ -56,7 +96,28 @@ _SEARCHABLE = {"th_gyro": (True, False), "th_norm": (True, False), "th_diff": (T
                "mean_size": (True, True), "period": (True, True),
                "alpha_max": (False, False), "trust_step": (False, False)}
 UNITS = {"th_gyro": "deg/period", "th_norm": "G/period", "th_diff": "deg/period", "mean_size": "samples",
-         "period": "samples", "alpha_max": "-", "trust_step": "-"}
+         "period": "samples", "alpha_max": "-", "trust_step": "-",
+         "bias_gain": "-/period", "bias_max": "deg/period", "guard_rate": "deg/period", "th_ref_norm": "G",
+         "th_ref_dip": "deg", "ref_gain": "-/period", "ref_timeout": "periods"}
+
+#: The variants' own parameters (SPEC §10), searched with their switch by ``variants=…``:
+#: bias_gain   1e-4 … 0.1 per period (time constants of 1 s … 17 min at T_f = 100 ms)
+#: bias_max    1e-3 … 0.2 deg per period (0.01 … 2 deg/s)
+#: guard_rate  1e-3 … 1 deg per period (0.01 … 10 deg/s)
+#: th_ref_norm 0.002 … 0.3 G (sensor noise ≈ 0.004 G/sample, Earth field ≈ 0.49 G)
+#: th_ref_dip  0.2 … 30 deg
+#: ref_gain    1e-5 … 0.05 per period
+#: ref_timeout 0 … 3000 periods (never … 5 min)
+VARIANT_RANGES: dict[str, Range] = {
+    "bias_gain": Range("bias_gain", 1e-4, 0.1, log=True, integer=False),
+    "bias_max": Range("bias_max", 1e-3, 0.2, log=True, integer=False),
+    "guard_rate": Range("guard_rate", 1e-3, 1.0, log=True, integer=False),
+    "th_ref_norm": Range("th_ref_norm", 0.002, 0.3, log=True, integer=False),
+    "th_ref_dip": Range("th_ref_dip", 0.2, 30.0, log=True, integer=False),
+    "ref_gain": Range("ref_gain", 1e-5, 0.05, log=True, integer=False),
+    "ref_timeout": Range("ref_timeout", 0, 3000, log=False, integer=True),
+}
+_SEARCHABLE.update({n: (r.log, r.integer) for n, r in VARIANT_RANGES.items()})
 
 
 @dataclass(frozen=True)
@@ -64,7 +125,7 @@ class SearchSpace:
     """Searched ranges and fixed settings. ``fixed`` is a tuple of (name, value) pairs
     applied to :class:`FilterParams` defaults; the searched values go on top."""
 
-    ranges: tuple[Range, ...]
+    ranges: tuple[Range | Choice, ...]
     fixed: tuple[tuple[str, Any], ...] = ()
 
     @property
@@ -91,15 +152,30 @@ def parse_space(items: list[str] | None = None, period: int | None = None) -> Se
     """The search space from ``items`` (the CLI's ``--param``) and ``period``.
 
     ``name=LOW:HIGH`` searches ``name`` over that range (any of th_gyro, th_norm, th_diff,
-    mean_size, period, alpha_max, trust_step); ``name=VALUE`` fixes any parameter,
-    including the four searched by default. ``period`` is fixed (default 10 samples) unless
-    given a range."""
-    ranges = dict(DEFAULT_RANGES)
+    mean_size, period, alpha_max, trust_step, and the variants' own parameters of
+    :data:`VARIANT_RANGES`); ``name=VALUE`` fixes any parameter, including the four
+    searched by default. ``period`` is fixed (default 10 samples) unless given a range.
+
+    The variants (SPEC §10): ``variants=all`` (or ``variants=bias_estimation,guard,…``)
+    searches those switches as categorical parameters (off or on) together with their own
+    parameters over :data:`VARIANT_RANGES`; ``SWITCH=off|on`` values (e.g.
+    ``trust_weight=gyro|mag``, ``guard=false|true``) search one switch alone; ``guard=true``
+    fixes it. By default no variant is searched (the plain filter of SPEC §3)."""
+    ranges: dict[str, Range | Choice] = dict(DEFAULT_RANGES)
     fixed: dict[str, Any] = {}
     seen: set[str] = set()
-    for item in items or []:
+    items = list(items or [])
+    for item in [i for i in items if i.partition("=")[0].strip() == "variants"]:
+        items.remove(item)
+        for name in _variant_names(item):
+            ranges[name] = Choice(name, (VARIANT_SWITCHES[name], VARIANT_ON[name]))
+            for own in VARIANT_PARAMS.get(name, ()):
+                ranges[own] = VARIANT_RANGES[own]
+    for item in items:
         name, value = _split_item(item, seen)
-        if ":" in value:
+        if "|" in value:
+            ranges[name] = _parse_choice(item, name, value)
+        elif ":" in value:
             ranges[name] = _parse_range(item, name, value)
         else:
             ranges.pop(name, None)
@@ -111,11 +187,37 @@ def parse_space(items: list[str] | None = None, period: int | None = None) -> Se
         fixed["period"] = _coerce(period, "period", period, param="period", shown=str(period))
     if not ranges:
         raise YawtuneError("{items} fixed every parameter: nothing is left to search", param="items")
-    order = list(DEFAULT_RANGES) + [n for n in _SEARCHABLE if n not in DEFAULT_RANGES]
+    order = list(DEFAULT_RANGES) + [n for n in _SEARCHABLE if n not in DEFAULT_RANGES] + list(VARIANT_SWITCHES)
+    order = list(dict.fromkeys(order))
     space = SearchSpace(tuple(ranges[n] for n in order if n in ranges),
                         tuple((n, fixed[n]) for n in PARAM_NAMES if n in fixed))
     space.base()  # validates the fixed combination
     return space
+
+
+def _variant_names(item: str) -> list[str]:
+    """The switches of ``variants=all`` or ``variants=a,b``."""
+    value = item.partition("=")[2].strip()
+    if value == "all":
+        return list(VARIANT_SWITCHES)
+    names = [v.strip() for v in value.split(",") if v.strip()]
+    for n in names:
+        if n not in VARIANT_SWITCHES:
+            raise _item_error(item, f"unknown variant {n!r}; the variants are all, {', '.join(VARIANT_SWITCHES)}")
+    if not names:
+        raise _item_error(item, f"name the variants: all, or some of {', '.join(VARIANT_SWITCHES)}")
+    return names
+
+
+def _parse_choice(item: str, name: str, value: str) -> Choice:
+    """The categorical search of ``SWITCH=a|b``: only the variants' switches (and tilt,
+    heading) take a choice."""
+    if name not in VARIANT_SWITCHES and name not in ("tilt", "heading", "hold"):
+        raise _item_error(item, f"{name} is not categorical; search it with {name}=LOW:HIGH or fix it")
+    choices = tuple(dict.fromkeys(_coerce(item, name, v.strip()) for v in value.split("|") if v.strip()))
+    if len(choices) < 2:
+        raise _item_error(item, "give at least two different values, e.g. guard=false|true")
+    return Choice(name, choices)
 
 
 def _item_error(item: str, message: str) -> YawtuneError:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import hashlib
-import math
 import time
 from pathlib import Path
 from collections.abc import Callable
@@ -145,8 +144,7 @@ def _checked_out(out: str | Path | None) -> Path | None:
 def _warm_up(evaluator: Evaluator, space: SearchSpace) -> None:
     """Compile the kernels before any timing and before forking: one evaluation in the
     middle of the space."""
-    evaluator.values(space.params({r.name: (r.low if r.integer else math.sqrt(r.low * r.high) if r.log
-                                            else (r.low + r.high) / 2) for r in space.ranges}))
+    evaluator.values(space.params({r.name: r.middle() for r in space.ranges}))
 
 
 def _open_study(study_name: str, storage: str | None, n_objectives: int, config: dict,
