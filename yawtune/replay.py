@@ -160,6 +160,9 @@ def score_run(prepared: PreparedLog, name: str, params: FilterParams | None, out
         scores.update(detection_scores(prepared.t, outputs["failed"], outputs["ready"],
                                        log.array("truth_disturbed"), params.period,
                                        params.mean_size + params.period))
+    if "guard_trips" in outputs:  # the worst-case guard (SPEC §10): how often it bounded a correction
+        trips = outputs["guard_trips"]
+        scores["guard_trips"] = int(trips[-1]) if len(trips) else 0
     if name == "thesis" and log.has("yaw_filtered"):
         scores["max_diff_onboard"] = float(np.max(np.abs(outputs["yaw"] - log.array("yaw_filtered"))))
     return scores
