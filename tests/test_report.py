@@ -32,9 +32,16 @@ def quick_pdf(tmp_path_factory):
     res = CliRunner().invoke(cli.app, ["report", "--quick", "--out", str(out), "--params", str(params),
                                        "--logs", "logs/static_magnet.csv"])
     assert res.exit_code == 0, res.output
-    assert f"wrote {out} (23 pages, 23 PNGs" in " ".join(res.stdout.split())
+    assert f"wrote {out} (24 pages, 24 PNGs" in " ".join(res.stdout.split())
     figures = sorted((out.parent / "figures").glob("*.png"))
     return out, figures
+
+
+def test_variants_page_after_the_errata_before_the_optimisation():
+    titles = D.page_titles()
+    k = titles.index(D.VARIANTS_TITLE)
+    assert titles[k - 1] == D.ERRATA_TITLE and titles[k + 1] == D.OPT_TITLE
+    assert D.VARIANTS_TITLE.startswith("Variants beyond the thesis")
 
 
 def _page_texts(pdf):

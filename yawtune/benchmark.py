@@ -199,7 +199,11 @@ def run_row(row: str, prepared, params: FilterParams | None = None) -> np.ndarra
     return prepared.orientation(out["yaw"])
 
 
-def score_trial(path: str | Path, rows: list[str], params: FilterParams | None = None) -> list[TrialScore]:
+def score_trial(path: str | Path, rows: list[str], params: FilterParams | None = None,
+                calibration=None) -> list[TrialScore]:
+    """Every row's RMSEs on one trial. ``calibration`` (a :class:`~yawtune.calibration.Calibration`,
+    e.g. an ellipsoid fit with hard and soft iron) replaces the trial's own (none: identity)
+    for every row: the thesis kernel (6D path), dcm and the peers."""
     from .io import load_log
     from .io.broad import truth_quaternion
     from .replay import PreparedLog
@@ -210,7 +214,7 @@ def score_trial(path: str | Path, rows: list[str], params: FilterParams | None =
         raise YawtuneError(f"{path}: no 'movement' dataset; the benchmark scores the movement phase only")
     q_true = truth_quaternion(log)
     mask = (log.array("movement") > 0.5) & np.all(np.isfinite(q_true), axis=1)
-    prepared = PreparedLog(log)
+    prepared = PreparedLog(log, calibration)
     group = trial_group(path.stem, log.meta.get("info", ""))
     out = []
     for row in rows:
@@ -220,18 +224,19 @@ def score_trial(path: str | Path, rows: list[str], params: FilterParams | None =
 
 
 def benchmark_broad(directory: str | Path, filters: list[str] | None = None, params: FilterParams | None = None,
-                    progress: Callable[[int, int, str], None] | None = None) -> BenchmarkResult:
+                    progress: Callable[[int, int, str], None] | None = None, calibration=None) -> BenchmarkResult:
     """Score every trial of a BROAD directory.
 
     filters   row names (see :func:`select_rows`); default all rows
     params    an extra thesis parameter set (row ``thesis[<name>]``)
+    calibration  a Calibration for every trial and row (hard + soft iron, e.g. an ellipsoid fit)
     progress  called as progress(done, total, trial) after each trial
     """
     trials = broad_trials(directory)
     rows = select_rows(filters, params)
     result = BenchmarkResult()
     for k, path in enumerate(trials):
-        result.trials.extend(score_trial(path, rows, params))
+        result.trials.extend(score_trial(path, rows, params, calibration))
         if progress is not None:
             progress(k + 1, len(trials), path.stem)
     groups = list(dict.fromkeys(t.group for t in result.trials))

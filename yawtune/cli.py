@@ -841,6 +841,11 @@ def benchmark_broad_cmd(
     params: Annotated[
         Path | None, typer.Option("--params", metavar="FILE", help="Parameter TOML: one more thesis row.")
     ] = None,
+    calibration: Annotated[
+        Path | None, typer.Option("--calibration", metavar="FILE",
+                                  help="Calibration TOML (yawtune calibrate; hard + soft iron) for every trial "
+                                       "and filter.")
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")] = False,
 ) -> None:
     """Heading, inclination and total RMSE per trial and group (BROAD metric, movement phase)."""
@@ -849,13 +854,16 @@ def benchmark_broad_cmd(
     from .benchmark import benchmark_broad, broad_trials, select_rows
     from .filters.params import FilterParams
 
+    from .calibration import Calibration
+
     p = FilterParams.from_toml(params) if params else None
+    cal = Calibration.from_toml(calibration) if calibration else None
     n = len(broad_trials(directory))  # a bad DIR fails here, before the bar is drawn
     select_rows(filter, p)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   console=err_console, transient=True) as bar:
         task = bar.add_task("BROAD trials", total=n)
-        result = benchmark_broad(directory, filter, p,
+        result = benchmark_broad(directory, filter, p, calibration=cal,
                                  progress=lambda k, total, trial: bar.update(task, completed=k, description=trial))
     if as_json:
         print_json(result.to_json())

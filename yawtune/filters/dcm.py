@@ -35,7 +35,9 @@ magnetic heading (mean of the first 0.5 s) — because with Kp_ROLLPITCH 0.02 th
 minutes to level. The min/max scaling is ``(m − centre)/range`` per axis: the centre
 is the calibration's hard iron ((max + min)/2, Glg. 14 corrected) and the relative
 ranges are the diagonal of its soft-iron matrix (identity after a min/max calibration,
-so equal ranges; an overall scale does not change a heading).
+so equal ranges; an overall scale does not change a heading). A calibration with a full
+soft-iron matrix (an ellipsoid fit, SPEC §5/§10) is applied whole before the loop
+(m = S·(raw − h)), with centre 0 and equal ranges, so its off-diagonal terms count too.
 """
 
 from __future__ import annotations
@@ -189,9 +191,16 @@ def dcm_filter(prepared, params: FilterParams) -> dict[str, np.ndarray]:
         r, p = np.radians(prepared.roll), np.radians(prepared.pitch)
         acc = np.ascontiguousarray(np.column_stack([np.sin(p), -np.cos(p) * np.sin(r), -np.cos(p) * np.cos(r)]))
     cal = prepared.calibration
-    centre = np.ascontiguousarray(cal.hard_iron, dtype=np.float64)
-    diag = np.abs(np.diag(cal.soft_iron))
-    scale = np.ascontiguousarray(np.where(diag > 0, diag, 1.0), dtype=np.float64)
+    soft = np.asarray(cal.soft_iron, dtype=np.float64)
+    if np.count_nonzero(soft - np.diag(np.diag(soft))):
+        # an ellipsoid's soft iron couples the axes: apply it whole, no per-axis scaling left
+        mag = np.ascontiguousarray((mag - cal.hard_iron) @ soft.T)
+        centre = np.zeros(3)
+        scale = np.ones(3)
+    else:
+        centre = np.ascontiguousarray(cal.hard_iron, dtype=np.float64)
+        diag = np.abs(np.diag(soft))
+        scale = np.ascontiguousarray(np.where(diag > 0, diag, 1.0), dtype=np.float64)
     bias = np.ascontiguousarray(prepared.bias, dtype=np.float64)
     steps = prepared.steps("corrected")
     # the start heading: the mean magnetic heading of the first 0.5 s (one raw sample has ≈1° noise)

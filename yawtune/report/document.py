@@ -1,8 +1,9 @@
 """The PDF evaluation report (SPEC §11, issue 8): ``build_report(out, …)``.
 
 Pages, in order: title; summary table; one page per reproduced thesis figure (Abb. 8,
-12/13, 15/16, 17/18 analogues, 30–35, 37–42, 44, 45/46); the two errata; the
-optimisation; the BROAD section (only with ``broad``); a page per user log.
+12/13, 15/16, 17/18 analogues, 30–35, 37–42, 44, 45/46); the two errata; the variants
+beyond the thesis (SPEC §10, tuned and held out); the optimisation; the BROAD section
+(only with ``broad``); a page per user log.
 
 Every number comes from emulated scenarios (seeds ``seed … seed+n−1``) replayed with
 the one filter implementation; a summary cell is the mean ± standard deviation of
@@ -37,6 +38,7 @@ SUMMARY_SCENARIOS = ("gyro_drift", "motor_noise", "dcm_static", "dcm_magnet", "n
                      "quad_calibration", "flight_static", "flight")
 FIGURE_TITLES = list(F.TITLES.values())
 ERRATA_TITLE = "Errata — Glg. 14 (hard-iron offset) and Glg. 16/17 (tilt compensation), measured"
+VARIANTS_TITLE = "Variants beyond the thesis — tuned variants against the thesis presets, held out"
 OPT_TITLE = "Optimisation — history, Pareto front, parameter importances"
 OPT_TABLE_TITLE = "Optimisation — train / held-out table"
 SUMMARY_TITLE = "Summary — |drift| against truth per scenario and filter"
@@ -47,7 +49,7 @@ def page_titles(*, logs=()) -> list[str]:
     """The page titles in order (what the tests check the PDF against). The BROAD section
     is not built on this branch (its benchmark module is merged separately): its page
     goes between the optimisation and the user logs when it is wired in."""
-    out = [TITLE, SUMMARY_TITLE, *FIGURE_TITLES, ERRATA_TITLE, OPT_TITLE, OPT_TABLE_TITLE]
+    out = [TITLE, SUMMARY_TITLE, *FIGURE_TITLES, ERRATA_TITLE, VARIANTS_TITLE, OPT_TITLE, OPT_TABLE_TITLE]
     out += [f"Log — {Path(p).name}" for p in logs]
     return out
 
@@ -64,7 +66,7 @@ class ReportResult:
     notes: list[str] = field(default_factory=list)
 
 
-# ---- optimisation: the ONE place that uses yawtune.tuning ---------------------------------
+# ---- optimisation (with _variants_page, the only places that use yawtune.tuning) ----------
 def run_optimisation(*, study: str | None, params: str | Path | None, seed: int, quick: bool,
                      heldout_seeds: tuple[int, ...]) -> dict:
     """The optimised parameter set and what the report shows of its study.
@@ -453,6 +455,49 @@ def _errata_page(ev: Evaluation, seed: int):
         f"corrected forms by default (--tilt thesis selects the printed one)."))
 
 
+VARIANTS_HOLDOUT = ("flight", "quad_tools")
+
+
+def _variants_page(seeds: tuple[int, ...], seed: int, quick: bool):
+    """The variants of SPEC §10 (yawtune.tuning.variants): each row tuned on the training
+    seeds of the suite without the held-out scenarios, scored on the report's seeds (held-out
+    seeds) and on the held-out scenarios (all seeds)."""
+    from .. import tuning
+    from ..tuning.suite import SPLIT_HELDOUT_SCENARIOS, SPLIT_HELDOUT_SEEDS
+    from ..tuning.variants import compare_emulated
+
+    trials = 8 if quick else 40
+    train_seeds = (101,) if quick else (101, 102)
+    duration = 30.0 if quick else 120.0
+    suite = tuning.THESIS_SUITE.with_changes(train_seeds=train_seeds, heldout_seeds=seeds,
+                                             holdout=list(VARIANTS_HOLDOUT), duration=duration)
+    train, held = tuning.suite_logs(suite)
+    rows = compare_emulated(train, held, trials=trials, seed=seed)
+    cols = ["train", SPLIT_HELDOUT_SEEDS, SPLIT_HELDOUT_SCENARIOS]
+    header = ["configuration", "switched on (tuned)", *[f"{c} rmse [deg]" for c in cols]]
+    table, bold = [], []
+    for r in rows:
+        on = ", ".join(r.params[0].variants_on) if r.config.tuned else "–"
+        table.append([r.config.label, on or "none", *[f"{r.scores[c].mean:.2f} ± {r.scores[c].std:.2f} "
+                                                       f"(n={r.scores[c].n})" for c in cols]])
+        bold.append(set())
+    for j, c in enumerate(cols):
+        vals = [r.scores[c].mean for r in rows]
+        bold[int(np.nanargmin(vals))].add(j + 2)
+    best_preset = min(r.scores[SPLIT_HELDOUT_SCENARIOS].mean for r in rows if not r.config.tuned)
+    allv = rows[-1].scores[SPLIT_HELDOUT_SCENARIOS].mean
+    return F.table_page(VARIANTS_TITLE, header, table, bold, (
+        f"Heading rmse against truth per log [deg], mean ± std over the logs (n). Tuned rows: a TPE study of "
+        f"{trials} trials each (seed {seed}, thesis presets enqueued first) on seeds "
+        f"{', '.join(map(str, train_seeds))} of every scenario but {', '.join(VARIANTS_HOLDOUT)} ({duration:g} s "
+        f"each); '+ NAME' searches that variant's switch (categorical) and its own parameters with the thresholds, "
+        f"'+ all variants' every switch. Held-out seeds: the report's seeds {seeds[0]}–{seeds[-1]} of the training "
+        f"scenarios; held-out scenarios: {', '.join(VARIANTS_HOLDOUT)} on all those seeds. On the held-out "
+        f"scenarios all variants together score {allv:.2f}° against {best_preset:.2f}° for the better thesis "
+        f"preset ({allv / best_preset:.2f}×). Full evaluation (200 trials, BROAD): benchmarks/bench_variants.py."),
+        fontsize=7.5)
+
+
 def _summary_page(ev: Evaluation, progress=None):
     from ..emulator import get_scenario
 
@@ -626,6 +671,8 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     figs += _figure_pages(ev, seed)
     step("errata", 0.75)
     figs.append(_errata_page(ev, seed))
+    step("variants", 0.8)
+    figs.append(_variants_page(seeds, seed, quick))
     figs.append(F.optimisation_figure(opt["history"], opt["importances"], opt["pareto"], (
         f"Source: {opt['source']}. History: objective of every finished trial and the best so far.")))
     figs.append(_opt_table_page(opt, ev))
