@@ -119,3 +119,28 @@ def test_output_held_on_the_log_grid_at_50_hz():
     changes = np.flatnonzero(np.diff(out["yaw"]) != 0.0) + 1
     assert len(changes) > 100
     assert np.all(np.diff(changes) % 2 == 0)
+
+
+def test_a_full_soft_iron_matrix_is_applied_whole():
+    # an ellipsoid calibration (coupled axes) on raw data = identity calibration on the
+    # data calibrated beforehand: the off-diagonal terms count, not only the diagonal
+    from yawtune.calibration import Calibration
+
+    pr = prepared("rotations", 1, 20.0)
+    soft = np.array([[1.1, 0.05, 0.0], [0.05, 0.9, 0.02], [0.0, 0.02, 1.0]])
+    hard = np.array([0.03, -0.01, 0.02])
+    raw = pr.mag @ np.linalg.inv(soft).T + hard  # what a sensor with that iron would read
+    data = pr.log.data.copy()
+    data[["mag_x", "mag_y", "mag_z"]] = raw
+    bias = pr.bias
+    from yawtune.log import Log
+
+    distorted = Log(data, source="distorted", meta=dict(pr.log.meta))
+    fitted = PreparedLog(distorted, Calibration(gyro_bias=bias, hard_iron=hard, soft_iron=soft))
+    clean = PreparedLog(pr.log, Calibration(gyro_bias=bias))
+    a = run_filter("dcm", fitted, P)["yaw"]
+    b = run_filter("dcm", clean, P)["yaw"]
+    assert np.max(np.abs(a - b)) < 1e-6
+    # the diagonal alone would not do: the heading differs by more than a degree somewhere
+    diag = PreparedLog(distorted, Calibration(gyro_bias=bias, hard_iron=hard, soft_iron=np.diag(np.diag(soft))))
+    assert np.max(np.abs(run_filter("dcm", diag, P)["yaw"] - b)) > 1.0
