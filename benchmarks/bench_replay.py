@@ -173,12 +173,12 @@ def sensor_kernels(t, gyro, mag, roll, pitch, bias, cal):
     sample-to-sample kernel each over the whole log."""
     n = t.shape[0]
     code = thesis.TILT_CODES["corrected"]
-    out = [np.empty(n) for _ in range(5)]
+    out = [np.empty(n) for _ in range(4)]
     g3, m3 = thesis._rows(gyro, n), thesis._rows(mag, n)
-    b, psi, rate, tmp, vert = out
+    b, psi, rate, tmp = out
 
     def sample():
-        thesis._sample_kernel(g3, m3, roll, pitch, bias, cal.hard_iron, cal.soft_iron, code, b, psi, rate, vert, tmp)
+        thesis._sample_kernel(g3, m3, roll, pitch, bias, cal.hard_iron, cal.soft_iron, code, b, psi, rate, tmp)
 
     def sequence():
         thesis._sequence_kernel(t, b, psi, rate, thesis.new_sensor_state(), tmp, psi, rate)
@@ -188,7 +188,7 @@ def sensor_kernels(t, gyro, mag, roll, pitch, bias, cal):
     if hasattr(thesis, "_sensor_kernel"):
         def fused():
             thesis._sensor_kernel(t, g3, m3, roll, pitch, bias, cal.hard_iron, cal.soft_iron, code,
-                                  thesis.new_sensor_state(), b, psi, rate, tmp, vert)
+                                  thesis.new_sensor_state(), b, psi, rate)
 
         kernels.insert(0, ("    fused sensor kernel (pre-allocated)", fused))
     return kernels

@@ -67,7 +67,7 @@ def test_quick_pdf_page_titles_in_order(quick_pdf):
 
     assert __version__ in meta.producer
     assert len(figures) == len(expected) and all(p.stat().st_size > 1000 for p in figures)
-    assert figures[2].name == "02_abb_8.png" and figures[-1].name == "22_log.png"
+    assert figures[2].name == "02_abb_8.png" and figures[-1].name == "23_log.png"
     # the title page says where the optimised set and the BROAD section come from
     first = reader.pages[0].extract_text()
     assert "parameters from" in first and "BROAD section: not included" in first

@@ -40,7 +40,7 @@ exceeds the gyro change; on an error use the gyro and re-set the offset).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TypedDict
 
 import numpy as np
@@ -99,25 +99,21 @@ class FilterOutputs(TypedDict):
 
 
 @njit(cache=True, error_model="numpy")
-def _sample_kernel(gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, out_b, out_psi, out_rate, out_vert, tmp):
+def _sample_kernel(gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, out_b, out_psi, out_rate, tmp):
     """Per sample, independent of its neighbours: calibrate the field, its magnitude
-    |B|, tilt compensation, the raw heading, the Euler yaw rate, the field's vertical
-    component. ``gyro3``/``mag3`` are (3, n) with contiguous rows (see :func:`_sample_rows`)."""
+    |B|, tilt compensation, the raw heading, the Euler yaw rate. ``gyro3``/``mag3`` are
+    (3, n) with contiguous rows (see :func:`_sample_rows`)."""
     _sample_rows(gyro3[1], gyro3[2], mag3[0], mag3[1], mag3[2], roll, pitch, bias, hard, soft, tilt_mode,
-                 out_b, out_psi, out_rate, out_vert, tmp)
+                 out_b, out_psi, out_rate, tmp)
 
 
 @njit(cache=True, error_model="numpy")
 def _sample_rows(gyro_y, gyro_z, mag_x, mag_y, mag_z, roll, pitch, bias, hard, soft, tilt_mode,
-                 out_b, out_psi, out_rate, out_vert, tmp):
+                 out_b, out_psi, out_rate, tmp):
     """:func:`_sample_kernel` over one contiguous (n,) array per sensor axis. One array
     per axis, and the heading's atan2 in a loop of its own: both keep the loops simple
     enough for LLVM to vectorise them. (The kernels use numba's numpy error model:
-    Python's zero-division checks would also stop vectorisation.)
-
-    ``out_vert`` G is the calibrated field's down component in the level frame
-    (−mx·sinΘ + my·sinΦ·cosΘ + mz·cosΦ·cosΘ; mz with tilt off), which with |B| gives
-    the dip angle of the reference criterion (SPEC §10)."""
+    Python's zero-division checks would also stop vectorisation.)"""
     h0, h1, h2 = hard[0], hard[1], hard[2]
     s00, s01, s02 = soft[0, 0], soft[0, 1], soft[0, 2]
     s10, s11, s12 = soft[1, 0], soft[1, 1], soft[1, 2]
@@ -134,8 +130,6 @@ def _sample_rows(gyro_y, gyro_z, mag_x, mag_y, mag_z, roll, pitch, bias, hard, s
         out_b[i] = math.sqrt(mx * mx + my * my + mz * mz)
         sphi, cphi, sth, cth = tilt_terms(roll[i], pitch[i])
         out_psi[i], tmp[i] = horizontal_field(mx, my, mz, sphi, cphi, sth, cth, tilt_mode)
-        v = cth * (my * sphi + mz * cphi) - mx * sth
-        out_vert[i] = mz if tilt_mode == TILT_OFF else v
         out_rate[i] = yaw_rate_from_terms(gyro_y[i] - b1, gyro_z[i] - b2, sphi, cphi, cth)
     for i in range(n):
         out_psi[i] = heading_from_horizontal(out_psi[i], tmp[i])
@@ -178,55 +172,104 @@ _SENSOR_BLOCK = 512
 
 
 @njit(cache=True, error_model="numpy")
-def _sensor_kernel(t, gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, st, out_db, out_psi, out_dpsi,
-                   out_norm, out_vert):
+def _sensor_kernel(t, gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, st, out_db, out_psi, out_dpsi):
     """Both sensor kernels block by block (:data:`_SENSOR_BLOCK` samples): the sample
-    kernel writes the block's heading and rate into small scratch arrays that stay
-    in cache (|B| and the vertical field straight into their outputs), and the sequence
-    kernel turns them into steps at once, carrying its state across blocks exactly as
-    across chunks. One pass over memory instead of three, and no (n,) temporaries."""
+    kernel writes the block's |B|, heading and rate into small scratch arrays that stay
+    in cache, and the sequence kernel turns them into steps at once, carrying its state
+    across blocks exactly as across chunks. One pass over memory instead of three, and
+    no (n,) temporaries."""
     n = t.shape[0]
+    b = np.empty(_SENSOR_BLOCK)
     rate = np.empty(_SENSOR_BLOCK)
     tmp = np.empty(_SENSOR_BLOCK)
     for a in range(0, n, _SENSOR_BLOCK):
         e = min(a + _SENSOR_BLOCK, n)
         m = e - a
         psi = out_psi[a:e]
-        b = out_norm[a:e]
         _sample_rows(gyro3[1, a:e], gyro3[2, a:e], mag3[0, a:e], mag3[1, a:e], mag3[2, a:e], roll[a:e],
-                     pitch[a:e], bias, hard, soft, tilt_mode, b, psi, rate[:m], out_vert[a:e], tmp[:m])
-        _sequence_kernel(t[a:e], b, psi, rate[:m], st, out_db[a:e], psi, out_dpsi[a:e])
+                     pitch[a:e], bias, hard, soft, tilt_mode, b[:m], psi, rate[:m], tmp[:m])
+        _sequence_kernel(t[a:e], b[:m], psi, rate[:m], st, out_db[a:e], psi, out_dpsi[a:e])
+
+
+@njit(cache=True, error_model="numpy")
+def _field_kernel(mag3, roll, pitch, hard, soft, tilt_mode, out_norm, out_vert):
+    """Per sample, what only the variants read (SPEC §10): |B| G of the calibrated field
+    and its down component G in the level frame (−mx·sinΘ + my·sinΦ·cosΘ + mz·cosΦ·cosΘ;
+    mz with tilt off), which with |B| gives the dip angle of the reference criterion.
+    ``mag3`` (3, n) raw field. Computed on demand (:meth:`SensorSteps.fields`), so the
+    plain filter's sensor stage does not pay for it."""
+    h0, h1, h2 = hard[0], hard[1], hard[2]
+    mag_x, mag_y, mag_z = mag3[0], mag3[1], mag3[2]
+    for i in range(roll.shape[0]):
+        rx = mag_x[i] - h0
+        ry = mag_y[i] - h1
+        rz = mag_z[i] - h2
+        mx = soft[0, 0] * rx + soft[0, 1] * ry + soft[0, 2] * rz
+        my = soft[1, 0] * rx + soft[1, 1] * ry + soft[1, 2] * rz
+        mz = soft[2, 0] * rx + soft[2, 1] * ry + soft[2, 2] * rz
+        out_norm[i] = math.sqrt(mx * mx + my * my + mz * mz)
+        sphi, cphi, sth, cth = tilt_terms(roll[i], pitch[i])
+        v = cth * (my * sphi + mz * cphi) - mx * sth
+        out_vert[i] = mz if tilt_mode == TILT_OFF else v
 
 
 @njit(cache=True, error_model="numpy")
 def _filter_kernel(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
                    trust_step, absolute, hold, variant, opts, st, ring,
                    o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed, o_guard):
-    """Stage 2 over (n,) sensor steps into the ten (n,) outputs (see :func:`filter_steps`)."""
+    """Stage 2 over (n,) sensor steps into the ten (n,) outputs (see :func:`filter_steps`),
+    the plain filter of SPEC §3: ``opts`` is not read (every variant off)."""
     _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
                  trust_step, absolute, hold, variant, opts, st, ring, o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha,
-                 o_trust, o_ready, o_passed, o_failed, o_guard, True)
+                 o_trust, o_ready, o_passed, o_failed, o_guard, True, False)
+
+
+@njit(cache=True, error_model="numpy")
+def _filter_kernel_variants(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period,
+                            alpha_max, trust_step, absolute, hold, variant, opts, st, ring, o_yaw, o_yaw_gyro,
+                            o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed, o_guard):
+    """:func:`_filter_kernel` with the variants of ``opts`` (SPEC §10): the same core."""
+    _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
+                 trust_step, absolute, hold, variant, opts, st, ring, o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha,
+                 o_trust, o_ready, o_passed, o_failed, o_guard, True, True)
 
 
 @njit(cache=True, error_model="numpy")
 def _filter_kernel_yaw(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
                        trust_step, absolute, hold, variant, opts, st, ring, o_yaw, o_ready):
     """:func:`_filter_kernel` storing only ``yaw`` and ``ready`` (what a score needs): the
-    same core, with the other eight stores compiled out."""
+    same core, with the other eight stores compiled out. ``opts`` with a switch on runs
+    the variants' build of the core (one branch per call, outside the loop)."""
     none_f = np.empty(0)
     none_b = np.empty(0, dtype=np.bool_)
-    _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
-                 trust_step, absolute, hold, variant, opts, st, ring, o_yaw, none_f, none_f, none_f, none_f, none_f,
-                 o_ready, none_b, np.empty(0, dtype=np.int8), np.empty(0, dtype=np.int32), False)
+    none_i8 = np.empty(0, dtype=np.int8)
+    none_i32 = np.empty(0, dtype=np.int32)
+    if any_variant_on(opts):
+        _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
+                     trust_step, absolute, hold, variant, opts, st, ring, o_yaw, none_f, none_f, none_f, none_f,
+                     none_f, o_ready, none_b, none_i8, none_i32, False, True)
+    else:
+        _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
+                     trust_step, absolute, hold, variant, opts, st, ring, o_yaw, none_f, none_f, none_f, none_f,
+                     none_f, o_ready, none_b, none_i8, none_i32, False, False)
+
+
+@njit(cache=True, inline="always")
+def any_variant_on(opts):
+    """A switch of ``opts`` (:func:`variant_options`) is on."""
+    return (opts[OPT_BIAS] != 0.0 or opts[OPT_LAG] != 0.0 or opts[OPT_GUARD] != 0.0 or opts[OPT_REF] != 0.0
+            or opts[OPT_MEAN_RESET] != 0.0 or opts[OPT_TRUST_MAG] != 0.0 or opts[OPT_SUM_SIGNED] != 0.0)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
                  trust_step, absolute, hold, variant, opts, st, ring,
                  o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed, o_guard,
-                 store_all):
-    """The filter stage, once for both kernels. Inlined into each caller with
-    ``store_all`` a constant there, so the branch on it is compiled out.
+                 store_all, variants):
+    """The filter stage, once for every kernel. Inlined into each caller with
+    ``store_all`` and ``variants`` constants there, so the branches on them are compiled
+    out: with ``variants`` False every variant's code is gone and the loop is the plain
+    filter's (its speed included), and ``opts`` is not read.
 
     ``opts`` (:data:`N_OPTS`,) switches the variants of SPEC §10 on (see
     :func:`variant_options`); with every one off, each expression the plain filter
@@ -255,7 +298,7 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
     started = st[_STARTED] != 0.0
     # the variants' state and options
     gyro_sum = st[_GYRO_SUM]
-    bias = st[_BIAS]
+    bias = st[_BIAS] if variants else 0.0
     norm_prev = st[_NORM_PREV]
     sum_norm = st[_SUM_NORM]
     sum_vert = st[_SUM_VERT]
@@ -264,20 +307,20 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
     ref_dip = st[_REF_DIP]
     ref_fails = int(st[_REF_FAILS])
     guard_trips = int(st[_GUARD_TRIPS])
-    use_bias = opts[OPT_BIAS] != 0.0
-    bias_gain = opts[OPT_BIAS_GAIN]
-    bias_max = opts[OPT_BIAS_MAX]
-    use_lag = opts[OPT_LAG] != 0.0
-    use_guard = opts[OPT_GUARD] != 0.0
-    guard_rate = opts[OPT_GUARD_RATE]
-    use_ref = opts[OPT_REF] != 0.0
-    th_ref_norm = opts[OPT_TH_REF_NORM]
-    th_ref_dip = opts[OPT_TH_REF_DIP]
-    ref_gain = opts[OPT_REF_GAIN]
-    ref_timeout = int(opts[OPT_REF_TIMEOUT])
-    mean_reset = opts[OPT_MEAN_RESET] != 0.0
-    trust_mag = opts[OPT_TRUST_MAG] != 0.0
-    sum_signed = opts[OPT_SUM_SIGNED] != 0.0
+    use_bias = variants and opts[OPT_BIAS] != 0.0
+    bias_gain = opts[OPT_BIAS_GAIN] if variants else 0.0
+    bias_max = opts[OPT_BIAS_MAX] if variants else 0.0
+    use_lag = variants and opts[OPT_LAG] != 0.0
+    use_guard = variants and opts[OPT_GUARD] != 0.0
+    guard_rate = opts[OPT_GUARD_RATE] if variants else 0.0
+    use_ref = variants and opts[OPT_REF] != 0.0
+    th_ref_norm = opts[OPT_TH_REF_NORM] if variants else 0.0
+    th_ref_dip = opts[OPT_TH_REF_DIP] if variants else 0.0
+    ref_gain = opts[OPT_REF_GAIN] if variants else 0.0
+    ref_timeout = int(opts[OPT_REF_TIMEOUT]) if variants else 0
+    mean_reset = variants and opts[OPT_MEAN_RESET] != 0.0
+    trust_mag = variants and opts[OPT_TRUST_MAG] != 0.0
+    sum_signed = variants and opts[OPT_SUM_SIGNED] != 0.0
     for k in range(db.shape[0]):
         # --- calculate_mag_angle: mean filter over the last mean_size raw headings
         x = psi_raw[k]
@@ -452,7 +495,8 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
     st[_YAW_GYRO] = yaw_gyro
     st[_STARTED] = 1.0 if started else 0.0
     st[_GYRO_SUM] = gyro_sum
-    st[_BIAS] = bias
+    if variants:
+        st[_BIAS] = bias
     st[_NORM_PREV] = norm_prev
     st[_SUM_NORM] = sum_norm
     st[_SUM_VERT] = sum_vert
@@ -473,7 +517,9 @@ class SensorSteps:
     norm        G    |B_i| of the calibrated field (the signed ΣΔB and the reference criterion)
     vertical    G    its down component in the level frame (the dip of the reference criterion)
 
-    ``norm`` and ``vertical`` may be None where no variant needs them (hand-made steps).
+    ``norm`` and ``vertical`` are computed on first use by :meth:`fields` where the steps
+    come from :func:`sensor_steps` (the plain filter never reads them); None in hand-made
+    steps without them.
     """
 
     d_norm: np.ndarray
@@ -481,6 +527,18 @@ class SensorSteps:
     d_yaw_gyro: np.ndarray
     norm: np.ndarray | None = None
     vertical: np.ndarray | None = None
+    source: tuple | None = field(default=None, repr=False, compare=False)
+
+    def fields(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """(norm, vertical), computed from the sensor inputs on first use."""
+        if self.norm is None and self.source is not None:
+            mag3, roll, pitch, calibration, tilt = self.source
+            n = roll.shape[0]
+            self.norm, self.vertical = np.empty(n), np.empty(n)
+            _field_kernel(mag3, roll, pitch, calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt],
+                          self.norm, self.vertical)
+            self.source = None
+        return self.norm, self.vertical
 
     def __len__(self) -> int:
         return self.d_norm.shape[0]
@@ -525,10 +583,11 @@ def field_arrays(steps: SensorSteps, params: FilterParams) -> tuple[np.ndarray, 
     ``params`` reads them, else the steps' own (an error when they have none)."""
     if not (params.ref_criterion or params.sum_db == "signed"):
         return _EMPTY, _EMPTY
-    if steps.norm is None or steps.vertical is None:
+    norm, vertical = steps.fields()
+    if norm is None or vertical is None:
         raise YawtuneError("these sensor steps have no |B| or vertical field: ref_criterion and sum_db=signed "
                            "need steps from sensor_steps or the 6D path", param="params")
-    return steps.norm, steps.vertical
+    return norm, vertical
 
 
 def _f64(a, shape=None) -> np.ndarray:
@@ -549,10 +608,12 @@ def sensor_steps(t, gyro, mag, roll, pitch, bias, calibration: Calibration, tilt
     t = _f64(t)
     n = t.shape[0]
     state = new_sensor_state() if state is None else state
-    out = SensorSteps(np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
-    _sensor_kernel(t, _rows(gyro, n), _rows(mag, n), _f64(roll), _f64(pitch), _f64(bias),
+    out = SensorSteps(np.empty(n), np.empty(n), np.empty(n))
+    mag3, roll, pitch = _rows(mag, n), _f64(roll), _f64(pitch)
+    _sensor_kernel(t, _rows(gyro, n), mag3, roll, pitch, _f64(bias),
                    calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt], state,
-                   out.d_norm, out.mag_heading, out.d_yaw_gyro, out.norm, out.vertical)
+                   out.d_norm, out.mag_heading, out.d_yaw_gyro)
+    out.source = (mag3, roll, pitch, calibration, tilt)
     return out
 
 
@@ -576,11 +637,13 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
     out["passed"] = np.empty(n, dtype=np.bool_)
     out["failed"] = np.empty(n, dtype=np.int8)
     guard = np.empty(n, dtype=np.int32)
-    _filter_kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro, norm, vertical,
+    opts = variant_options(params)
+    kernel = _filter_kernel_variants if params.variants_on else _filter_kernel
+    kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro, norm, vertical,
                    float(params.th_gyro), float(params.th_norm), float(params.th_diff),
                    int(params.mean_size), int(params.period), float(params.alpha_max),
                    float(params.trust_step), params.heading == "absolute", bool(params.hold),
-                   VARIANTS[variant], variant_options(params), st, ring,
+                   VARIANTS[variant], opts, st, ring,
                    out["yaw"], out["yaw_gyro"], out["mag_angle"], out["offset"], out["alpha"],
                    out["trust"], out["ready"], out["passed"], out["failed"], guard)
     if params.guard:
