@@ -197,7 +197,7 @@ def sensor_kernels(t, gyro, mag, roll, pitch, bias, cal):
 def filter_kernel(steps, p):
     n = len(steps)
     outs = [np.empty(n) for _ in range(6)] + [np.empty(n, np.bool_), np.empty(n, np.bool_), np.empty(n, np.int8),
-                                              np.empty(n, np.int32)]
+                                              np.empty(0, np.int32)]
     opts = thesis.variant_options(p)
     norm, vert = thesis.field_arrays(steps, p)
 

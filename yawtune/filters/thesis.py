@@ -476,7 +476,8 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
             o_trust[k] = trust
             o_passed[k] = passed
             o_failed[k] = failed
-            o_guard[k] = guard_trips
+            if variants:  # the plain filter has no guard (and writes no guard column)
+                o_guard[k] = guard_trips
     st[_COUNTDOWN] = countdown
     st[_ENTERED] = entered
     st[_POS] = pos
@@ -636,7 +637,7 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
     out["ready"] = np.empty(n, dtype=np.bool_)
     out["passed"] = np.empty(n, dtype=np.bool_)
     out["failed"] = np.empty(n, dtype=np.int8)
-    guard = np.empty(n, dtype=np.int32)
+    guard = np.empty(n if params.variants_on else 0, dtype=np.int32)  # the variants kernel writes it
     opts = variant_options(params)
     kernel = _filter_kernel_variants if params.variants_on else _filter_kernel
     kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro, norm, vertical,
