@@ -311,9 +311,13 @@ def test_replay_json_is_one_object_with_the_documented_keys(run):
             assert r["scores"][k] == lib[r["label"]].scores[k]
     by = {r["filter"]: r for r in obj["results"]}
     assert by["gyro"]["params"] is None
+    # every FilterParams field: the thesis's, then the variants' (SPEC §10) at their plain defaults
+    from yawtune.filters.params import VARIANT_CATALOGUE, FilterParams
+
+    variants = {k: getattr(FilterParams(), k) for k in VARIANT_CATALOGUE}
     assert by["thesis"]["params"] == {"th_gyro": 0.5, "th_norm": 0.1, "th_diff": 0.2, "mean_size": 100,
                                       "period": 10, "alpha_max": 0.1, "trust_step": 0.2, "tilt": "corrected",
-                                      "heading": "relative", "hold": False, "name": "tab4"}
+                                      "heading": "relative", "hold": False, **variants, "name": "tab4"}
     # what the thesis is about: the magnet misleads plain rejection, the offset compensates it
     assert by["thesis"]["scores"]["rmse"] < by["reject"]["scores"]["rmse"] / 10
     assert abs(by["reject"]["scores"]["drift"]) > 10.0 > 1.0 > abs(by["thesis"]["scores"]["drift"])
