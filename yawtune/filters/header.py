@@ -33,7 +33,24 @@ MACROS: dict[str, tuple[str, str, str]] = {
     "tilt": ("YAW_FILTER_TILT", "enum", "tilt compensation: 0 corrected, 1 thesis Glg. 16/17, 2 off"),
     "heading": ("YAW_FILTER_HEADING_ABSOLUTE", "bool", "0: start at 0 (relative), 1: at the first magnetic heading"),
     "hold": ("YAW_FILTER_HOLD", "bool", "1: hold the heading between periods, 0: propagate with the gyro"),
+    # the variants beyond the thesis (SPEC §10; not in the thesis firmware: 0 = the plain filter)
+    "bias_estimation": ("YAW_FILTER_BIAS_ESTIMATION", "bool", "1: run-time gyro drift estimate (SPEC 10)"),
+    "bias_gain": ("YAW_FILTER_BIAS_GAIN", "float", "- per filter period: low-pass gain of the drift estimate"),
+    "bias_max": ("YAW_FILTER_BIAS_MAX", "float", "deg per filter period: bound of the drift estimate"),
+    "lag_align": ("YAW_FILTER_LAG_ALIGN", "bool", "1: gyro heading through the same mean filter"),
+    "guard": ("YAW_FILTER_GUARD", "bool", "1: worst-case guard on the magnetic correction"),
+    "guard_rate": ("YAW_FILTER_GUARD_RATE", "float", "deg per filter period: bound of the guard"),
+    "ref_criterion": ("YAW_FILTER_REF_CRITERION", "bool", "1: criterion 4, |B| and dip against a reference"),
+    "th_ref_norm": ("YAW_FILTER_TH_REF_NORM", "float", "G: allowed deviation of |B| from the reference"),
+    "th_ref_dip": ("YAW_FILTER_TH_REF_DIP", "float", "deg: allowed deviation of the dip angle"),
+    "ref_gain": ("YAW_FILTER_REF_GAIN", "float", "- per filter period: low-pass gain of the reference"),
+    "ref_timeout": ("YAW_FILTER_REF_TIMEOUT", "int", "filter periods: a lasting deviation becomes the reference"),
+    "mean_reset": ("YAW_FILTER_MEAN_RESET", "bool", "1: a failed test empties the mean filter (5.3.1)"),
+    "trust_weight": ("YAW_FILTER_TRUST_WEIGHT_MAG", "choice", "0: trust scales alpha (Glg. 18), 1: 1 - alpha"),
+    "sum_db": ("YAW_FILTER_SUM_DB_SIGNED", "choice", "0: sum of |dB| (criterion 2), 1: |sum of dB|"),
 }
+# codes of the "choice" macros
+CHOICES = {"trust_weight": ("gyro", "mag"), "sum_db": ("absolute", "signed")}
 
 
 def _value(name: str, v) -> str:
@@ -44,6 +61,8 @@ def _value(name: str, v) -> str:
         return str(int(v))
     if kind == "enum":
         return str(TILT_CODES[v])
+    if kind == "choice":
+        return str(CHOICES[name].index(v))
     if name == "heading":
         return "1" if v == "absolute" else "0"
     return "1" if v else "0"
@@ -91,6 +110,8 @@ def parse_c_header(text: str, source: str = "yaw_filter.h") -> dict:
                     out[name] = code
                 elif kind == "enum":
                     out[name] = {c: t for t, c in TILT_CODES.items()}[code]
+                elif kind == "choice":
+                    out[name] = CHOICES[name][code]
                 elif name == "heading":
                     out[name] = {0: "relative", 1: "absolute"}[code]
                 else:
