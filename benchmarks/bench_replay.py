@@ -196,13 +196,16 @@ def sensor_kernels(t, gyro, mag, roll, pitch, bias, cal):
 
 def filter_kernel(steps, p):
     n = len(steps)
-    outs = [np.empty(n) for _ in range(6)] + [np.empty(n, np.bool_), np.empty(n, np.bool_), np.empty(n, np.int8)]
+    outs = [np.empty(n) for _ in range(6)] + [np.empty(n, np.bool_), np.empty(n, np.bool_), np.empty(n, np.int8),
+                                              np.empty(0, np.int32)]
+    opts = thesis.variant_options(p)
+    norm, vert = thesis.field_arrays(steps, p)
 
     def run():
         st, ring = thesis.new_filter_state(p)
-        thesis._filter_kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro, p.th_gyro, p.th_norm, p.th_diff,
-                              p.mean_size, p.period, p.alpha_max, p.trust_step, False, False,
-                              thesis.VARIANT_THESIS, st, ring, *outs)
+        thesis._filter_kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro, norm, vert, p.th_gyro, p.th_norm,
+                              p.th_diff, p.mean_size, p.period, p.alpha_max, p.trust_step, False, False,
+                              thesis.VARIANT_THESIS, opts, st, ring, *outs)
 
     return run
 

@@ -196,3 +196,28 @@ def test_relative_heading_turns_the_quaternion_too():
     assert abs(out["yaw"][0]) < 1e-9
     q_yaw = np.unwrap(yaw_of(orientation_of(out)), period=360.0)
     np.testing.assert_allclose(q_yaw - q_yaw[0], out["yaw"] - out["yaw"][0], atol=1e-6)
+
+
+def test_a_full_soft_iron_matrix_is_applied_whole():
+    # an ellipsoid calibration (coupled axes) on raw data = identity calibration on the
+    # data calibrated beforehand: the off-diagonal terms count, not only the diagonal
+    from yawtune.calibration import Calibration
+
+    pr = prepared("rotations", 1, 20.0)
+    soft = np.array([[1.1, 0.05, 0.0], [0.05, 0.9, 0.02], [0.0, 0.02, 1.0]])
+    hard = np.array([0.03, -0.01, 0.02])
+    raw = pr.mag @ np.linalg.inv(soft).T + hard  # what a sensor with that iron would read
+    data = pr.log.data.copy()
+    data[["mag_x", "mag_y", "mag_z"]] = raw
+    bias = pr.bias
+    from yawtune.log import Log
+
+    distorted = Log(data, source="distorted", meta=dict(pr.log.meta))
+    fitted = PreparedLog(distorted, Calibration(gyro_bias=bias, hard_iron=hard, soft_iron=soft))
+    clean = PreparedLog(pr.log, Calibration(gyro_bias=bias))
+    a = run_filter("dcm", fitted, P)["yaw"]
+    b = run_filter("dcm", clean, P)["yaw"]
+    assert np.max(np.abs(a - b)) < 1e-6
+    # the diagonal alone would not do: the heading differs by more than a degree somewhere
+    diag = PreparedLog(distorted, Calibration(gyro_bias=bias, hard_iron=hard, soft_iron=np.diag(np.diag(soft))))
+    assert np.max(np.abs(run_filter("dcm", diag, P)["yaw"] - b)) > 1.0

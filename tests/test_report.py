@@ -34,9 +34,16 @@ def quick_pdf(tmp_path_factory):
     res = CliRunner().invoke(cli.app, ["report", "--quick", "--out", str(out), "--params", str(params),
                                        "--logs", "logs/static_magnet.csv"])
     assert res.exit_code == 0, res.output
-    assert f"wrote {out} (23 pages, 23 PNGs" in " ".join(res.stdout.split())
+    assert f"wrote {out} (24 pages, 24 PNGs" in " ".join(res.stdout.split())
     figures = sorted((out.parent / "figures").glob("*.png"))
     return out, figures
+
+
+def test_variants_page_after_the_errata_before_the_optimisation():
+    titles = D.page_titles()
+    k = titles.index(D.VARIANTS_TITLE)
+    assert titles[k - 1] == D.ERRATA_TITLE and titles[k + 1] == D.OPT_TITLE
+    assert D.VARIANTS_TITLE.startswith("Variants beyond the thesis")
 
 
 def _page_texts(pdf):
@@ -62,7 +69,7 @@ def test_quick_pdf_page_titles_in_order(quick_pdf):
 
     assert __version__ in meta.producer
     assert len(figures) == len(expected) and all(p.stat().st_size > 1000 for p in figures)
-    assert figures[2].name == "02_abb_8.png" and figures[-1].name == "22_log.png"
+    assert figures[2].name == "02_abb_8.png" and figures[-1].name == "23_log.png"
     # the title page says where the optimised set and the BROAD section come from
     first = reader.pages[0].extract_text()
     assert "parameters from" in first and "BROAD section: not included" in first

@@ -16,6 +16,8 @@ from ..errors import YawtuneError, read_toml
 
 TILT_MODES = ("corrected", "thesis", "off")
 HEADING_MODES = ("relative", "absolute")
+TRUST_WEIGHTS = ("gyro", "mag")
+SUM_DB_MODES = ("absolute", "signed")
 
 
 @dataclass(frozen=True)
@@ -32,6 +34,33 @@ class FilterParams:
     tilt       corrected|thesis|off   tilt compensation of the magnetometer (§6)
     heading    relative|absolute      start at 0 (thesis) or at the first magnetic heading
     hold       bool             output the heading of the last period between periods
+
+    Variants beyond the thesis (SPEC §10, docs/variants.md); every default is the plain
+    filter of SPEC §3, bit for bit:
+    bias_estimation bool        run-time gyro drift b, learned while the test passes:
+                                b ← b + bias_gain·((ΣΔΨ_gyro − ΔΨ_mag) − b), |b| ≤ bias_max;
+                                the gyro steps become ΣΔΨ_gyro − b (not-ready phases de-drift)
+    bias_gain    – per period   low-pass gain of b (time constant ≈ period/bias_gain)
+    bias_max     deg per period bound of |b|
+    lag_align    bool           the gyro heading G passes the same mean filter: the magnetic
+                                heading is taken as Ψ_mag + (G − mean(G)) in criterion 3,
+                                Glg. 18 and the offset, so a turn is no disturbance
+    guard        bool           worst-case guard: a correction may move Ψ away from the
+                                (de-drifted) gyro heading by at most guard_rate per period;
+                                each bounded correction is a trip (output guard_trips)
+    guard_rate   deg per period the bound (0.05 = 0.5 deg/s at T_f = 100 ms)
+    ref_criterion bool          criterion 4: the period's mean |B| and dip angle must stay
+                                within th_ref_norm / th_ref_dip of a reference learned while
+                                the test passes (VQF's magnetic disturbance test)
+    th_ref_norm  G              allowed deviation of |B| from the reference
+    th_ref_dip   deg            allowed deviation of the dip angle
+    ref_gain     – per period   low-pass gain of the reference while undisturbed
+    ref_timeout  periods        a deviation that lasts that long becomes the new reference
+                                (0: never)
+    mean_reset   bool           §5.3.1: a failed test empties the mean filter
+    trust_weight gyro|mag       Glg. 18 scales α (gyro, the default) or, as §4.2.2 says,
+                                the magnetometer's weight 1 − α by the trust
+    sum_db       absolute|signed criterion 2 on Σ|ΔB| (default) or |ΣΔB| (signed changes)
     """
 
     th_gyro: float = 0.5
@@ -44,6 +73,21 @@ class FilterParams:
     tilt: str = "corrected"
     heading: str = "relative"
     hold: bool = False
+    # -- variants beyond the thesis (SPEC §10); the defaults are the plain filter
+    bias_estimation: bool = False
+    bias_gain: float = 0.005
+    bias_max: float = 0.05
+    lag_align: bool = False
+    guard: bool = False
+    guard_rate: float = 0.05
+    ref_criterion: bool = False
+    th_ref_norm: float = 0.05
+    th_ref_dip: float = 3.0
+    ref_gain: float = 0.002
+    ref_timeout: int = 0
+    mean_reset: bool = False
+    trust_weight: str = "gyro"
+    sum_db: str = "absolute"
     # Not a filter parameter but part of a set's identity in tables and TOML.
     name: str = field(default="custom", compare=False)
 
@@ -51,6 +95,11 @@ class FilterParams:
         # the ranges are the catalogue's (PARAMETERS), so `yawtune params` shows what is checked
         for spec in PARAMETERS.values():
             spec.check(getattr(self, spec.name))
+
+    @property
+    def variants_on(self) -> tuple[str, ...]:
+        """The names of the variants (SPEC §10) this set switches on, in :data:`VARIANT_SWITCHES` order."""
+        return tuple(name for name, off in VARIANT_SWITCHES.items() if getattr(self, name) != off)
 
     # -- construction -----------------------------------------------------------------
     @classmethod
@@ -222,11 +271,63 @@ PARAMETERS: dict[str, ParamSpec] = {p.name: p for p in (
               "or at the first magnetic heading (absolute)", "yawtune", choices=HEADING_MODES),
     ParamSpec("hold", "bool", "true | false", "between two periods: hold the last period's heading (true) or "
               "propagate it with the gyro (false)", "yawtune"),
+    # the variants beyond the thesis (SPEC §10, docs/variants.md); their defaults are the plain filter
+    ParamSpec("bias_estimation", "bool", "true | false", "variant: the gyro drift, learned while the test passes, "
+              "de-drifts the gyro in the not-ready phases", "§6.2 (yawtune variant)"),
+    ParamSpec("bias_gain", "-/period", "(0, 1]", "bias_estimation: low-pass gain of the gyro drift estimate",
+              "§6.2 (yawtune variant)", low=0.0, high=1.0, open_low=True, must="in (0, 1]"),
+    ParamSpec("bias_max", "deg/period", ">= 0", "bias_estimation: bound of the gyro drift estimate",
+              "§6.2 (yawtune variant)", low=0.0, high=math.inf, open_high=True,
+              must="a finite number ≥ 0 (deg per period)"),
+    ParamSpec("lag_align", "bool", "true | false", "variant: the gyro heading through the same mean filter before "
+              "it is compared and before the offset is set", "§5.3.1 (yawtune variant)"),
+    ParamSpec("guard", "bool", "true | false", "variant: worst-case guard, bounds the departure from the gyro "
+              "heading per period and counts its trips", "§5.4.2 (yawtune variant)"),
+    ParamSpec("guard_rate", "deg/period", ">= 0", "guard: largest departure from the unfiltered heading per period",
+              "§5.4.2 (yawtune variant)", low=0.0, high=math.inf, open_high=True,
+              must="a finite number ≥ 0 (deg per period)"),
+    ParamSpec("ref_criterion", "bool", "true | false", "variant: criterion 4, |B| and dip against a reference "
+              "learned while undisturbed (as VQF)", "§6.2 (yawtune variant)"),
+    ParamSpec("th_ref_norm", "G", "> 0", "ref_criterion: allowed deviation of |B| from its reference",
+              "§6.2 (yawtune variant)", low=0.0, high=math.inf, open_low=True, open_high=True,
+              must="a finite number > 0 (G)"),
+    ParamSpec("th_ref_dip", "deg", "> 0", "ref_criterion: allowed deviation of the dip angle from its reference",
+              "§6.2 (yawtune variant)", low=0.0, high=math.inf, open_low=True, open_high=True,
+              must="a finite number > 0 (deg)"),
+    ParamSpec("ref_gain", "-/period", "0 … 1", "ref_criterion: low-pass gain of the reference while undisturbed",
+              "§6.2 (yawtune variant)", low=0.0, high=1.0, must="between 0 and 1"),
+    ParamSpec("ref_timeout", "periods", "0 … 10000000", "ref_criterion: a deviation lasting this long becomes the "
+              "new reference (0 = never)", "§6.2 (yawtune variant)", low=0, high=10_000_000,
+              must="an integer from 0 (never) to 10000000"),
+    ParamSpec("mean_reset", "bool", "true | false", "reading of §5.3.1: a failed test empties the mean filter "
+              "(the code only waits for N new samples)", "§5.3.1"),
+    ParamSpec("trust_weight", "choice", " | ".join(TRUST_WEIGHTS), "which weight of Glg. 18 the trust scales: the "
+              "gyro's α (as printed) or the magnetometer's 1 − α (§4.2.2)", "§4.2.2, Glg. 18",
+              choices=TRUST_WEIGHTS),
+    ParamSpec("sum_db", "choice", " | ".join(SUM_DB_MODES), "criterion 2 sums absolute (SPEC decision) or "
+              "signed changes of |B|", "§4.2.2", choices=SUM_DB_MODES),
 )}
 assert tuple(PARAMETERS) == PARAM_NAMES, "every FilterParams field has its entry in PARAMETERS"
-_INT_PARAMS = {"mean_size", "period"}
-_BOOL_PARAMS = {"hold"}
-_STR_PARAMS = {"tilt", "heading", "name"}
+_INT_PARAMS = {"mean_size", "period", "ref_timeout"}
+_BOOL_PARAMS = {"hold", "bias_estimation", "lag_align", "guard", "ref_criterion", "mean_reset"}
+_STR_PARAMS = {"tilt", "heading", "name", "trust_weight", "sum_db"}
+
+# The variants' switches (SPEC §10) and their "off" value (the plain filter of SPEC §3).
+VARIANT_SWITCHES: dict[str, Any] = {
+    "bias_estimation": False, "lag_align": False, "guard": False, "ref_criterion": False,
+    "mean_reset": False, "trust_weight": "gyro", "sum_db": "absolute",
+}
+# The "on" value of each switch.
+VARIANT_ON: dict[str, Any] = {
+    "bias_estimation": True, "lag_align": True, "guard": True, "ref_criterion": True,
+    "mean_reset": True, "trust_weight": "mag", "sum_db": "signed",
+}
+# Each variant's own parameters (tuned with it).
+VARIANT_PARAMS: dict[str, tuple[str, ...]] = {
+    "bias_estimation": ("bias_gain", "bias_max"), "guard": ("guard_rate",),
+    "ref_criterion": ("th_ref_norm", "th_ref_dip", "ref_gain", "ref_timeout"),
+}
+
 
 
 def _coerce(name: str, value: Any) -> Any:
