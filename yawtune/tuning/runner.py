@@ -20,6 +20,8 @@ from .objective import Evaluator
 from .storage import open_storage, close_storage, _one_line, storage_errors
 from .samplers import make_sampler
 from .progress_bar import _Progress
+from .batched import OWNER_ATTR, run_batched
+from ..filters.batch import BatchEvaluator
 
 
 @dataclass
@@ -41,13 +43,10 @@ class OptimiseSetup:
     build: Callable[[], list[TuningLog]] | None = None
 
 
-_MARGIN = 64          # trials: always count the finished ones this close to the target
-_CHECK_EVERY = 0.5    # s: and at least this often
 _INHERITED_EVALUATOR: Evaluator | None = None  # set in the parent right before forking
 
 
 _STOP_WITHIN = 2.5    # s: after an interrupt, how long workers get to end their trial before being killed
-OWNER_ATTR = "yawtune_owner"  # trial user attribute: "host:pid" of the process running it
 
 
 def owner_tag(pid: int | None = None) -> str:
@@ -153,87 +152,47 @@ def stop_on_signals():
             signal.signal(s, handler)
 
 
-def _objective_fn(evaluator: Evaluator, space: SearchSpace):
-    base = space.base()
-
-    def objective(trial):
-        trial.set_user_attr(OWNER_ATTR, owner_tag())
-        values = {r.name: r.suggest(trial) for r in space.ranges}
-        v = evaluator.values(base.replace(**values, name="trial"))
-        return v[0] if len(v) == 1 else v
-
-    return objective
+def batch_evaluator(evaluator: Evaluator, threads: int | None = None) -> BatchEvaluator:
+    """The :class:`BatchEvaluator` of ``evaluator``'s logs and objective (bit-identical
+    values), made once per thread count and kept on the evaluator, so that forked
+    workers inherit it ready (the suite's steps concatenated, the kernels loaded)."""
+    cache = evaluator.__dict__.setdefault("_batch", {})
+    if threads not in cache:
+        cache[threads] = BatchEvaluator.from_logs(evaluator.logs, evaluator.filter, evaluator.objective,
+                                                  evaluator.second, threads=threads)
+    return cache[threads]
 
 
 def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials: int,
-                on_trial: Callable[[Any], None], parent_pid: int | None = None) -> bool:
-    """Run up to ``n_trials`` trials of the study in this process; stop early when the
-    study has ``setup.target`` finished trials (other workers or machines count too), when
-    the parent process is gone, or when a signal asked to stop (then returns True)."""
+                on_trial: Callable[[Any], None], parent_pid: int | None = None, workers: int = 1) -> bool:
+    """Run trials of the study in this process, in batches (:func:`.batched.run_batched`),
+    until the study has ``setup.target`` finished trials (other workers or machines count
+    too), the parent process is gone, or a signal asked to stop (then returns True).
+    ``n_trials`` is this worker's share; the study's total is what ends the loop.
+    One worker computes a batch's sets on all cores; of several, each on one."""
     import optuna
-    from optuna.trial import TrialState
 
     optuna.logging.set_verbosity(optuna.logging.ERROR)
     storage = open_storage(setup.storage)
     seed = None if setup.seed is None else setup.seed + index
-    with storage_errors(setup.storage, "open"):
-        study = optuna.load_study(study_name=setup.study_name, storage=storage,
-                                  sampler=make_sampler(setup.sampler, seed, evaluator.n_objectives))
+    batch = batch_evaluator(evaluator, None if workers == 1 else 1)
 
-    last_check = [time.monotonic()]
-
-    def callback(study, trial):
-        on_trial(trial)
-        if _STOP["requested"] or (parent_pid is not None and os.getppid() != parent_pid):
-            study.stop()
-            return
-        # Count the study's finished trials (all workers, all machines) — a storage round
-        # trip, so skipped while it cannot matter: the trial's number counts every trial
-        # of the study at its start, and one that took less than _CHECK_EVERY s cannot have
-        # seen _MARGIN others finish meanwhile. Near the target, or after a slow trial,
-        # always count.
-        now = time.monotonic()
-        if trial.number + 1 + _MARGIN < setup.target and now - last_check[0] < _CHECK_EVERY:
-            return
-        last_check[0] = now
-        done = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
-        if done >= setup.target:
-            study.stop()
-
-    ran = [0]
-    stopped = [_STOP["requested"]]
-
-    def counting(study, trial):
-        ran[0] += 1
-        callback(study, trial)
-        stopped[0] = stopped[0] or study._stop_flag
+    def should_stop() -> bool:
+        return _STOP["requested"] or (parent_pid is not None and os.getppid() != parent_pid)
 
     try:
+        with storage_errors(setup.storage, "open"):
+            optuna.load_study(study_name=setup.study_name, storage=storage)
         with storage_errors(setup.storage, "write to"):
-            while ran[0] < n_trials and not stopped[0]:
-                try:
-                    study.optimize(_objective_fn(evaluator, setup.space), n_trials=n_trials - ran[0],
-                                   callbacks=[counting], gc_after_trial=False)
-                    break
-                except Exception as exc:  # noqa: BLE001 - only the one race below is retried
-                    if not _lost_a_race(exc):
-                        raise
-                    ran[0] += 1  # that trial ran in another worker: take the next one
+            run_batched(setup.study_name, storage, setup.space, batch,
+                        make_sampler(setup.sampler, seed, evaluator.n_objectives), setup.target,
+                        workers=workers, seed=seed, owner=owner_tag(), on_trial=on_trial, should_stop=should_stop)
     finally:
         close_storage(storage)
     return _STOP["requested"]
 
 
-def _lost_a_race(exc: Exception) -> bool:
-    """Two workers on SQLite can both take the same waiting (enqueued) trial: the one that
-    finishes second cannot update or tell it. The trial was run all the same; not an error."""
-    import optuna
-
-    return isinstance(exc, optuna.exceptions.UpdateFinishedTrialError) or (
-        isinstance(exc, ValueError) and str(exc).startswith("Cannot tell a ") and "trial" in str(exc))
-
-
-def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent_pid: int) -> None:
+def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent_pid: int, workers: int = 1) -> None:
     """Entry point of a worker process: events go to the parent through ``events``."""
     _worker_signals()
     try:
@@ -245,7 +204,7 @@ def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent
             events.put(("trial", index, trial.number, trial.state.name,
                         None if trial.values is None else list(trial.values)))
 
-        stopped = _run_trials(index, setup, evaluator, n_trials, on_trial, parent_pid)
+        stopped = _run_trials(index, setup, evaluator, n_trials, on_trial, parent_pid, workers)
         events.put(("interrupted" if stopped else "done", index, None, None, None))
     except KeyboardInterrupt:
         events.put(("interrupted", index, None, None, None))
@@ -346,12 +305,13 @@ def _start_workers(ctx, setup: OptimiseSetup, evaluator: Evaluator, shares: list
     """Start one process per non-empty share of the trials; forked ones inherit ``evaluator``."""
     global _INHERITED_EVALUATOR
     procs = []
+    workers = sum(1 for n in shares if n)
     _INHERITED_EVALUATOR = evaluator
     try:
         for i, n in enumerate(shares):
             if n == 0:
                 continue
-            p = ctx.Process(target=_worker_main, args=(i, setup, n, events, os.getpid()), daemon=False)
+            p = ctx.Process(target=_worker_main, args=(i, setup, n, events, os.getpid(), workers), daemon=False)
             p.start()
             procs.append(p)
     finally:

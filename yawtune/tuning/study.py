@@ -19,7 +19,7 @@ from .storage import open_storage, close_storage, storage_errors
 from .samplers import make_sampler
 from .progress_bar import _Progress
 from .records import OptimiseResult
-from .runner import (OptimiseSetup, _run_trials, _run_workers, fail_orphaned_trials, owner_tag,
+from .runner import (OptimiseSetup, _run_trials, _run_workers, batch_evaluator, fail_orphaned_trials, owner_tag,
                      sigterm_as_interrupt, stop_on_signals)
 from .results import preset_starts, _summarise
 
@@ -107,7 +107,7 @@ def _optimise(train, heldout, *, trials, space, filter_name, objective, second, 
         out = _checked_out(out)
         config = _config_of(space, filter_name, objective, second, train, suite)
         study_name = study_name or default_study_name(suite, objective)
-        _warm_up(evaluator, space)
+        _warm_up(evaluator, space, workers)
     except KeyboardInterrupt:
         raise Interrupted(NOTHING_STORED) from None
     with storage_errors(storage, "open"):
@@ -156,11 +156,14 @@ def _checked_out(out: str | Path | None) -> Path | None:
     return out
 
 
-def _warm_up(evaluator: Evaluator, space: SearchSpace) -> None:
+def _warm_up(evaluator: Evaluator, space: SearchSpace, workers: int = 1) -> None:
     """Compile the kernels before any timing and before forking: one evaluation in the
-    middle of the space."""
-    evaluator.values(space.params({r.name: (r.low if r.integer else math.sqrt(r.low * r.high) if r.log
-                                            else (r.low + r.high) / 2) for r in space.ranges}))
+    middle of the space, by the evaluator and by the batch evaluator the trial loop will
+    use (forked workers inherit it with its logs concatenated)."""
+    middle = space.params({r.name: (r.low if r.integer else math.sqrt(r.low * r.high) if r.log
+                                    else (r.low + r.high) / 2) for r in space.ranges})
+    evaluator.values(middle)
+    batch_evaluator(evaluator, None if workers == 1 else 1).values([middle])
 
 
 def _open_study(study_name: str, storage: str | None, n_objectives: int, config: dict,
