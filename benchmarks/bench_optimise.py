@@ -31,9 +31,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--objective-runs", type=int, default=7, help="runs (median, spread) of the objective timing")
     ap.add_argument("--objective-only", action="store_true", help="time the objective only, no studies")
-    ap.add_argument("--runner", choices=("optimise", "batched", "both"), default="both",
-                    help="today's tuning.optimise, the batched ask/tell prototype (_batch_runner), or both")
-    ap.add_argument("--batch", type=int, default=8, help="K: trials per batch of the batched runner")
+    ap.add_argument("--runner", choices=("before", "after", "both"), default="both",
+                    help="before: study.optimize, one trial per call; after: yawtune optimise's batched runner")
+    ap.add_argument("--runs", type=int, default=3, help="runs of each case (median and spread printed)")
     args = ap.parse_args()
 
     suite = tuning.THESIS_SUITE
@@ -49,72 +49,144 @@ def main() -> None:
         return
 
     kinds = ("sqlite", "journal") if args.storage == "both" else (args.storage,)
-    if args.runner in ("batched", "both"):
-        batched_times(train, kinds, [int(w) for w in args.workers.split(",")], args)
-    if args.runner == "batched":
-        return
-    rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for kind in kinds:
-            for workers in [int(w) for w in args.workers.split(",")]:
-                storage = str(Path(tmp) / (f"bench-{kind}-{workers}." + ("db" if kind == "sqlite" else "log")))
-                t0 = time.perf_counter()
-                s = tuning.optimise(train, held, trials=args.trials, storage=storage, study_name="bench",
-                                    workers=workers, seed=args.seed, out=None)
-                wall = time.perf_counter() - t0
-                done = s["trials"]["this_run"]
-                rows.append((kind, workers, done, s["elapsed_s"], wall, done / s["elapsed_s"],
-                             s["best"]["values"][0]))
-    print("\ntoday's tuning.optimise (study.optimize, one trial per call):")
-    print(f"{'storage':8} {'workers':>7} {'trials':>7} {'trials [s]':>10} {'wall [s]':>9} "
-          f"{'trials/s':>9} {'best rmse [deg]':>16}")
-    for kind, w, done, el, wall, rate, best in rows:
-        print(f"{kind:8} {w:7d} {done:7d} {el:10.1f} {wall:9.1f} {rate:9.1f} {best:16.3f}")
-    print("\ntrials [s]: the study's trials alone; wall [s]: with opening the storage and the result table "
-          "(train + held-out scores of the best set and tab3…tab6); the suite build above comes once on top")
+    runners = ("before", "after") if args.runner == "both" else (args.runner,)
+    study_times(train, kinds, [int(w) for w in args.workers.split(",")], runners, args)
 
 
-def batched_times(train, kinds, worker_counts, args) -> None:
-    """``args.trials`` trials of a fresh study with the batched ask/tell prototype
-    (yawtune/_batch_runner.py): wall time, and per worker the time in the objective
-    (BatchEvaluator, one thread per worker) and in Optuna (sampler + storage) apart."""
+def _fresh_study(spec: str, space) -> None:
     import optuna
 
-    from yawtune import _batch_runner as br
+    st = tuning.open_storage(spec)
+    study = optuna.create_study(study_name="bench", storage=st)
+    for values in tuning.preset_starts(space):
+        study.enqueue_trial(values)
+    tuning.close_storage(st)
+
+
+def _before(spec, space, ev, seed, target, timing) -> None:
+    """Before issue 13: ``study.optimize``, one trial per call (Evaluator, one set)."""
+    import optuna
+    from optuna.trial import TrialState
+
+    st = tuning.open_storage(spec)
+    study = optuna.load_study(study_name="bench", storage=st, sampler=tuning.make_sampler("tpe", seed))
+    base = space.base()
+    t_obj = [0.0]
+
+    def objective(trial):
+        p = base.replace(**{r.name: r.suggest(trial) for r in space.ranges}, name="trial")
+        t0 = time.perf_counter()
+        v = ev.values(p)[0]
+        t_obj[0] += time.perf_counter() - t0
+        return v
+
+    def stop_at_target(study, trial):
+        if len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) >= target:
+            study.stop()
+
+    t0 = time.perf_counter()
+    study.optimize(objective, n_trials=target, callbacks=[stop_at_target], gc_after_trial=False)
+    timing.update(objective_s=t_obj[0], optuna_s=time.perf_counter() - t0 - t_obj[0])
+    tuning.close_storage(st)
+
+
+def _after(spec, space, ev, seed, target, workers, timing) -> None:
+    """The engine of ``yawtune optimise`` (tuning.batched.run_batched)."""
+    from yawtune.tuning.batched import run_batched
+
+    st = tuning.open_storage(spec)
+    run_batched("bench", st, space, ev, tuning.make_sampler("tpe", seed), target, workers=workers, seed=seed,
+                owner=f"bench:{os.getpid()}", timing=timing)
+    tuning.close_storage(st)
+
+
+def _run_forked(fn, workers: int) -> list[dict]:
+    """``fn(i, timing)`` in ``workers`` forked processes; their timings."""
+    import multiprocessing
+
+    if workers == 1:  # in this process, as yawtune optimise runs one worker (the kernel's threads work here)
+        timing: dict = {}
+        fn(0, timing)
+        return [timing]
+    ctx = multiprocessing.get_context("fork")
+    results = ctx.Queue()
+
+    def main(i):
+        timing: dict = {}
+        fn(i, timing)
+        results.put(timing)
+
+    procs = [ctx.Process(target=main, args=(i,)) for i in range(workers)]
+    for p in procs:
+        p.start()
+    out = [results.get(timeout=3600) for _ in procs]
+    for p in procs:
+        p.join(timeout=60)
+    return out
+
+
+def study_times(train, kinds, worker_counts, runners, args) -> None:
+    """``args.trials`` trials of a fresh study, ``args.runs`` times per case: wall time, and
+    of the busiest worker the time in the objective and in Optuna (sampler, storage) apart."""
+    import statistics
+
+    import optuna
+
     from yawtune.filters.batch import BatchEvaluator
 
     optuna.logging.set_verbosity(optuna.logging.ERROR)
     space = tuning.parse_space()
-    ev = BatchEvaluator.from_logs(train, "thesis", "rmse", threads=1)
-    ev.values([space.base()])  # compile / load the cache before forking
-    rows = []
+    ev1 = tuning.Evaluator(train, "thesis", "rmse")
+    batch = {t: BatchEvaluator.from_logs(train, "thesis", "rmse", threads=t) for t in (None, 1)}
+    for b in batch.values():
+        b.values([space.base()] * 2)  # compile / load the cache before forking
+    ev1.values(space.base())
+    rows = {}
+    loads = []
     with tempfile.TemporaryDirectory() as tmp:
-        for kind in kinds:
-            for workers in worker_counts:
-                spec = str(Path(tmp) / (f"batched-{kind}-{workers}." + ("db" if kind == "sqlite" else "log")))
-                st = tuning.open_storage(spec)
-                study = optuna.create_study(study_name="bench", storage=st)
-                for values in tuning.preset_starts(space):
-                    study.enqueue_trial(values)
-                tuning.close_storage(st)
-                t0 = time.perf_counter()
-                out = br.run_workers("bench", spec, space, ev, lambda i: tuning.make_sampler("tpe", args.seed + i),
-                                     args.trials, batch=args.batch, workers=workers, seed=args.seed)
-                wall = time.perf_counter() - t0
-                st = tuning.open_storage(spec)
-                best = optuna.load_study(study_name="bench", storage=st).best_value
-                tuning.close_storage(st)
-                rows.append((kind, workers, sum(out["written"]), wall, max(out["objective_s"]),
-                             max(out["optuna_s"]), best, max(out["sample_s"]), max(out["write_s"]),
-                             max(out["sync_s"])))
-    print(f"\nbatched ask/tell prototype (K = {args.batch}), load average {os.getloadavg()[0]:.1f}:")
-    print(f"{'storage':8} {'workers':>7} {'trials':>7} {'wall [s]':>9} {'objective [s]':>14} {'optuna [s]':>11} "
-          f"{'(sampler':>9} {'writes':>7} {'reads)':>7} {'trials/s':>9} {'best rmse [deg]':>16}")
-    for kind, w, done, wall, obj, opt, best, smp, wr, rd in rows:
-        print(f"{kind:8} {w:7d} {done:7d} {wall:9.1f} {obj:14.1f} {opt:11.1f} {smp:9.1f} {wr:7.1f} {rd:7.1f} "
-              f"{done / wall:9.1f} {best:16.3f}")
-    print("objective / optuna [s]: per worker (the busiest), the BatchEvaluator calls and the rest; of the rest: "
-          "the TPE sampler, the storage writes (add_trials) and reads (the others' trials, the count)")
+        for run in range(args.runs):
+            for kind in kinds:
+                for workers in worker_counts:
+                    for runner in runners:
+                        spec = str(Path(tmp) / (f"{runner}-{kind}-{workers}-{run}."
+                                                + ("db" if kind == "sqlite" else "log")))
+                        _fresh_study(spec, space)
+                        loads.append(os.getloadavg()[0])
+                        t0 = time.perf_counter()
+                        if runner == "before":
+                            timings = _run_forked(lambda i, tm, spec=spec: _before(
+                                spec, space, ev1, args.seed + i, args.trials, tm), workers)
+                        else:
+                            ev = batch[None if workers == 1 else 1]
+                            timings = _run_forked(lambda i, tm, spec=spec, ev=ev, w=workers: _after(
+                                spec, space, ev, args.seed + i, args.trials, w, tm), workers)
+                        wall = time.perf_counter() - t0
+                        st = tuning.open_storage(spec)
+                        n = len(optuna.load_study(study_name="bench", storage=st).get_trials(
+                            states=(optuna.trial.TrialState.COMPLETE,)))
+                        tuning.close_storage(st)
+                        busiest = max(timings, key=lambda tm: tm["objective_s"] + tm["optuna_s"])
+                        rows.setdefault((runner, kind, workers), []).append(
+                            (wall, busiest["objective_s"], busiest["optuna_s"], busiest.get("sample_s"),
+                             busiest.get("write_s"), busiest.get("sync_s"), n))
+                        print(f"  run {run + 1}: {runner:6} {kind:7} {workers} worker(s): {wall:5.1f} s, "
+                              f"{n} trials, load {loads[-1]:.1f}", flush=True)
+
+    def fmt(xs):
+        xs = [x for x in xs if x is not None]
+        return f"{statistics.median(xs):5.1f} ({min(xs):.1f}…{max(xs):.1f})" if xs else "–"
+
+    print(f"\n{args.trials} trials of the default suite, median (min…max) of {args.runs} runs, load average "
+          f"{min(loads):.1f}…{max(loads):.1f} on {os.cpu_count()} cores; before = study.optimize (one trial per "
+          "call), after = yawtune optimise's batched runner (K = 8):")
+    print(f"{'runner':6} {'storage':7} {'workers':>7} {'wall [s]':>17} {'objective [s]':>17} {'optuna [s]':>17} "
+          f"{'(sampler':>17} {'writes':>17} {'reads)':>17} {'trials':>6}")
+    for (runner, kind, workers), rs in rows.items():
+        cols = list(zip(*rs, strict=True))
+        print(f"{runner:6} {kind:7} {workers:7d} " + " ".join(f"{fmt(c):>17}" for c in cols[:6])
+              + f" {max(cols[6]):6d}")
+    print("objective / optuna: of the busiest worker, the evaluator calls and the rest (of that: the TPE sampler, "
+          "the storage writes and reads; after only)")
 
 
 def random_sets(n: int, seed: int = 0):
