@@ -12,6 +12,7 @@ with the default sampler (multivariate TPE). Not a test: it prints numbers.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import tempfile
@@ -85,7 +86,10 @@ def _before(spec, space, ev, seed, target, timing) -> None:
             study.stop()
 
     t0 = time.perf_counter()
-    study.optimize(objective, n_trials=target, callbacks=[stop_at_target], gc_after_trial=False)
+    while len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) < target:
+        # (two workers may take the same enqueued trial on SQLite: the other one told it; go on)
+        with contextlib.suppress(optuna.exceptions.UpdateFinishedTrialError, ValueError):
+            study.optimize(objective, n_trials=target, callbacks=[stop_at_target], gc_after_trial=False)
     timing.update(objective_s=t_obj[0], optuna_s=time.perf_counter() - t0 - t_obj[0])
     tuning.close_storage(st)
 
@@ -113,7 +117,10 @@ def _run_forked(fn, workers: int) -> list[dict]:
 
     def main(i):
         timing: dict = {}
-        fn(i, timing)
+        try:
+            fn(i, timing)
+        except BaseException as exc:  # noqa: BLE001 - reported by the parent
+            timing["error"] = f"{type(exc).__name__}: {exc}"
         results.put(timing)
 
     procs = [ctx.Process(target=main, args=(i,)) for i in range(workers)]
@@ -122,6 +129,9 @@ def _run_forked(fn, workers: int) -> list[dict]:
     out = [results.get(timeout=3600) for _ in procs]
     for p in procs:
         p.join(timeout=60)
+    errors = [tm["error"] for tm in out if "error" in tm]
+    if errors:
+        raise RuntimeError(f"a worker failed: {errors[0]}")
     return out
 
 
