@@ -70,15 +70,14 @@ def write_finished(study, frozen: list, target: int | None = None) -> tuple[list
 
     On a database (SQLite, PostgreSQL, …) in one transaction: the study row is locked by
     a write first, the COMPLETE trials are counted, as many as still fit are inserted
-    with the statements of Optuna's ``add_trial`` (``RDBStorage._get_prepared_new_trial``)
-    and committed at once — all or none of them reach the storage, and the study never
-    exceeds ``target``. (Optuna's own ``add_trials`` commits once per trial, ≈ 7 ms each on
-    SQLite.) Elsewhere (a journal file) through ``study.add_trials``, the caller having
-    checked the count just before."""
+    as Optuna's ``add_trial`` stores them (:func:`_insert`) and committed at once — all or
+    none of them reach the storage, and the study never exceeds ``target``. (Optuna's own
+    ``add_trials`` commits once per trial, ≈ 7 ms each on SQLite.) Elsewhere (a journal
+    file) through ``study.add_trials``, the caller having checked the count just before."""
     from optuna.storages import RDBStorage
 
     backend = getattr(study._storage, "_backend", study._storage)  # under optuna's _CachedStorage
-    if not isinstance(backend, RDBStorage) or not hasattr(backend, "_get_prepared_new_trial"):
+    if not isinstance(backend, RDBStorage):
         study.add_trials(frozen)
         return frozen, False
     from optuna.storages._rdb import models
@@ -98,9 +97,52 @@ def write_finished(study, frozen: list, target: int | None = None) -> tuple[list
             done = session.query(models.TrialModel).filter(models.TrialModel.study_id == sid,
                                                            models.TrialModel.state == TrialState.COMPLETE).count()
             frozen = _within(frozen, target - done)
-        for f in frozen:
-            backend._get_prepared_new_trial(sid, f, session)
+        _insert(session, sid, frozen)
     return frozen, True
+
+
+def _insert(session, study_id: int, frozen: list) -> None:
+    """The rows of the finished trials ``frozen``, as Optuna's ``add_trial`` stores them
+    (numbers after the study's trials, values, parameters in their internal form with
+    their distribution, attributes as JSON), inserted in two flushes rather than ≈ 12
+    queries per trial. The caller holds the study's write lock. (The distributions need no
+    compatibility check against the stored ones: a resumed study has the same search
+    space, or optimise refuses it.)"""
+    import json
+
+    from optuna import distributions
+    from optuna.storages._rdb import models
+    from sqlalchemy import func
+
+    n_before = session.query(func.count(models.TrialModel.trial_id)).filter(
+        models.TrialModel.study_id == study_id).scalar()
+    trials = [models.TrialModel(study_id=study_id, number=n_before + i, state=f.state,
+                                datetime_start=f.datetime_start, datetime_complete=f.datetime_complete)
+              for i, f in enumerate(frozen)]
+    session.add_all(trials)
+    session.flush()  # the trial ids
+    rows = []
+    for t, f in zip(trials, frozen, strict=True):
+        for objective, value in enumerate(f.values or ()):
+            stored, kind = models.TrialValueModel.value_to_stored_repr(value)
+            rows.append(models.TrialValueModel(trial_id=t.trial_id, objective=objective, value=stored,
+                                               value_type=kind))
+        for name, value in f.params.items():
+            dist = f.distributions[name]
+            rows.append(models.TrialParamModel(trial_id=t.trial_id, param_name=name,
+                                               param_value=dist.to_internal_repr(value),
+                                               distribution_json=distributions.distribution_to_json(dist)))
+        for key, value in f.user_attrs.items():
+            rows.append(models.TrialUserAttributeModel(trial_id=t.trial_id, key=key, value_json=json.dumps(value)))
+        for key, value in f.system_attrs.items():
+            rows.append(models.TrialSystemAttributeModel(trial_id=t.trial_id, key=key,
+                                                         value_json=json.dumps(value)))
+        for step, value in f.intermediate_values.items():
+            stored, kind = models.TrialIntermediateValueModel.intermediate_value_to_stored_repr(value)
+            rows.append(models.TrialIntermediateValueModel(trial_id=t.trial_id, step=step,
+                                                           intermediate_value=stored,
+                                                           intermediate_value_type=kind))
+    session.add_all(rows)
 
 
 def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEvaluator, sampler, target: int, *,
