@@ -140,16 +140,24 @@ def stop_on_signals():
     """Inside the block, SIGINT and SIGTERM ask the trial loop to stop after the running
     trial (:func:`_request_stop`). Yields nothing; ``_STOP["requested"]`` says whether one came."""
     _STOP["requested"] = False
+    with _handling_signals(_request_stop):
+        yield
+
+
+@contextlib.contextmanager
+def _handling_signals(handler):
+    """SIGINT and SIGTERM go to ``handler`` inside the block (outside the main thread,
+    where Python cannot set handlers, they are left as they are)."""
     try:
-        previous = {s: signal.signal(s, _request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     except ValueError:  # not the main thread
         yield
         return
     try:
         yield
     finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        for s, old in previous.items():
+            signal.signal(s, old)
 
 
 def batch_evaluator(evaluator: Evaluator, threads: int | None = None) -> BatchEvaluator:
@@ -248,16 +256,8 @@ def _no_op(signum, frame) -> None:
 @contextlib.contextmanager
 def _ignoring_signals():
     # a Python no-op rather than SIG_IGN: see _worker_signals
-    try:
-        previous = {s: signal.signal(s, _no_op) for s in (signal.SIGINT, signal.SIGTERM)}
-    except ValueError:  # not the main thread
+    with _handling_signals(_no_op):
         yield
-        return
-    try:
-        yield
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
 
 
 def _stop(procs: list, events, progress: _Progress) -> None:
