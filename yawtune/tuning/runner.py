@@ -97,15 +97,8 @@ def sigterm_as_interrupt():
     """SIGTERM (``kill``, a scheduler ending the job) handled like Ctrl-C inside the block:
     the running trial is marked FAIL and the finished ones are kept. Only the main thread
     can handle signals; elsewhere the block runs unchanged."""
-    try:
-        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
-    except ValueError:  # not the main thread
+    with _handling_signals(_raise_interrupt, (signal.SIGTERM,)):
         yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 _STOP = {"requested": False}  # set by a signal; the trial loop stops after the running trial
@@ -145,11 +138,11 @@ def stop_on_signals():
 
 
 @contextlib.contextmanager
-def _handling_signals(handler):
-    """SIGINT and SIGTERM go to ``handler`` inside the block (outside the main thread,
-    where Python cannot set handlers, they are left as they are)."""
+def _handling_signals(handler, signals=(signal.SIGINT, signal.SIGTERM)):
+    """``signals`` go to ``handler`` inside the block (outside the main thread, where
+    Python cannot set handlers, they are left as they are)."""
     try:
-        previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        previous = {s: signal.signal(s, handler) for s in signals}
     except ValueError:  # not the main thread
         yield
         return
