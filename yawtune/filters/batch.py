@@ -47,6 +47,17 @@ _N_STATS = len(STAT_NAMES)
 _PARALLEL_PID: int | None = None
 
 
+def objective_of_pass(objective: str, n: int, drift: float, sum_e2: float, max_abs: float) -> float:
+    """One log's objective value from :func:`score_pass`'s statistics (NaN: nothing scored)."""
+    if n == 0:
+        return math.nan
+    if objective == "rmse":
+        return math.sqrt(sum_e2 / n)
+    if objective == "drift":
+        return abs(drift)
+    return max_abs
+
+
 @njit(cache=True)
 def score_pass(yaw, ready, ref, mask, rate, use_rate):
     """One pass over a run: the heading error of SPEC §7, exactly as
@@ -323,15 +334,7 @@ class BatchEvaluator:
             lag_num = lag_den = 0.0
             for c, i in enumerate(self._compiled):
                 n, drift, s2, mx, ln, ld, nnr, nst = stats[j, c]
-                n = int(n)
-                if n == 0:
-                    per_log[i] = math.nan
-                elif self.objective == "rmse":
-                    per_log[i] = math.sqrt(s2 / n)
-                elif self.objective == "drift":
-                    per_log[i] = abs(drift)
-                else:
-                    per_log[i] = mx
+                per_log[i] = objective_of_pass(self.objective, int(n), drift, s2, mx)
                 lag_num += ln
                 lag_den += ld
                 not_ready[i] = int(nnr) / max(1, int(nst))

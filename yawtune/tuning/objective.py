@@ -9,7 +9,7 @@ import numpy as np
 from ..errors import YawtuneError
 from ..filters import FILTERS, run_filter
 # the batch evaluator's objectives and score pass, so that both evaluators compute the same numbers
-from ..filters.batch import OBJECTIVES, SECOND_OBJECTIVES
+from ..filters.batch import OBJECTIVES, SECOND_OBJECTIVES, objective_of_pass
 from ..filters.batch import score_pass as _score_pass
 from ..filters.params import FilterParams
 from ..replay import score_run
@@ -73,14 +73,7 @@ class Evaluator:
             use_rate = self.second == "lag"
             n, drift, s2, mx, ln, ld, nnr, nst = _score_pass(out["yaw"], out["ready"], ref.values, ref.mask,
                                                              tl.rate if use_rate else self._empty, use_rate)
-            if n == 0:
-                per_log[k] = math.nan
-            elif self.objective == "rmse":
-                per_log[k] = math.sqrt(s2 / n)
-            elif self.objective == "drift":
-                per_log[k] = abs(drift)
-            else:
-                per_log[k] = mx
+            per_log[k] = objective_of_pass(self.objective, n, drift, s2, mx)
             lag_num += ln
             lag_den += ld
             not_ready[k] = nnr / max(1, nst)
