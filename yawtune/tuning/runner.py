@@ -118,14 +118,16 @@ def _worker_signals() -> None:
     more of them change nothing (the parent kills a worker that takes longer than
     ``_STOP_WITHIN`` s, and marks its trial FAIL)."""
 
-    def flag(signum, frame):
-        # (never switched to SIG_IGN from here: a signal already pending would then raise
-        # "Signal 15 ignored due to race condition" in the middle of a database commit)
-        _STOP["requested"] = True
-
+    # (never switched to SIG_IGN from here: a signal already pending would then raise
+    # "Signal 15 ignored due to race condition" in the middle of a database commit)
     _STOP["requested"] = False
-    signal.signal(signal.SIGINT, flag)
-    signal.signal(signal.SIGTERM, flag)
+    signal.signal(signal.SIGINT, _flag_stop)
+    signal.signal(signal.SIGTERM, _flag_stop)
+
+
+def _flag_stop(signum, frame) -> None:
+    """A signal only sets the stop flag: it never raises inside whatever is running."""
+    _STOP["requested"] = True
 
 
 @contextlib.contextmanager
@@ -317,23 +319,28 @@ def _collect(events, procs: list, progress: _Progress, errors: list[YawtuneError
     each has reported its end, or all are gone. Returns whether one was interrupted."""
     interrupted = False
     finished = 0
-    while finished < len(procs):
-        try:
-            kind, _index, a, b, c = events.get(timeout=0.5)
-        except _queue.Empty:
-            if not any(p.is_alive() for p in procs):
-                _drain(events, progress)
-                break
-            continue
-        if kind == "trial":
-            progress.update(b, c)
-            continue
-        finished += 1
-        if kind == "error":
-            errors.append(a)
-        elif kind == "interrupted":
-            interrupted = True
-    return interrupted
+    _STOP["requested"] = False
+    # A signal here only sets the flag, checked between reads: raised as KeyboardInterrupt
+    # inside a queue read it could leave half a message in the pipe, and the next read
+    # (the drain after the interrupt) would then fail instead of stopping cleanly.
+    with _handling_signals(_flag_stop):
+        while finished < len(procs) and not _STOP["requested"]:
+            try:
+                kind, _index, a, b, c = events.get(timeout=0.1)
+            except _queue.Empty:
+                if not any(p.is_alive() for p in procs):
+                    _drain(events, progress)
+                    break
+                continue
+            if kind == "trial":
+                progress.update(b, c)
+                continue
+            finished += 1
+            if kind == "error":
+                errors.append(a)
+            elif kind == "interrupted":
+                interrupted = True
+    return interrupted or _STOP["requested"]
 
 
 def _drain(events, progress: _Progress) -> None:
