@@ -86,7 +86,7 @@ def _messages(tree: ast.AST):
 def _library_modules():
     for path in sorted(PACKAGE.rglob("*.py")):
         rel = path.relative_to(PACKAGE).as_posix()
-        if rel != "cli.py":
+        if not rel.startswith("cli/"):  # the command line names its flags
             yield rel, ast.parse(path.read_text(encoding="utf-8"))
 
 

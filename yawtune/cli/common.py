@@ -1,0 +1,257 @@
+"""The Typer app, its two consoles, the helpers the commands share (errors, JSON, text, tables) and main()."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich import box
+from rich.console import Console
+from rich.table import Table
+
+from .. import __version__
+from ..errors import Interrupted, YawtuneError
+
+
+def _help_without_type_names() -> None:
+    """Help that a person reads: typer's rich help prints a type column (``<bool>`` beside a
+    flag that takes no value, ``<list[Path]>`` beside an argument). Flags get no value column;
+    an argument is shown by its name (its metavar, e.g. ``LOG``) only; every option that takes
+    a value has a metavar (``FILE``, ``N``, ``NAME``), which typer shows instead of its type. The
+    usage line writes arguments as man pages do (``LOG``, ``[NAME]``, ``[LOGS]...``)."""
+    from typer.core import TyperArgument, TyperOption
+
+    if getattr(TyperOption, "_yawtune_plain", False):
+        return
+    typed = TyperOption.display_type_rich
+
+    def option_type(self, ctx):
+        return None if (self.is_flag or self.count) else typed(self, ctx)
+
+    def usage_name(self) -> str:
+        # the usage line of man pages: LOG required, [NAME] optional, LOGS... repeatable
+        # (typer writes {LOG} for a required argument)
+        name = self.display_name_raw if self.required else f"[{self.display_name_raw}]"
+        return name + ("..." if self.nargs != 1 else "")
+
+    TyperOption.display_type_rich = option_type
+    TyperArgument.display_type_rich = lambda self, ctx: None
+    TyperArgument._usage_display_name = usage_name
+    TyperOption._yawtune_plain = True
+
+
+_help_without_type_names()
+
+app = typer.Typer(
+    name="yawtune",
+    help="Replay, score, tune and emulate the AQopter18 magnetic yaw-drift compensation filter.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=True,
+)
+console = Console()
+err_console = Console(stderr=True)
+
+
+def fail(message: str) -> None:
+    """Print a one-line error and exit with status 2."""
+    err_console.print(f"yawtune: error: {message}", markup=False, highlight=False, soft_wrap=True)
+    raise typer.Exit(2)
+
+
+def print_json(obj) -> None:
+    """``obj`` as strict JSON on stdout (results through their ``to_json()``)."""
+    from ..fileio import dumps
+
+    sys.stdout.write(dumps(obj) + "\n")
+
+
+def emit(obj, as_json: bool, render: Callable[[Any], None]) -> None:
+    """The one "table or JSON" of every command: ``--json`` prints ``obj`` as JSON (a
+    result through its ``to_json()``), otherwise ``render(obj)`` draws it."""
+    if as_json:
+        print_json(obj)
+    else:
+        render(obj)
+
+
+def version_callback(value: bool) -> None:
+    if value:
+        console.print(f"yawtune {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool, typer.Option("--version", callback=version_callback, is_eager=True, help="Show the version and exit.")
+    ] = False,
+) -> None:
+    """Replay, score, tune and emulate the AQopter18 magnetic yaw-drift compensation filter."""
+
+
+def _fmt(v, digits: int = 3) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.{digits}f}"
+    return str(v)
+
+
+def say(text: str, *, err: bool = False) -> None:
+    """Plain text (no markup), each line wrapped at word boundaries to the terminal width with
+    a hanging indent: every line a person reads fits an 80-column terminal. Words stay
+    whole: a path longer than the terminal gets a line of its own rather than being cut."""
+    import textwrap
+
+    con = err_console if err else console
+    width = max(40, con.width)
+    lines = []
+    for line in text.splitlines() or [""]:
+        indent = " " * (len(line) - len(line.lstrip(" ")))
+        lines += textwrap.wrap(line, width=width, subsequent_indent=indent + "  ",
+                               break_long_words=False, break_on_hyphens=False) or [""]
+    con.file.write("".join(x + "\n" for x in lines))
+    con.file.flush()
+
+
+def say_command(intro: str, words: list[str]) -> None:
+    """``intro`` and then a command that can be pasted into a shell: on its own line, broken
+    where it is wider than the terminal with `` \\`` continuations (a line that rich wrapped
+    would run the first half when pasted)."""
+    import shlex
+
+    say(intro)
+    width = max(40, console.width)
+    lines, line = [], "  "
+    for w in (shlex.quote(w) for w in words):
+        if line.strip() and len(line) + 1 + len(w) + 2 > width:
+            lines.append(line + " \\")
+            line = "    " + w
+        else:
+            line = f"{line} {w}" if line.strip() else line + w
+    lines.append(line)
+    console.file.write("".join(x + "\n" for x in lines))
+    console.file.flush()
+
+
+def _print_trimmed(con: Console, renderable, **kw) -> None:
+    """``con.print(renderable)`` without the blanks rich pads each line with up to the
+    table's (or the console's) width."""
+    with con.capture() as cap:
+        con.print(renderable, **kw)
+    text = cap.get()
+    con.file.write("".join(line.rstrip() + "\n" for line in text.splitlines()))
+    con.file.flush()
+
+
+def _listing(**kw) -> Table:
+    """A table without vertical rules (a header and its underline): the style of the
+    listings (scenarios, columns, params, studies), which need every column they can get."""
+    return Table(box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, padding=(0, 1, 0, 0), **kw)
+
+
+def _print_table(table: Table, *, natural: bool = False) -> None:
+    """Print ``table`` to fit the terminal (80 columns when the output is piped): cells wrap at
+    word boundaries and, only where a word is longer than its column, fold, so nothing is cut
+    short with "…". ``natural``: at least the table's natural width (``replay --wide``, for a
+    wide terminal or a pager)."""
+    import io
+
+    from rich.cells import cell_len
+
+    for col in table.columns:
+        if col.overflow == "ellipsis":
+            col.overflow = "fold"
+    if not natural:
+        _print_trimmed(console, table)
+        return
+    probe = Console(width=10_000, file=io.StringIO(), color_system=None)
+    probe.print(table)
+    widest = max((cell_len(line.rstrip()) for line in probe.file.getvalue().splitlines()), default=0)
+    # Console.print(width=…) cannot go beyond the console's own width
+    wide = console if widest <= console.width else Console(
+        width=widest,
+        file=console.file,
+        color_system=console.color_system,
+        force_terminal=console.is_terminal,
+        no_color=console.no_color,
+    )
+    _print_trimmed(wide, table)
+
+
+def _check_outputs(outputs: dict[str, Path | None], inputs: list, more: dict[str, Path | None] | None = None) -> None:
+    """Refuse, before any work, an output that is one of the ``inputs`` (or a log's
+    sidecar) or that cannot be written, and two outputs that are one file; ``more`` are
+    files written that must only not be inputs (a study storage reports its own errors)."""
+    from ..fileio import check_output, check_not_input
+    from ..io.i8quatplay import sidecar_paths
+
+    files = [Path(p) for p in inputs if p is not None]
+    files += [sc for p in files for sc in sidecar_paths(p) if sc.is_file()]
+    for param, path in (more or {}).items():
+        if path is not None:
+            check_not_input(path, files, param=param)
+    named = [(k, v) for k, v in outputs.items() if v is not None]
+    for i, (param, path) in enumerate(named):
+        check_output(path, files, param=param)
+        check_not_input(path, [p for _, p in named[i + 1:]], param=param)
+
+
+def _load(path: Path, mapping: Path | None, rate: float | None, fix_gaps: bool):
+    from ..io import load_log
+
+    return load_log(path, mapping=mapping, rate=rate, fix_gaps=fix_gaps)
+
+
+LogArg = Annotated[
+    Path, typer.Argument(metavar="LOG", help="Log file: I8QuatPlay CSV export or BROAD .hdf5.", show_default=False)
+]
+MappingOpt = Annotated[
+    Path | None, typer.Option("--mapping", metavar="FILE", help="Column-mapping TOML for other export layouts.")
+]
+RateOpt = Annotated[
+    float | None, typer.Option("--rate", metavar="HZ", help="Sample rate in Hz, for files without a time column.")
+]
+FixGapsOpt = Annotated[
+    bool, typer.Option("--fix-gaps", help="Interpolate short gaps of empty/NaN cells (≤ 10 samples).")
+]
+
+
+#: Library parameter names (``YawtuneError.param``) whose flag is not ``--`` + the name
+#: with ``_`` as ``-``.
+FLAGS = {
+    "filter_name": "--filter",
+    "filters": "--filter",
+    "second": "--second-objective",
+    "items": "--param",
+    "study_name": "--study",
+    "scenarios": "--scenario",
+    "checkpoints": "--checkpoint",
+    "settings": "--set",
+    "directory": "--all",
+    "paths": "LOGS",  # the positional argument of optimise
+}
+
+
+def flag_of(param: str) -> str:
+    """The command-line flag of a library parameter, as error messages name it."""
+    return FLAGS.get(param, "--" + param.replace("_", "-"))
+
+
+def main() -> None:
+    """Console-script entry point."""
+    try:
+        app()
+    except YawtuneError as exc:
+        err_console.print(f"yawtune: error: {exc.render(flag_of)}", markup=False, highlight=False, soft_wrap=True)
+        sys.exit(2)
+    except Interrupted as exc:
+        err_console.print(f"yawtune: {exc}", markup=False, highlight=False, soft_wrap=True)
+        sys.exit(130)
+    except KeyboardInterrupt:
+        err_console.print("yawtune: interrupted", markup=False)
+        sys.exit(130)
