@@ -1,4 +1,4 @@
-"""``yawtune params`` and ``params export``: the parameter catalogue, presets, the firmware's #defines."""
+"""``yawtune params`` and ``params export``: the parameter catalogue, presets, firmware #defines (issues 12, 9)."""
 
 from __future__ import annotations
 
