@@ -12,14 +12,21 @@ compiles then).
 
 Printed, in samples per second:
   * the thesis filter end to end (``sensor_steps`` + ``filter_steps``, as `yawtune
-    replay` runs it, output arrays allocated as there), then its parts:
+    replay` runs it, output arrays allocated as there, in fresh pages as a one-shot
+    replay gets them; then the same with the memory reused: see :class:`Allocator`),
+    then its parts:
       - ``PreparedLog(log)``: the conversions from a loaded log's columns to arrays,
       - the sensor stage, and its compiled kernels alone over pre-allocated arrays,
       - the filter (correct_yaw) stage, what each optimiser trial runs, and its kernel
-        alone over pre-allocated outputs (the difference is the outputs' allocation:
-        fresh memory costs the kernel's page faults and zeroing),
+        alone over pre-allocated outputs,
+  * the arithmetic alone, "in cache": the fused sensor kernel and the filter kernel
+    over one 512-sample block (it stays in L1) repeated to the same sample count, and
+    the four divisions and one square root per sample that the sensor stage must keep
+    to stay bit-identical (the |B| norm, the Euler rate, atan2's three) in a loop of
+    their own — the floor that no rearrangement of the kernels goes below,
   * VQF 6D+9D ``updateBatch`` (vqf package, C++),
-and ``ratio thesis end to end / VQF: N.Nx`` on its own line. Peak memory stays near
+and ``ratio thesis end to end / VQF: N.Nx`` on its own line, then the time per sample
+that 40x VQF would allow next to the in-cache arithmetic. Peak memory stays near
 1.5 GB at 10 h (VQF's outputs included).
 
 ``--csv`` also times the import of a one-hour 100 Hz CSV with 20 columns.
@@ -28,6 +35,8 @@ and ``ratio thesis end to end / VQF: N.Nx`` on its own line. Peak memory stays n
 from __future__ import annotations
 
 import argparse
+import ctypes
+import math
 import resource
 import statistics
 import sys
@@ -37,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from numba import njit
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's yawtune, not an installed one
 
@@ -133,7 +143,8 @@ def main() -> None:
         filter_steps(s, params)
 
     steps = sensor_steps(t, gyro, mag, roll, pitch, bias, cal, "corrected")
-    timer.add("thesis filter, end to end", thesis_full)
+    timer.add(full_name(), ALLOCATOR.fresh(thesis_full))
+    timer.add(FULL_REUSED, thesis_full)
     timer.add("  PreparedLog(log): columns to arrays", lambda: PreparedLog(log, cal))
     timer.add("  sensor stage (sensor_steps)", lambda: sensor_steps(t, gyro, mag, roll, pitch, bias, cal,
                                                                     "corrected"))
@@ -141,7 +152,9 @@ def main() -> None:
         timer.add(name, fn)
     timer.add("  filter stage (filter_steps)", lambda: filter_steps(steps, params))
     timer.add("    filter kernel, outputs pre-allocated", filter_kernel(steps, params))
-    timer.add("VQF updateBatch (C++)", lambda: vqf.VQF(0.01).updateBatch(gyr_rad, acc_ms2, mag_ut))
+    for name, fn in in_cache_kernels(t, gyro, mag, roll, pitch, bias, cal, steps, params):
+        timer.add(name, ALLOCATOR.fresh(fn) if name == MEMORY_ONLY else fn)
+    timer.add("VQF updateBatch (C++)", ALLOCATOR.fresh(lambda: vqf.VQF(0.01).updateBatch(gyr_rad, acc_ms2, mag_ut)))
     for _ in range(args.runs):
         timer.round()
 
@@ -153,11 +166,20 @@ def main() -> None:
         print(f"  {name:<44s} {n / med / 1e6:8.2f} M samples/s  {med * 1e3:8.1f} ms "
               f"({lo * 1e3:.1f} … {hi * 1e3:.1f}, ±{50 * rel:.0f} %)")
     vq = timer.runs["VQF updateBatch (C++)"]
-    full = timer.runs["thesis filter, end to end"]
+    full = timer.runs[full_name()]
     per_round = sorted(v / f for v, f in zip(vq, full, strict=True))
-    print(f"ratio thesis end to end / VQF: {timer.median('VQF updateBatch (C++)') / timer.median(full_name()):.1f}x")
-    print(f"  (per round {per_round[0]:.1f} … {per_round[-1]:.1f}x; filter stage alone / VQF: "
-          f"{timer.median('VQF updateBatch (C++)') / timer.median('  filter stage (filter_steps)'):.1f}x)")
+    vqf_median = timer.median("VQF updateBatch (C++)")
+    print(f"ratio thesis end to end / VQF: {vqf_median / timer.median(full_name()):.1f}x")
+    print(f"  (per round {per_round[0]:.1f} … {per_round[-1]:.1f}x; with memory reused "
+          f"{vqf_median / timer.median(FULL_REUSED):.1f}x; filter stage alone / VQF: "
+          f"{vqf_median / timer.median('  filter stage (filter_steps)'):.1f}x)")
+    budget = timer.median("VQF updateBatch (C++)") / 40 / n
+    floor = timer.median(IN_CACHE_SENSOR) / n + timer.median(IN_CACHE_FILTER) / n
+    print(f"per sample: 40x VQF allows {budget * 1e9:.1f} ns end to end; in cache, the two kernels'\n"
+          f"  arithmetic takes {floor * 1e9:.1f} ns, of which the 4 divisions + 1 sqrt alone "
+          f"{timer.median(IN_CACHE_DIVIDER) / n * 1e9:.1f} ns;\n"
+          f"  the memory traffic alone (inputs read, fresh outputs filled) "
+          f"{timer.median(MEMORY_ONLY) / n * 1e9:.1f} ns")
     print(f"  peak memory (max RSS) {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6:.2f} GB")
     if args.csv:
         time_csv_import(t[:360_000], pl)
@@ -165,6 +187,53 @@ def main() -> None:
 
 def full_name() -> str:
     return "thesis filter, end to end"
+
+
+FULL_REUSED = "  the same, memory reused"
+
+
+class Allocator:
+    """Whether a freed array's pages go back to the system (the next allocation then
+    faults in fresh, zeroed pages: what a one-shot ``yawtune replay`` pays) or stay in
+    the heap for the next one (a process replaying many logs). Left to glibc's dynamic
+    thresholds this depends on what ran before: the same filter stage measured 58 ms
+    and 26 ms in two versions of this benchmark. So every figure runs under a stated
+    policy: ``fresh(fn)`` for the end to end, the memory-traffic floor and VQF, the
+    reuse policy (set once, glibc's largest mmap threshold of 32 MB: up to 11.6 h of
+    data) for everything else. Without glibc the policies are left as they are."""
+
+    M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
+
+    def __init__(self) -> None:
+        try:
+            self.libc = ctypes.CDLL("libc.so.6")
+            self.libc.mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
+        except (OSError, AttributeError):
+            self.libc = None
+        self.reuse()
+
+    def _set(self, mmap_threshold: int, trim_threshold: int) -> None:
+        if self.libc is not None:
+            self.libc.mallopt(self.M_MMAP_THRESHOLD, mmap_threshold)
+            self.libc.mallopt(self.M_TRIM_THRESHOLD, trim_threshold)
+
+    def reuse(self) -> None:
+        self._set(32 << 20, 1 << 30)
+
+    def fresh(self, fn):
+        """``fn`` with every allocation ≥ 1 MB mapped anew and unmapped when freed."""
+
+        def run():
+            self._set(1 << 20, 1 << 20)
+            try:
+                return fn()
+            finally:
+                self.reuse()
+
+        return run
+
+
+ALLOCATOR = Allocator()
 
 
 def sensor_kernels(t, gyro, mag, roll, pitch, bias, cal):
@@ -192,6 +261,101 @@ def sensor_kernels(t, gyro, mag, roll, pitch, bias, cal):
 
         kernels.insert(0, ("    fused sensor kernel (pre-allocated)", fused))
     return kernels
+
+
+IN_CACHE_SENSOR = "  in cache: fused sensor kernel"
+IN_CACHE_FILTER = "  in cache: filter kernel"
+IN_CACHE_DIVIDER = "  in cache: its 4 divisions + 1 sqrt alone"
+MEMORY_ONLY = "  memory alone: inputs read, fresh outputs"
+_BLOCK = 512
+
+
+def in_cache_kernels(t, gyro, mag, roll, pitch, bias, cal, steps, p):
+    """The kernels' arithmetic without the memory traffic: each runs over one
+    ``_BLOCK``-sample slice of the data (which stays in L1) repeated until it has done
+    n samples. The last is a loop of just the correctly rounded operations the sensor
+    stage cannot drop or replace while staying bit-identical: per sample the square
+    root of |B|, the Euler rate's division and the three of atan2."""
+    n = t.shape[0]
+    reps = n // _BLOCK
+    s = slice(0, _BLOCK)
+    code = thesis.TILT_CODES["corrected"]
+    g3, m3 = thesis._rows(gyro, n)[:, s].copy(), thesis._rows(mag, n)[:, s].copy()
+    ts, rs, ps = t[s].copy(), roll[s].copy(), pitch[s].copy()
+    b, psi, rate = np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK)
+    db, hd, dy = steps.d_norm[s].copy(), steps.mag_heading[s].copy(), steps.d_yaw_gyro[s].copy()
+    outs = [np.empty(_BLOCK) for _ in range(6)] + [np.empty(_BLOCK, np.bool_), np.empty(_BLOCK, np.bool_),
+                                                   np.empty(_BLOCK, np.int8), np.empty(0, np.int32)]
+    opts = thesis.variant_options(p)
+    none = np.empty(0)
+
+    def sensor():
+        _repeat_sensor(reps, ts, g3, m3, rs, ps, bias, cal.hard_iron, cal.soft_iron, code, b, psi, rate)
+
+    def filt():
+        _repeat_filter(reps, db, hd, dy, none, p.th_gyro, p.th_norm, p.th_diff, p.mean_size, p.period,
+                       p.alpha_max, p.trust_step, opts, *outs)
+
+    def divider():
+        _divider_floor(reps, m3[0], m3[1], m3[2], g3[2], b, psi)
+
+    g_full, m_full = thesis._rows(gyro, n), thesis._rows(mag, n)
+
+    def memory():
+        # the end to end's unavoidable traffic: its inputs read once, its nine outputs
+        # allocated as filter_steps does and written once, with additions only
+        outs = [np.empty(n) for _ in range(6)] + [np.empty(n, np.bool_), np.empty(n, np.bool_),
+                                                  np.empty(n, np.int8)]
+        _memory_floor(t, g_full, m_full, roll, pitch, *outs)
+
+    return [(IN_CACHE_SENSOR, sensor), (IN_CACHE_FILTER, filt), (IN_CACHE_DIVIDER, divider),
+            (MEMORY_ONLY, memory)]
+
+
+@njit(error_model="numpy")
+def _memory_floor(t, g3, m3, roll, pitch, o0, o1, o2, o3, o4, o5, o6, o7, o8):
+    gy, gz, mx, my, mz = g3[1], g3[2], m3[0], m3[1], m3[2]
+    for i in range(t.shape[0]):
+        a = t[i] + gy[i]
+        b = gz[i] + mx[i]
+        c = my[i] + mz[i]
+        d = roll[i] + pitch[i]
+        o0[i] = a
+        o1[i] = b
+        o2[i] = c
+        o3[i] = d
+        o4[i] = a + b
+        o5[i] = c + d
+        o6[i] = a > b
+        o7[i] = c > d
+        o8[i] = 1 if a > c else 0
+
+
+@njit(error_model="numpy")
+def _repeat_sensor(reps, t, g3, m3, roll, pitch, bias, hard, soft, code, b, psi, rate):
+    st = np.zeros(5)  # thesis.new_sensor_state(), which is not compiled
+    for _ in range(reps):
+        thesis._sensor_kernel(t, g3, m3, roll, pitch, bias, hard, soft, code, st, b, psi, rate)
+
+
+@njit(error_model="numpy")
+def _repeat_filter(reps, db, hd, dy, none, th_gyro, th_norm, th_diff, mean_size, period, alpha_max, trust_step,
+                   opts, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9):
+    st = np.zeros(thesis._S2_SIZE)
+    ring = np.zeros(2 * mean_size)
+    for _ in range(reps):
+        thesis._filter_kernel(db, hd, dy, none, none, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
+                              trust_step, False, False, thesis.VARIANT_THESIS, opts, st, ring,
+                              o0, o1, o2, o3, o4, o5, o6, o7, o8, o9)
+
+
+@njit(error_model="numpy")
+def _divider_floor(reps, mx, my, mz, q, out_a, out_b):
+    for _ in range(reps):
+        for i in range(mx.shape[0]):
+            x, y, z, w = mx[i], my[i], mz[i], q[i]
+            out_a[i] = math.sqrt(x * x + y * y + z * z) + (w + y) / (z + 2.0)
+            out_b[i] = x / (abs(y) + 1.0) + (x - 1.0) / (x + 3.0) + (w * x) / (abs(z) + 1.0)
 
 
 def filter_kernel(steps, p):
