@@ -507,3 +507,24 @@ def test_11_interrupt_while_the_suite_is_emulated_says_nothing_was_stored(tmp_pa
     line = one_line(p.returncode, err, 130)
     assert line == "yawtune: interrupted before the first trial; nothing stored"
     assert not (tmp_path / "s.db").exists() and not (tmp_path / "b.toml").exists()
+
+
+def test_11_interrupt_while_a_first_run_compiles_its_kernels(tmp_path):
+    # an empty numba cache: the first second after the suite line is spent compiling, and
+    # LLVM's callbacks into Python swallow an interrupt raised inside them (the signal was
+    # lost, or a traceback followed): yawtune.interrupts defers it to the compile's end
+    p = subprocess.Popen([sys.executable, "-m", "yawtune", "optimise", "-n", "5", "--storage", str(tmp_path / "s.db"),
+                          "--no-progress", "--out", str(tmp_path / "b.toml")],
+                         cwd=tmp_path, env=env(NUMBA_CACHE_DIR=str(tmp_path / "numba")), stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        first = p.stdout.readline()
+        assert first.startswith("suite 'thesis'"), first
+        time.sleep(1.0)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert "Exception ignored" not in err, err
+    assert one_line(p.returncode, err, 130) == "yawtune: interrupted before the first trial; nothing stored"

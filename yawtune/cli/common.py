@@ -12,7 +12,7 @@ from rich import box
 from rich.console import Console
 from rich.table import Table
 
-from .. import __version__
+from .. import __version__, interrupts
 from ..errors import Interrupted, YawtuneError
 
 
@@ -245,7 +245,8 @@ def flag_of(param: str) -> str:
 def main() -> None:
     """Console-script entry point."""
     try:
-        app()
+        with interrupts.ctrl_c_after_compiles():  # never inside numba's compiler: see yawtune.interrupts
+            app()
     except YawtuneError as exc:
         err_console.print(f"yawtune: error: {exc.render(flag_of)}", markup=False, highlight=False, soft_wrap=True)
         sys.exit(2)
@@ -255,3 +256,5 @@ def main() -> None:
     except KeyboardInterrupt:
         err_console.print("yawtune: interrupted", markup=False)
         sys.exit(130)
+    finally:
+        interrupts.handled()  # the exit status above stands (CPython's exec() quirk: yawtune.interrupts)

@@ -14,6 +14,7 @@ from typing import Any
 from collections.abc import Callable
 
 from ..errors import YawtuneError
+from ..interrupts import interrupt, watch_compiles
 from .space import SearchSpace
 from .logs import TuningLog
 from .objective import Evaluator
@@ -89,7 +90,7 @@ def fail_orphaned_trials(study, owners: set[str] | None = None) -> int:
 
 
 def _raise_interrupt(signum, _frame):
-    raise KeyboardInterrupt
+    interrupt()  # KeyboardInterrupt, after the numba compile in progress if there is one
 
 
 @contextlib.contextmanager
@@ -97,6 +98,7 @@ def sigterm_as_interrupt():
     """SIGTERM (``kill``, a scheduler ending the job) handled like Ctrl-C inside the block:
     the running trial is marked FAIL and the finished ones are kept. Only the main thread
     can handle signals; elsewhere the block runs unchanged."""
+    watch_compiles()
     with _handling_signals(_raise_interrupt, (signal.SIGTERM,)):
         yield
 
@@ -109,7 +111,7 @@ def _request_stop(signum, frame) -> None:
     trial is milliseconds long, and cutting one mid-commit leaves the database driver
     complaining); a second one in the main process stops at once."""
     if _STOP["requested"]:
-        raise KeyboardInterrupt
+        interrupt()
     _STOP["requested"] = True
 
 
@@ -135,6 +137,7 @@ def stop_on_signals():
     """Inside the block, SIGINT and SIGTERM ask the trial loop to stop after the running
     trial (:func:`_request_stop`). Yields nothing; ``_STOP["requested"]`` says whether one came."""
     _STOP["requested"] = False
+    watch_compiles()
     with _handling_signals(_request_stop):
         yield
 
