@@ -482,3 +482,33 @@ def test_replay_good_path_at_the_process_boundary(tmp_path):
     lib = _library(log, ("thesis",)).runs[0]
     assert obj["results"][0]["scores"]["rmse"] == lib.scores["rmse"]
     assert snapshot(tmp_path) == before
+
+
+def test_ctrl_c_in_a_command_says_so_in_one_line(run, monkeypatch):
+    # typer turns a KeyboardInterrupt into a silent exit 130; the CLI names it
+    import importlib
+
+    replay_module = importlib.import_module("yawtune.replay")  # (yawtune.replay is also the function)
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(replay_module, "replay", interrupted)
+    code, out, err = run("replay", REPO / "logs" / "static_magnet.csv")
+    assert (code, out, err) == (130, "", "yawtune: interrupted\n")
+
+
+def test_ctrl_c_in_the_report_says_the_earlier_pdf_is_untouched(run, monkeypatch, tmp_path):
+    import yawtune.report.document
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(yawtune.report.document, "build_report", interrupted)
+    code, _, err = run("report", "--out", tmp_path / "r.pdf")
+    assert (code, err.splitlines()[-1]) == (130, "yawtune: interrupted; the report was not written")
+    (tmp_path / "r.pdf").write_bytes(b"%PDF-1.4 earlier")
+    code, _, err = run("report", "--out", tmp_path / "r.pdf")
+    assert err.splitlines()[-1] == f"yawtune: interrupted; the report was not written ({tmp_path / 'r.pdf'} is the " \
+                                   "earlier one, untouched)"
+    assert (tmp_path / "r.pdf").read_bytes() == b"%PDF-1.4 earlier"

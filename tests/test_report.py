@@ -375,3 +375,14 @@ def test_summary_page_fits_with_every_column(monkeypatch):
     assert table[1, 2].get_text().get_text() == "216±252"  # mean 216.3, sd 251.96
     caption = " ".join(t.get_text() for t in fig.texts).replace("\n", " ")
     assert "'tab3' = thesis tab3" in caption and "'opt. held-out' = optimised held-out" in caption
+
+
+def test_a_study_stopped_by_ctrl_c_stops_the_report(monkeypatch):
+    """The report's own short study stops cleanly on Ctrl-C (after its running trial) and
+    returns; the report must not go on with a half-run study as its optimised set."""
+    from yawtune import tuning
+
+    monkeypatch.setattr(tuning, "suite_logs", lambda suite: ([], []))
+    monkeypatch.setattr(tuning, "optimise", lambda *a, **k: {"interrupted": True, "best": None, "table": []})
+    with pytest.raises(KeyboardInterrupt):
+        D.run_optimisation(study=None, params=None, seed=1, quick=True, heldout_seeds=(1, 2))

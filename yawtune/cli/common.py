@@ -242,6 +242,17 @@ def flag_of(param: str) -> str:
     return FLAGS.get(param, "--" + param.replace("_", "-"))
 
 
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is in ``exc``'s chain of causes and contexts."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def main() -> None:
     """Console-script entry point."""
     try:
@@ -256,5 +267,9 @@ def main() -> None:
     except KeyboardInterrupt:
         err_console.print("yawtune: interrupted", markup=False)
         sys.exit(130)
+    except SystemExit as done:
+        if done.code == 130 and _caused_by_interrupt(done):  # typer's silent exit for a Ctrl-C: say it
+            err_console.print("yawtune: interrupted", markup=False)
+        raise
     finally:
         interrupts.handled()  # the exit status above stands (CPython's exec() quirk: yawtune.interrupts)

@@ -7,6 +7,7 @@ from typing import Annotated
 
 import typer
 
+from ..errors import Interrupted
 from .common import app, err_console, fail, say
 
 
@@ -43,8 +44,12 @@ def report(
             current[0] = name
             bar.update(round(100 * fraction))
 
-        result = build_report(out, study=study, params=params, logs=tuple(logs or ()), broad=broad, seed=seed,
-                              quick=quick, progress=progress)
+        try:
+            result = build_report(out, study=study, params=params, logs=tuple(logs or ()), broad=broad, seed=seed,
+                                  quick=quick, progress=progress)
+        except (KeyboardInterrupt, Interrupted):  # the PDF is written atomically, at the end
+            earlier = f" ({out} is the earlier one, untouched)" if out.exists() else ""
+            raise Interrupted(f"interrupted; the report was not written{earlier}") from None
     say(f"wrote {result.pdf} ({len(result.pages)} pages, {len(result.figures)} PNGs in "
         f"{result.figures[0].parent if result.figures else '-'}) in {result.elapsed_s:.1f} s; seeds "
         f"{result.seeds[0]}–{result.seeds[-1]}")

@@ -111,6 +111,8 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
         storage = f"sqlite:///{Path(tmp) / 'report.db'}"
         summary = tuning.optimise(train, held, trials=trials, storage=storage, study_name="report", seed=seed,
                                   out=None, suite=suite)
+        if summary["interrupted"]:  # the study stops cleanly on Ctrl-C; the report stops with it
+            raise KeyboardInterrupt
         import optuna
 
         st = tuning.open_storage(storage)
