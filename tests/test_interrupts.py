@@ -17,7 +17,6 @@ from yawtune import interrupts
 
 
 def test_outside_a_compile_the_interrupt_is_raised_at_once():
-    interrupts.watch_compiles()
     with pytest.raises(KeyboardInterrupt):
         interrupts.interrupt()
 

@@ -48,7 +48,7 @@ class _CompileGuard(event.Listener):
     def on_end(self, ev) -> None:
         if threading.current_thread() is not threading.main_thread():
             return
-        self.depth = max(0, self.depth - 1)  # (0: registered while a hold was running)
+        self.depth = max(0, self.depth - 1)  # (0: imported while a hold was running)
         if self.depth == 0 and self.pending:
             self.pending = False
             raise KeyboardInterrupt
@@ -57,21 +57,15 @@ class _CompileGuard(event.Listener):
         return self.depth > 0
 
 
+# registered once, on import: a listener costs a call per compiler-lock hold, and every
+# handler that calls interrupt() must know about a compile from its start
 _GUARD = _CompileGuard()
-_installed = {"listener": False}
-
-
-def watch_compiles() -> None:
-    """Listen to numba's compiler lock (once per process), so that :func:`interrupt`
-    knows when a compile is running."""
-    if not _installed["listener"]:
-        event.register(_LOCK_EVENT, _GUARD)
-        _installed["listener"] = True
+event.register(_LOCK_EVENT, _GUARD)
 
 
 def interrupt() -> None:
     """Raise ``KeyboardInterrupt`` now, or at the end of the compile in progress."""
-    if _installed["listener"] and _GUARD.compiling():
+    if _GUARD.compiling():
         _GUARD.pending = True
         return
     raise KeyboardInterrupt
@@ -94,7 +88,6 @@ def ctrl_c_after_compiles():
     """Inside the block, SIGINT raises through :func:`interrupt` (Python's own handler
     raises at once, wherever the main thread is); the previous handler is back after
     it. Only the main thread can set handlers: elsewhere the block runs unchanged."""
-    watch_compiles()
     if threading.current_thread() is not threading.main_thread():
         yield
         return

@@ -14,7 +14,7 @@ from typing import Any
 from collections.abc import Callable
 
 from ..errors import YawtuneError
-from ..interrupts import interrupt, watch_compiles
+from ..interrupts import interrupt
 from .space import SearchSpace
 from .logs import TuningLog
 from .objective import Evaluator
@@ -98,7 +98,6 @@ def sigterm_as_interrupt():
     """SIGTERM (``kill``, a scheduler ending the job) handled like Ctrl-C inside the block:
     the running trial is marked FAIL and the finished ones are kept. Only the main thread
     can handle signals; elsewhere the block runs unchanged."""
-    watch_compiles()
     with _handling_signals(_raise_interrupt, (signal.SIGTERM,)):
         yield
 
@@ -137,7 +136,6 @@ def stop_on_signals():
     """Inside the block, SIGINT and SIGTERM ask the trial loop to stop after the running
     trial (:func:`_request_stop`). Yields nothing; ``_STOP["requested"]`` says whether one came."""
     _STOP["requested"] = False
-    watch_compiles()
     with _handling_signals(_request_stop):
         yield
 
