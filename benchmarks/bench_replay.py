@@ -143,7 +143,7 @@ def main() -> None:
         filter_steps(s, params)
 
     steps = sensor_steps(t, gyro, mag, roll, pitch, bias, cal, "corrected")
-    timer.add(full_name(), ALLOCATOR.fresh(thesis_full))
+    timer.add(FULL, ALLOCATOR.fresh(thesis_full))
     timer.add(FULL_REUSED, thesis_full)
     timer.add("  PreparedLog(log): columns to arrays", lambda: PreparedLog(log, cal))
     timer.add("  sensor stage (sensor_steps)", lambda: sensor_steps(t, gyro, mag, roll, pitch, bias, cal,
@@ -154,7 +154,7 @@ def main() -> None:
     timer.add("    filter kernel, outputs pre-allocated", filter_kernel(steps, params))
     for name, fn in in_cache_kernels(t, gyro, mag, roll, pitch, bias, cal, steps, params):
         timer.add(name, ALLOCATOR.fresh(fn) if name == MEMORY_ONLY else fn)
-    timer.add("VQF updateBatch (C++)", ALLOCATOR.fresh(lambda: vqf.VQF(0.01).updateBatch(gyr_rad, acc_ms2, mag_ut)))
+    timer.add(VQF_NAME, ALLOCATOR.fresh(lambda: vqf.VQF(0.01).updateBatch(gyr_rad, acc_ms2, mag_ut)))
     for _ in range(args.runs):
         timer.round()
 
@@ -165,15 +165,15 @@ def main() -> None:
         lo, hi, rel = timer.spread(name)
         print(f"  {name:<44s} {n / med / 1e6:8.2f} M samples/s  {med * 1e3:8.1f} ms "
               f"({lo * 1e3:.1f} … {hi * 1e3:.1f}, ±{50 * rel:.0f} %)")
-    vq = timer.runs["VQF updateBatch (C++)"]
-    full = timer.runs[full_name()]
+    vq = timer.runs[VQF_NAME]
+    full = timer.runs[FULL]
     per_round = sorted(v / f for v, f in zip(vq, full, strict=True))
-    vqf_median = timer.median("VQF updateBatch (C++)")
-    print(f"ratio thesis end to end / VQF: {vqf_median / timer.median(full_name()):.1f}x")
+    vqf_median = timer.median(VQF_NAME)
+    print(f"ratio thesis end to end / VQF: {vqf_median / timer.median(FULL):.1f}x")
     print(f"  (per round {per_round[0]:.1f} … {per_round[-1]:.1f}x; with memory reused "
           f"{vqf_median / timer.median(FULL_REUSED):.1f}x; filter stage alone / VQF: "
           f"{vqf_median / timer.median('  filter stage (filter_steps)'):.1f}x)")
-    budget = timer.median("VQF updateBatch (C++)") / 40 / n
+    budget = vqf_median / 40 / n
     floor = timer.median(IN_CACHE_SENSOR) / n + timer.median(IN_CACHE_FILTER) / n
     print(f"per sample: 40x VQF allows {budget * 1e9:.1f} ns end to end; in cache, the two kernels'\n"
           f"  arithmetic takes {floor * 1e9:.1f} ns, of which the 4 divisions + 1 sqrt alone "
@@ -185,10 +185,8 @@ def main() -> None:
         time_csv_import(t[:360_000], pl)
 
 
-def full_name() -> str:
-    return "thesis filter, end to end"
-
-
+FULL = "thesis filter, end to end"
+VQF_NAME = "VQF updateBatch (C++)"
 FULL_REUSED = "  the same, memory reused"
 
 
@@ -280,33 +278,30 @@ def in_cache_kernels(t, gyro, mag, roll, pitch, bias, cal, steps, p):
     reps = n // _BLOCK
     s = slice(0, _BLOCK)
     code = thesis.TILT_CODES["corrected"]
-    g3, m3 = thesis._rows(gyro, n)[:, s].copy(), thesis._rows(mag, n)[:, s].copy()
+    g_full, m_full = thesis._rows(gyro, n), thesis._rows(mag, n)
+    g3, m3 = g_full[:, s].copy(), m_full[:, s].copy()
     ts, rs, ps = t[s].copy(), roll[s].copy(), pitch[s].copy()
     b, psi, rate = np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK)
     db, hd, dy = steps.d_norm[s].copy(), steps.mag_heading[s].copy(), steps.d_yaw_gyro[s].copy()
-    outs = [np.empty(_BLOCK) for _ in range(6)] + [np.empty(_BLOCK, np.bool_), np.empty(_BLOCK, np.bool_),
-                                                   np.empty(_BLOCK, np.int8), np.empty(0, np.int32)]
+    outs = _outputs(_BLOCK)
     opts = thesis.variant_options(p)
     none = np.empty(0)
 
     def sensor():
-        _repeat_sensor(reps, ts, g3, m3, rs, ps, bias, cal.hard_iron, cal.soft_iron, code, b, psi, rate)
+        _repeat_sensor(reps, ts, g3, m3, rs, ps, bias, cal.hard_iron, cal.soft_iron, code, thesis.new_sensor_state(),
+                       b, psi, rate)
 
     def filt():
         _repeat_filter(reps, db, hd, dy, none, p.th_gyro, p.th_norm, p.th_diff, p.mean_size, p.period,
-                       p.alpha_max, p.trust_step, opts, *outs)
+                       p.alpha_max, p.trust_step, opts, *thesis.new_filter_state(p), *outs)
 
     def divider():
         _divider_floor(reps, m3[0], m3[1], m3[2], g3[2], b, psi)
 
-    g_full, m_full = thesis._rows(gyro, n), thesis._rows(mag, n)
-
     def memory():
         # the end to end's unavoidable traffic: its inputs read once, its nine outputs
         # allocated as filter_steps does and written once, with additions only
-        outs = [np.empty(n) for _ in range(6)] + [np.empty(n, np.bool_), np.empty(n, np.bool_),
-                                                  np.empty(n, np.int8)]
-        _memory_floor(t, g_full, m_full, roll, pitch, *outs)
+        _memory_floor(t, g_full, m_full, roll, pitch, *_outputs(n, guard=False))
 
     return [(IN_CACHE_SENSOR, sensor), (IN_CACHE_FILTER, filt), (IN_CACHE_DIVIDER, divider),
             (MEMORY_ONLY, memory)]
@@ -332,17 +327,14 @@ def _memory_floor(t, g3, m3, roll, pitch, o0, o1, o2, o3, o4, o5, o6, o7, o8):
 
 
 @njit(error_model="numpy")
-def _repeat_sensor(reps, t, g3, m3, roll, pitch, bias, hard, soft, code, b, psi, rate):
-    st = np.zeros(5)  # thesis.new_sensor_state(), which is not compiled
+def _repeat_sensor(reps, t, g3, m3, roll, pitch, bias, hard, soft, code, st, b, psi, rate):
     for _ in range(reps):
         thesis._sensor_kernel(t, g3, m3, roll, pitch, bias, hard, soft, code, st, b, psi, rate)
 
 
 @njit(error_model="numpy")
 def _repeat_filter(reps, db, hd, dy, none, th_gyro, th_norm, th_diff, mean_size, period, alpha_max, trust_step,
-                   opts, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9):
-    st = np.zeros(thesis._S2_SIZE)
-    ring = np.zeros(2 * mean_size)
+                   opts, st, ring, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9):
     for _ in range(reps):
         thesis._filter_kernel(db, hd, dy, none, none, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
                               trust_step, False, False, thesis.VARIANT_THESIS, opts, st, ring,
@@ -358,10 +350,16 @@ def _divider_floor(reps, mx, my, mz, q, out_a, out_b):
             out_b[i] = x / (abs(y) + 1.0) + (x - 1.0) / (x + 3.0) + (w * x) / (abs(z) + 1.0)
 
 
+def _outputs(n: int, guard: bool = True) -> list[np.ndarray]:
+    """The filter kernel's nine (n,) outputs as filter_steps allocates them, and with
+    ``guard`` its (empty) guard column."""
+    outs = [np.empty(n) for _ in range(6)] + [np.empty(n, np.bool_), np.empty(n, np.bool_), np.empty(n, np.int8)]
+    return outs + [np.empty(0, np.int32)] if guard else outs
+
+
 def filter_kernel(steps, p):
     n = len(steps)
-    outs = [np.empty(n) for _ in range(6)] + [np.empty(n, np.bool_), np.empty(n, np.bool_), np.empty(n, np.int8),
-                                              np.empty(0, np.int32)]
+    outs = _outputs(n)
     opts = thesis.variant_options(p)
     norm, vert = thesis.field_arrays(steps, p)
 
