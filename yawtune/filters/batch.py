@@ -40,6 +40,14 @@ SECOND_OBJECTIVES = ("not_ready", "lag")
 # columns of the per-log statistics (the return values of score_pass)
 STAT_NAMES = ("scored", "drift", "sum_e2", "max_abs", "lag_num", "lag_den", "not_ready", "started")
 _N_STATS = len(STAT_NAMES)
+
+
+def check_objectives(objective: str, second: str | None) -> None:
+    """A YawtuneError naming the choices when ``objective`` or ``second`` is not one."""
+    if objective not in OBJECTIVES:
+        raise YawtuneError(f"choose {', '.join(OBJECTIVES)}", param="objective", value=repr(objective))
+    if second is not None and second not in SECOND_OBJECTIVES:
+        raise YawtuneError(f"choose {', '.join(SECOND_OBJECTIVES)}", param="second", value=repr(second))
 # The process that started numba's thread pool. A process forked from it must not
 # enter a parallel region (GNU OpenMP, numba's threading layer on Linux, aborts the
 # child: "fork() called from a process already using GNU OpenMP"), so there the
@@ -227,10 +235,7 @@ class BatchEvaluator:
         if filter_name not in VARIANTS:
             raise YawtuneError(f"choose one with thresholds: {', '.join(VARIANTS)}", param="filter_name",
                                value=repr(filter_name))
-        if objective not in OBJECTIVES:
-            raise YawtuneError(f"choose {', '.join(OBJECTIVES)}", param="objective", value=repr(objective))
-        if second is not None and second not in SECOND_OBJECTIVES:
-            raise YawtuneError(f"choose {', '.join(SECOND_OBJECTIVES)}", param="second", value=repr(second))
+        check_objectives(objective, second)
         if second == "lag" and any(lg.rate is None for lg in logs):
             raise YawtuneError("{second} lag needs a continuous reference; a log is scored at checkpoints only",
                                param="second")

@@ -8,8 +8,9 @@ import numpy as np
 
 from ..errors import YawtuneError
 from ..filters import FILTERS, run_filter
-# the batch evaluator's objectives and score pass, so that both evaluators compute the same numbers
-from ..filters.batch import OBJECTIVES, SECOND_OBJECTIVES, objective_of_pass
+# the batch evaluator's objectives, checks and score pass, so that both evaluators compute the
+# same numbers (OBJECTIVES and SECOND_OBJECTIVES are re-exported by yawtune.tuning)
+from ..filters.batch import OBJECTIVES, SECOND_OBJECTIVES, check_objectives, objective_of_pass  # noqa: F401
 from ..filters.batch import score_pass as _score_pass
 from ..filters.params import FilterParams
 from ..replay import score_run
@@ -34,10 +35,7 @@ class Evaluator:
             usable = [n for n, f in FILTERS.items() if f.uses_params]
             raise YawtuneError(f"choose one with thresholds: {', '.join(usable)}", param="filter_name",
                                value=repr(filter_name))
-        if objective not in OBJECTIVES:
-            raise YawtuneError(f"choose {', '.join(OBJECTIVES)}", param="objective", value=repr(objective))
-        if second is not None and second not in SECOND_OBJECTIVES:
-            raise YawtuneError(f"choose {', '.join(SECOND_OBJECTIVES)}", param="second", value=repr(second))
+        check_objectives(objective, second)
         if second == "lag":
             no_rate = [tl.label for tl in logs if tl.rate is None]
             if no_rate:
