@@ -35,6 +35,14 @@ from scipy.signal import lfilter
 
 from ._params import P
 
+def _length(v) -> float:
+    """|v| of a 3-vector, added in a fixed order: ``np.linalg.norm`` goes through BLAS, whose
+    kernels round the last digit differently on different processors (the shipped logs'
+    sidecars did not reproduce on another machine)."""
+    v = np.asarray(v, dtype=np.float64)
+    return math.sqrt(float(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
+
+
 MU0 = 4e-7 * math.pi          # vacuum permeability, T·m/A
 GAUSS_PER_TESLA = 1e4
 
@@ -190,7 +198,7 @@ class Tool:
     def moment(self, earth_ned) -> np.ndarray:
         """(3,) A·m² induced by ``earth_ned`` (3,) G, plus the remanent moment."""
         a = np.asarray(self.axis, dtype=np.float64)
-        a = a / np.linalg.norm(a)
+        a = a / _length(a)
         chi = self.chi_transverse * np.eye(3) + (self.chi_axial - self.chi_transverse) * np.outer(a, a)
         b_tesla = np.asarray(earth_ned, dtype=np.float64) / GAUSS_PER_TESLA
         return self.volume / MU0 * chi @ b_tesla + self.remanent * a

@@ -23,8 +23,9 @@ from scipy.signal import lfilter
 
 from ..errors import YawtuneError
 from .fields import (PLIERS, SCREWDRIVER, SMALL_MAGNET_MOMENT, FixedDipole, Keyframes, Magnet, Orbit, Tool, Track,
-                     far_point, minjerk)
+                     _length, far_point, minjerk)
 from .vehicle import FLIGHT_QUAD, QUAD_TEST, TEST_BOARD, Moves, Vehicle, ou_process
+
 
 G = 9.80665  # m/s²
 FLIGHT_HEIGHT = 1.5  # m above the floor
@@ -188,10 +189,10 @@ def _magnet_visit(rng, t_arrive: float, t_leave: float, distance: float = 0.05, 
     d = distance * (1.0 + rng.uniform(-0.1, 0.1))
     near = far_point(az, d, height)
     far = far_point(az, 1.5, height)
-    u = -np.asarray(near) / np.linalg.norm(near)
+    u = -np.asarray(near) / _length(near)
     tilt = np.radians(rng.uniform(-20.0, 20.0))
     u = u * math.cos(tilt) + np.array([0.0, 0.0, 1.0]) * math.sin(tilt)
-    u = u / np.linalg.norm(u) * (1.0 if rng.uniform() < 0.5 else -1.0)
+    u = u / _length(u) * (1.0 if rng.uniform() < 0.5 else -1.0)
     path = Keyframes((t_arrive - approach, t_arrive, t_leave, t_leave + approach), (far, near, near, far))
     return Magnet(moment=tuple(SMALL_MAGNET_MOMENT * u), path=path, label=label)
 
@@ -223,7 +224,7 @@ def _hall_floor() -> list[FixedDipole]:
         if math.hypot(x, y) < 1.5:
             continue
         m = rng.standard_normal(3)
-        m = m / np.linalg.norm(m) * rng.uniform(0.05, 0.3)
+        m = m / _length(m) * rng.uniform(0.05, 0.3)
         out.append(FixedDipole(position=(x, y, rng.uniform(0.1, 0.3)), moment=tuple(m)))
     return out
 
@@ -319,7 +320,7 @@ def _build_rotations_magnet(t, rng, psi0):
         (48.0, math.inf, Keyframes((48.0, 50.0), (far_point(a0 + 200.0, r), far_point(a0 + 200.0, 1.5)))),
     )
     u = np.array([math.cos(math.radians(a0 + 90)), math.sin(math.radians(a0 + 90)), 0.3])
-    u = u / np.linalg.norm(u)
+    u = u / _length(u)
     s.magnets.append(Magnet(moment=tuple(SMALL_MAGNET_MOMENT * u), path=Track(pieces), label="magnet moved around"))
     s.events += [("turn by hand", m[0], m[0] + m[1]) for m in moves.moves]
     s.events.append(("magnet moved around the sensor at 5 cm", 1.5, 50.0))
@@ -356,7 +357,7 @@ def _build_quad_unfiltered_control(t, rng, psi0):
     az = 90.0 if rng.uniform() < 0.5 else 270.0
     near = far_point(az, r, 0.0)
     far = far_point(az, 1.5, 0.0)
-    u = -np.asarray(near) / np.linalg.norm(near)
+    u = -np.asarray(near) / _length(near)
     end = max(float(t[-1]), t0) + 10.0
     path = Keyframes((t0 - 0.4, t0, end), (far, near, near))
     s.magnets.append(Magnet(moment=tuple(SMALL_MAGNET_MOMENT * u), path=path, label="magnet put down on the bench"))
