@@ -162,7 +162,7 @@ def test_own_orientation_on_a_noise_free_tumble():
     tumble to ±70° pitch and ±75° roll it matches the truth, heading and tilt, within the
     lag of its 50 Hz loop and 120 ms compass hold — which shrinks with the turn rate, so
     it is dynamics, not a frame or conversion error (those would not scale with speed)."""
-    from yawtune.benchmark import orientation_errors, run_row
+    from yawtune.benchmark import orientation_errors, orientation_of_run, run_row
     from yawtune.filters.peers import orientation_of
 
     measured = {}
@@ -179,7 +179,7 @@ def test_own_orientation_on_a_noise_free_tumble():
         assert euler_err <= 1.2 * measured[speed][1] + 0.05
         assert np.max(np.abs((out["yaw"] - yaw + 180.0) % 360.0 - 180.0)) <= 1.2 * measured[speed][0]
         # the benchmark scores that orientation, not the Euler yaw on another tilt
-        np.testing.assert_array_equal(run_row("dcm", pr), orientation_of(out))
+        np.testing.assert_array_equal(orientation_of_run(run_row("dcm", pr), pr), orientation_of(out))
     # measured: (max total, max inclination, heading RMSE) = (3.5°, 0.75°, 1.33°) at ≤ 60 °/s,
     # (1.54°, 0.16°, 0.34°) at a quarter of the rates
     assert measured[1.0][0] < 4.5 and measured[1.0][1] < 1.0 and measured[1.0][2] < 1.6

@@ -48,51 +48,10 @@ import numpy as np
 from .calibration import Calibration
 from .errors import YawtuneError
 from .filters.thesis import SensorSteps
+from .geometry import (G_STD, Q_ENU_TO_NED, Q_NWU_TO_NED, Q_ZUP_TO_ZDOWN, euler_from_matrix,  # noqa: F401
+                       heading_of_rotation, quat_about_z, quat_conj, quat_mul, quat_normalise, quat_to_matrix)
 
-G_STD = 9.80665  # m/s² per g
 ATTITUDE_CHOICES = ("auto", "onboard", "vqf6d")
-
-# frame changes, as rotation quaternions (v_to = q ⊗ v_from ⊗ q*)
-Q_ZUP_TO_ZDOWN = np.array([0.0, 1.0, 0.0, 0.0])  # 180° about x: (x, y, z) → (x, −y, −z); also NWU → NED
-Q_NWU_TO_NED = Q_ZUP_TO_ZDOWN
-Q_ENU_TO_NED = np.array([0.0, np.sqrt(0.5), np.sqrt(0.5), 0.0])  # 180° about (1, 1, 0)/√2: (E, N, U) → (N, E, D)
-
-
-# -- quaternion helpers ----------------------------------------------------------------
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a ⊗ b of (n, 4) or (4,) quaternions [w, x, y, z] (broadcast)."""
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
-    w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
-    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=-1)
-
-
-def quat_conj(q: np.ndarray) -> np.ndarray:
-    """Conjugate (= inverse of a unit quaternion), (n, 4) or (4,)."""
-    return np.asarray(q, dtype=np.float64) * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def quat_normalise(q: np.ndarray) -> np.ndarray:
-    q = np.asarray(q, dtype=np.float64)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def quat_about_z(angle_deg) -> np.ndarray:
-    """(n, 4) rotations about the earth z axis by ``angle_deg`` (n,) deg."""
-    half = np.radians(np.asarray(angle_deg, dtype=np.float64)) / 2.0
-    z = np.zeros_like(half)
-    return np.stack([np.cos(half), z, z, np.sin(half)], axis=-1)
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """(n, 4) [w, x, y, z] → (n, 3, 3) rotation matrices (normalised first)."""
-    from .io.broad import quat_to_matrix as _m
-
-    return _m(np.atleast_2d(np.asarray(q, dtype=np.float64)))
 
 
 def quat_from_matrix(r: np.ndarray) -> np.ndarray:
@@ -141,8 +100,6 @@ def yaw_of(q: np.ndarray) -> np.ndarray:
 
 def euler_of(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(yaw, pitch, roll) (n,) deg, DIN 9300 order, of body → z-down-earth quaternions (n, 4)."""
-    from .io.broad import euler_from_matrix
-
     return euler_from_matrix(quat_to_matrix(q))
 
 
@@ -189,6 +146,25 @@ class SixD:
         _, pitch, roll = euler_of(self.quat)
         return roll, pitch
 
+    def euler_offset(self) -> np.ndarray:
+        """(n,) deg: the Euler yaw of the 6D orientation minus G + c. The Euler yaw of the
+        composition q_z(Ψ − G − c) ⊗ R is exactly Ψ + this offset (a turn about the
+        vertical adds to the Euler yaw), so a reference given as an Euler yaw is turned into
+        the kernel's gimbal-free heading by subtracting it."""
+        return yaw_of(self.quat) - self.gyro_heading - self.heading0
+
+    def heading_reference(self, q_true: np.ndarray) -> np.ndarray:
+        """The reference R (n,) deg of the kernel's heading Ψ for a full-orientation truth
+        ``q_true`` (n, 4) body → NED (NaN rows stay NaN): the benchmark's heading error of
+        the composition, heading(q_z(Ψ − G − c) ⊗ R₆ ⊗ q_true⁻¹), is exactly wrap(Ψ − R)
+        with R = G + c − heading(R₆ ⊗ q_true⁻¹) (:func:`~yawtune.geometry.heading_of_rotation`:
+        a turn about the vertical adds to the heading)."""
+        finite = np.all(np.isfinite(q_true), axis=1)
+        q_err = quat_mul(self.quat, quat_conj(np.where(finite[:, None], q_true, 1.0)))
+        ref = self.gyro_heading + self.heading0 - heading_of_rotation(q_err)
+        ref[~finite] = np.nan
+        return ref
+
     def compose(self, heading) -> np.ndarray:
         """Full orientation (n, 4) body → NED from a filter's heading ``heading`` (n,) deg:
         q_z(Ψ − G − c) ⊗ R."""
@@ -225,3 +201,22 @@ def sixd_inputs(t, gyro, acc, mag, bias, calibration: Calibration, quat: np.ndar
                         np.ascontiguousarray(d_yaw), np.ascontiguousarray(b),
                         np.ascontiguousarray(m_earth[:, 2]))  # |B| and (R·m)_z: the reference criterion
     return SixD(q, g, c, steps)
+
+
+def truth_orientation(log) -> np.ndarray | None:
+    """The log's ground-truth orientation (n, 4) body → NED, NaN rows kept: the optical
+    truth quaternion of a BROAD trial (``truth_qw`` … ``truth_qz``), else the Euler truth
+    ``truth_yaw``, ``truth_pitch``, ``truth_roll``; None when the truth is a yaw alone (or
+    there is none)."""
+    if log.has("truth_qw", "truth_qx", "truth_qy", "truth_qz"):
+        from .io.broad import truth_quaternion
+
+        return truth_quaternion(log)
+    if log.has("truth_yaw", "truth_pitch", "truth_roll"):
+        yaw, pitch, roll = (log.array(c) for c in ("truth_yaw", "truth_pitch", "truth_roll"))
+        finite = np.isfinite(yaw) & np.isfinite(pitch) & np.isfinite(roll)
+        q = np.full((len(yaw), 4), np.nan)
+        if finite.any():
+            q[finite] = quat_from_euler(yaw[finite], pitch[finite], roll[finite])
+        return q
+    return None

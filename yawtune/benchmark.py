@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .attitude import quat_conj, quat_mul, quat_normalise
+from .geometry import heading_of_rotation, quat_conj, quat_mul, quat_normalise
 from .errors import YawtuneError
 from .filters import FILTERS, run_filter
 from .filters.params import FilterParams
@@ -51,10 +51,10 @@ def orientation_errors(q_est: np.ndarray, q_true: np.ndarray) -> tuple[np.ndarra
     e = quat_mul(quat_normalise(q_est), quat_conj(quat_normalise(q_true)))
     w, z = e[:, 0], e[:, 3]
     with np.errstate(invalid="ignore", divide="ignore"):
-        heading = 2.0 * np.arctan(np.abs(z / w))
+        heading = np.abs(heading_of_rotation(e))  # = 2·atan(|z / w|)
         inclination = 2.0 * np.arccos(np.clip(np.sqrt(w * w + z * z), 0.0, 1.0))
         total = 2.0 * np.arccos(np.clip(np.abs(w), 0.0, 1.0))
-    return np.degrees(heading), np.degrees(inclination), np.degrees(total)
+    return heading, np.degrees(inclination), np.degrees(total)
 
 
 def _num(v: float) -> float | None:
@@ -180,47 +180,63 @@ def _row_params(row: str, params: FilterParams | None) -> FilterParams:
     return base.replace(heading="absolute")
 
 
-def run_row(row: str, prepared, params: FilterParams | None = None) -> np.ndarray:
-    """The full orientation (n, 4) body → NED of one benchmark row over a prepared trial."""
+def run_row(row: str, prepared, params: FilterParams | None = None) -> dict[str, np.ndarray]:
+    """The outputs of one benchmark row over a prepared trial (:func:`~yawtune.filters.run_filter`)."""
+    return run_filter(row.split("[", 1)[0], prepared, _row_params(row, params))
+
+
+def orientation_of_run(outputs: dict, prepared) -> np.ndarray:
+    """The full orientation (n, 4) body → NED of a run's ``outputs`` over a prepared trial:
+    its own quaternion (peers, dcm, the yaw filters composed on the 6D path), else its Euler
+    angles, else its Euler yaw put on the 6D tilt."""
     from .filters.peers import QUAT_OUTPUTS, orientation_of
 
-    name = row.split("[", 1)[0]
-    out = run_filter(name, prepared, _row_params(row, params))
-    if all(k in out for k in QUAT_OUTPUTS):
-        return orientation_of(out)
+    if all(k in outputs for k in QUAT_OUTPUTS):
+        return orientation_of(outputs)
     from .attitude import quat_about_z, quat_from_euler, yaw_of
 
-    if "roll" in out and "pitch" in out:  # an AHRS with its own tilt (Euler angles)
-        return quat_from_euler(out["yaw"], out["pitch"], out["roll"])
+    if "roll" in outputs and "pitch" in outputs:  # an AHRS with its own tilt (Euler angles)
+        return quat_from_euler(outputs["yaw"], outputs["pitch"], outputs["roll"])
     if prepared.sixd is not None:
         # an Euler yaw without a tilt: turned about the vertical so that the 6D orientation
         # gets exactly that Euler yaw (R_z(a)·R_z(ψ)R_y(θ)R_x(φ) has yaw ψ + a)
         q6 = prepared.sixd.quat
-        return quat_mul(quat_about_z(out["yaw"] - yaw_of(q6)), q6)
-    return prepared.orientation(out["yaw"])
+        return quat_mul(quat_about_z(outputs["yaw"] - yaw_of(q6)), q6)
+    return prepared.orientation(outputs["yaw"])
 
 
 def score_trial(path: str | Path, rows: list[str], params: FilterParams | None = None,
                 calibration=None) -> list[TrialScore]:
     """Every row's RMSEs on one trial. ``calibration`` (a :class:`~yawtune.calibration.Calibration`,
     e.g. an ellipsoid fit with hard and soft iron) replaces the trial's own (none: identity)
-    for every row: the thesis kernel (6D path), dcm and the peers."""
+    for every row: the thesis kernel (6D path), dcm and the peers.
+
+    The heading RMSE is the ``rmse_abs`` of :func:`yawtune.scoring.score_run_heading`
+    against the trial's north-aligned truth — the number ``replay`` shows for the same
+    trial and set, and the one ``optimise`` minimises on BROAD trials (SPEC §7, one
+    heading error per reference kind)."""
     from .io import load_log
-    from .io.broad import truth_quaternion
     from .replay import PreparedLog
+    from .scoring import score_run_heading
 
     path = Path(path)
     log = load_log(path)
     if not log.has("movement"):
         raise YawtuneError(f"{path}: no 'movement' dataset; the benchmark scores the movement phase only")
-    q_true = truth_quaternion(log)
-    mask = (log.array("movement") > 0.5) & np.all(np.isfinite(q_true), axis=1)
     prepared = PreparedLog(log, calibration)
+    if prepared.sixd is None or not log.has("truth_qw"):
+        raise YawtuneError(f"{path}: no optical truth (opt_quat) to score orientations against")
+    reference = prepared.reference("truth")
+    q_true = reference.orientation
+    mask = reference.mask
     group = trial_group(path.stem, log.meta.get("info", ""))
     out = []
     for row in rows:
-        h, i, t = orientation_errors(run_row(row, prepared, params), q_true)
-        out.append(TrialScore(path.stem, group, row, rmse(h, mask), rmse(i, mask), rmse(t, mask)))
+        outputs = run_row(row, prepared, params)
+        heading = score_run_heading(prepared.t, outputs, reference)["rmse_abs"]
+        _, i, t = orientation_errors(orientation_of_run(outputs, prepared), q_true)
+        out.append(TrialScore(path.stem, group, row, math.nan if heading is None else heading, rmse(i, mask),
+                              rmse(t, mask)))
     return out
 
 

@@ -19,7 +19,7 @@ from .filters import DEFAULT_FILTERS, FILTERS, check_filter_names, run_filter
 from .filters.params import FilterParams
 from .filters.thesis import SensorSteps, sensor_steps
 from .log import Log
-from .scoring import Reference, detection_scores, make_reference, score_heading
+from .scoring import Reference, detection_scores, make_reference, score_run_heading
 
 
 class PreparedLog:
@@ -98,10 +98,26 @@ class PreparedLog:
         return quat_from_euler(heading, self.pitch, self.roll)
 
     def reference(self, kind: str = "auto", clean=None, checkpoints=None) -> Reference:
+        """What runs over this log are scored against (SPEC §7; kinds as
+        :func:`~yawtune.scoring.make_reference`). On the 6D path the values are in the yaw
+        kernel's frame: a full-orientation truth gives the benchmark's earth-frame heading
+        reference (north-aligned), an Euler yaw truth is turned by the 6D orientation's
+        Euler offset (:mod:`yawtune.scoring`, its Decision)."""
         truth = self.log.array("truth_yaw") if self.log.has("truth_yaw") else None
         mag = self.steps("corrected").mag_heading
+        on_6d = {}
+        if self.sixd is not None:
+            from .attitude import truth_orientation
+
+            offset = self.sixd.euler_offset()
+            q_true = truth_orientation(self.log) if truth is not None else None
+            if q_true is not None:
+                truth = self.sixd.heading_reference(q_true)
+            elif truth is not None:
+                truth = truth - offset
+            on_6d = {"frame": "6d", "orientation": q_true, "euler_offset": offset}
         ref = make_reference(self.t, kind=kind, truth_yaw=truth, mag_heading=mag, clean=clean,
-                             checkpoints=checkpoints, source=self.log.source)
+                             checkpoints=checkpoints, source=self.log.source, **on_6d)
         mask_col = self.log.meta.get("score_mask")
         if mask_col and self.log.has(mask_col):
             ref.mask &= self.log.array(mask_col) > 0.5  # e.g. BROAD: score the movement phase only
@@ -172,7 +188,7 @@ def score_run(prepared: PreparedLog, name: str, params: FilterParams | None, out
     """All scores of one run: heading scores, detection scores where the log knows the
     disturbances, and the difference to the onboard filtered yaw where it was logged."""
     log = prepared.log
-    scores = score_heading(prepared.t, outputs["yaw"], outputs.get("ready"), reference)
+    scores = score_run_heading(prepared.t, outputs, reference)
     scores["reference"] = reference.kind
     if "failed" in outputs and log.has("truth_disturbed") and params is not None:
         scores.update(detection_scores(prepared.t, outputs["failed"], outputs["ready"],

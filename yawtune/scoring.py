@@ -9,6 +9,25 @@ rmse        RMS of e over the scored samples (c as for drift)
 max_abs     max |e| over the scored samples
 rmse_abs    RMS with c = 0 (north-aligned references such as BROAD or emulator truth)
 
+**Decision (one heading error per reference kind, SPEC §7).** Every score of a run is
+derived from one error, e = Ψ − R, where :func:`run_heading` picks the run's heading Ψ in
+the frame of the reference's values R:
+
+* the thesis path (onboard roll/pitch: emulated logs, I8QuatPlay exports): Ψ is the run's
+  Euler yaw and R the Euler truth ``truth_yaw`` (or the magnetic heading), as the thesis
+  plots it;
+* the 6D path (no roll/pitch: BROAD, bare IMU recordings; SPEC §6.1): Ψ is the yaw kernel's
+  gimbal-free heading (``heading_6d``), and R is expressed in that frame. With a
+  full-orientation truth (BROAD's optical quaternion, or a complete Euler truth) R is the
+  benchmark's earth-frame heading reference (:meth:`~yawtune.attitude.SixD.heading_reference`),
+  so wrap(Ψ − R) *is* the heading error of q_est ⊗ q_true⁻¹ and ``rmse_abs`` is the
+  benchmark's heading RMSE; such a reference is ``north_aligned``, its absolute error is
+  wrapped per sample as the benchmark's is. A filter that gives its own orientation (the
+  peers, dcm) is scored through that same error of its quaternion.
+
+The compiled objective of the optimiser (:func:`yawtune.filters.batch.score_pass`) runs
+exactly these expressions on the same Ψ and R.
+
 References: ``truth`` (ground truth columns), ``mag`` (the mean-filtered, tilt-compensated
 magnetic heading — only meaningful where the field is clean, so it is labelled as
 unvalidated unless restricted by ``--clean`` windows) and checkpoints (``T:H``: the true
@@ -41,6 +60,14 @@ class Reference:
     mask        (n,) bool, samples that may be scored (clean windows)
     checkpoints list of (t s, heading change deg) for kind 'checkpoint'
     validated   False for a magnetic reference over a whole log nobody vouched for
+    frame       'euler': ``values`` are compared with a run's Euler yaw (the thesis path);
+                '6d': with the yaw kernel's gimbal-free heading (the 6D path, SPEC §6.1)
+    north_aligned  the values are absolute headings of a full-orientation truth (BROAD):
+                ``rmse_abs`` wraps the error per sample, as the benchmark's heading error
+    orientation (n, 4) the truth orientation body → NED behind a north-aligned reference,
+                for runs that give their own orientation (peers, dcm); else None
+    euler_offset (n,) deg on the 6D path: a run's Euler yaw minus the kernel frame's
+                heading (:meth:`~yawtune.attitude.SixD.euler_offset`); else None
     """
 
     kind: str
@@ -49,10 +76,16 @@ class Reference:
     mask: np.ndarray
     checkpoints: list[tuple[float, float]] = field(default_factory=list)
     validated: bool = True
+    frame: str = "euler"
+    north_aligned: bool = False
+    orientation: np.ndarray | None = None
+    euler_offset: np.ndarray | None = None
 
     def to_json(self) -> dict:
         d = {"kind": self.kind, "label": self.label, "validated": self.validated,
              "scored_samples": int(self.mask.sum())}
+        if self.frame != "euler":
+            d.update(frame=self.frame, north_aligned=self.north_aligned)
         if self.checkpoints:
             d["checkpoints"] = [{"t": t, "heading": h} for t, h in self.checkpoints]
         return d
@@ -108,10 +141,17 @@ def moving_mean(x: np.ndarray, n: int) -> np.ndarray:
 
 def make_reference(t: np.ndarray, *, kind: str, truth_yaw: np.ndarray | None = None,
                    mag_heading: np.ndarray | None = None, clean: list[tuple[float, float]] | None = None,
-                   checkpoints: list[tuple[float, float]] | None = None, source: str = "log") -> Reference:
+                   checkpoints: list[tuple[float, float]] | None = None, source: str = "log",
+                   frame: str = "euler", orientation: np.ndarray | None = None,
+                   euler_offset: np.ndarray | None = None) -> Reference:
     """Build a reference. ``kind``: 'auto' (truth if present, else checkpoints if given,
     else mag), 'truth', 'mag' or 'checkpoint'. ``mag_heading`` (n,) is the raw,
-    unwrapped, tilt-compensated magnetic heading; it is mean-filtered here."""
+    unwrapped, tilt-compensated magnetic heading; it is mean-filtered here.
+
+    On the 6D path (``frame`` '6d') ``truth_yaw`` and ``mag_heading`` are already in the
+    kernel's frame, ``euler_offset`` (n,) deg is :meth:`~yawtune.attitude.SixD.euler_offset`,
+    and ``orientation`` (n, 4), when given, is the full-orientation truth that
+    ``truth_yaw`` was derived from (the reference is then north-aligned)."""
     n = len(t)
     mask = np.ones(n, dtype=bool)
     if clean:
@@ -135,8 +175,11 @@ def make_reference(t: np.ndarray, *, kind: str, truth_yaw: np.ndarray | None = N
         if truth_yaw is None:
             raise YawtuneError(f"{source}: {{reference}} truth needs a truth_yaw column, and the log has none",
                                param="reference")
-        return Reference("truth", "truth (clean windows)" if clean else "truth",
-                         np.asarray(truth_yaw, dtype=np.float64), mask)
+        north = orientation is not None
+        label = "truth (earth-frame heading)" if north else "truth"
+        return Reference("truth", f"{label} (clean windows)" if clean else label,
+                         np.asarray(truth_yaw, dtype=np.float64), mask, frame=frame, north_aligned=north,
+                         orientation=orientation, euler_offset=euler_offset)
     if kind == "checkpoint":
         if not checkpoints:
             raise YawtuneError("{reference} checkpoint needs at least one {checkpoints} TIME:HEADING",
@@ -146,17 +189,60 @@ def make_reference(t: np.ndarray, *, kind: str, truth_yaw: np.ndarray | None = N
             if not (t[0] <= tc <= t[-1]):
                 raise YawtuneError(f"{{checkpoints}} at {tc:g} s lies outside the log ({t[0]:g}–{t[-1]:g} s)",
                                    param="checkpoints")
-        return Reference("checkpoint", "checkpoints", None, mask, list(checkpoints))
+        return Reference("checkpoint", "checkpoints", None, mask, list(checkpoints), frame=frame,
+                         euler_offset=euler_offset)
     if kind == "mag":
         values = moving_mean(mag_heading, REFERENCE_MEAN_SIZE)
         label = "mag (clean windows)" if clean else "mag (whole log, not validated: rewards copying the magnetometer)"
-        return Reference("mag", label, values, mask, validated=bool(clean))
+        return Reference("mag", label, values, mask, validated=bool(clean), frame=frame, euler_offset=euler_offset)
     raise YawtuneError("choose auto, truth, mag or checkpoint", param="reference", value=repr(kind))
+
+
+def line_slope(x: np.ndarray, y: np.ndarray) -> float | None:
+    """The least-squares slope of y (n,) over x (n,), in closed form, Σ(x − x̄)(y − ȳ) / Σ(x − x̄)².
+    Not ``np.polyfit``: its LAPACK solve gave other last digits on other processors (the
+    golden files could not hold), and at one distinct x it fits nothing (None here)."""
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    dx = x - np.mean(x)
+    sxx = float(np.sum(dx * dx))
+    if not sxx > 0.0:
+        return None
+    return float(np.sum(dx * (y - np.mean(y))) / sxx)
+
+
+QUAT_OUTPUTS = ("quat_w", "quat_x", "quat_y", "quat_z")
+
+
+def run_heading(outputs: dict, ref: Reference) -> np.ndarray:
+    """The heading Ψ (n,) deg of a run's ``outputs`` that ``ref.values`` are compared with
+    (see the module's Decision): the Euler yaw on the thesis path; on the 6D path the yaw
+    kernel's own heading (``heading_6d``), else, for a filter with its own orientation
+    against a north-aligned truth, R + the earth-frame heading error of that orientation,
+    else its Euler yaw turned into the kernel's frame."""
+    if ref.frame == "euler":
+        return np.asarray(outputs["yaw"], dtype=np.float64)
+    if "heading_6d" in outputs:
+        return np.asarray(outputs["heading_6d"], dtype=np.float64)
+    if ref.orientation is not None and all(k in outputs for k in QUAT_OUTPUTS):
+        from .geometry import heading_of_rotation, quat_conj, quat_mul, quat_normalise
+
+        q_est = quat_normalise(np.stack([outputs[k] for k in QUAT_OUTPUTS], axis=1))
+        finite = np.all(np.isfinite(ref.orientation), axis=1)
+        q_true = quat_normalise(np.where(finite[:, None], ref.orientation, 1.0))
+        return ref.values + heading_of_rotation(quat_mul(q_est, quat_conj(q_true)))
+    return np.asarray(outputs["yaw"], dtype=np.float64) - ref.euler_offset
+
+
+def score_run_heading(t: np.ndarray, outputs: dict, ref: Reference) -> dict:
+    """:func:`score_heading` of a run's heading (:func:`run_heading`) and its ``ready``."""
+    return score_heading(t, run_heading(outputs, ref), outputs.get("ready"), ref)
 
 
 def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref: Reference) -> dict:
     """Scores of heading ``yaw`` (n,) deg against ``ref``; samples before the first
-    ``ready`` sample are not scored. Undefined scores are None."""
+    ``ready`` sample are not scored. Undefined scores are None. ``yaw`` is in the frame of
+    the reference (:func:`run_heading`)."""
     t = np.asarray(t, dtype=np.float64)
     yaw = np.asarray(yaw, dtype=np.float64)
     start_ok = np.ones(len(t), dtype=bool) if ready is None else np.maximum.accumulate(np.asarray(ready, bool))
@@ -174,20 +260,26 @@ def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref:
         e = wrap(yk - yaw[i0] - hk)
         out.update(drift=float(e[-1]), rmse=float(np.sqrt(np.mean(e * e))), max_abs=float(np.max(np.abs(e))))
         if len(e) >= 2:
-            out["drift_rate"] = float(np.polyfit(tk, e, 1)[0] * 60.0)
+            slope = line_slope(tk, e)
+            out["drift_rate"] = None if slope is None else slope * 60.0
         out["scored_samples"] = len(e)
         return out
-    d = np.unwrap(yaw[idx] - ref.values[idx], period=360.0)
-    c = d[0]
-    e = d - c
-    e_abs = d - 360.0 * np.round(c / 360.0)
+    from .filters.batch import score_pass
+
+    values = np.asarray(ref.values, dtype=np.float64)
+    ready_all = np.ones(len(t), dtype=np.bool_) if ready is None else np.asarray(ready, dtype=np.bool_)
+    n, drift, s2, mx, _, _, _, _, s2_abs = score_pass(yaw, ready_all, values, np.asarray(ref.mask, dtype=np.bool_),
+                                                      np.zeros(1), False, ref.north_aligned, np.empty((2, len(t))))
+    d = np.unwrap(yaw[idx] - values[idx], period=360.0)
+    e = d - d[0]  # for the drift rate's line fit; the pass gives the rest
     ts = t[idx]
-    out["drift"] = float(e[-1])
-    out["drift_rate"] = float(np.polyfit(ts - ts[0], e, 1)[0] * 60.0) if len(e) >= 2 and ts[-1] > ts[0] else None
-    out["rmse"] = float(np.sqrt(np.mean(e * e)))
-    out["max_abs"] = float(np.max(np.abs(e)))
-    out["rmse_abs"] = float(np.sqrt(np.mean(e_abs * e_abs)))
-    out["scored_samples"] = int(len(e))
+    out["drift"] = float(drift)
+    slope = line_slope(ts - ts[0], e) if len(e) >= 2 else None
+    out["drift_rate"] = None if slope is None else slope * 60.0
+    out["rmse"] = math.sqrt(s2 / n)
+    out["max_abs"] = float(mx)
+    out["rmse_abs"] = math.sqrt(s2_abs / n)
+    out["scored_samples"] = int(n)
     return out
 
 

@@ -35,10 +35,10 @@ from ..scoring import Reference, score_heading
 from .params import FilterParams
 from .thesis import _S2_SIZE, VARIANTS, SensorSteps, _filter_kernel_yaw, field_arrays, filter_steps, variant_options
 
-OBJECTIVES = ("rmse", "drift", "max_abs")
+OBJECTIVES = ("rmse", "rmse_abs", "drift", "max_abs")
 SECOND_OBJECTIVES = ("not_ready", "lag")
 # columns of the per-log statistics (the return values of score_pass)
-STAT_NAMES = ("scored", "drift", "sum_e2", "max_abs", "lag_num", "lag_den", "not_ready", "started")
+STAT_NAMES = ("scored", "drift", "sum_e2", "max_abs", "lag_num", "lag_den", "not_ready", "started", "sum_e2_abs")
 _N_STATS = len(STAT_NAMES)
 
 
@@ -55,27 +55,109 @@ def check_objectives(objective: str, second: str | None) -> None:
 _PARALLEL_PID: int | None = None
 
 
-def objective_of_pass(objective: str, n: int, drift: float, sum_e2: float, max_abs: float) -> float:
+def objective_of_pass(objective: str, n: int, drift: float, sum_e2: float, max_abs: float,
+                      sum_e2_abs: float = math.nan) -> float:
     """One log's objective value from :func:`score_pass`'s statistics (NaN: nothing scored)."""
     if n == 0:
         return math.nan
     if objective == "rmse":
         return math.sqrt(sum_e2 / n)
+    if objective == "rmse_abs":
+        return math.sqrt(sum_e2_abs / n)
     if objective == "drift":
         return abs(drift)
     return max_abs
 
 
 @njit(cache=True)
-def score_pass(yaw, ready, ref, mask, rate, use_rate):
-    """One pass over a run: the heading error of SPEC §7, exactly as
-    :func:`yawtune.scoring.score_heading` computes it (np.unwrap of Ψ − R over the
-    scored samples, minus its first value), reduced to what the objectives need.
-    (``tuning.Evaluator`` runs this same function.)
+def _block_sum(a, lo, n):
+    """numpy's leaf of the pairwise sum: sequential below 8, else eight accumulators."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = a[lo + j]
+    i = 8
+    while i < n - (n % 8):
+        for j in range(8):
+            r[j] += a[lo + i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
 
-    yaw, ref, rate (n,) float64 deg, deg, deg/s; ready, mask (n,) bool.
+
+@njit(cache=True)
+def pairwise_sum(a, lo, n):
+    """The sum of a[lo:lo + n] added exactly as numpy's ``np.sum``/``np.mean`` add a
+    contiguous float64 array (pairwise: blocks of at most 128 with eight accumulators,
+    halves above that, the left half rounded down to a multiple of 8), so that the
+    compiled scores equal the canonical ones bit for bit. Iterative (an explicit stack),
+    since numba's cached recursion is not reliable."""
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    s_lo = np.empty(64, dtype=np.int64)
+    s_n = np.empty(64, dtype=np.int64)
+    s_stage = np.zeros(64, dtype=np.int64)
+    vals = np.empty(64)
+    sp = 1
+    vp = 0
+    s_lo[0] = lo
+    s_n[0] = n
+    s_stage[0] = 0
+    while sp > 0:
+        top = sp - 1
+        m = s_n[top]
+        if m <= 128:
+            vals[vp] = _block_sum(a, s_lo[top], m)
+            vp += 1
+            sp -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        if s_stage[top] == 0:
+            s_stage[top] = 1
+            s_lo[sp] = s_lo[top]
+            s_n[sp] = half
+            s_stage[sp] = 0
+            sp += 1
+        elif s_stage[top] == 1:
+            s_stage[top] = 2
+            s_lo[sp] = s_lo[top] + half
+            s_n[sp] = m - half
+            s_stage[sp] = 0
+            sp += 1
+        else:
+            vp -= 1
+            right = vals[vp]
+            vals[vp - 1] = vals[vp - 1] + right
+            sp -= 1
+    return vals[0]
+
+
+@njit(cache=True)
+def score_pass(yaw, ready, ref, mask, rate, use_rate, north_aligned, work):
+    """One pass over a run: the heading error of SPEC §7 and its reductions, exactly as
+    :func:`yawtune.scoring.score_heading` computes them — which calls this function for
+    every continuous reference, so replay, the optimiser's two evaluators, the benchmark
+    and the report share one computation.
+
+    The error: np.unwrap of Ψ − R over the scored samples, minus its first value; the
+    absolute error with the first value's whole turns removed, or, ``north_aligned``,
+    wrapped per sample (the benchmark's heading error). Sums of squares are pairwise
+    (:func:`pairwise_sum`), as numpy's mean.
+
+    yaw, ref, rate (n,) float64 deg, deg, deg/s; ready, mask (n,) bool. ``yaw`` is the
+    run's heading in the reference's frame (:func:`yawtune.scoring.run_heading`); ``ready``
+    all True scores from the first sample. ``work`` (2, ≥ n) float64 scratch.
     Returns (scored samples, drift deg, sum e² deg², max |e| deg, Σ e·ω, Σ ω²,
-    samples not ready after the first ready one, samples since the first ready one).
+    samples not ready after the first ready one, samples since the first ready one,
+    sum of the absolute error² deg²).
     """
     started = False
     n_started = 0
@@ -85,10 +167,10 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate):
     prev = 0.0
     corr = 0.0
     e = 0.0
-    s2 = 0.0
     mx = 0.0
     lag_num = 0.0
     lag_den = 0.0
+    turns = 0.0
     for i in range(yaw.shape[0]):
         if ready[i]:
             started = True
@@ -102,6 +184,7 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate):
         p = yaw[i] - ref[i]
         if n == 0:
             c = p
+            turns = 360.0 * np.round(c / 360.0)
         else:
             dd = p - prev
             if abs(dd) >= 180.0:
@@ -110,8 +193,12 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate):
                     ddmod = 180.0
                 corr += ddmod - dd
         prev = p
-        e = p + corr - c
-        s2 += e * e
+        d = p + corr
+        e = d - c
+        work[0, n] = e * e
+        # the absolute error: wrapped per sample (north-aligned), else the unwrapped one
+        ea = p - 360.0 * np.floor((p + 180.0) / 360.0) if north_aligned else d - turns
+        work[1, n] = ea * ea
         a = abs(e)
         if a > mx:
             mx = a
@@ -119,16 +206,19 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate):
             lag_num += e * rate[i]
             lag_den += rate[i] * rate[i]
         n += 1
-    return n, e, s2, mx, lag_num, lag_den, n_not_ready, n_started
+    s2 = pairwise_sum(work[0], 0, n)
+    s2_abs = pairwise_sum(work[1], 0, n)
+    return n, e, s2, mx, lag_num, lag_den, n_not_ready, n_started, s2_abs
 
 
 @njit(cache=True)
-def _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, ref, mask, rate, use_rate, th_gyro, th_norm,
+def _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask, rate, use_rate, th_gyro, th_norm,
              th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats):
     """Set k of the batch over every log (see :func:`_batch_kernel`)."""
     # this set's buffers: one filter run at a time, reused log after log
     o_yaw = np.empty(longest)
     o_ready = np.empty(longest, dtype=np.bool_)
+    work = np.empty((2, longest))
     st = np.empty(_S2_SIZE)
     ring = np.empty(2 * mean_size[k])
     uses_field = norm.shape[0] > 0
@@ -143,8 +233,8 @@ def _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, ref, mask, rate,
         _filter_kernel_yaw(db[a:b], psi_raw[a:b], dpsi[a:b], nk, vk, th_gyro[k], th_norm[k], th_diff[k],
                            mean_size[k], period[k], alpha_max[k], trust_step[k], absolute[k], hold[k], variant,
                            opts[k], st, ring, o_yaw[:m], o_ready[:m])
-        n, drift, s2, mx, ln, ld, nnr, nst = score_pass(o_yaw[:m], o_ready[:m], ref[a:b], mask[a:b],
-                                                        rate[a:b], use_rate)
+        n, drift, s2, mx, ln, ld, nnr, nst, s2a = score_pass(o_yaw[:m], o_ready[:m], ref[a:b], mask[a:b],
+                                                             rate[a:b], use_rate, north[li], work)
         stats[k, li, 0] = n
         stats[k, li, 1] = drift
         stats[k, li, 2] = s2
@@ -153,6 +243,7 @@ def _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, ref, mask, rate,
         stats[k, li, 5] = ld
         stats[k, li, 6] = nnr
         stats[k, li, 7] = nst
+        stats[k, li, 8] = s2a
 
 
 @njit(cache=True)
@@ -164,29 +255,30 @@ def _longest(bounds):
 
 
 @njit(cache=True, parallel=True)
-def _batch_kernel(db, psi_raw, dpsi, norm, vert, bounds, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff,
+def _batch_kernel(db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff,
                   mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats):
     """K sets × L logs, the sets spread over numba's threads. Logs are concatenated:
     log l is samples bounds[l] … bounds[l+1] of db, psi_raw, dpsi (the sensor steps),
+    north (L,) bool whether log l's reference is north-aligned (:func:`score_pass`),
     norm, vert (|B| and vertical field: empty when no set's variants read them),
     ref, mask and rate. Per-set arrays (K,), opts (K, N_OPTS) the variants' options
-    (:func:`~yawtune.filters.thesis.variant_options`). Writes stats (K, L, 8):
+    (:func:`~yawtune.filters.thesis.variant_options`). Writes stats (K, L, 9):
     score_pass's results per set and log."""
     longest = _longest(bounds)
     for k in prange(th_gyro.shape[0]):
-        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, ref, mask, rate, use_rate, th_gyro, th_norm,
+        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask, rate, use_rate, th_gyro, th_norm,
                  th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats)
 
 
 @njit(cache=True)
-def _batch_kernel_serial(db, psi_raw, dpsi, norm, vert, bounds, ref, mask, rate, use_rate, th_gyro, th_norm,
+def _batch_kernel_serial(db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask, rate, use_rate, th_gyro, th_norm,
                          th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats):
     """:func:`_batch_kernel` in the calling thread. It starts no thread pool, so it is
     also safe in processes forked after it ran (GNU OpenMP, numba's usual threading
     layer on Linux, is not fork-safe); ``threads=1`` uses it."""
     longest = _longest(bounds)
     for k in range(th_gyro.shape[0]):
-        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, ref, mask, rate, use_rate, th_gyro, th_norm,
+        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask, rate, use_rate, th_gyro, th_norm,
                  th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats)
 
 
@@ -236,6 +328,9 @@ class BatchEvaluator:
             raise YawtuneError(f"choose one with thresholds: {', '.join(VARIANTS)}", param="filter_name",
                                value=repr(filter_name))
         check_objectives(objective, second)
+        if objective == "rmse_abs" and any(lg.reference.values is None for lg in logs):
+            raise YawtuneError("{objective} rmse_abs compares absolute headings and needs a continuous reference; "
+                               "a log is scored at checkpoints only: use rmse", param="objective")
         if second == "lag" and any(lg.rate is None for lg in logs):
             raise YawtuneError("{second} lag needs a continuous reference; a log is scored at checkpoints only",
                                param="second")
@@ -251,6 +346,7 @@ class BatchEvaluator:
         self._checkpoint = [i for i, lg in enumerate(self.logs) if lg.reference.values is None]
         lengths = [len(self.logs[i].t) for i in self._compiled]
         self._bounds = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+        self._north = np.array([self.logs[i].reference.north_aligned for i in self._compiled], dtype=np.bool_)
         self._ref = _cat([self.logs[i].reference.values for i in self._compiled]).astype(np.float64)
         self._mask = _cat([self.logs[i].reference.mask for i in self._compiled]).astype(np.bool_)
         self._rate = (_cat([self.logs[i].rate for i in self._compiled]).astype(np.float64) if self.use_rate
@@ -290,7 +386,7 @@ class BatchEvaluator:
         return self._fields[tilt]
 
     def stats(self, sets: Sequence[FilterParams]) -> np.ndarray:
-        """(K, L_c, 8) float64 per-log statistics (:data:`STAT_NAMES`) of the logs with a
+        """(K, L_c, 9) float64 per-log statistics (:data:`STAT_NAMES`) of the logs with a
         continuous reference, in their order in ``logs``."""
         sets = list(sets)
         out = np.empty((len(sets), len(self._compiled), _N_STATS))
@@ -315,7 +411,8 @@ class BatchEvaluator:
                 def col(name, dtype, group=group):
                     return np.array([getattr(p, name) for p in group], dtype=dtype)
 
-                kernel(db, psi, dpsi, norm, vert, self._bounds, self._ref, self._mask, self._rate, self.use_rate,
+                kernel(db, psi, dpsi, norm, vert, self._bounds, self._north, self._ref, self._mask, self._rate,
+                       self.use_rate,
                               col("th_gyro", np.float64), col("th_norm", np.float64), col("th_diff", np.float64),
                               col("mean_size", np.int64), col("period", np.int64), col("alpha_max", np.float64),
                               col("trust_step", np.float64),
@@ -338,8 +435,8 @@ class BatchEvaluator:
             not_ready = np.empty(n_logs)
             lag_num = lag_den = 0.0
             for c, i in enumerate(self._compiled):
-                n, drift, s2, mx, ln, ld, nnr, nst = stats[j, c]
-                per_log[i] = objective_of_pass(self.objective, int(n), drift, s2, mx)
+                n, drift, s2, mx, ln, ld, nnr, nst, s2a = stats[j, c]
+                per_log[i] = objective_of_pass(self.objective, int(n), drift, s2, mx, s2a)
                 lag_num += ln
                 lag_den += ld
                 not_ready[i] = int(nnr) / max(1, int(nst))

@@ -21,36 +21,12 @@ import numpy as np
 import pandas as pd
 
 from ..errors import YawtuneError, reading
+from ..geometry import G_STD as G
+from ..geometry import Q_ENU_TO_NED, Q_ZUP_TO_ZDOWN, euler_from_matrix, quat_mul, quat_to_matrix
 from ..log import Log
 
-G = 9.80665
 _FLIP = np.array([1.0, -1.0, -1.0])
 _ENU_TO_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """(n, 4) [w, x, y, z] → (n, 3, 3) rotation matrices (normalised first)."""
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    w, x, y, z = q.T
-    r = np.empty((len(q), 3, 3))
-    r[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    r[:, 0, 1] = 2 * (x * y - w * z)
-    r[:, 0, 2] = 2 * (x * z + w * y)
-    r[:, 1, 0] = 2 * (x * y + w * z)
-    r[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    r[:, 1, 2] = 2 * (y * z - w * x)
-    r[:, 2, 0] = 2 * (x * z - w * y)
-    r[:, 2, 1] = 2 * (y * z + w * x)
-    r[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
-
-
-def euler_from_matrix(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(yaw, pitch, roll) deg, DIN 9300 order, of body → NED matrices (n, 3, 3)."""
-    yaw = np.degrees(np.arctan2(r[:, 1, 0], r[:, 0, 0]))
-    pitch = np.degrees(-np.arcsin(np.clip(r[:, 2, 0], -1.0, 1.0)))
-    roll = np.degrees(np.arctan2(r[:, 2, 1], r[:, 2, 2]))
-    return yaw, pitch, roll
 
 
 def _open(path: Path):
@@ -121,14 +97,12 @@ def describe_broad(path: str | Path) -> dict:
 
 
 # sensor (z up) → body (z down): 180° about x, v_sensor = diag(1, −1, −1)·v_body
-_Q_SENSOR_BODY = np.array([0.0, 1.0, 0.0, 0.0])
+_Q_SENSOR_BODY = Q_ZUP_TO_ZDOWN
 
 
 def truth_quaternion(log: Log) -> np.ndarray:
     """The optical truth (n, 4) [w, x, y, z] as body → NED (yawtune's frames), NaN rows
     kept: q = q(ENU→NED) ⊗ q_opt ⊗ q(body→sensor), with q_opt the file's sensor → ENU."""
-    from ..attitude import Q_ENU_TO_NED, quat_mul
-
     cols = [f"truth_q{c}" for c in "wxyz"]
     if not log.has(*cols):
         raise YawtuneError(f"{log.source}: no optical truth (opt_quat) to score orientations against")

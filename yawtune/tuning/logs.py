@@ -74,9 +74,24 @@ def tuning_log(log: Log, label: str, split: str, *, clean=None, checkpoints=None
     ref = prepared.reference(kind, clean=clean or None, checkpoints=checkpoints or None)
     rate = None
     if ref.values is not None:
-        unwrapped = np.unwrap(ref.values, period=360.0)
-        rate = np.ascontiguousarray(np.gradient(unwrapped, prepared.t)) if len(unwrapped) > 1 else np.zeros(1)
+        rate = reference_rate(prepared.t, ref.values)
     return TuningLog(label, split, prepared, ref, rate)
+
+
+def reference_rate(t: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """The yaw rate (n,) deg/s of a reference heading ``values`` (n,) deg over ``t`` (n,) s
+    (for ``lag``). Samples without a reference (NaN: an optical dropout of BROAD's truth) are
+    bridged linearly, so that a gap neither ends the unwrapping nor turns the rate NaN."""
+    values = np.asarray(values, dtype=np.float64)
+    if len(values) < 2:
+        return np.zeros(max(1, len(values)))
+    finite = np.isfinite(values)
+    if not finite.any():
+        return np.zeros(len(values))
+    unwrapped = np.unwrap(values[finite], period=360.0)
+    if not finite.all():
+        unwrapped = np.interp(t, t[finite], unwrapped)
+    return np.ascontiguousarray(np.gradient(unwrapped, t))
 
 
 def suite_logs(suite: SuiteDefinition, progress: Reporter | None = None) -> tuple[list[TuningLog], list[TuningLog]]:

@@ -14,11 +14,40 @@ from ..filters.batch import OBJECTIVES, SECOND_OBJECTIVES, check_objectives, obj
 from ..filters.batch import score_pass as _score_pass
 from ..filters.params import FilterParams
 from ..replay import score_run
-from ..scoring import score_heading
+from ..scoring import run_heading, score_heading
 from .logs import TuningLog
 
 
-OBJECTIVE_UNITS = {"rmse": "deg", "drift": "deg", "max_abs": "deg", "not_ready": "fraction", "lag": "s"}
+OBJECTIVE_UNITS = {"rmse": "deg", "rmse_abs": "deg", "drift": "deg", "max_abs": "deg", "not_ready": "fraction",
+                   "lag": "s"}
+
+
+#: ``--objective auto``: what :func:`resolve_objective` picks for the training logs
+AUTO_OBJECTIVE = "auto"
+
+
+def resolve_objective(objective: str, logs: list[TuningLog], space=None):
+    """The objective a study minimises, and its search space, for ``logs``.
+
+    ``auto`` is ``rmse_abs`` when every log is scored against a north-aligned truth (a full
+    orientation on the 6D path: BROAD), so the study minimises the benchmark's own heading
+    RMSE, and ``rmse`` otherwise (the thesis's relative heading). ``rmse_abs`` compares
+    absolute headings, so the filter must start from the magnetic heading: the space gets
+    ``heading=absolute`` fixed (and a space that fixes ``heading=relative`` is refused).
+    Returns (objective, space); ``space`` None stays None."""
+    if objective == AUTO_OBJECTIVE:
+        north = bool(logs) and all(tl.reference.north_aligned for tl in logs)
+        objective = "rmse_abs" if north else "rmse"
+    if objective != "rmse_abs" or space is None:
+        return objective, space
+    if any(r.name == "heading" for r in space.ranges):
+        raise YawtuneError("{objective} rmse_abs compares absolute headings: fix heading=absolute instead of "
+                           "searching it", param="objective")
+    fixed = dict(space.fixed)
+    if fixed.get("heading", "absolute") != "absolute":
+        raise YawtuneError("{objective} rmse_abs compares absolute headings, so the filter must start from the "
+                           "magnetic heading: drop heading=relative (or use rmse)", param="objective")
+    return objective, space.with_fixed("heading", "absolute")
 
 
 class Evaluator:
@@ -36,6 +65,12 @@ class Evaluator:
             raise YawtuneError(f"choose one with thresholds: {', '.join(usable)}", param="filter_name",
                                value=repr(filter_name))
         check_objectives(objective, second)
+        if objective == "rmse_abs":
+            at_checkpoints = [tl.label for tl in logs if tl.reference.values is None]
+            if at_checkpoints:
+                raise YawtuneError(f"{{objective}} rmse_abs compares absolute headings and needs a continuous "
+                                   f"reference; {at_checkpoints[0]} is scored at checkpoints only: use rmse",
+                                   param="objective")
         if second == "lag":
             no_rate = [tl.label for tl in logs if tl.rate is None]
             if no_rate:
@@ -49,10 +84,17 @@ class Evaluator:
         self.objective = objective
         self.second = second
         self._empty = np.zeros(1)
+        self._scratch = np.empty((2, 0))
 
     @property
     def n_objectives(self) -> int:
         return 1 if self.second is None else 2
+
+    def _work(self, n: int) -> np.ndarray:
+        """The score pass's scratch (2, ≥ n), kept across logs and calls."""
+        if self._scratch.shape[1] < n:
+            self._scratch = np.empty((2, n))
+        return self._scratch
 
     def values(self, params: FilterParams) -> tuple[float, ...]:
         per_log = np.empty(len(self.logs))
@@ -61,17 +103,19 @@ class Evaluator:
         for k, tl in enumerate(self.logs):
             out = run_filter(self.filter, tl.prepared, params)
             ref = tl.reference
+            heading = run_heading(out, ref)
             if ref.values is None:  # checkpoints: a handful of points, the library's own function
-                s = score_heading(tl.prepared.t, out["yaw"], out["ready"], ref)
+                s = score_heading(tl.prepared.t, heading, out["ready"], ref)
                 per_log[k] = _objective_of(s, self.objective)
                 ready = out["ready"]
                 started = np.maximum.accumulate(ready)
                 not_ready[k] = float(((~ready) & started).sum() / max(1, started.sum()))
                 continue
             use_rate = self.second == "lag"
-            n, drift, s2, mx, ln, ld, nnr, nst = _score_pass(out["yaw"], out["ready"], ref.values, ref.mask,
-                                                             tl.rate if use_rate else self._empty, use_rate)
-            per_log[k] = objective_of_pass(self.objective, n, drift, s2, mx)
+            n, drift, s2, mx, ln, ld, nnr, nst, s2a = _score_pass(heading, out["ready"], ref.values, ref.mask,
+                                                                  tl.rate if use_rate else self._empty, use_rate,
+                                                                  ref.north_aligned, self._work(len(heading)))
+            per_log[k] = objective_of_pass(self.objective, n, drift, s2, mx, s2a)
             lag_num += ln
             lag_den += ld
             not_ready[k] = nnr / max(1, nst)
