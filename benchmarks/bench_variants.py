@@ -29,8 +29,8 @@ sys.path.insert(0, str(REPO))
 
 from yawtune import tuning  # noqa: E402
 from yawtune.tuning.suite import SPLIT_HELDOUT_SCENARIOS, SPLIT_HELDOUT_SEEDS  # noqa: E402
-from yawtune.tuning.variants import (BroadTrial, compare_broad, compare_emulated, format_table,  # noqa: E402
-                                     )
+from yawtune.tuning.variants import (broad_group, compare_broad, compare_emulated, format_table,  # noqa: E402
+                                     heldout_scores)
 
 
 def main() -> None:
@@ -69,25 +69,27 @@ def main() -> None:
         if not paths:
             print(f"BROAD trials not found: {args.broad}", file=sys.stderr)
             return
+        from yawtune.io import load_log
+
         cals = [("", None)]
         if args.ellipsoid:
             from yawtune.calibration import Calibration, fit_ellipsoid
-            from yawtune.io import load_log
 
             ref = load_log(next(p for p in paths if p.stem.startswith("07")))
             hard, soft, _ = fit_ellipsoid(ref.vector(("mag_x", "mag_y", "mag_z")))
             cals.append((" with the ellipsoid of trial 07", Calibration(hard_iron=hard, soft_iron=soft)))
         for what, cal in cals:
             t0 = time.perf_counter()
-            trials = [BroadTrial.load(p, cal) for p in paths]
+            trials = [tuning.tuning_log(load_log(p), str(p), tuning.SPLIT_TRAIN, calibration=cal) for p in paths]
             rows = compare_broad(trials, n_trials=args.broad_trials, seed=args.seed, progress=say)
-            groups = list(dict.fromkeys(t.group for t in trials)) + ["all"]
+            groups = list(dict.fromkeys(broad_group(t) for t in trials)) + ["all"]
             print(format_table(rows, groups, f"BROAD{what}, heading RMSE deg (benchmark metric), leave one trial "
                                              f"out, {args.broad_trials} trials per tuned fold "
                                              f"({time.perf_counter() - t0:.0f} s)"))
             print("  per trial (held out):")
             for r in rows:
-                per = "  ".join(f"{t.name[:2]} {t.heading_rmse(p):5.2f}" for t, p in zip(trials, r.params, strict=True))
+                per = "  ".join(f"{Path(t.label).name[:2]} {heldout_scores(p, [t], 'rmse_abs')[0]:5.2f}"
+                                for t, p in zip(trials, r.params, strict=True))
                 print(f"    {r.config.label:<28s}{per}")
             print()
 

@@ -202,7 +202,8 @@ def test_trials_carry_their_owner_and_a_two_objective_study_runs(tmp_path, setup
 
 def _optimise(setup, storage, trials, **kw):
     train, space, _ = setup
-    return tuning.optimise(train, train[:1], trials=trials, storage=str(storage), study_name="o", out=None,
+    held = [tuning.tuning_log(short("static"), "static", tuning.SPLIT_HELDOUT)]
+    return tuning.optimise(train, held, trials=trials, storage=str(storage), study_name="o", out=None,
                            space=space, **kw)
 
 
@@ -241,11 +242,21 @@ def test_optimise_two_objectives_gives_a_pareto_front(tmp_path, setup):
                        for v in values)
 
 
+def test_a_held_out_log_that_is_a_training_log_is_refused(tmp_path, setup):
+    train, space, _ = setup
+    for held in (train[:1], [tuning.tuning_log(short("gyro_drift"), "gyro_drift", tuning.SPLIT_HELDOUT)]):
+        with pytest.raises(YawtuneError, match="^held-out log gyro_drift is also a training log") as exc:
+            tuning.optimise(train, held, trials=4, storage=str(tmp_path / "h.db"), study_name="o", out=None,
+                            space=space)
+        assert exc.value.param == "holdout"
+    assert not (tmp_path / "h.db").exists()
+
+
 def test_optimise_refuses_to_resume_with_other_training_data(tmp_path, setup):
     train, space, _ = setup
     _optimise(setup, tmp_path / "f.db", 6, seed=1)
     before = [(t.params, t.values) for t in trials_of(str(tmp_path / "f.db"), "o")]
     with pytest.raises(YawtuneError, match="other training"):
-        tuning.optimise(train[:2], train[:1], trials=12, storage=str(tmp_path / "f.db"), study_name="o", out=None,
+        tuning.optimise(train[:2], [], trials=12, storage=str(tmp_path / "f.db"), study_name="o", out=None,
                         space=space, seed=1)
     assert [(t.params, t.values) for t in trials_of(str(tmp_path / "f.db"), "o")] == before

@@ -68,6 +68,12 @@ class Interrupted(Exception):
     kept; the CLI prints ``yawtune: <message>`` and exits with status 130."""
 
 
+class InternalError(Exception):
+    """yawtune contradicted itself (e.g. a study's value and the canonical re-score of its
+    best set disagree): not the user's input, so the CLI prints ``yawtune: internal error:
+    <message>`` and exits with status 1, and nothing that depends on the result is written."""
+
+
 NOTHING_STORED = "interrupted before the first trial; nothing stored"
 
 

@@ -13,7 +13,7 @@ from rich.console import Console
 from rich.table import Table
 
 from .. import __version__, interrupts
-from ..errors import Interrupted, YawtuneError
+from ..errors import InternalError, Interrupted, YawtuneError
 
 
 def _help_without_type_names() -> None:
@@ -264,6 +264,9 @@ def main() -> None:
     except Interrupted as exc:
         err_console.print(f"yawtune: {exc}", markup=False, highlight=False, soft_wrap=True)
         sys.exit(130)
+    except InternalError as exc:
+        err_console.print(f"yawtune: internal error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        sys.exit(1)
     except KeyboardInterrupt:
         err_console.print("yawtune: interrupted", markup=False)
         sys.exit(130)

@@ -49,8 +49,11 @@ def optimise(
         ),
     ] = 100,
     objective: Annotated[
-        str, typer.Option("--objective", metavar="NAME", help="rmse, drift (|drift|) or max_abs, mean over the logs.")
-    ] = "rmse",
+        str, typer.Option("--objective", metavar="NAME",
+                          help="auto, rmse, rmse_abs, drift (|drift|) or max_abs, mean over the logs. auto: "
+                               "rmse_abs (the benchmark's heading RMSE) on logs with an orientation truth "
+                               "(BROAD), else rmse.")
+    ] = "auto",
     second_objective: Annotated[
         str | None,
         typer.Option(
@@ -171,6 +174,7 @@ def optimise(
         progress=reporter,
     )
     train, held = data.train, data.heldout
+    objective, space = tuning.resolve_objective(objective, train, space)
     if not as_json:
         say(f"search: {space.describe()}")
         say(f"storage: {tuning.describe_storage(storage)}; {len(train)} training and {len(held)} "

@@ -17,7 +17,11 @@ def report(
                                       help="PDF to write (PNGs go to figures/ beside it).")] = Path(
         "reports/evaluation.pdf"),
     study: Annotated[str | None, typer.Option("--study", metavar="NAME",
-                                              help="Optimised set from this study (default storage).")] = None,
+                                              help="Optimised set from this study (in --storage).")] = None,
+    storage: Annotated[str | None, typer.Option(
+        "--storage", metavar="STORAGE",
+        help="Where --study lives: reports/yawtune.db (SQLite, default), a .log/journal:PATH journal file, "
+             "or a database URL (as optimise --storage).")] = None,
     params: Annotated[Path | None, typer.Option("--params", metavar="FILE",
                                                 help="Optimised set from this parameter TOML.")] = None,
     logs: Annotated[list[Path] | None, typer.Option("--logs", metavar="LOG",
@@ -36,6 +40,8 @@ def report(
 
     if study is not None and params is not None:
         fail("give either --study NAME or --params FILE, not both")
+    if storage is not None and study is None:
+        fail("--storage says where --study lives; give --study NAME too")
     current = ["report"]
     # the report's stages report (name, fraction done): one stage of 100 steps that names the current one
     with stage(Reporter(err_console), "report", 100, describe=lambda: current[0]) as bar:
@@ -46,7 +52,7 @@ def report(
 
         try:
             result = build_report(out, study=study, params=params, logs=tuple(logs or ()), broad=broad, seed=seed,
-                                  quick=quick, progress=progress)
+                                  quick=quick, progress=progress, storage=storage)
         except (KeyboardInterrupt, Interrupted):  # the PDF is written atomically, at the end
             earlier = f" ({out} is the earlier one, untouched)" if out.exists() else ""
             raise Interrupted(f"interrupted; the report was not written{earlier}") from None

@@ -70,38 +70,51 @@ class ReportResult:
 
 
 # ---- optimisation (with _variants_page, the only places that use yawtune.tuning) ----------
+def study_history(study: str, storage: str | None) -> list[tuple[int, float]]:
+    """(trial number, first objective) of every finished trial of a stored study."""
+    import optuna
+
+    from ..tuning.storage import close_storage, open_storage, storage_errors
+
+    with storage_errors(storage, "read"):
+        st = open_storage(storage, create=False)
+        try:
+            s = optuna.load_study(study_name=study, storage=st)
+            return [(t.number, t.values[0]) for t in s.get_trials(deepcopy=False) if t.values]
+        finally:
+            close_storage(st)
+
+
 def run_optimisation(*, study: str | None, params: str | Path | None, seed: int, quick: bool,
-                     heldout_seeds: tuple[int, ...]) -> dict:
+                     heldout_seeds: tuple[int, ...], storage: str | None = None) -> dict:
     """The optimised parameter set and what the report shows of its study.
 
-    study given → read that study (default storage); params given → that TOML (no
+    study given → read that study (in ``storage``, default reports/yawtune.db); params given → that TOML (no
     history); neither → a short study here (TPE, seeded) on training seeds 101(,102) of
     every scenario, held out: the report's seeds. Returns {"params": FilterParams,
     "source": str, "history": [(trial, value)], "pareto": [(v1, v2)] or None,
     "importances": dict | str, "table": [rows of tuning's summary] or []}."""
     from .. import tuning
+    from ..tuning.objective import OBJECTIVE_UNITS
 
     if params is not None:
         p = FilterParams.from_toml(params).replace(name="optimised")
         return {"params": p, "source": f"parameters from {params}", "history": [], "pareto": None, "train_seeds": (),
                 "importances": "no study (parameters given as a file)", "table": []}
     if study is not None:
-        shown = tuning.show_study(study)
-        if not shown.get("best"):
+        shown = tuning.show_study(study, storage)  # a typed StudyDetail
+        if shown.best is None:
             raise YawtuneError("the study has no finished trial", param="study", value=study)
-        base = FilterParams.preset("tab4")
-        p = base.replace(**{k: v for k, v in shown["best"]["params"].items()}, name="optimised")
-        import optuna
-
-        st = tuning.open_storage(None, create=False)
-        try:
-            s = optuna.load_study(study_name=study, storage=st)
-            hist = [(t.number, t.values[0]) for t in s.get_trials(deepcopy=False) if t.values]
-        finally:
-            tuning.close_storage(st)
-        pareto = [tuple(x["values"][:2]) for x in shown.get("pareto_front", [])] or None
-        return {"params": p, "source": f"study {study!r} in {shown['storage']}", "history": hist, "train_seeds": (),
-                "pareto": pareto, "importances": shown["importances"], "table": []}
+        # the study's own set: its best values on top of its fixed settings (what optimise wrote)
+        p = tuning.best_params(study, storage).replace(name="optimised")
+        hist = study_history(study, storage)
+        pareto = [tuple(t.values[:2]) for t in shown.pareto_front] if shown.pareto_front else None
+        objective = shown.config.get("objective") or "objective"
+        best = (f"best trial #{shown.best.trial}, train {objective} {shown.best.values[0]:.6g}"
+                + (f" {OBJECTIVE_UNITS[objective]}" if objective in OBJECTIVE_UNITS else ""))
+        return {"params": p, "source": f"study {study!r} in {shown.storage} ({best})", "history": hist,
+                "train_seeds": (),
+                "pareto": pareto, "importances": shown.importances, "table": []}
     trials = 8 if quick else 60
     train_seeds = (101,) if quick else (101, 102)
     suite = tuning.THESIS_SUITE.with_changes(train_seeds=train_seeds, heldout_seeds=heldout_seeds,
@@ -113,14 +126,7 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
                                   out=None, suite=suite)
         if summary["interrupted"]:  # the study stops cleanly on Ctrl-C; the report stops with it
             raise KeyboardInterrupt
-        import optuna
-
-        st = tuning.open_storage(storage)
-        try:
-            s = optuna.load_study(study_name="report", storage=st)
-            hist = [(t.number, t.values[0]) for t in s.get_trials(deepcopy=False) if t.values]
-        finally:
-            tuning.close_storage(st)
+        hist = study_history("report", storage)
     p = FilterParams.from_dict(summary["best"]["params"]).replace(name="optimised")
     return {"params": p, "history": hist, "pareto": None, "importances": summary.get("importances", ""),
             "train_seeds": train_seeds,
@@ -659,11 +665,12 @@ def _log_page(path):
 
 def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | None = None,
                  params: str | Path | None = None, logs=(), broad: str | Path | None = None, seed: int = 1,
-                 quick: bool = False, progress=None) -> ReportResult:
+                 quick: bool = False, progress=None, storage: str | None = None) -> ReportResult:
     """Write the evaluation PDF to ``out`` (atomically) and its figures as PNG to
     ``<out dir>/figures/``.
 
-    study / params  the optimised set: a study name (default storage) or a TOML file;
+    study / params  the optimised set: a study name (in ``storage``, as ``optimise
+                    --storage``: default reports/yawtune.db) or a TOML file;
                     neither: a short optimisation is run here (the title page says so)
     logs            user log files: a replay page each
     broad           BROAD data directory: adds the BROAD page (yawtune.benchmark); without
@@ -708,7 +715,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
             progress(stage, frac)
 
     step("optimisation", 0.0)
-    opt = run_optimisation(study=study, params=params, seed=seed, quick=quick, heldout_seeds=seeds)
+    opt = run_optimisation(study=study, params=params, seed=seed, quick=quick, heldout_seeds=seeds, storage=storage)
     ev = Evaluation(seeds, opt["params"], opt.get("train_seeds", ()))
     step("summary table", 0.25)
     done = [0]

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import InternalError
 from ..fileio import write_atomic
 from ..filters.params import PARAM_NAMES, PRESETS, FilterParams
 from .space import SearchSpace
@@ -69,9 +70,15 @@ def importances(study) -> dict | str:
     done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
     if len(done) < 4:
         return f"needs at least 4 finished trials, the study has {len(done)}"
+    import warnings
+
     try:
         target = None if len(study.directions) == 1 else (lambda t: t.values[0])
-        imp = optuna.importance.get_param_importances(study, target=target)
+        with warnings.catch_warnings():
+            # with a target (a Pareto study's first objective) Optuna warns that low values are
+            # sought, which is what every yawtune objective means: not the user's concern
+            warnings.filterwarnings("ignore", message="PedAnovaImportanceEvaluator computes", category=UserWarning)
+            imp = optuna.importance.get_param_importances(study, target=target)
     except Exception as exc:  # noqa: BLE001 - Optuna raises several kinds for degenerate studies
         return f"not available: {_one_line(exc)}"
     return {k: float(v) for k, v in imp.items()}
@@ -119,6 +126,7 @@ def _summarise(study, evaluator: Evaluator, train, heldout, space, suite, out, s
     if bt is not None:
         # the objective the study minimised equals the canonical train score of its best set
         summary["best"]["train_check"] = rows[0]["train"]
+        check_rescore(study.study_name, evaluator.objective, bt.values[0], rows[0]["train"])
         presets = [r for r in rows[1:] if r["heldout"] is not None]
         if presets and rows[0]["heldout"] is not None:
             bp = min(presets, key=lambda r: r["heldout"])
@@ -137,6 +145,23 @@ def _summarise(study, evaluator: Evaluator, train, heldout, space, suite, out, s
                          value=bt.values[0], storage=describe_storage(storage))
             summary["params_file"] = str(out)
     return summary
+
+
+#: how far (relative) a study's value and the canonical re-score of its best set may differ
+RESCORE_TOLERANCE = 1e-9
+
+
+def check_rescore(study_name: str, objective: str, value: float, rescored: float | None) -> None:
+    """Refuse a study whose best value is not what the canonical scoring gives its set on
+    the training logs: the study then minimised another function than the one every other
+    command shows, and its "best" set must not be written (:class:`InternalError`)."""
+    if rescored is None and not math.isfinite(value):
+        return
+    if rescored is not None and math.isfinite(value) and math.isfinite(rescored) and \
+            abs(value - rescored) <= RESCORE_TOLERANCE * max(abs(value), abs(rescored)):
+        return
+    raise InternalError(f"study {study_name!r}: its best {objective} {value!r} is not the canonical re-score of its "
+                        f"set on the training logs ({rescored!r}); nothing was written, please report this")
 
 
 def write_params(params: FilterParams, path: str | Path, *, study: str, objective: str, value: float,

@@ -134,6 +134,12 @@ class SearchSpace:
     def params(self, values: dict[str, Any], name: str = "trial") -> FilterParams:
         return self.base().replace(**values, name=name)
 
+    def with_fixed(self, name: str, value: Any) -> SearchSpace:
+        """This space with ``name`` fixed at ``value`` too (in the catalogue's order)."""
+        fixed = dict(self.fixed)
+        fixed[name] = value
+        return SearchSpace(self.ranges, tuple((n, fixed[n]) for n in PARAM_NAMES if n in fixed))
+
     def to_json(self) -> dict:
         return {"search": {r.name: r.to_json() for r in self.ranges}, "fixed": dict(self.fixed)}
 

@@ -11,9 +11,9 @@ from collections.abc import Callable
 from .. import __version__
 from ..errors import NOTHING_STORED, Interrupted, YawtuneError
 from .space import SearchSpace, parse_space
-from .suite import SuiteDefinition
+from .suite import SPLIT_TRAIN, SuiteDefinition
 from .logs import TuningLog
-from .objective import Evaluator
+from .objective import Evaluator, resolve_objective
 from .storage import open_storage, close_storage, storage_errors
 from .samplers import make_sampler
 from .progress import Reporter, stage
@@ -78,7 +78,7 @@ def default_study_name(suite: SuiteDefinition | None, objective: str) -> str:
 
 
 def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, space: SearchSpace | None = None,
-             filter_name: str = "thesis", objective: str = "rmse", second: str | None = None,
+             filter_name: str = "thesis", objective: str = "auto", second: str | None = None,
              storage: str | None = None, study_name: str | None = None, workers: int = 1, sampler: str = "tpe",
              seed: int | None = None, out: str | Path | None = None,
              suite: SuiteDefinition | None = None, console=None,
@@ -88,6 +88,10 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
 
     train, heldout  tuning logs (held-out logs are never seen by the study; they are
                     scored for the result table only)
+    objective       rmse, rmse_abs, drift, max_abs, or auto: rmse_abs where every training
+                    log has a north-aligned truth (BROAD), else rmse
+                    (:func:`~yawtune.tuning.objective.resolve_objective`, which also fixes
+                    ``heading=absolute`` for rmse_abs)
     workers         processes running trials of the one study at once (forked where
                     the platform can, so they share the parent's prepared logs)
     seed            sampler seed; worker i uses seed + i (one worker + same seed → the
@@ -116,6 +120,7 @@ def _optimise(train, heldout, *, trials, space, filter_name, objective, second, 
               sampler, seed, out, suite, console, build, start_method) -> OptimiseResult:
     space = space or parse_space()
     try:
+        objective, space = resolve_objective(objective, train, space)
         evaluator = _checked_evaluator(train, heldout, trials=trials, workers=workers, filter_name=filter_name,
                                        objective=objective, second=second, sampler=sampler, seed=seed)
         config = _config_of(space, filter_name, objective, second, train, suite)
@@ -156,6 +161,10 @@ def _checked_evaluator(train: list[TuningLog], heldout: list[TuningLog], *, tria
         raise YawtuneError("give at least 1", param="workers", value=workers)
     evaluator = Evaluator(train, filter_name, objective, second)
     for tl in heldout:
+        if tl.split == SPLIT_TRAIN or any(tl is t or tl.label == t.label for t in train):
+            # its score would join the training mean and show a held-out gain on training data
+            raise YawtuneError(f"held-out log {tl.label} is also a training log; hold out logs the study "
+                               "does not see", param="holdout")
         if second == "lag" and tl.rate is None:
             raise YawtuneError(f"held-out log {tl.label} is scored at checkpoints only", param="second",
                                value="lag")

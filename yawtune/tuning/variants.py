@@ -14,8 +14,13 @@ Two evaluations, each scoring only logs the study never saw:
   scenarios (all their seeds); the objective is SPEC §7's heading RMSE.
 * :func:`compare_broad` — the BROAD trials, leave one trial out: tuned on the other trials,
   scored on the left-out one with the benchmark's own heading metric (no offset removed;
-  :mod:`yawtune.benchmark`), so every trial gets a held-out score; a group's score is the
-  mean of its trials', as the benchmark reports it.
+  ``rmse_abs`` against the north-aligned truth, the number ``benchmark broad`` shows), so
+  every trial gets a held-out score; a group's score is the mean of its trials', as the
+  benchmark reports it.
+
+Both run the one trial loop of ``yawtune optimise`` (:func:`tune`: ``run_batched`` on an
+in-memory study) and score with the one canonical function (``score_sets``); nothing here
+is a second copy of either.
 
 Each row reports mean, standard deviation and n over the held-out logs (emulated) or
 trials (BROAD). ``benchmarks/bench_variants.py`` prints the tables; the report's page
@@ -91,50 +96,44 @@ class Row:
     scores: dict[str, Spread] = field(default_factory=dict)
 
 
-def tune(values: Callable[[list[FilterParams]], np.ndarray], space: SearchSpace, trials: int, seed: int,
-         batch: int = 16) -> FilterParams:
-    """The best set of an in-memory TPE study of ``trials`` trials over ``space``.
-
-    values  the objective of many sets at once: a list of K sets → (K,) or (K, 1) float64
-            (lower is better; NaN counts as a failed trial)
-    The thesis presets are its first trials (their values inside the searched ranges)."""
+def tune(evaluator, space: SearchSpace, trials: int, seed: int, name: str = "tuned") -> FilterParams:
+    """The best set of an in-memory study of ``trials`` trials over ``space``, run by the one
+    trial loop of ``yawtune optimise`` (:func:`~yawtune.tuning.batched.run_batched`: the
+    same seeded multivariate TPE, batches of K sets through the
+    :class:`~yawtune.filters.batch.BatchEvaluator` ``evaluator``), with the thesis presets
+    enqueued as its first trials (their values inside the searched ranges)."""
     import optuna
 
-    from .results import preset_starts
+    from .batched import run_batched
+    from .results import best_trial, preset_starts
+    from .samplers import make_sampler
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=seed))
+    storage = optuna.storages.InMemoryStorage()
+    study = optuna.create_study(storage=storage, study_name=name,
+                                directions=["minimize"] * evaluator.n_objectives)
     for start in preset_starts(space):
         study.enqueue_trial(start)
-    base = space.base()
-    done = 0
-    while done < trials:
-        k = min(batch, trials - done)
-        asked = [study.ask() for _ in range(k)]
-        sets = [base.replace(**{r.name: r.suggest(tr) for r in space.ranges}, name="trial") for tr in asked]
-        v = np.asarray(values(sets), dtype=np.float64).reshape(k, -1)[:, 0]
-        for tr, x in zip(asked, v, strict=True):
-            if math.isfinite(x):
-                study.tell(tr, float(x))
-            else:
-                study.tell(tr, state=optuna.trial.TrialState.FAIL)
-        done += k
-    best = study.best_trial
-    return base.replace(**{r.name: best.params[r.name] for r in space.ranges}, name="tuned")
+    run_batched(name, storage, space, evaluator, make_sampler("tpe", seed, evaluator.n_objectives), trials,
+                seed=seed)
+    best = best_trial(study)
+    return space.params(best.params, name=name)
 
 
 def _preset(name: str, settings: dict | None = None) -> FilterParams:
     return PRESETS[name].replace(**(settings or {}))
 
 
+def heldout_scores(p: FilterParams, logs, objective: str) -> list[float]:
+    """The canonical per-log score (``objective``, :func:`~yawtune.tuning.objective.score_sets`:
+    what ``replay`` shows) of set ``p`` on ``logs``, NaN where a log has none."""
+    from .objective import score_sets
+
+    (entry,) = score_sets([p], list(logs), "thesis", objective)
+    return [math.nan if r[objective] is None else float(r[objective]) for r in entry["per_log"]]
+
+
 # ---- the emulated suite --------------------------------------------------------------------
-def _per_log_rmse(evaluator, p: FilterParams) -> np.ndarray:
-    stats = evaluator.stats([p])[0]
-    n = stats[:, 0]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(n > 0, np.sqrt(stats[:, 2] / np.maximum(n, 1)), np.nan)
-
-
 def compare_emulated(train, heldout, *, trials: int = 200, seed: int = 0,
                      configs: Sequence[Configuration] | None = None,
                      progress: Callable[[str], None] | None = None) -> list[Row]:
@@ -146,71 +145,41 @@ def compare_emulated(train, heldout, *, trials: int = 200, seed: int = 0,
     configs = list(configs or configurations())
     ev_train = BatchEvaluator.from_logs(train, "thesis", "rmse")
     splits = sorted({tl.split for tl in heldout})
-    ev_held = {s: BatchEvaluator.from_logs([tl for tl in heldout if tl.split == s], "thesis", "rmse")
-               for s in splits}
     rows = []
     for c in configs:
         if progress:
             progress(c.label)
-        p = _preset(c.preset) if not c.tuned else tune(ev_train.values, c.space(), trials, seed)
+        p = _preset(c.preset) if not c.tuned else tune(ev_train, c.space(), trials, seed)
         row = Row(c, [p])
-        row.scores["train"] = Spread.of(_per_log_rmse(ev_train, p))
+        row.scores["train"] = Spread.of(heldout_scores(p, train, "rmse"))
         for s in splits:
-            row.scores[s] = Spread.of(_per_log_rmse(ev_held[s], p))
+            row.scores[s] = Spread.of(heldout_scores(p, [tl for tl in heldout if tl.split == s], "rmse"))
         rows.append(row)
     return rows
 
 
 # ---- BROAD ---------------------------------------------------------------------------------
-@dataclass
-class BroadTrial:
-    """One BROAD trial ready for many evaluations: the 6D path's sensor steps, and the
-    heading reference R (n,) deg such that the benchmark's heading error of the thesis
-    filter's heading Ψ is |wrap(Ψ − R)|: with the orientation R_z(Ψ − G − c)·q₆ (SPEC §6.1)
-    and q₆ ⊗ q_true⁻¹ = R_z(h₆)·(an inclination), R = G + c − h₆."""
+def broad_group(tl) -> str:
+    """The benchmark group ('undisturbed', 'magnetic disturbance') of a BROAD tuning log."""
+    from ..benchmark import trial_group
 
-    name: str
-    group: str
-    steps: object
-    reference: np.ndarray
-    mask: np.ndarray
-
-    @classmethod
-    def load(cls, path: str | Path, calibration=None) -> BroadTrial:
-        from ..attitude import quat_conj, quat_mul
-        from ..benchmark import trial_group
-        from ..io import load_log
-        from ..io.broad import truth_quaternion
-        from ..replay import PreparedLog
-
-        path = Path(path)
-        log = load_log(path)
-        q_true = truth_quaternion(log)
-        finite = np.all(np.isfinite(q_true), axis=1)
-        mask = (log.array("movement") > 0.5) & finite
-        pl = PreparedLog(log, calibration)
-        sx = pl.sixd
-        q_err = quat_mul(sx.quat, quat_conj(np.where(finite[:, None], q_true, 1.0)))
-        h6 = np.degrees(2.0 * np.arctan2(q_err[:, 3], q_err[:, 0]))
-        return cls(path.stem, trial_group(path.stem, log.meta.get("info", "")), pl.steps("corrected"),
-                   sx.gyro_heading + sx.heading0 - h6, mask)
-
-    def heading_rmse(self, p: FilterParams) -> float:
-        """The benchmark's heading RMSE (deg) of the thesis filter with ``p`` (absolute heading)."""
-        from ..filters.thesis import filter_steps
-
-        yaw = filter_steps(self.steps, p.replace(heading="absolute"))["yaw"]
-        e = (yaw[self.mask] - self.reference[self.mask] + 180.0) % 360.0 - 180.0
-        return float(np.sqrt(np.mean(e * e))) if e.size else math.nan
+    return trial_group(Path(tl.label).stem, tl.prepared.log.meta.get("info", ""))
 
 
-def compare_broad(trials: Sequence[BroadTrial], *, n_trials: int = 150, seed: int = 0,
+def compare_broad(trials, *, n_trials: int = 150, seed: int = 0,
                   configs: Sequence[Configuration] | None = None,
                   progress: Callable[[str], None] | None = None) -> list[Row]:
-    """Leave one trial out: each configuration tuned (mean heading RMSE) on the other
-    trials, scored on the left-out one. Scores per group (mean ± std over its trials, n)
+    """Leave one trial out over BROAD ``trials`` (tuning logs of BROAD files,
+    :func:`yawtune.tuning.file_logs`): each configuration tuned on the other trials with
+    the objective ``optimise`` uses there (``rmse_abs``, the benchmark's heading RMSE, with
+    ``heading=absolute``), scored on the left-out one by the same canonical function as
+    ``replay`` and ``benchmark broad``. Scores per group (mean ± std over its trials, n)
     and ``"all"``; ``Row.params`` has the set of each fold, in ``trials`` order."""
+    from ..filters.batch import BatchEvaluator
+    from .objective import resolve_objective
+
     configs = list(configs or configurations())
+    trials = list(trials)
     rows = []
     for c in configs:
         if progress:
@@ -220,17 +189,16 @@ def compare_broad(trials: Sequence[BroadTrial], *, n_trials: int = 150, seed: in
         for k, left in enumerate(trials):
             train = [t for j, t in enumerate(trials) if j != k]
             if c.tuned:
-                def values(sets, train=train):
-                    return np.array([np.mean([t.heading_rmse(p) for t in train]) for p in sets])
-
-                p = tune(values, c.space(["heading=absolute"]), n_trials, seed + k)
+                objective, space = resolve_objective("auto", train, c.space())
+                p = tune(BatchEvaluator.from_logs(train, "thesis", objective), space, n_trials, seed + k)
             else:
-                p = _preset(c.preset)
+                objective = resolve_objective("auto", train)[0]
+                p = _preset(c.preset, {"heading": "absolute"} if objective == "rmse_abs" else None)
             params.append(p)
-            held[left.name] = left.heading_rmse(p)
+            held[left.label] = heldout_scores(p, [left], objective)[0]
         row = Row(c, params)
-        for g in dict.fromkeys(t.group for t in trials):
-            row.scores[g] = Spread.of([held[t.name] for t in trials if t.group == g])
+        for g in dict.fromkeys(broad_group(t) for t in trials):
+            row.scores[g] = Spread.of([held[t.label] for t in trials if broad_group(t) == g])
         row.scores["all"] = Spread.of(list(held.values()))
         rows.append(row)
     return rows
