@@ -193,3 +193,23 @@ def test_journey_of_the_suite(run, tmp_path):
 def test_report_storage_needs_a_study(run, tmp_path):
     code, out, err = run("report", "--storage", f"sqlite:///{tmp_path / 's.db'}", "--out", tmp_path / "r.pdf")
     assert code == 2 and err.count("\n") == 1 and "--study" in err
+
+
+def test_a_study_that_contradicts_the_canonical_score_is_an_internal_error(run, tmp_path, flight_files,
+                                                                           monkeypatch):
+    from yawtune.tuning import results
+
+    real = results.score_sets
+
+    def shifted(*args, **kwargs):  # the canonical re-score 1e-6 off: the study minimised another function
+        rows = real(*args, **kwargs)
+        for r in rows:
+            r["by_split"] = {k: v * (1 + 1e-6) for k, v in r["by_split"].items()}
+        return rows
+
+    monkeypatch.setattr(results, "score_sets", shifted)
+    code, out, err = run("optimise", tmp_path / "flight.csv", "--trials", "4", "--storage",
+                         f"sqlite:///{tmp_path / 's.db'}", "--study", "bad", "--out", tmp_path / "bad.toml")
+    assert code == 1
+    assert err.startswith("yawtune: internal error: study 'bad': its best rmse ") and err.count("\n") == 1
+    assert "nothing was written" in err and not (tmp_path / "bad.toml").exists()

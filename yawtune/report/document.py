@@ -113,7 +113,7 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
         best = (f"best trial #{shown.best.trial}, train {objective} {shown.best.values[0]:.6g}"
                 + (f" {OBJECTIVE_UNITS[objective]}" if objective in OBJECTIVE_UNITS else ""))
         return {"params": p, "source": f"study {study!r} in {shown.storage} ({best})", "history": hist,
-                "train_seeds": (),
+                "train_seeds": (), "objective": objective, "train_value": shown.best.values[0],
                 "pareto": pareto, "importances": shown.importances, "table": []}
     trials = 8 if quick else 60
     train_seeds = (101,) if quick else (101, 102)
@@ -558,8 +558,9 @@ _SHORT_HEADERS = {"thesis tab3": "tab3", "thesis tab4": "tab4", "thesis tab5": "
 
 
 def _opt_table_page(opt: dict, ev: Evaluation):
-    header = ["parameter set", "th_gyro", "th_norm", "th_diff", "mean_size", "train rmse [deg]",
-              "held-out rmse [deg]"]
+    objective = opt.get("objective", "rmse")
+    header = ["parameter set", "th_gyro", "th_norm", "th_diff", "mean_size", f"train {objective} [deg]",
+              f"held-out {objective} [deg]"]
     rows, bold = [], []
     for r in opt["table"]:
         p = r["params"]
@@ -573,12 +574,15 @@ def _opt_table_page(opt: dict, ev: Evaluation):
             bold[int(np.argmin(vals))].add(c)
     else:
         p = opt["params"]
-        rows = [["optimised", f"{p.th_gyro:.3g}", f"{p.th_norm:.3g}", f"{p.th_diff:.3g}", str(p.mean_size), "n/a",
-                 "n/a"]]
+        train = opt.get("train_value")  # a given study: its own value on its own training logs
+        rows = [["optimised", f"{p.th_gyro:.3g}", f"{p.th_norm:.3g}", f"{p.th_diff:.3g}", str(p.mean_size),
+                 "n/a" if train is None else f"{train:.3f}", "n/a"]]
         bold = [set()]
+    where = ("train: the study's training logs; held-out: not known for a given study or file"
+             if not opt["table"] else f"train: seeds the study was tuned on; held-out: the report's seeds "
+             f"{ev.seeds[0]}–{ev.seeds[-1]}, never seen")
     return F.table_page(OPT_TABLE_TITLE, header, rows, bold, (
-        f"Source: {opt['source']}. rmse against truth [deg], mean over the logs of each split (train: seeds the "
-        f"study was tuned on; held-out: the report's seeds {ev.seeds[0]}–{ev.seeds[-1]}, never seen)."),
+        f"Source: {opt['source']}. {objective} against truth [deg], mean over the logs of each split ({where})."),
         fontsize=9)
 
 
