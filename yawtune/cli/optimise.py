@@ -154,6 +154,7 @@ def optimise(
 
     from ..tuning.progress import Reporter
 
+    tuning.check_objective_choice(objective, second_objective)  # before any log is read
     space = tuning.parse_space(param, period)
     _check_outputs({"out": out}, [*(logs or []), *((holdout or []) if logs else [])], more={
         "storage": tuning.storage_file(storage)})  # a journal named like a log would be appended to

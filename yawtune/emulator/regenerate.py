@@ -25,11 +25,13 @@ def regenerate(directory: str | Path = REPO_LOGS) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    argv = sys.argv[1:] if argv is None else argv
-    if argv and (argv[0].startswith("-") or len(argv) > 1):  # `--help` is not a directory to fill
-        print(__doc__.strip().splitlines()[2].strip(), file=sys.stderr)
-        sys.exit(0 if argv[0] in ("-h", "--help") else 2)
-    directory = Path(argv[0]) if argv else REPO_LOGS
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m yawtune.emulator.regenerate",
+                                     description="Regenerate the emulated logs shipped in logs/.")
+    parser.add_argument("directory", nargs="?", type=Path, default=REPO_LOGS,
+                        help="where to write them (default: logs/ of the repository)")
+    directory = parser.parse_args(sys.argv[1:] if argv is None else argv).directory
     paths = regenerate(directory)
     from ..io.i8quatplay import sidecar_path
 

@@ -22,12 +22,13 @@ import numpy as np
 from scipy.signal import lfilter
 
 from ..errors import YawtuneError
+from ..geometry import G_STD
 from .fields import (PLIERS, SCREWDRIVER, SMALL_MAGNET_MOMENT, FixedDipole, Keyframes, Magnet, Orbit, Tool, Track,
                      _length, far_point, minjerk)
 from .vehicle import FLIGHT_QUAD, QUAD_TEST, TEST_BOARD, Moves, Vehicle, ou_process
 
 
-G = 9.80665  # m/s²
+G = G_STD  # m/s² per g
 FLIGHT_HEIGHT = 1.5  # m above the floor
 FLIGHT_DRAG = 0.5    # 1/s, linear drag of a small quadrocopter
 

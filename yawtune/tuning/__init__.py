@@ -56,7 +56,8 @@ from .space import DEFAULT_RANGES, UNITS, VARIANT_RANGES, Choice, Range, SearchS
 from .suite import (SPLIT_HELDOUT, SPLIT_HELDOUT_SCENARIOS, SPLIT_HELDOUT_SEEDS, SPLIT_TRAIN, SUITES, THESIS_SUITE,
                     SuiteDefinition, emulated_log, get_suite)
 from .logs import TrainingSet, TrainingSource, TuningLog, file_logs, suite_logs, training_set, tuning_log
-from .objective import OBJECTIVES, OBJECTIVE_UNITS, SECOND_OBJECTIVES, Evaluator, resolve_objective, score_sets
+from .objective import (OBJECTIVES, OBJECTIVE_UNITS, SECOND_OBJECTIVES, Evaluator, check_objective_choice,
+                        resolve_objective, score_sets)
 from .storage import DEFAULT_STORAGE, close_storage, describe_storage, open_storage, storage_file, storage_kind
 from .samplers import SAMPLERS, TPE_STARTUP_TRIALS, make_sampler
 from .runner import OptimiseSetup
@@ -119,6 +120,7 @@ __all__ = [
     "parse_space",
     "preset_sets",
     "preset_starts",
+    "check_objective_choice",
     "resolve_objective",
     "score_sets",
     "show_study",

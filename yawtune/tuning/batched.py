@@ -41,108 +41,14 @@ from collections.abc import Callable
 from typing import Any
 
 from ..filters.batch import BatchEvaluator
+from . import _optuna_rdb
+from ._optuna_rdb import _within, write_finished
 from .space import SearchSpace
 
 BATCH_SIZE = 8  # K: with 8 the sampler's constant liar sees few running trials, and the kernel has 8 sets to share
 _ONE_BY_ONE = 2  # on a journal file, the last 2·K trials of the target go one at a time
 WORKER_ATTR = "yawtune_worker"  # trial user attribute: which runner (one call of run_batched) wrote it
 OWNER_ATTR = "yawtune_owner"    # trial user attribute: "host:pid" of the process that ran it
-
-
-def _within(frozen: list, allowed: int) -> list:
-    """The leading trials of ``frozen`` holding at most ``allowed`` COMPLETE ones."""
-    from optuna.trial import TrialState
-
-    out = []
-    for f in frozen:
-        if f.state == TrialState.COMPLETE:
-            if allowed <= 0:
-                break
-            allowed -= 1
-        out.append(f)
-    return out
-
-
-def write_finished(study, frozen: list, target: int | None = None) -> tuple[list, bool]:
-    """Add the finished trials ``frozen`` (FrozenTrial list) to ``study``, without taking
-    it above ``target`` COMPLETE trials; returns (the trials written, whether the count was
-    checked atomically with the write).
-
-    On a database (SQLite, PostgreSQL, …) in one transaction: the study row is locked by
-    a write first, the COMPLETE trials are counted, as many as still fit are inserted
-    as Optuna's ``add_trial`` stores them (:func:`_insert`) and committed at once — all or
-    none of them reach the storage, and the study never exceeds ``target``. (Optuna's own
-    ``add_trials`` commits once per trial, ≈ 7 ms each on SQLite.) Elsewhere (a journal
-    file) through ``study.add_trials``, the caller having checked the count just before."""
-    from optuna.storages import RDBStorage
-
-    backend = getattr(study._storage, "_backend", study._storage)  # under optuna's _CachedStorage
-    if not isinstance(backend, RDBStorage):
-        study.add_trials(frozen)
-        return frozen, False
-    from optuna.storages._rdb import models
-    from optuna.storages._rdb.storage import _create_scoped_session
-    from optuna.trial import TrialState
-
-    for f in frozen:
-        f._validate()
-    sid = study._study_id
-    # (optuna's cache reads the trials above its last finished id from the database: it sees these)
-    with _create_scoped_session(backend.scoped_session) as session:
-        # a write first: it takes SQLite's write lock (then the count below is the latest) and
-        # PostgreSQL's row lock on the study, which Optuna's own trial creation takes too
-        session.query(models.StudyModel).filter(models.StudyModel.study_id == sid).update(
-            {models.StudyModel.study_name: models.StudyModel.study_name}, synchronize_session=False)
-        if target is not None:
-            done = session.query(models.TrialModel).filter(models.TrialModel.study_id == sid,
-                                                           models.TrialModel.state == TrialState.COMPLETE).count()
-            frozen = _within(frozen, target - done)
-        _insert(session, sid, frozen)
-    return frozen, True
-
-
-def _insert(session, study_id: int, frozen: list) -> None:
-    """The rows of the finished trials ``frozen``, as Optuna's ``add_trial`` stores them
-    (numbers after the study's trials, values, parameters in their internal form with
-    their distribution, attributes as JSON), inserted in two flushes rather than ≈ 12
-    queries per trial. The caller holds the study's write lock. (The distributions need no
-    compatibility check against the stored ones: a resumed study has the same search
-    space, or optimise refuses it.)"""
-    import json
-
-    from optuna import distributions
-    from optuna.storages._rdb import models
-    from sqlalchemy import func
-
-    n_before = session.query(func.count(models.TrialModel.trial_id)).filter(
-        models.TrialModel.study_id == study_id).scalar()
-    trials = [models.TrialModel(study_id=study_id, number=n_before + i, state=f.state,
-                                datetime_start=f.datetime_start, datetime_complete=f.datetime_complete)
-              for i, f in enumerate(frozen)]
-    session.add_all(trials)
-    session.flush()  # the trial ids
-    rows = []
-    for t, f in zip(trials, frozen, strict=True):
-        for objective, value in enumerate(f.values or ()):
-            stored, kind = models.TrialValueModel.value_to_stored_repr(value)
-            rows.append(models.TrialValueModel(trial_id=t.trial_id, objective=objective, value=stored,
-                                               value_type=kind))
-        for name, value in f.params.items():
-            dist = f.distributions[name]
-            rows.append(models.TrialParamModel(trial_id=t.trial_id, param_name=name,
-                                               param_value=dist.to_internal_repr(value),
-                                               distribution_json=distributions.distribution_to_json(dist)))
-        for key, value in f.user_attrs.items():
-            rows.append(models.TrialUserAttributeModel(trial_id=t.trial_id, key=key, value_json=json.dumps(value)))
-        for key, value in f.system_attrs.items():
-            rows.append(models.TrialSystemAttributeModel(trial_id=t.trial_id, key=key,
-                                                         value_json=json.dumps(value)))
-        for step, value in f.intermediate_values.items():
-            stored, kind = models.TrialIntermediateValueModel.intermediate_value_to_stored_repr(value)
-            rows.append(models.TrialIntermediateValueModel(trial_id=t.trial_id, step=step,
-                                                           intermediate_value=stored,
-                                                           intermediate_value_type=kind))
-    session.add_all(rows)
 
 
 def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEvaluator, sampler, target: int, *,
@@ -175,7 +81,7 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
                                sampler=optuna.samplers.RandomSampler(seed=shared_seed))
     mirror = optuna.create_study(directions=shared.directions, sampler=sampler)
     me = uuid.uuid4().hex
-    seen: set[int] = set()  # shared trial ids already in the mirror
+    seen: set[int] = set()  # numbers of the shared trials already in the mirror
     parts = {"objective_s": 0.0, "sample_s": 0.0, "write_s": 0.0, "sync_s": 0.0}
     written = 0
     stop = should_stop or (lambda: False)
@@ -197,8 +103,8 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
         for tr in shared.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL)):
             if tr.state == TrialState.COMPLETE:
                 done += 1
-            if tr._trial_id not in seen:
-                seen.add(tr._trial_id)
+            if tr.number not in seen:
+                seen.add(tr.number)
                 if tr.user_attrs.get(WORKER_ATTR) != me:
                     new.append(tr)
         if new:
@@ -226,7 +132,7 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
             except (optuna.exceptions.UpdateFinishedTrialError, ValueError):
                 # SQLite cannot lock the row: two runners may pop the same enqueued trial,
                 # and the other one finished it first. Its result counts; ours is dropped.
-                if not storage.get_trial(tr._trial_id).state.is_finished():
+                if not _optuna_rdb.trial_state(shared, tr.number).is_finished():
                     raise
                 done = sync()
                 continue
@@ -234,11 +140,9 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
             if on_trial is not None:
                 on_trial(frozen)
             done = sync()
-        from optuna.storages import RDBStorage
-
         # a database counts and writes in one transaction (write_finished); a journal file
         # cannot: there the last trials go one at a time, each after a fresh count
-        exact = isinstance(getattr(shared._storage, "_backend", shared._storage), RDBStorage)
+        exact = _optuna_rdb.counts_atomically(shared)
         while done < target and not stop():
             last = not exact and target - done <= _ONE_BY_ONE * batch
             k = 1 if last else max(1, min(batch, (target - done) // max(1, workers)))

@@ -26,6 +26,15 @@ OBJECTIVE_UNITS = {"rmse": "deg", "rmse_abs": "deg", "drift": "deg", "max_abs": 
 AUTO_OBJECTIVE = "auto"
 
 
+def check_objective_choice(objective: str, second: str | None = None) -> None:
+    """A YawtuneError naming the choices (``auto`` among them) when ``objective`` or
+    ``second`` is not one; cheap, so the CLI asks before it reads any log."""
+    if objective != AUTO_OBJECTIVE and objective not in OBJECTIVES:
+        raise YawtuneError(f"choose {AUTO_OBJECTIVE}, {', '.join(OBJECTIVES)}", param="objective",
+                           value=repr(objective))
+    check_objectives(OBJECTIVES[0], second)
+
+
 def resolve_objective(objective: str, logs: list[TuningLog], space=None):
     """The objective a study minimises, and its search space, for ``logs``.
 
@@ -35,6 +44,7 @@ def resolve_objective(objective: str, logs: list[TuningLog], space=None):
     absolute headings, so the filter must start from the magnetic heading: the space gets
     ``heading=absolute`` fixed (and a space that fixes ``heading=relative`` is refused).
     Returns (objective, space); ``space`` None stays None."""
+    check_objective_choice(objective)
     if objective == AUTO_OBJECTIVE:
         north = bool(logs) and all(tl.reference.north_aligned for tl in logs)
         objective = "rmse_abs" if north else "rmse"

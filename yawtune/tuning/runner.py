@@ -18,6 +18,7 @@ from ..interrupts import interrupt
 from .space import SearchSpace
 from .logs import TuningLog
 from .objective import Evaluator
+from ._optuna_rdb import fail_running_trial
 from .storage import open_storage, close_storage, _one_line, storage_errors
 from .samplers import make_sampler
 from .progress_bar import _Progress
@@ -84,7 +85,7 @@ def fail_orphaned_trials(study, owners: set[str] | None = None) -> int:
         owner = t.user_attrs.get(OWNER_ATTR)
         if (owner in owners) if owners is not None else _process_gone(owner):
             with contextlib.suppress(Exception):  # finished meanwhile by its own process: leave it
-                study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+                fail_running_trial(study, t)
                 failed += 1
     return failed
 

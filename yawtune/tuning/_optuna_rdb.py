@@ -1,0 +1,172 @@
+"""The one door to Optuna's internals (issue 18): everything yawtune does below Optuna's
+public API is here, checked once per process against the installed Optuna, with the public
+API as the fallback.
+
+Why it exists: the batched trial loop (:mod:`.batched`) writes a batch of finished trials in
+one database transaction, counted against the target under the study's write lock, where
+Optuna's public ``add_trials`` commits once per trial (≈ 7 ms each on SQLite) and cannot
+count atomically. That needs Optuna's SQLAlchemy models and its scoped session
+(``optuna.storages._rdb``), the storage behind a ``Study`` and its id. Optuna may change them
+in any release; :func:`rdb_internals_usable` checks that the pieces exist with the columns
+used, and when they do not, :func:`write_finished` takes the public ``add_trials`` (still
+correct, one commit per trial, the count checked just before the write instead of inside it).
+"""
+
+from __future__ import annotations
+
+import functools
+
+_MODELS = ("StudyModel", "TrialModel", "TrialValueModel", "TrialParamModel", "TrialUserAttributeModel",
+           "TrialSystemAttributeModel", "TrialIntermediateValueModel")
+_COLUMNS = {"StudyModel": ("study_id", "study_name"), "TrialModel": ("trial_id", "study_id", "number", "state"),
+            "TrialValueModel": ("trial_id", "objective", "value", "value_type")}
+
+
+@functools.cache
+def rdb_internals_usable() -> bool:
+    """Whether the installed Optuna has the internals :func:`write_finished` uses (checked once)."""
+    try:
+        from optuna.storages._rdb import models
+        from optuna.storages._rdb.storage import _create_scoped_session  # noqa: F401
+    except ImportError:
+        return False
+    for name in _MODELS:
+        if not hasattr(models, name):
+            return False
+    for name, columns in _COLUMNS.items():
+        model = getattr(models, name)
+        if not all(hasattr(model, c) for c in columns):
+            return False
+    return hasattr(models.TrialValueModel, "value_to_stored_repr") and hasattr(
+        models.TrialIntermediateValueModel, "intermediate_value_to_stored_repr")
+
+
+def _backend(study):
+    """The storage object behind ``study`` (under Optuna's cache wrapper, if any)."""
+    storage = getattr(study, "_storage", None)
+    return getattr(storage, "_backend", storage)
+
+
+def _rdb_backend(study):
+    """The RDBStorage behind ``study`` when the batch write may use its internals, else None."""
+    from optuna.storages import RDBStorage
+
+    backend = _backend(study)
+    return backend if isinstance(backend, RDBStorage) and rdb_internals_usable() else None
+
+
+def counts_atomically(study) -> bool:
+    """Whether :func:`write_finished` counts and writes ``study``'s trials in one transaction."""
+    return _rdb_backend(study) is not None
+
+
+def trial_state(study, number: int):
+    """The current state of trial ``number`` of ``study``, read from its storage (public API)."""
+    return next(t.state for t in study.get_trials(deepcopy=False) if t.number == number)
+
+
+def fail_running_trial(study, trial) -> None:
+    """Mark the RUNNING ``trial`` (a FrozenTrial) of ``study`` FAIL, by the public ``tell``
+    (which another process may race: it raises when the trial finished meanwhile)."""
+    from optuna.trial import TrialState
+
+    study.tell(trial.number, state=TrialState.FAIL, skip_if_finished=False)
+
+
+def _within(frozen: list, allowed: int) -> list:
+    """The leading trials of ``frozen`` holding at most ``allowed`` COMPLETE ones."""
+    from optuna.trial import TrialState
+
+    out = []
+    for f in frozen:
+        if f.state == TrialState.COMPLETE:
+            if allowed <= 0:
+                break
+            allowed -= 1
+        out.append(f)
+    return out
+
+
+
+def write_finished(study, frozen: list, target: int | None = None) -> tuple[list, bool]:
+    """Add the finished trials ``frozen`` (FrozenTrial list) to ``study``, without taking
+    it above ``target`` COMPLETE trials; returns (the trials written, whether the count was
+    checked atomically with the write).
+
+    On a database (SQLite, PostgreSQL, …) in one transaction: the study row is locked by
+    a write first, the COMPLETE trials are counted, as many as still fit are inserted
+    as Optuna's ``add_trial`` stores them (:func:`_insert`) and committed at once — all or
+    none of them reach the storage, and the study never exceeds ``target``. (Optuna's own
+    ``add_trials`` commits once per trial, ≈ 7 ms each on SQLite.) Elsewhere (a journal
+    file) through ``study.add_trials``, the caller having checked the count just before."""
+    backend = _rdb_backend(study)
+    if backend is None:
+        if target is not None:  # no transaction to count in: as close as the public API gets
+            from optuna.trial import TrialState
+
+            frozen = _within(frozen, target - len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))))
+        study.add_trials(frozen)
+        return frozen, False
+    from optuna.storages._rdb import models
+    from optuna.storages._rdb.storage import _create_scoped_session
+    from optuna.trial import TrialState
+
+    for f in frozen:
+        f._validate()
+    sid = study._study_id
+    # (optuna's cache reads the trials above its last finished id from the database: it sees these)
+    with _create_scoped_session(backend.scoped_session) as session:
+        # a write first: it takes SQLite's write lock (then the count below is the latest) and
+        # PostgreSQL's row lock on the study, which Optuna's own trial creation takes too
+        session.query(models.StudyModel).filter(models.StudyModel.study_id == sid).update(
+            {models.StudyModel.study_name: models.StudyModel.study_name}, synchronize_session=False)
+        if target is not None:
+            done = session.query(models.TrialModel).filter(models.TrialModel.study_id == sid,
+                                                           models.TrialModel.state == TrialState.COMPLETE).count()
+            frozen = _within(frozen, target - done)
+        _insert(session, sid, frozen)
+    return frozen, True
+
+
+def _insert(session, study_id: int, frozen: list) -> None:
+    """The rows of the finished trials ``frozen``, as Optuna's ``add_trial`` stores them
+    (numbers after the study's trials, values, parameters in their internal form with
+    their distribution, attributes as JSON), inserted in two flushes rather than ≈ 12
+    queries per trial. The caller holds the study's write lock. (The distributions need no
+    compatibility check against the stored ones: a resumed study has the same search
+    space, or optimise refuses it.)"""
+    import json
+
+    from optuna import distributions
+    from optuna.storages._rdb import models
+    from sqlalchemy import func
+
+    n_before = session.query(func.count(models.TrialModel.trial_id)).filter(
+        models.TrialModel.study_id == study_id).scalar()
+    trials = [models.TrialModel(study_id=study_id, number=n_before + i, state=f.state,
+                                datetime_start=f.datetime_start, datetime_complete=f.datetime_complete)
+              for i, f in enumerate(frozen)]
+    session.add_all(trials)
+    session.flush()  # the trial ids
+    rows = []
+    for t, f in zip(trials, frozen, strict=True):
+        for objective, value in enumerate(f.values or ()):
+            stored, kind = models.TrialValueModel.value_to_stored_repr(value)
+            rows.append(models.TrialValueModel(trial_id=t.trial_id, objective=objective, value=stored,
+                                               value_type=kind))
+        for name, value in f.params.items():
+            dist = f.distributions[name]
+            rows.append(models.TrialParamModel(trial_id=t.trial_id, param_name=name,
+                                               param_value=dist.to_internal_repr(value),
+                                               distribution_json=distributions.distribution_to_json(dist)))
+        for key, value in f.user_attrs.items():
+            rows.append(models.TrialUserAttributeModel(trial_id=t.trial_id, key=key, value_json=json.dumps(value)))
+        for key, value in f.system_attrs.items():
+            rows.append(models.TrialSystemAttributeModel(trial_id=t.trial_id, key=key,
+                                                         value_json=json.dumps(value)))
+        for step, value in f.intermediate_values.items():
+            stored, kind = models.TrialIntermediateValueModel.intermediate_value_to_stored_repr(value)
+            rows.append(models.TrialIntermediateValueModel(trial_id=t.trial_id, step=step,
+                                                           intermediate_value=stored,
+                                                           intermediate_value_type=kind))
+    session.add_all(rows)
