@@ -292,7 +292,8 @@ def test_bad_input_is_one_line_exit_2_and_leaves_the_study_untouched(tmp_path, l
                                           "was made with another objective"),
     }
     for what, (args, expected) in cases.items():
-        r = yawtune(*args)
+        # (without --no-progress a slow machine prints the stage lines of preparing the logs too)
+        r = yawtune(*args, "--no-progress")
         lines = r.stderr.strip().splitlines()
         assert r.returncode == 2, (what, r.stderr)
         assert len(lines) == 1 and lines[0].startswith("yawtune: error: "), (what, r.stderr)
