@@ -4,18 +4,51 @@
 >>> result = replay(load_log("logs/static_magnet.csv"))
 """
 
-__version__ = "0.1.0"
+import importlib
+import sys
+import types
 
-from ._numba_cache import ensure_cache_dir  # noqa: E402
+from ._numba_cache import ensure_cache_dir
+
+__version__ = "0.1.0"
 
 ensure_cache_dir()  # before any kernel is compiled: a read-only install still imports
 
-from .calibration import Calibration  # noqa: E402
-from .errors import YawtuneError  # noqa: E402
-from .filters.params import PRESETS, FilterParams  # noqa: E402
-from .io import load_log  # noqa: E402
-from .log import Log  # noqa: E402
-from .replay import PreparedLog, ReplayResult, replay  # noqa: E402
+# The public names load on first use: pandas and numba take about a second to import, and
+# `yawtune --help`, shell completion and the listings need neither.
+_PUBLIC = {
+    "Calibration": ".calibration",
+    "FilterParams": ".filters.params",
+    "Log": ".log",
+    "PRESETS": ".filters.params",
+    "PreparedLog": ".replay",
+    "ReplayResult": ".replay",
+    "YawtuneError": ".errors",
+    "load_log": ".io",
+    "replay": ".replay",
+}
+__all__ = list(_PUBLIC)
 
-__all__ = ["Calibration", "FilterParams", "Log", "PRESETS", "PreparedLog", "ReplayResult", "YawtuneError",
-           "load_log", "replay"]
+
+def __getattr__(name: str):
+    if name not in _PUBLIC:
+        raise AttributeError(f"module 'yawtune' has no attribute {name!r}")
+    value = getattr(importlib.import_module(_PUBLIC[name], __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_PUBLIC))
+
+
+class _Package(types.ModuleType):
+    def __setattr__(self, name: str, value) -> None:
+        # importing the submodule yawtune.replay binds it here, over the function of the same
+        # name; `yawtune.replay` stays the function, as it was when this module imported it
+        if name == "replay" and isinstance(value, types.ModuleType):
+            value = value.replay
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

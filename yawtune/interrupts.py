@@ -25,48 +25,52 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 
-from numba.core import event
-
 _LOCK_EVENT = "numba:compiler_lock"
+_pending = False  # an interrupt that came during a compile, raised when the compile ends
+_listening = False
 
 
-class _CompileGuard(event.Listener):
-    """Counts the main thread's compiler-lock holds in progress (signal handlers run in
-    the main thread, so only its compiles matter) and raises a deferred interrupt when
-    the outermost one ends."""
-
-    def __init__(self) -> None:
-        self.depth = 0
-        self.pending = False
-
-    def on_start(self, ev) -> None:
-        if threading.current_thread() is threading.main_thread():
-            self.depth += 1
-
-    def on_end(self, ev) -> None:
-        if threading.current_thread() is not threading.main_thread():
-            return
-        self.depth = max(0, self.depth - 1)  # (0: imported while a hold was running)
-        if self.depth == 0 and self.pending:
-            self.pending = False
-            raise KeyboardInterrupt
-
-    def compiling(self) -> bool:
-        return self.depth > 0
+def _compiling() -> bool:
+    """Whether the calling thread holds numba's compiler lock. Signal handlers run in the
+    main thread, so only the main thread's compiles matter. Until numba is imported there
+    is no compile (numba is imported only by the commands that run kernels: `--help`
+    and completion stay fast)."""
+    lock = sys.modules.get("numba.core.compiler_lock")
+    return lock is not None and lock.global_compiler_lock.is_locked()
 
 
-# registered once, on import: a listener costs a call per compiler-lock hold, and every
-# handler that calls interrupt() must know about a compile from its start
-_GUARD = _CompileGuard()
-event.register(_LOCK_EVENT, _GUARD)
+def _listen() -> None:
+    """Register, once, the listener that raises the deferred interrupt when the outermost
+    compiler-lock hold has ended (numba emits the event's end after each release: the lock
+    is then no longer held unless an outer hold goes on)."""
+    global _listening
+    if _listening:
+        return
+    event = sys.modules["numba.core.event"]  # loaded with the lock; no import inside a signal handler
+
+    class _CompileEnd(event.Listener):
+        def on_start(self, ev) -> None:
+            pass
+
+        def on_end(self, ev) -> None:
+            global _pending
+            if _pending and threading.current_thread() is threading.main_thread() and not _compiling():
+                _pending = False
+                raise KeyboardInterrupt
+
+    event.register(_LOCK_EVENT, _CompileEnd())
+    _listening = True
 
 
 def interrupt() -> None:
     """Raise ``KeyboardInterrupt`` now, or at the end of the compile in progress."""
-    if _GUARD.compiling():
-        _GUARD.pending = True
+    global _pending
+    if _compiling():
+        _listen()
+        _pending = True
         return
     raise KeyboardInterrupt
 

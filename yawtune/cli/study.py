@@ -28,7 +28,8 @@ def study_list(
 
     Example: yawtune study list --storage reports/yawtune.db
     """
-    from ..tuning import describe_storage, list_studies
+    from ..tuning.storage import describe_storage
+    from ..tuning.studies import list_studies
 
     emit(list_studies(storage), as_json,
          lambda studies: _render_studies(studies, describe_storage(storage)))

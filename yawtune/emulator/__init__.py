@@ -8,7 +8,17 @@ one seeded scenario per experiment of the thesis, with ground truth.
 ['gyro_drift', 'motor_noise', 'noise_mean_filter']
 """
 
-from .engine import emulate, write_all, write_log
-from .scenarios import SCENARIOS, Scenario, get_scenario, list_scenarios
+import importlib
 
-__all__ = ["SCENARIOS", "Scenario", "emulate", "get_scenario", "list_scenarios", "write_all", "write_log"]
+# the engine (pandas, numba) loads with the first emulation: `yawtune scenarios` needs only the scenarios
+_PUBLIC = {"SCENARIOS": ".scenarios", "Scenario": ".scenarios", "emulate": ".engine", "get_scenario": ".scenarios",
+           "list_scenarios": ".scenarios", "write_all": ".engine", "write_log": ".engine"}
+__all__ = list(_PUBLIC)
+
+
+def __getattr__(name: str):
+    if name not in _PUBLIC:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(_PUBLIC[name], __name__), name)
+    globals()[name] = value
+    return value

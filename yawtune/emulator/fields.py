@@ -31,7 +31,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from ._params import P
 
@@ -291,6 +290,8 @@ def motor_fields(spec: MotorSpec, t, lag, throttle, noise_sigma_axes, rng: np.ra
     phase of motor m integrated from its (jittering) speed — sampling it at the
     magnetometer instants aliases it into the band the firmware sees.
     """
+    from scipy.signal import lfilter  # scipy loads with the first emulation, not the listing
+
     t = np.asarray(t, dtype=np.float64)
     n = t.shape[0]
     dt = float(t[1] - t[0]) if n > 1 else 0.01

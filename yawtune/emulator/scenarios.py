@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 from collections.abc import Callable
 
 import numpy as np
-from scipy.signal import lfilter
 
 from ..errors import YawtuneError
 from .fields import (PLIERS, SCREWDRIVER, SMALL_MAGNET_MOMENT, FixedDipole, Keyframes, Magnet, Orbit, Tool, Track,
@@ -126,6 +125,8 @@ def _smooth_noise(n: int, dt: float, sigma: float, tau: float, rng) -> np.ndarra
     """(n,) smooth random wobble of RMS ``sigma``: white noise through two first-order
     lags of time constant ``tau`` (so its derivative exists — a wobbling vehicle, not a
     jittering one), started 5τ early so it is stationary from the first sample."""
+    from scipy.signal import lfilter  # scipy loads with the first emulation, not the listing
+
     a = math.exp(-dt / tau)
     burn = int(5 * tau / dt)
     w = rng.standard_normal(n + burn)

@@ -26,7 +26,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from ._params import P
 
@@ -134,6 +133,8 @@ def gyro_error(spec: GyroSpec, n: int, dt: float, temperature, vibration, rng: n
     generated at the ODR with density ``noise_density``, low-pass filtered at ``cutoff``
     (unity DC gain, so its low-frequency level is the datasheet's) and decimated.
     """
+    from scipy.signal import lfilter  # scipy loads with the first emulation, not the listing
+
     ratio = spec.odr * dt
     k = int(round(ratio))
     if abs(ratio - k) > 1e-9 or k < 1:

@@ -20,12 +20,11 @@ calls it chunk by chunk, between two runs of the firmware.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
-from scipy.signal import lfilter
 
 from ._params import P
 from .fields import MotorSpec, VehicleIron, minjerk, minjerk_rate
@@ -76,6 +75,8 @@ class Moves:
 
 def ou_process(n: int, dt: float, sigma: float, tau: float, rng: np.random.Generator) -> np.ndarray:
     """(n,) stationary Ornstein–Uhlenbeck process of RMS ``sigma`` and time constant ``tau``."""
+    from scipy.signal import lfilter  # scipy loads with the first emulation, not the listing
+
     if sigma == 0.0 or n == 0:
         return np.zeros(n)
     a = math.exp(-dt / tau)
@@ -208,7 +209,15 @@ def specific_force_body(roll, pitch, accel_level) -> np.ndarray:
 
 
 # ---- the compiled physics step -----------------------------------------------------------
-@njit(cache=True)
+@functools.cache
+def _compiled_advance():
+    """:func:`_advance` compiled, on the first emulation: the vehicles and scenarios are
+    listed without numba."""
+    from numba import njit
+
+    return njit(cache=True)(_advance)
+
+
 def _advance(
     i0,
     i1,
@@ -405,7 +414,7 @@ class Plant:
         c = self._ctrl
         g = self.vehicle.gyro
         m = self.vehicle.mag
-        _advance(
+        _compiled_advance()(
             i0,
             i1,
             self.dt,

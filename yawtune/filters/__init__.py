@@ -9,12 +9,14 @@ body → NED as ``quat_w`` … ``quat_z``; the thesis variants add ``mag_angle``
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from ..errors import YawtuneError
-from .params import FilterParams
-from .thesis import VARIANTS, filter_steps
+
+if TYPE_CHECKING:  # the kernels (numba) load with the first filter run, not with the catalogue
+    import numpy as np
+
+    from .params import FilterParams
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,8 @@ def _on_6d(prepared, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     truth), and the kernel's own heading is kept as ``heading_6d``."""
     if getattr(prepared, "sixd", None) is None:
         return out
+    import numpy as np
+
     from ..attitude import yaw_of
 
     q = prepared.orientation(out["yaw"])
@@ -66,7 +70,10 @@ def _on_6d(prepared, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def run_filter(name: str, prepared, params: FilterParams) -> dict[str, np.ndarray]:
     """Run filter ``name`` over a :class:`yawtune.replay.PreparedLog`."""
+    import numpy as np
+
     from .peers import PEERS, run_peer
+    from .thesis import VARIANTS, filter_steps
 
     if name in PEERS:
         return run_peer(name, prepared)

@@ -52,19 +52,31 @@ Decisions (SPEC §9 leaves them open; each is documented where it is made):
   compares threshold sets and nothing else.
 """
 
-from .space import DEFAULT_RANGES, UNITS, VARIANT_RANGES, Choice, Range, SearchSpace, parse_space
-from .suite import (SPLIT_HELDOUT, SPLIT_HELDOUT_SCENARIOS, SPLIT_HELDOUT_SEEDS, SPLIT_TRAIN, SUITES, THESIS_SUITE,
-                    SuiteDefinition, emulated_log, get_suite)
-from .logs import TrainingSet, TrainingSource, TuningLog, file_logs, suite_logs, training_set, tuning_log
-from .objective import OBJECTIVES, OBJECTIVE_UNITS, SECOND_OBJECTIVES, Evaluator, score_sets
-from .storage import DEFAULT_STORAGE, close_storage, describe_storage, open_storage, storage_file, storage_kind
-from .samplers import SAMPLERS, TPE_STARTUP_TRIALS, make_sampler
-from .runner import OptimiseSetup
-from .records import (BestTrial, HeldoutGain, OptimiseResult, ResultRow, StudyDetail, StudySummary, TrialCounts,
-                      TrialView)
-from .results import best_trial, finite, importances, preset_sets, preset_starts, write_params
-from .study import DEFAULT_OUT, default_study_name, optimise
-from .studies import best_params, export_study, list_studies, show_study
+import importlib
+
+# the public names load on first use, each from its module: the objective and the runner load numba,
+# pandas and optuna, which `yawtune --help` and `yawtune study list` do without
+_PUBLIC = {
+    "DEFAULT_RANGES": ".space", "UNITS": ".space", "VARIANT_RANGES": ".space", "Choice": ".space", "Range": ".space",
+    "SearchSpace": ".space", "parse_space": ".space",
+    "SPLIT_HELDOUT": ".suite", "SPLIT_HELDOUT_SCENARIOS": ".suite", "SPLIT_HELDOUT_SEEDS": ".suite",
+    "SPLIT_TRAIN": ".suite", "SUITES": ".suite", "THESIS_SUITE": ".suite", "SuiteDefinition": ".suite",
+    "emulated_log": ".suite", "get_suite": ".suite",
+    "TrainingSet": ".logs", "TrainingSource": ".logs", "TuningLog": ".logs", "file_logs": ".logs",
+    "suite_logs": ".logs", "training_set": ".logs", "tuning_log": ".logs",
+    "OBJECTIVES": ".objective", "OBJECTIVE_UNITS": ".objective", "SECOND_OBJECTIVES": ".objective",
+    "Evaluator": ".objective", "score_sets": ".objective",
+    "DEFAULT_STORAGE": ".storage", "close_storage": ".storage", "describe_storage": ".storage",
+    "open_storage": ".storage", "storage_file": ".storage", "storage_kind": ".storage",
+    "SAMPLERS": ".samplers", "TPE_STARTUP_TRIALS": ".samplers", "make_sampler": ".samplers",
+    "OptimiseSetup": ".runner",
+    "BestTrial": ".records", "HeldoutGain": ".records", "OptimiseResult": ".records", "ResultRow": ".records",
+    "StudyDetail": ".records", "StudySummary": ".records", "TrialCounts": ".records", "TrialView": ".records",
+    "best_trial": ".results", "finite": ".results", "importances": ".results", "preset_sets": ".results",
+    "preset_starts": ".results", "write_params": ".results",
+    "DEFAULT_OUT": ".study", "default_study_name": ".study", "optimise": ".study",
+    "best_params": ".studies", "export_study": ".studies", "list_studies": ".studies", "show_study": ".studies",
+}
 
 __all__ = [
     "BestTrial",
@@ -127,3 +139,11 @@ __all__ = [
     "tuning_log",
     "write_params",
 ]
+
+
+def __getattr__(name: str):
+    if name not in _PUBLIC:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(_PUBLIC[name], __name__), name)
+    globals()[name] = value
+    return value

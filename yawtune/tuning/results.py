@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -13,8 +13,10 @@ from ..fileio import write_atomic
 from ..filters.params import PARAM_NAMES, PRESETS, FilterParams
 from .space import SearchSpace
 from .suite import SPLIT_TRAIN
-from .objective import OBJECTIVE_UNITS, Evaluator, score_sets
 from .storage import describe_storage, _one_line
+
+if TYPE_CHECKING:
+    from .objective import Evaluator
 
 
 def _tunable(p: FilterParams) -> dict:
@@ -80,6 +82,8 @@ def importances(study) -> dict | str:
 def _summarise(study, evaluator: Evaluator, train, heldout, space, suite, out, storage) -> dict:
     from optuna.trial import TrialState
 
+    from .objective import OBJECTIVE_UNITS, score_sets  # numba: not for `yawtune study list`
+
     counts = {s.name.lower(): 0 for s in (TrialState.COMPLETE, TrialState.FAIL, TrialState.RUNNING,
                                            TrialState.PRUNED, TrialState.WAITING)}
     for t in study.get_trials(deepcopy=False):
@@ -142,6 +146,8 @@ def _summarise(study, evaluator: Evaluator, train, heldout, space, suite, out, s
 def write_params(params: FilterParams, path: str | Path, *, study: str, objective: str, value: float,
                  storage: str) -> Path:
     """Write ``params`` as TOML (atomically) with a comment naming where they came from."""
+    from .objective import OBJECTIVE_UNITS
+
     head = (f"# optimised by yawtune optimise: study {study!r} in {storage}\n"
             + (f"# train {objective} = {value:.6g} {OBJECTIVE_UNITS[objective]} (mean over the training logs)\n"
                if math.isfinite(value) else f"# train {objective}: not finite (no trial gave a finite score)\n"))

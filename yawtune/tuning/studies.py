@@ -9,7 +9,6 @@ from ..errors import YawtuneError
 from .storage import describe_storage, open_storage, close_storage, storage_errors
 from .records import StudyDetail, StudySummary
 from ..filters.params import FilterParams
-from .objective import OBJECTIVE_UNITS
 from .results import best_trial, finite, importances, write_params
 
 
@@ -54,6 +53,8 @@ def _load_study(name: str, st, storage: str | None):
 def _best(name: str, storage: str | None) -> tuple[FilterParams, float, str]:
     """(best set, its train value, the objective) of a stored study."""
     import optuna
+
+    from .objective import OBJECTIVE_UNITS  # numba: not for `yawtune study list`
 
     optuna.logging.set_verbosity(optuna.logging.ERROR)
     st = open_storage(storage, create=False)

@@ -6,9 +6,12 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from ..errors import YawtuneError
-from ..log import Log
+
+if TYPE_CHECKING:  # pandas: not for `yawtune study list`
+    from ..log import Log
 
 
 SPLIT_TRAIN = "train"
