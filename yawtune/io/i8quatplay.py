@@ -385,14 +385,18 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     nfields = len(plan.columns)
     skip = {c.index for c in plan.columns if c.how in ("framing", "ignored")}
     first_row = "header" if plan.header_line else "first row"
-    common = dict(sep=plan.delimiter, decimal=plan.decimal, header=None, names=list(range(nfields + 1)),
-                  index_col=False, skiprows=plan.first_data_line - 1,
-                  skip_blank_lines=False, skipinitialspace=True, engine="c",
-                  encoding="utf-8-sig" if _is_utf8(path) else "cp1252", on_bad_lines="error")
-    with warnings.catch_warnings():
-        # a first row longer than the header: pandas warns; the spare field reports it below
-        warnings.simplefilter("ignore", pd.errors.ParserWarning)
-        columns, spare = _read_table(path, plan, used, common, nfields, skip, first_row)
+    columns = _read_regular(path, plan, used)
+    if columns is not None:
+        spare = np.zeros(0, dtype=bool)  # every row had the header's number of fields
+    else:
+        common = dict(sep=plan.delimiter, decimal=plan.decimal, header=None, names=list(range(nfields + 1)),
+                      index_col=False, skiprows=plan.first_data_line - 1,
+                      skip_blank_lines=False, skipinitialspace=True, engine="c",
+                      encoding="utf-8-sig" if _is_utf8(path) else "cp1252", on_bad_lines="error")
+        with warnings.catch_warnings():
+            # a first row longer than the header: pandas warns; the spare field reports it below
+            warnings.simplefilter("ignore", pd.errors.ParserWarning)
+            columns, spare = _read_table(path, plan, used, common, nfields, skip, first_row)
     n = _trim_blank_tail(columns)
     if n == 0:
         raise YawtuneError(f"{path}: the file has a header but no data rows")
@@ -410,7 +414,7 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
             values, note = _fill_gaps(values, max_gap, c.source, path, plan.first_data_line)
             gaps.append(note)
         data[c.name] = values
-    df = pd.DataFrame(data)
+    df = pd.DataFrame(data, copy=False)  # the columns as read: a long log is not held twice
     if "t" not in df.columns:
         r = plan.rate
         if r is None:
@@ -425,6 +429,70 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     meta.update(read_sidecar(path))
     log = Log(df, source=str(path), meta=meta)
     return log.check_sensor_bounds() if check_bounds else log
+
+
+# the cells pandas reads as NaN (its default na_values), so that both paths read a file alike
+_NA_TEXTS = sorted({"", "#N/A", "#N/A N/A", "#NA", "-1.#IND", "-1.#QNAN", "-NaN", "-nan", "1.#IND", "1.#QNAN", "<NA>",
+                    "N/A", "NA", "NULL", "NaN", "None", "n/a", "nan", "null"})
+
+
+def _read_regular(path: Path, plan: ReadPlan, used: list[ColumnPlan]) -> dict[str, np.ndarray] | None:
+    """The body of a regular file, the usual case: every row has the header's number of
+    fields and every used cell is a number or empty. pyarrow's CSV reader streams it block
+    by block into one float64 array per column (sized from the first block, grown in
+    place when needed), so a long log is never held as text or as a table beside its
+    arrays: pandas' reader peaks at about 2.7 × the arrays (benchmarks/bench_import.py).
+    Both parsers round correctly, so every value is the one ``repr()`` wrote. None:
+    anything else (a trailing delimiter, a short row, a text cell, a lone CR as line
+    break), which the checked path reads and names."""
+    names = [str(i) for i in range(len(plan.columns))]
+    wanted = [str(c.index) for c in used]
+    block = 1 << 20
+    try:
+        offset = _body_offset(path, plan.first_data_line)
+        if offset is None:
+            return None
+        body = path.stat().st_size - offset
+        out: dict[str, np.ndarray] = {}
+        n = 0
+        with pa.OSFile(str(path)) as fh:
+            fh.seek(offset)
+            reader = pa_csv.open_csv(
+                fh, read_options=pa_csv.ReadOptions(column_names=names, block_size=block),
+                parse_options=pa_csv.ParseOptions(delimiter=plan.delimiter, ignore_empty_lines=False),
+                convert_options=pa_csv.ConvertOptions(column_types=dict.fromkeys(wanted, pa.float64()),
+                                                      include_columns=wanted, null_values=_NA_TEXTS,
+                                                      decimal_point=plan.decimal))
+            for batch in reader:
+                m = batch.num_rows
+                if not out:  # the first block is about `block` bytes: the rows it holds give the length
+                    rows = int(body * m / max(1, min(body, block)) * 1.1) + m + 16
+                    out = {c.name: np.empty(rows) for c in used}
+                elif n + m > rows:
+                    rows = int((n + m) * 1.5)
+                    for values in out.values():
+                        values.resize(rows, refcheck=False)  # realloc: in place for a large array
+                for c, key in zip(used, wanted, strict=True):
+                    out[c.name][n:n + m] = batch.column(key).to_numpy(zero_copy_only=False)
+                n += m
+    except (pa.ArrowException, OSError):
+        return None
+    if not out:
+        return None  # no rows: the checked path says so
+    for values in out.values():
+        values.resize(n, refcheck=False)
+    return out
+
+
+def _body_offset(path: Path, first_data_line: int) -> int | None:
+    """The byte offset of the 1-based ``first_data_line``; None when the lines before it
+    do not split as the sniffer split them (a lone CR, a Unicode line break)."""
+    with open(path, "rb") as fh:
+        head = b"".join(fh.readline() for _ in range(first_data_line - 1))
+        if head and (not head.endswith(b"\n") or len(head.decode("utf-8-sig", "replace").splitlines())
+                     != first_data_line - 1):
+            return None
+        return len(head) if head else (3 if fh.read(3) == b"\xef\xbb\xbf" else 0)  # a BOM before headless data
 
 
 def _read_table(path: Path, plan: ReadPlan, used: list[ColumnPlan], common: dict, nfields: int, skip: set,
