@@ -123,7 +123,8 @@ def test_an_euler_yaw_is_put_on_the_6d_tilt(monkeypatch):
     from yawtune.replay import PreparedLog
 
     p = PreparedLog(synthetic_log(duration=5.0, pitch_amp=40.0, roll_amp=30.0))
-    monkeypatch.setattr(benchmark, "run_filter", lambda name, prepared, params: {"yaw": np.full(len(prepared), 33.0)})
+    monkeypatch.setattr(benchmark, "run_filter",
+                        lambda name, prepared, params, **kw: {"yaw": np.full(len(prepared), 33.0)})
     q = benchmark.run_row("yaw_only", p)
     np.testing.assert_allclose(yaw_of(q), 33.0, atol=1e-9)
     assert np.abs(q[:, 1:3]).max() > 0.1  # and the tilt is the 6D one, not level

@@ -180,12 +180,13 @@ def _row_params(row: str, params: FilterParams | None) -> FilterParams:
     return base.replace(heading="absolute")
 
 
-def run_row(row: str, prepared, params: FilterParams | None = None) -> np.ndarray:
-    """The full orientation (n, 4) body → NED of one benchmark row over a prepared trial."""
+def run_row(row: str, prepared, params: FilterParams | None = None, workspace=None) -> np.ndarray:
+    """The full orientation (n, 4) body → NED of one benchmark row over a prepared trial
+    (``workspace``: the kernel's output buffers, reused from row to row and trial to trial)."""
     from .filters.peers import QUAT_OUTPUTS, orientation_of
 
     name = row.split("[", 1)[0]
-    out = run_filter(name, prepared, _row_params(row, params))
+    out = run_filter(name, prepared, _row_params(row, params), workspace=workspace)
     if all(k in out for k in QUAT_OUTPUTS):
         return orientation_of(out)
     from .attitude import quat_about_z, quat_from_euler, yaw_of
@@ -201,7 +202,7 @@ def run_row(row: str, prepared, params: FilterParams | None = None) -> np.ndarra
 
 
 def score_trial(path: str | Path, rows: list[str], params: FilterParams | None = None,
-                calibration=None) -> list[TrialScore]:
+                calibration=None, workspace=None) -> list[TrialScore]:
     """Every row's RMSEs on one trial. ``calibration`` (a :class:`~yawtune.calibration.Calibration`,
     e.g. an ellipsoid fit with hard and soft iron) replaces the trial's own (none: identity)
     for every row: the thesis kernel (6D path), dcm and the peers."""
@@ -219,7 +220,7 @@ def score_trial(path: str | Path, rows: list[str], params: FilterParams | None =
     group = trial_group(path.stem, log.meta.get("info", ""))
     out = []
     for row in rows:
-        h, i, t = orientation_errors(run_row(row, prepared, params), q_true)
+        h, i, t = orientation_errors(run_row(row, prepared, params, workspace), q_true)
         out.append(TrialScore(path.stem, group, row, rmse(h, mask), rmse(i, mask), rmse(t, mask)))
     return out
 
@@ -233,11 +234,14 @@ def benchmark_broad(directory: str | Path, filters: list[str] | None = None, par
     calibration  a Calibration for every trial and row (hard + soft iron, e.g. an ellipsoid fit)
     progress  called as progress(done, total, trial) after each trial
     """
+    from .filters.thesis import Workspace
+
     trials = broad_trials(directory)
     rows = select_rows(filters, params)
     result = BenchmarkResult()
+    workspace = Workspace()  # each row's outputs are scored before the next row runs
     for k, path in enumerate(trials):
-        result.trials.extend(score_trial(path, rows, params, calibration))
+        result.trials.extend(score_trial(path, rows, params, calibration, workspace))
         if progress is not None:
             progress(k + 1, len(trials), path.stem)
     groups = list(dict.fromkeys(t.group for t in result.trials))

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -17,7 +18,7 @@ from .calibration import Calibration
 from .errors import YawtuneError
 from .filters import DEFAULT_FILTERS, FILTERS, check_filter_names, run_filter
 from .filters.params import FilterParams
-from .filters.thesis import SensorSteps, sensor_steps
+from .filters.thesis import SensorSteps, Workspace, sensor_steps
 from .log import Log
 from .scoring import Reference, detection_scores, make_reference, score_heading
 
@@ -45,7 +46,7 @@ class PreparedLog:
         self.t = log.t
         self.gyro = log.gyro()
         self.mag = log.mag()
-        self.acc = log.vector(ACC) if log.has(*ACC) else None
+        has_acc = log.has(*ACC)
         self.bias = self.calibration.resolved_gyro_bias(self.gyro)
         self.warnings: list[str] = []
         if self.calibration.gyro_bias is None:
@@ -57,11 +58,11 @@ class PreparedLog:
                     f"but the sensor is not still there (within {STILL_SECONDS:g} s a gyro axis spreads more than "
                     f"{STILL_GYRO_STD:g} deg/s or a field axis more than {STILL_MAG_STD:g} G): the heading will "
                     "drift; give the bias with a calibration file from `yawtune calibrate`")
-        if attitude == "vqf6d" and self.acc is None:
+        if attitude == "vqf6d" and not has_acc:
             raise YawtuneError(f"{log.source}: {{attitude}} vqf6d needs accelerometer columns acc_x, acc_y, acc_z",
                                param="attitude")
         # (a one-sample log has no sample time for VQF: it keeps the static tilt)
-        use_6d = attitude == "vqf6d" or (attitude == "auto" and not log.has("roll", "pitch") and self.acc is not None
+        use_6d = attitude == "vqf6d" or (attitude == "auto" and not log.has("roll", "pitch") and has_acc
                                          and len(self.t) > 1)
         self.attitude = "vqf6d" if use_6d else "onboard"
         self.sixd = None
@@ -77,6 +78,14 @@ class PreparedLog:
 
     def __len__(self) -> int:
         return len(self.t)
+
+    @functools.cached_property
+    def acc(self) -> np.ndarray | None:
+        """(n, 3) g, or None without an accelerometer: made on first use (the 6D path, the
+        peers), as a log with roll/pitch columns replays without it."""
+        from .log import ACC
+
+        return self.log.vector(ACC) if self.log.has(*ACC) else None
 
     def steps(self, tilt: str) -> SensorSteps:
         """The kernel's inputs; on the 6D path the same for every ``tilt`` (it has no tilt formula)."""
@@ -188,7 +197,8 @@ def score_run(prepared: PreparedLog, name: str, params: FilterParams | None, out
 
 def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams | list[FilterParams] | None = None,
            *, reference: str = "auto", clean=None, checkpoints=None,
-           calibration: Calibration | None = None, attitude: str = "auto") -> ReplayResult:
+           calibration: Calibration | None = None, attitude: str = "auto", keep_outputs: bool = True,
+           workspace: Workspace | None = None) -> ReplayResult:
     """Run ``filters`` over ``log`` with each parameter set and score them.
 
     params       one set or a list (compared side by side); default: the firmware's
@@ -199,7 +209,15 @@ def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams
     checkpoints  [(t, heading change)] known headings relative to the first scored sample
     calibration  overrides the log's own calibration
     attitude     auto | vqf6d | onboard (see :class:`PreparedLog`)
+    keep_outputs False: the runs keep their scores only (``outputs`` is empty), and every
+                 run writes its outputs into one set of buffers, ``workspace`` or a new
+                 :class:`~yawtune.filters.thesis.Workspace`: a long log then needs memory
+                 for one run's outputs, not for all of them
     """
+    if workspace is not None and keep_outputs:
+        raise ValueError("a workspace's outputs are overwritten by the next run: pass keep_outputs=False with it")
+    if not keep_outputs and workspace is None:
+        workspace = Workspace()
     prepared = log if isinstance(log, PreparedLog) else PreparedLog(log, calibration, attitude)
     names = check_filter_names(filters)
     if params is None:
@@ -216,13 +234,15 @@ def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams
     for name in names:
         sets = param_sets if FILTERS[name].uses_params else [param_sets[0]]
         for p in sets:
-            outputs = run_filter(name, prepared, p)
+            outputs = run_filter(name, prepared, p, workspace=workspace)
             run_params = p if FILTERS[name].uses_params else None
             run = FilterRun(name, run_params, outputs, score_run(prepared, name, run_params, outputs, ref))
             result.runs.append(run)
             why = unscored_reason(prepared, run, ref)
             if why:
                 result.notes.append(why)
+            if not keep_outputs:
+                run.outputs = {}
     return result
 
 

@@ -109,6 +109,7 @@ def replay(
         checkpoints=parse_checkpoints(checkpoint),
         calibration=cal,
         attitude=attitude,
+        keep_outputs=bool(out or plot),  # the per-sample outputs only for --out and --plot: a long log's memory
     )
     if out:
         write_replay(result, out, param="out")

@@ -68,8 +68,10 @@ def _on_6d(prepared, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return out
 
 
-def run_filter(name: str, prepared, params: FilterParams) -> dict[str, np.ndarray]:
-    """Run filter ``name`` over a :class:`yawtune.replay.PreparedLog`."""
+def run_filter(name: str, prepared, params: FilterParams, *, workspace=None) -> dict[str, np.ndarray]:
+    """Run filter ``name`` over a :class:`yawtune.replay.PreparedLog`. A
+    :class:`~yawtune.filters.thesis.Workspace` holds the thesis kernels' outputs (views,
+    valid until its next use) for a caller that runs many; the other filters ignore it."""
     import numpy as np
 
     from .peers import PEERS, run_peer
@@ -79,9 +81,9 @@ def run_filter(name: str, prepared, params: FilterParams) -> dict[str, np.ndarra
         return run_peer(name, prepared)
     steps = prepared.steps(params.tilt)
     if name in VARIANTS:
-        return _on_6d(prepared, filter_steps(steps, params, name))
+        return _on_6d(prepared, filter_steps(steps, params, name, workspace=workspace))
     if name == "gyro":
-        out = filter_steps(steps, params, "thesis")
+        out = filter_steps(steps, params, "thesis", workspace=workspace)
         return _on_6d(prepared, {"yaw": out["yaw_gyro"], "ready": np.ones(len(steps), dtype=bool)})
     if name == "dcm":
         from .dcm import dcm_filter

@@ -601,15 +601,48 @@ def _rows(a, n: int) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(n, 3).T)
 
 
+class Workspace:
+    """Output buffers reused from one log to the next, for a caller that replays many logs
+    (or one log many times) and is done with one log's outputs before the next: the
+    benchmark over BROAD's trials, the variant comparison. An output array in fresh pages
+    costs its memory twice (the system zeroes each page, then the kernel writes it): a
+    one-shot replay spends about a third of its time so (benchmarks/bench_replay.py).
+
+    Given a workspace, :func:`sensor_steps` and :func:`filter_steps` write into buffers
+    kept here (grown when a longer log comes) and return views of them: valid until the
+    next call with this workspace, so copy what must outlive it. One thread at a time."""
+
+    def __init__(self) -> None:
+        self._buffers: dict[str, np.ndarray] = {}
+
+    def take(self, key: str, n: int, dtype=np.float64) -> np.ndarray:
+        """An (n,) array of ``dtype`` for the output ``key``: its buffer, or a new one."""
+        buf = self._buffers.get(key)
+        if buf is None or buf.shape[0] < n or buf.dtype != dtype:
+            buf = self._buffers[key] = np.empty(n, dtype)
+        return buf[:n]
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held in its buffers."""
+        return sum(b.nbytes for b in self._buffers.values())
+
+
+def _fresh(key: str, n: int, dtype=np.float64) -> np.ndarray:
+    return np.empty(n, dtype)
+
+
 def sensor_steps(t, gyro, mag, roll, pitch, bias, calibration: Calibration, tilt: str,
-                 state: np.ndarray | None = None) -> SensorSteps:
+                 state: np.ndarray | None = None, *, workspace: Workspace | None = None) -> SensorSteps:
     """Stage 1 over arrays: t (n,) s, gyro (n, 3) deg/s raw, mag (n, 3) G raw,
     roll/pitch (n,) deg, bias (3,) deg/s. ``state`` (from :func:`new_sensor_state`)
-    is updated in place for chunked use."""
+    is updated in place for chunked use; with a ``workspace`` the three (n,) steps are
+    views of its buffers (see :class:`Workspace`)."""
     t = _f64(t)
     n = t.shape[0]
     state = new_sensor_state() if state is None else state
-    out = SensorSteps(np.empty(n), np.empty(n), np.empty(n))
+    take = _fresh if workspace is None else workspace.take
+    out = SensorSteps(take("d_norm", n), take("mag_heading", n), take("d_yaw_gyro", n))
     mag3, roll, pitch = _rows(mag, n), _f64(roll), _f64(pitch)
     _sensor_kernel(t, _rows(gyro, n), mag3, roll, pitch, _f64(bias),
                    calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt], state,
@@ -619,7 +652,8 @@ def sensor_steps(t, gyro, mag, roll, pitch, bias, calibration: Calibration, tilt
 
 
 def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesis",
-                 state: tuple[np.ndarray, np.ndarray] | None = None) -> FilterOutputs:
+                 state: tuple[np.ndarray, np.ndarray] | None = None, *,
+                 workspace: Workspace | None = None) -> FilterOutputs:
     """Stage 2: mean filter, status and correct_yaw over ``steps``.
 
     Returns a dict of (n,) arrays: ``yaw`` deg (continuous, not wrapped), ``yaw_gyro``
@@ -628,16 +662,18 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
     ``passed`` bool and ``failed`` int8 (criterion 1/2/3, 4 = the reference criterion,
     0 = none) of the latest test; with ``params.guard`` also ``guard_trips`` int32, the
     worst-case guard's trips so far. ``state`` (from :func:`new_filter_state`) is
-    updated in place for chunked use.
+    updated in place for chunked use. With a ``workspace`` the outputs are views of its
+    buffers (see :class:`Workspace`): the same values, without fresh pages.
     """
     n = len(steps)
     st, ring = new_filter_state(params) if state is None else state
     norm, vertical = field_arrays(steps, params)
-    out: FilterOutputs = {name: np.empty(n) for name in OUTPUT_NAMES[:6]}  # type: ignore[assignment]
-    out["ready"] = np.empty(n, dtype=np.bool_)
-    out["passed"] = np.empty(n, dtype=np.bool_)
-    out["failed"] = np.empty(n, dtype=np.int8)
-    guard = np.empty(n if params.variants_on else 0, dtype=np.int32)  # the variants kernel writes it
+    take = _fresh if workspace is None else workspace.take
+    out: FilterOutputs = {name: take(name, n) for name in OUTPUT_NAMES[:6]}  # type: ignore[assignment]
+    out["ready"] = take("ready", n, np.bool_)
+    out["passed"] = take("passed", n, np.bool_)
+    out["failed"] = take("failed", n, np.int8)
+    guard = take("guard_trips", n if params.variants_on else 0, np.int32)  # the variants kernel writes it
     opts = variant_options(params)
     kernel = _filter_kernel_variants if params.variants_on else _filter_kernel
     kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro, norm, vertical,

@@ -162,6 +162,12 @@ def compare_emulated(train, heldout, *, trials: int = 200, seed: int = 0,
 
 
 # ---- BROAD ---------------------------------------------------------------------------------
+def _new_workspace():
+    from ..filters.thesis import Workspace
+
+    return Workspace()
+
+
 @dataclass
 class BroadTrial:
     """One BROAD trial ready for many evaluations: the 6D path's sensor steps, and the
@@ -174,6 +180,8 @@ class BroadTrial:
     steps: object
     reference: np.ndarray
     mask: np.ndarray
+    # the kernel's output buffers, reused by each of the many evaluations of this trial
+    workspace: object = field(default_factory=_new_workspace, repr=False, compare=False)
 
     @classmethod
     def load(cls, path: str | Path, calibration=None) -> BroadTrial:
@@ -199,7 +207,7 @@ class BroadTrial:
         """The benchmark's heading RMSE (deg) of the thesis filter with ``p`` (absolute heading)."""
         from ..filters.thesis import filter_steps
 
-        yaw = filter_steps(self.steps, p.replace(heading="absolute"))["yaw"]
+        yaw = filter_steps(self.steps, p.replace(heading="absolute"), workspace=self.workspace)["yaw"]
         e = (yaw[self.mask] - self.reference[self.mask] + 180.0) % 360.0 - 180.0
         return float(np.sqrt(np.mean(e * e))) if e.size else math.nan
 
