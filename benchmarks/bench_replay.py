@@ -26,8 +26,13 @@ Printed, in samples per second:
     their own — the floor that no rearrangement of the kernels goes below,
   * VQF 6D+9D ``updateBatch`` (vqf package, C++),
 and ``ratio thesis end to end / VQF: N.Nx`` on its own line, then the time per sample
-that 40x VQF would allow next to the in-cache arithmetic. Peak memory stays near
-1.5 GB at 10 h (VQF's outputs included).
+that 40x VQF would allow next to the in-cache arithmetic. Then the replay against its
+own floor (issue 21): ``ratio end to end / floor: N.Nx`` for the workspace path (a caller
+replaying many logs keeps its outputs in a :class:`~yawtune.filters.thesis.Workspace`),
+where floor = max(the in-cache arithmetic of both kernels, the memory traffic alone into
+outputs allocated once), and the same for a one-shot replay in fresh pages (against the
+memory traffic into fresh outputs). Peak memory stays near 1.6 GB at 10 h (VQF's outputs
+included).
 
 ``--csv`` also times the import of a one-hour 100 Hz CSV with 20 columns.
 """
@@ -53,7 +58,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's 
 from yawtune.calibration import Calibration  # noqa: E402
 from yawtune.filters import thesis  # noqa: E402
 from yawtune.filters.params import FilterParams  # noqa: E402
-from yawtune.filters.thesis import filter_steps, sensor_steps  # noqa: E402
+from yawtune.filters.thesis import Workspace, filter_steps, sensor_steps  # noqa: E402
 from yawtune.log import Log  # noqa: E402
 from yawtune.replay import PreparedLog  # noqa: E402
 from yawtune.tilt import body_field  # noqa: E402
@@ -142,9 +147,17 @@ def main() -> None:
         s = sensor_steps(t, gyro, mag, roll, pitch, bias, cal, "corrected")
         filter_steps(s, params)
 
+    workspace = Workspace()
+
+    def thesis_workspace():
+        s = sensor_steps(t, gyro, mag, roll, pitch, bias, cal, "corrected", workspace=workspace)
+        filter_steps(s, params, workspace=workspace)
+
     steps = sensor_steps(t, gyro, mag, roll, pitch, bias, cal, "corrected")
     timer.add(FULL, ALLOCATOR.fresh(thesis_full))
     timer.add(FULL_REUSED, thesis_full)
+    # fresh pages for any allocation, as in the one-shot line: the workspace allocates none
+    timer.add(FULL_WORKSPACE, ALLOCATOR.fresh(thesis_workspace))
     timer.add("  PreparedLog(log): columns to arrays", lambda: PreparedLog(log, cal))
     timer.add("  sensor stage (sensor_steps)", lambda: sensor_steps(t, gyro, mag, roll, pitch, bias, cal,
                                                                     "corrected"))
@@ -153,7 +166,7 @@ def main() -> None:
     timer.add("  filter stage (filter_steps)", lambda: filter_steps(steps, params))
     timer.add("    filter kernel, outputs pre-allocated", filter_kernel(steps, params))
     for name, fn in in_cache_kernels(t, gyro, mag, roll, pitch, bias, cal, steps, params):
-        timer.add(name, ALLOCATOR.fresh(fn) if name == MEMORY_ONLY else fn)
+        timer.add(name, ALLOCATOR.fresh(fn) if name in (MEMORY_ONLY, MEMORY_REUSED) else fn)
     timer.add(VQF_NAME, ALLOCATOR.fresh(lambda: vqf.VQF(0.01).updateBatch(gyr_rad, acc_ms2, mag_ut)))
     for _ in range(args.runs):
         timer.round()
@@ -180,6 +193,16 @@ def main() -> None:
           f"{timer.median(IN_CACHE_DIVIDER) / n * 1e9:.1f} ns;\n"
           f"  the memory traffic alone (inputs read, fresh outputs filled) "
           f"{timer.median(MEMORY_ONLY) / n * 1e9:.1f} ns")
+    arithmetic = timer.median(IN_CACHE_SENSOR) + timer.median(IN_CACHE_FILTER)
+    for line, name, memory in (("ratio end to end / floor", FULL_WORKSPACE, MEMORY_REUSED),
+                               ("  one-shot, fresh pages", FULL, MEMORY_ONLY)):
+        floor = max(arithmetic, timer.median(memory))
+        per_round = sorted(e / floor for e in timer.runs[name])
+        print(f"{line}: {timer.median(name) / floor:.1f}x ({timer.median(name) / n * 1e9:.1f} ns per sample; "
+              f"floor = max(arithmetic {arithmetic / n * 1e9:.1f}, memory {timer.median(memory) / n * 1e9:.1f}) ns; "
+              f"per round {per_round[0]:.1f}…{per_round[-1]:.1f}x)")
+    print("  (the first line is the workspace path, filters.thesis.Workspace: a caller replaying many logs; "
+          "target ≤ 1.5x)")
     print(f"  peak memory (max RSS) {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6:.2f} GB")
     if args.csv:
         time_csv_import(t[:360_000], pl)
@@ -188,6 +211,7 @@ def main() -> None:
 FULL = "thesis filter, end to end"
 VQF_NAME = "VQF updateBatch (C++)"
 FULL_REUSED = "  the same, memory reused"
+FULL_WORKSPACE = "  the same, outputs in a Workspace"
 
 
 class Allocator:
@@ -265,6 +289,7 @@ IN_CACHE_SENSOR = "  in cache: fused sensor kernel"
 IN_CACHE_FILTER = "  in cache: filter kernel"
 IN_CACHE_DIVIDER = "  in cache: its 4 divisions + 1 sqrt alone"
 MEMORY_ONLY = "  memory alone: inputs read, fresh outputs"
+MEMORY_REUSED = "  memory alone: inputs read, outputs reused"
 _BLOCK = 512
 
 
@@ -303,8 +328,14 @@ def in_cache_kernels(t, gyro, mag, roll, pitch, bias, cal, steps, p):
         # allocated as filter_steps does and written once, with additions only
         _memory_floor(t, g_full, m_full, roll, pitch, *_outputs(n, guard=False))
 
+    kept = _outputs(n, guard=False)
+
+    def memory_reused():
+        # the same into outputs allocated once: the workspace path's traffic
+        _memory_floor(t, g_full, m_full, roll, pitch, *kept)
+
     return [(IN_CACHE_SENSOR, sensor), (IN_CACHE_FILTER, filt), (IN_CACHE_DIVIDER, divider),
-            (MEMORY_ONLY, memory)]
+            (MEMORY_ONLY, memory), (MEMORY_REUSED, memory_reused)]
 
 
 @njit(error_model="numpy")
