@@ -111,3 +111,20 @@ def test_the_log_holds_the_streamed_arrays_themselves(tmp_path, monkeypatch):
     np.testing.assert_array_equal(read["t"], t)
     for name, values in read.items():
         assert np.shares_memory(log.data[name].to_numpy(), values), name
+
+
+def test_adjacent_columns_give_the_filter_an_n_by_3_array_without_a_copy():
+    log = read_i8quatplay(REPO / "logs" / "static_magnet.csv")
+    gyro, mag = log.gyro(), log.mag()
+    for block, names in ((gyro, ("gyro_x", "gyro_y", "gyro_z")), (mag, ("mag_x", "mag_y", "mag_z"))):
+        columns = [log.data[c].to_numpy() for c in names]
+        assert block.shape == (len(log), 3) and block.flags.f_contiguous and not block.flags.writeable
+        assert all(np.shares_memory(block[:, j], col) for j, col in enumerate(columns))
+        np.testing.assert_array_equal(block, np.column_stack(columns))
+    # columns that do not lie in order in one buffer are copied, as before
+    built = log_from_arrays(t=log.t, gyro_z=log.data["gyro_z"].to_numpy(), gyro_y=np.zeros(len(log)),
+                            gyro_x=log.data["gyro_x"].to_numpy(), mag_x=np.ones(len(log)),
+                            mag_y=np.ones(len(log)), mag_z=np.ones(len(log)))
+    copied = built.gyro()
+    assert copied.flags.writeable and not np.shares_memory(copied, built.data["gyro_x"].to_numpy())
+    np.testing.assert_array_equal(copied[:, [0, 2]], gyro[:, [0, 2]])

@@ -174,6 +174,10 @@ class Log:
                 "Map them with {mapping} FILE.toml (see `yawtune columns`)",
                 also=("mapping",),
             )
+        if all(c in self.data.columns for c in cols):
+            shared = _as_columns_of_one_array([self.data[c].to_numpy() for c in cols])
+            if shared is not None:
+                return shared
         out = np.zeros((len(self), 3), order="F")  # columns contiguous: the filter reads them so
         for j, c in enumerate(cols):
             if c in self.data.columns:
@@ -223,6 +227,29 @@ class Log:
         if meta.get("first_line") is not None:
             meta["first_line"] = meta["first_line"] + start
         return Log(self.data.iloc[start:stop].reset_index(drop=True), source=self.source, meta=meta)
+
+
+def _root(a: np.ndarray):
+    while isinstance(a.base, np.ndarray):
+        a = a.base
+    return a
+
+
+def _as_columns_of_one_array(arrays: list[np.ndarray]) -> np.ndarray | None:
+    """The (n, k) array (columns contiguous) whose columns are ``arrays``, as a read-only
+    view without a copy, when they lie one after the other in one buffer (the reader keeps
+    a file's columns so: a long log's gyro and field are not copied for the filter); else
+    None."""
+    n = len(arrays[0])
+    if n == 0 or not all(a.dtype == np.float64 and a.ndim == 1 and len(a) == n and a.flags.c_contiguous
+                         for a in arrays):
+        return None
+    start = arrays[0].__array_interface__["data"][0]
+    owner = _root(arrays[0])
+    if any(a.__array_interface__["data"][0] != start + j * n * 8 or _root(a) is not owner
+           for j, a in enumerate(arrays)):
+        return None
+    return np.lib.stride_tricks.as_strided(arrays[0], shape=(n, len(arrays)), strides=(8, n * 8), writeable=False)
 
 
 def log_from_arrays(source: str = "<arrays>", meta: dict | None = None, **columns) -> Log:

@@ -439,9 +439,10 @@ _NA_TEXTS = sorted({"", "#N/A", "#N/A N/A", "#NA", "-1.#IND", "-1.#QNAN", "-NaN"
 def _read_regular(path: Path, plan: ReadPlan, used: list[ColumnPlan]) -> dict[str, np.ndarray] | None:
     """The body of a regular file, the usual case: every row has the header's number of
     fields and every used cell is a number or empty. pyarrow's CSV reader streams it block
-    by block into one float64 array per column (sized from the first block, grown in
-    place when needed), so a long log is never held as text or as a table beside its
-    arrays: pandas' reader peaks at about 2.7 × the arrays (benchmarks/bench_import.py).
+    by block into one float64 row per column of one array (sized from the first block),
+    so a long log is never held as text or as a table beside its arrays (pandas' reader
+    peaks at about 2.7 × the arrays: benchmarks/bench_import.py), and three adjacent
+    columns (gyro_x … gyro_z) are one (n, 3) array for the filter without a copy.
     Both parsers round correctly, so every value is the one ``repr()`` wrote. None:
     anything else (a trailing delimiter, a short row, a text cell, a lone CR as line
     break), which the checked path reads and names."""
@@ -453,7 +454,6 @@ def _read_regular(path: Path, plan: ReadPlan, used: list[ColumnPlan]) -> dict[st
         if offset is None:
             return None
         body = path.stat().st_size - offset
-        out: dict[str, np.ndarray] = {}
         n = 0
         with pa.OSFile(str(path)) as fh:
             fh.seek(offset)
@@ -463,25 +463,29 @@ def _read_regular(path: Path, plan: ReadPlan, used: list[ColumnPlan]) -> dict[st
                 convert_options=pa_csv.ConvertOptions(column_types=dict.fromkeys(wanted, pa.float64()),
                                                       include_columns=wanted, null_values=_NA_TEXTS,
                                                       decimal_point=plan.decimal))
+            table = None  # (columns, rows): one block, so that adjacent columns can be read as (n, 3)
             for batch in reader:
                 m = batch.num_rows
-                if not out:  # the first block is about `block` bytes: the rows it holds give the length
-                    rows = int(body * m / max(1, min(body, block)) * 1.1) + m + 16
-                    out = {c.name: np.empty(rows) for c in used}
-                elif n + m > rows:
-                    rows = int((n + m) * 1.5)
-                    for values in out.values():
-                        values.resize(rows, refcheck=False)  # realloc: in place for a large array
-                for c, key in zip(used, wanted, strict=True):
-                    out[c.name][n:n + m] = batch.column(key).to_numpy(zero_copy_only=False)
+                if table is None:  # the first block is about `block` bytes: the rows it holds give the length
+                    table = np.empty((len(used), int(body * m / max(1, min(body, block)) * 1.1) + m + 16))
+                elif n + m > table.shape[1]:
+                    grown = np.empty((len(used), int((n + m) * 1.5)))
+                    grown[:, :n] = table[:, :n]
+                    table = grown
+                for row, key in zip(table, wanted, strict=True):
+                    row[n:n + m] = batch.column(key).to_numpy(zero_copy_only=False)
                 n += m
     except (pa.ArrowException, OSError):
         return None
-    if not out:
+    if table is None:
         return None  # no rows: the checked path says so
-    for values in out.values():
-        values.resize(n, refcheck=False)
-    return out
+    if n < table.shape[1]:
+        flat = table.reshape(-1)  # a view
+        for i in range(1, len(used)):  # close the gaps: row i moves to i·n, over rows already moved
+            flat[i * n:(i + 1) * n] = table[i, :n]
+        del flat
+        table.resize((len(used), n), refcheck=False)  # realloc: the unused tail goes back
+    return {c.name: table[i] for i, c in enumerate(used)}
 
 
 def _body_offset(path: Path, first_data_line: int) -> int | None:
