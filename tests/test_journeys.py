@@ -197,9 +197,9 @@ def test_report_storage_needs_a_study(run, tmp_path):
 
 def test_a_study_that_contradicts_the_canonical_score_is_an_internal_error(run, tmp_path, flight_files,
                                                                            monkeypatch):
-    from yawtune.tuning import results
+    from yawtune.tuning import objective
 
-    real = results.score_sets
+    real = objective.score_sets
 
     def shifted(*args, **kwargs):  # the canonical re-score 1e-6 off: the study minimised another function
         rows = real(*args, **kwargs)
@@ -207,7 +207,7 @@ def test_a_study_that_contradicts_the_canonical_score_is_an_internal_error(run, 
             r["by_split"] = {k: v * (1 + 1e-6) for k, v in r["by_split"].items()}
         return rows
 
-    monkeypatch.setattr(results, "score_sets", shifted)
+    monkeypatch.setattr(objective, "score_sets", shifted)  # what the result table calls
     code, out, err = run("optimise", tmp_path / "flight.csv", "--trials", "4", "--storage",
                          f"sqlite:///{tmp_path / 's.db'}", "--study", "bad", "--out", tmp_path / "bad.toml")
     assert code == 1

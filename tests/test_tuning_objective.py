@@ -258,9 +258,9 @@ def test_optimise_is_no_worse_than_any_preset_and_checks_itself(kinds, kind, tmp
 def test_a_study_that_disagrees_with_the_canonical_score_writes_nothing(kinds, tmp_path, monkeypatch):
     from yawtune import tuning
     from yawtune.errors import InternalError
-    from yawtune.tuning import results
+    from yawtune.tuning import objective
 
-    real = results.score_sets
+    real = objective.score_sets
 
     def shifted(*args, **kwargs):  # the canonical re-score off by 1e-6 relative
         rows = real(*args, **kwargs)
@@ -268,7 +268,7 @@ def test_a_study_that_disagrees_with_the_canonical_score_writes_nothing(kinds, t
             r["by_split"] = {k: v * (1 + 1e-6) for k, v in r["by_split"].items()}
         return rows
 
-    monkeypatch.setattr(results, "score_sets", shifted)
+    monkeypatch.setattr(objective, "score_sets", shifted)  # what the result table calls
     out = tmp_path / "best.toml"
     with pytest.raises(InternalError, match=r"^study 'k': its best rmse .* is not the canonical re-score"):
         tuning.optimise(kinds["emulated"], [], trials=4, storage=f"sqlite:///{tmp_path / 's.db'}", study_name="k",

@@ -180,9 +180,11 @@ def _row_params(row: str, params: FilterParams | None) -> FilterParams:
     return base.replace(heading="absolute")
 
 
-def run_row(row: str, prepared, params: FilterParams | None = None) -> dict[str, np.ndarray]:
-    """The outputs of one benchmark row over a prepared trial (:func:`~yawtune.filters.run_filter`)."""
-    return run_filter(row.split("[", 1)[0], prepared, _row_params(row, params))
+def run_row(row: str, prepared, params: FilterParams | None = None, workspace=None) -> dict[str, np.ndarray]:
+    """The outputs of one benchmark row over a prepared trial (:func:`~yawtune.filters.run_filter`;
+    ``workspace``: the kernel's output buffers, reused from row to row and trial to trial, so
+    the outputs are valid until the next call with it)."""
+    return run_filter(row.split("[", 1)[0], prepared, _row_params(row, params), workspace=workspace)
 
 
 def orientation_of_run(outputs: dict, prepared) -> np.ndarray:
@@ -206,7 +208,7 @@ def orientation_of_run(outputs: dict, prepared) -> np.ndarray:
 
 
 def score_trial(path: str | Path, rows: list[str], params: FilterParams | None = None,
-                calibration=None) -> list[TrialScore]:
+                calibration=None, workspace=None) -> list[TrialScore]:
     """Every row's RMSEs on one trial. ``calibration`` (a :class:`~yawtune.calibration.Calibration`,
     e.g. an ellipsoid fit with hard and soft iron) replaces the trial's own (none: identity)
     for every row: the thesis kernel (6D path), dcm and the peers.
@@ -232,7 +234,7 @@ def score_trial(path: str | Path, rows: list[str], params: FilterParams | None =
     group = trial_group(path.stem, log.meta.get("info", ""))
     out = []
     for row in rows:
-        outputs = run_row(row, prepared, params)
+        outputs = run_row(row, prepared, params, workspace)
         heading = score_run_heading(prepared.t, outputs, reference)["rmse_abs"]
         _, i, t = orientation_errors(orientation_of_run(outputs, prepared), q_true)
         out.append(TrialScore(path.stem, group, row, math.nan if heading is None else heading, rmse(i, mask),
@@ -249,11 +251,14 @@ def benchmark_broad(directory: str | Path, filters: list[str] | None = None, par
     calibration  a Calibration for every trial and row (hard + soft iron, e.g. an ellipsoid fit)
     progress  called as progress(done, total, trial) after each trial
     """
+    from .filters.thesis import Workspace
+
     trials = broad_trials(directory)
     rows = select_rows(filters, params)
     result = BenchmarkResult()
+    workspace = Workspace()  # each row's outputs are scored before the next row runs
     for k, path in enumerate(trials):
-        result.trials.extend(score_trial(path, rows, params, calibration))
+        result.trials.extend(score_trial(path, rows, params, calibration, workspace))
         if progress is not None:
             progress(k + 1, len(trials), path.stem)
     groups = list(dict.fromkeys(t.group for t in result.trials))

@@ -9,12 +9,14 @@ body → NED as ``quat_w`` … ``quat_z``; the thesis variants add ``mag_angle``
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from ..errors import YawtuneError
-from .params import FilterParams
-from .thesis import VARIANTS, filter_steps
+
+if TYPE_CHECKING:  # the kernels (numba) load with the first filter run, not with the catalogue
+    import numpy as np
+
+    from .params import FilterParams
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,8 @@ def _on_6d(prepared, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     truth), and the kernel's own heading is kept as ``heading_6d``."""
     if getattr(prepared, "sixd", None) is None:
         return out
+    import numpy as np
+
     from ..attitude import yaw_of
 
     q = prepared.orientation(out["yaw"])
@@ -64,17 +68,22 @@ def _on_6d(prepared, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return out
 
 
-def run_filter(name: str, prepared, params: FilterParams) -> dict[str, np.ndarray]:
-    """Run filter ``name`` over a :class:`yawtune.replay.PreparedLog`."""
+def run_filter(name: str, prepared, params: FilterParams, *, workspace=None) -> dict[str, np.ndarray]:
+    """Run filter ``name`` over a :class:`yawtune.replay.PreparedLog`. A
+    :class:`~yawtune.filters.thesis.Workspace` holds the thesis kernels' outputs (views,
+    valid until its next use) for a caller that runs many; the other filters ignore it."""
+    import numpy as np
+
     from .peers import PEERS, run_peer
+    from .thesis import VARIANTS, filter_steps
 
     if name in PEERS:
         return run_peer(name, prepared)
     steps = prepared.steps(params.tilt)
     if name in VARIANTS:
-        return _on_6d(prepared, filter_steps(steps, params, name))
+        return _on_6d(prepared, filter_steps(steps, params, name, workspace=workspace))
     if name == "gyro":
-        out = filter_steps(steps, params, "thesis")
+        out = filter_steps(steps, params, "thesis", workspace=workspace)
         return _on_6d(prepared, {"yaw": out["yaw_gyro"], "ready": np.ones(len(steps), dtype=bool)})
     if name == "dcm":
         from .dcm import dcm_filter
