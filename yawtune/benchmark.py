@@ -237,8 +237,11 @@ def score_trial(path: str | Path, rows: list[str], params: FilterParams | None =
         outputs = run_row(row, prepared, params, workspace)
         heading = score_run_heading(prepared.t, outputs, reference)["rmse_abs"]
         _, i, t = orientation_errors(orientation_of_run(outputs, prepared), q_true)
-        out.append(TrialScore(path.stem, group, row, math.nan if heading is None else heading, rmse(i, mask),
-                              rmse(t, mask)))
+        # the samples the heading was scored on (from the row's first ready one), for all three
+        ready = outputs.get("ready")
+        scored = mask if ready is None else mask & np.maximum.accumulate(np.asarray(ready, dtype=bool))
+        out.append(TrialScore(path.stem, group, row, math.nan if heading is None else heading, rmse(i, scored),
+                              rmse(t, scored)))
     return out
 
 

@@ -251,9 +251,8 @@ def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref:
     if not scored.any():
         out["scored_samples"] = 0
         return out
-    idx = np.flatnonzero(scored)
     if ref.kind == "checkpoint":
-        i0 = idx[0]
+        i0 = int(np.argmax(scored))  # the first scored sample
         tk = np.array([c[0] for c in ref.checkpoints])
         hk = np.array([c[1] for c in ref.checkpoints])
         yk = np.interp(tk, t, yaw)
@@ -268,14 +267,11 @@ def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref:
 
     values = np.asarray(ref.values, dtype=np.float64)
     ready_all = np.ones(len(t), dtype=np.bool_) if ready is None else np.asarray(ready, dtype=np.bool_)
-    n, drift, s2, mx, _, _, _, _, s2_abs = score_pass(yaw, ready_all, values, np.asarray(ref.mask, dtype=np.bool_),
-                                                      np.zeros(1), False, ref.north_aligned, np.empty((2, len(t))))
-    d = np.unwrap(yaw[idx] - values[idx], period=360.0)
-    e = d - d[0]  # for the drift rate's line fit; the pass gives the rest
-    ts = t[idx]
+    n, drift, s2, mx, _, _, _, _, s2_abs, slope = score_pass(
+        yaw, ready_all, values, np.asarray(ref.mask, dtype=np.bool_), np.zeros(1), False, ref.north_aligned,
+        np.empty((2, len(t))), t, True)
     out["drift"] = float(drift)
-    slope = line_slope(ts - ts[0], e) if len(e) >= 2 else None
-    out["drift_rate"] = None if slope is None else slope * 60.0
+    out["drift_rate"] = float(slope) * 60.0 if math.isfinite(slope) else None
     out["rmse"] = math.sqrt(s2 / n)
     out["max_abs"] = float(mx)
     out["rmse_abs"] = math.sqrt(s2_abs / n)

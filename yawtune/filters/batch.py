@@ -141,7 +141,7 @@ def pairwise_sum(a, lo, n):
 
 
 @njit(cache=True)
-def score_pass(yaw, ready, ref, mask, rate, use_rate, north_aligned, work):
+def score_pass(yaw, ready, ref, mask, rate, use_rate, north_aligned, work, t, want_slope):
     """One pass over a run: the heading error of SPEC §7 and its reductions, exactly as
     :func:`yawtune.scoring.score_heading` computes them — which calls this function for
     every continuous reference, so replay, the optimiser's two evaluators, the benchmark
@@ -154,10 +154,12 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate, north_aligned, work):
 
     yaw, ref, rate (n,) float64 deg, deg, deg/s; ready, mask (n,) bool. ``yaw`` is the
     run's heading in the reference's frame (:func:`yawtune.scoring.run_heading`); ``ready``
-    all True scores from the first sample. ``work`` (2, ≥ n) float64 scratch.
+    all True scores from the first sample. ``work`` (2, ≥ n) float64 scratch. With
+    ``want_slope``, ``t`` (n,) s gives the least-squares slope of e over time (Welford's
+    running covariance: no array of the scored errors is kept); else ``t`` may be empty.
     Returns (scored samples, drift deg, sum e² deg², max |e| deg, Σ e·ω, Σ ω²,
     samples not ready after the first ready one, samples since the first ready one,
-    sum of the absolute error² deg²).
+    sum of the absolute error² deg², slope deg/s or NaN).
     """
     started = False
     n_started = 0
@@ -171,6 +173,11 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate, north_aligned, work):
     lag_num = 0.0
     lag_den = 0.0
     turns = 0.0
+    mean_x = 0.0
+    mean_e = 0.0
+    cov = 0.0
+    var_x = 0.0
+    t0 = 0.0
     for i in range(yaw.shape[0]):
         if ready[i]:
             started = True
@@ -206,9 +213,19 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate, north_aligned, work):
             lag_num += e * rate[i]
             lag_den += rate[i] * rate[i]
         n += 1
+        if want_slope:
+            if n == 1:
+                t0 = t[i]
+            x = t[i] - t0
+            dx = x - mean_x
+            mean_x += dx / n
+            mean_e += (e - mean_e) / n
+            cov += dx * (e - mean_e)
+            var_x += dx * (x - mean_x)
     s2 = pairwise_sum(work[0], 0, n)
     s2_abs = pairwise_sum(work[1], 0, n)
-    return n, e, s2, mx, lag_num, lag_den, n_not_ready, n_started, s2_abs
+    slope = cov / var_x if want_slope and var_x > 0.0 else np.nan
+    return n, e, s2, mx, lag_num, lag_den, n_not_ready, n_started, s2_abs, slope
 
 
 @njit(cache=True)
@@ -219,6 +236,7 @@ def _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask
     o_yaw = np.empty(longest)
     o_ready = np.empty(longest, dtype=np.bool_)
     work = np.empty((2, longest))
+    no_t = np.empty(0)
     st = np.empty(_S2_SIZE)
     ring = np.empty(2 * mean_size[k])
     uses_field = norm.shape[0] > 0
@@ -233,8 +251,8 @@ def _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask
         _filter_kernel_yaw(db[a:b], psi_raw[a:b], dpsi[a:b], nk, vk, th_gyro[k], th_norm[k], th_diff[k],
                            mean_size[k], period[k], alpha_max[k], trust_step[k], absolute[k], hold[k], variant,
                            opts[k], st, ring, o_yaw[:m], o_ready[:m])
-        n, drift, s2, mx, ln, ld, nnr, nst, s2a = score_pass(o_yaw[:m], o_ready[:m], ref[a:b], mask[a:b],
-                                                             rate[a:b], use_rate, north[li], work)
+        n, drift, s2, mx, ln, ld, nnr, nst, s2a, _ = score_pass(o_yaw[:m], o_ready[:m], ref[a:b], mask[a:b],
+                                                                rate[a:b], use_rate, north[li], work, no_t, False)
         stats[k, li, 0] = n
         stats[k, li, 1] = drift
         stats[k, li, 2] = s2

@@ -122,9 +122,10 @@ class Evaluator:
                 not_ready[k] = float(((~ready) & started).sum() / max(1, started.sum()))
                 continue
             use_rate = self.second == "lag"
-            n, drift, s2, mx, ln, ld, nnr, nst, s2a = _score_pass(heading, out["ready"], ref.values, ref.mask,
-                                                                  tl.rate if use_rate else self._empty, use_rate,
-                                                                  ref.north_aligned, self._work(len(heading)))
+            n, drift, s2, mx, ln, ld, nnr, nst, s2a, _ = _score_pass(heading, out["ready"], ref.values, ref.mask,
+                                                                     tl.rate if use_rate else self._empty, use_rate,
+                                                                     ref.north_aligned, self._work(len(heading)),
+                                                                     self._empty, False)
             per_log[k] = objective_of_pass(self.objective, n, drift, s2, mx, s2a)
             lag_num += ln
             lag_den += ld
