@@ -9,6 +9,10 @@ behaviour that has to be looked at and then accepted by regenerating:
 
     python tests/test_golden.py            # or: YAWTUNE_REGEN_GOLDEN=1 pytest tests/test_golden.py
 
+An argument ``<synthetic BROAD: N trials>`` is a directory of N small BROAD-shaped trials
+that ``tests/broad_synthetic.py`` writes for the run (the same files every time), so that
+``benchmark broad`` is seen at 2, 7 and 39 trials without the real data.
+
 Cases named ``*_80.*`` run at ``COLUMNS=80`` (the width rich uses for piped output too), the
 others at 100; every line of an 80-column case must fit 80 columns.
 
@@ -17,10 +21,14 @@ and reviewing ``git diff tests/golden``.
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
+import re
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -52,9 +60,31 @@ CASES: dict[str, list[str]] = {
     "params_80.txt": ["params"],
     "params_tab6_80.txt": ["params", "--preset", "tab6"],
     "calibrate_quad_calibration_80.txt": ["calibrate", "logs/quad_calibration.csv", "--method", "minmax"],
+    # BROAD's own size is 39 trials (23 undisturbed, 16 with a magnetic disturbance)
+    "benchmark_broad_2_80.txt": ["benchmark", "broad", "<synthetic BROAD: 2 trials>"],
+    "benchmark_broad_7_80.txt": ["benchmark", "broad", "<synthetic BROAD: 7 trials>"],
+    "benchmark_broad_39_80.txt": ["benchmark", "broad", "<synthetic BROAD: 39 trials>"],
+    "benchmark_broad_7_wide_80.txt": ["benchmark", "broad", "<synthetic BROAD: 7 trials>", "--wide"],
 }
 #: cases whose output may be wider than their terminal (asked for with --wide)
-WIDE = {"replay_small_de_wide_80.txt"}
+WIDE = {"replay_small_de_wide_80.txt", "benchmark_broad_7_wide_80.txt"}
+#: cases whose stderr is a progress report, which depends on how fast the machine is: it
+#: is checked to be only that, and left out of the golden file
+PROGRESS = {n: re.compile(r"BROAD trials: \d+/\d+ .*") for n in CASES if n.startswith("benchmark_broad_")}
+SYNTHETIC_BROAD = re.compile(r"<synthetic BROAD: (\d+) trials>")
+_synthetic_dirs: dict[int, Path] = {}
+
+
+def synthetic_broad(count: int) -> Path:
+    """A directory of ``count`` synthetic BROAD trials, written once per run."""
+    if count not in _synthetic_dirs:
+        sys.path.insert(0, str(REPO / "tests"))
+        from broad_synthetic import write_trials
+
+        root = Path(tempfile.mkdtemp(prefix="yawtune-broad-"))
+        atexit.register(shutil.rmtree, root, ignore_errors=True)
+        _synthetic_dirs[count] = write_trials(root / f"{count}_trials", count)
+    return _synthetic_dirs[count]
 
 
 def width_of(name: str) -> int:
@@ -63,6 +93,7 @@ def width_of(name: str) -> int:
 
 
 def run_cli(args: list[str], columns: int = 100) -> tuple[int, str, str]:
+    args = [str(synthetic_broad(int(m[1]))) if (m := SYNTHETIC_BROAD.fullmatch(a)) else a for a in args]
     env = {k: v for k, v in os.environ.items()
            if k not in ("FORCE_COLOR", "NO_COLOR", "TTY_COMPATIBLE", "TTY_INTERACTIVE", "COLUMNS", "LINES")}
     env.update(PYTHONPATH=str(REPO) + os.pathsep + env.get("PYTHONPATH", ""), COLUMNS=str(columns), LINES="40")
@@ -84,6 +115,9 @@ def render(name: str, args: list[str]) -> str:
         assert code == 0 and err == "", (code, err)
         return normalise(out)
     text = f"$ yawtune {' '.join(args)}\n{out}"
+    if name in PROGRESS:
+        assert all(PROGRESS[name].fullmatch(line) for line in err.splitlines()), err
+        err = ""
     if err:
         text += f"--- stderr\n{err}"
     return normalise(text + f"--- exit {code}\n")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated
 
@@ -9,7 +10,8 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from .common import _fmt, _print_table, app, err_console, print_json, say
+from ..benchmark import GROUP_DISTURBED, GROUP_UNDISTURBED
+from .common import _fmt, _listing, _print_table, app, console, err_console, print_json, say
 
 
 benchmark_app = typer.Typer(help="Score filters on benchmark data with the benchmark's own metric.",
@@ -37,6 +39,8 @@ def benchmark_broad_cmd(
                                        "and filter.")
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")] = False,
+    wide: Annotated[bool, typer.Option("--wide", help="One table per group, a column per trial, at its natural "
+                                                      "width (for a wide terminal or a pager).")] = False,
 ) -> None:
     """Heading, inclination and total RMSE per trial and group (BROAD metric, movement phase).
 
@@ -57,6 +61,116 @@ def benchmark_broad_cmd(
     if as_json:
         print_json(result.to_json())
         return
+    if wide:
+        _print_wide(result)
+    else:
+        _print_summary(result)
+        for group in result.group_names:
+            _print_group_trials(result, group)
+    say("metric: q_err = q_est ⊗ q_true⁻¹ (earth frame), movement samples, no heading offset removed; "
+        "best = lowest mean heading RMSE" + ("" if wide else "; inclination and total per trial: --json"))
+
+
+def _trials_of(result, group: str) -> list[str]:
+    """The trial names of ``group``, in the order they were scored (by file name)."""
+    return list(dict.fromkeys(t.trial for t in result.trials if t.group == group))
+
+
+def _trial_number_and_words(trial: str, group: str) -> tuple[str, str]:
+    """A BROAD trial name split for a narrow table: ``02_undisturbed_slow_rotation_B`` →
+    (``02``, ``slow rotation B``). The group word goes (the table is the group's), and the
+    rest is words, so that a narrow terminal wraps it between words instead of cutting one.
+    A name without a leading number is kept whole."""
+    number, sep, rest = trial.partition("_")
+    if not sep or not number.isdigit():
+        return trial, ""
+    for word in ("undisturbed_", "disturbed_"):
+        if rest.startswith(word) and group in (GROUP_UNDISTURBED, GROUP_DISTURBED):
+            rest = rest[len(word):]
+            break
+    return number, rest.replace("_", " ")
+
+
+def _filter_header(label: str) -> str:
+    """``thesis[tab4]`` over two lines (``thesis`` / ``[tab4]``): the trial table's
+    columns are as narrow as their numbers."""
+    name, bracket, rest = label.partition("[")
+    return escape(f"{name}\n[{rest}" if bracket else label)
+
+
+def _print_summary(result) -> None:
+    """Filters × groups: the mean heading, inclination and total RMSE over each group's trials."""
+    say("BROAD: RMSE in deg, mean over each group's trials")
+    table = _listing()
+    table.add_column("group")
+    table.add_column("filter", no_wrap=True)
+    for metric in ("heading", "inclination", "total"):
+        table.add_column(metric, justify="right", no_wrap=True)
+    table.add_column("", no_wrap=True)
+    groups = result.group_names
+    for k, group in enumerate(groups):
+        best = result.best(group)
+        count = len(_trials_of(result, group))
+        rows = [g for g in result.groups if g.group == group]
+        for j, g in enumerate(rows):
+            # the group's name, then its number of trials under it: a column no wider than the name
+            label = {0: group, 1: f"({count} trial{'s' if count != 1 else ''})"}.get(j, "")
+            table.add_row(escape(label), escape(g.filter), _fmt(g.heading_rmse, 2), _fmt(g.inclination_rmse, 2),
+                          _fmt(g.total_rmse, 2), "best" if g.filter == best else "",
+                          end_section=j == len(rows) - 1 and k < len(groups) - 1)
+    _print_table(table)
+
+
+def _trial_table(result, group: str, filters: list[str], *, names: bool = True) -> Table:
+    """Trials as rows, ``filters`` as columns: the heading RMSE (deg), each trial's lowest in
+    bold; ``names``: a last column with the trial's name as words."""
+    table = _listing()
+    table.add_column("trial", no_wrap=True)
+    for f in filters:
+        table.add_column(_filter_header(f), justify="right", no_wrap=True)
+    if names:
+        table.add_column("")  # wrapped between words where narrow
+    scores = {(t.trial, t.filter): t.heading_rmse for t in result.trials if t.group == group}
+    for trial in _trials_of(result, group):
+        number, words = _trial_number_and_words(trial, group)
+        values = [scores[trial, f] for f in filters]
+        finite = [v for v in values if math.isfinite(v)]
+        lowest = min(finite) if finite else None
+        cells = [f"[bold]{_fmt(v, 2)}[/]" if v == lowest else _fmt(v, 2) for v in values]
+        table.add_row(escape(number), *cells, *([escape(words)] if names else []))
+    return table
+
+
+def _print_group_trials(result, group: str) -> None:
+    """The heading RMSE of every trial of ``group``, trials as rows and filters as columns;
+    filters that do not fit beside each other at the terminal's width go on to another
+    table with the same rows."""
+    from rich.measure import Measurement
+
+    longest_word = max((len(w) for tr in _trials_of(result, group)
+                        for w in _trial_number_and_words(tr, group)[1].split()), default=0)
+
+    def fits(filters: list[str]) -> bool:
+        # the numbers never wrap: their table's natural width, and room for the names' longest word
+        numbers = _trial_table(result, group, filters, names=False)
+        return Measurement.get(console, console.options, numbers).maximum + 1 + longest_word <= console.width
+
+    chunks: list[list[str]] = []
+    for f in (g.filter for g in result.groups if g.group == group):
+        if chunks and fits([*chunks[-1], f]):
+            chunks[-1].append(f)
+        else:
+            chunks.append([f])
+    count = len(_trials_of(result, group))
+    say("")
+    say(f"{group}: heading RMSE per trial ({count}), deg")
+    for chunk in chunks:
+        _print_table(_trial_table(result, group, chunk))
+
+
+def _print_wide(result) -> None:
+    """One table per group, a column per trial (heading RMSE) and the group's means, at the
+    table's natural width."""
     trials = list(dict.fromkeys(t.trial for t in result.trials))
     for group in result.group_names:
         names = [tr for tr in trials if any(t.trial == tr and t.group == group for t in result.trials)]
@@ -74,6 +188,4 @@ def benchmark_broad_cmd(
             table.add_row(escape(g.filter), *[_fmt(by_trial[tr].heading_rmse, 2) for tr in names],
                           _fmt(g.heading_rmse, 2), _fmt(g.inclination_rmse, 2), _fmt(g.total_rmse, 2),
                           "best" if g.filter == best else "")
-        _print_table(table)
-    say("metric: q_err = q_est ⊗ q_true⁻¹ (earth frame), movement samples, no heading offset removed; "
-        "best = lowest mean heading RMSE")
+        _print_table(table, natural=True)
