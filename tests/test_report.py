@@ -34,7 +34,7 @@ def quick_pdf(tmp_path_factory):
     res = CliRunner().invoke(cli.app, ["report", "--quick", "--out", str(out), "--params", str(params),
                                        "--logs", "logs/static_magnet.csv"])
     assert res.exit_code == 0, res.output
-    assert f"wrote {out} (24 pages, 24 PNGs" in " ".join(res.stdout.split())
+    assert f"wrote {out} (23 pages, 23 PNGs" in " ".join(res.stdout.split())
     figures = sorted((out.parent / "figures").glob("*.png"))
     return out, figures
 
@@ -69,7 +69,7 @@ def test_quick_pdf_page_titles_in_order(quick_pdf):
 
     assert __version__ in meta.producer
     assert len(figures) == len(expected) and all(p.stat().st_size > 1000 for p in figures)
-    assert figures[2].name == "02_abb_8.png" and figures[-1].name == "23_log.png"
+    assert figures[2].name == "02_abb_8.png" and figures[-1].name == "22_log.png"
     # the title page says where the optimised set and the BROAD section come from
     first = reader.pages[0].extract_text()
     assert "parameters from" in first and "BROAD section: not included" in first
@@ -300,7 +300,53 @@ def test_errata_bars_and_optimisation_figure_data():
     hist = fig.axes[0]
     np.testing.assert_array_equal(_line(hist, "trial").get_ydata(), [3.0, 2.0, 2.5])
     np.testing.assert_array_equal(_line(hist, "best so far").get_ydata(), [3.0, 2.0, 2.0])
-    assert sorted(b.get_width() for b in fig.axes[2].patches) == [0.3, 0.7]
+    assert sorted(b.get_width() for b in fig.axes[1].patches) == [0.3, 0.7]
+
+
+def _width(ax) -> float:
+    return ax.get_position().width
+
+
+def test_optimisation_page_gives_a_missing_pareto_front_to_the_history():
+    """One objective: no empty Pareto panel, the history as wide as two panels; two
+    objectives: history, Pareto front and importances side by side."""
+    history, importances = [(0, 3.0), (1, 2.0)], {"th_diff": 0.7}
+    one = F.optimisation_figure(history, importances, None, "c")
+    assert [ax.get_title() for ax in one.axes] == ["history", "parameter importances"]
+    assert _width(one.axes[0]) > 2.0 * _width(one.axes[1])
+    two = F.optimisation_figure(history, importances, [(1.0, 0.5), (2.0, 0.2)], "c")
+    assert [ax.get_title() for ax in two.axes] == ["history", "Pareto front", "parameter importances"]
+    assert _width(two.axes[0]) == pytest.approx(_width(two.axes[1])) == pytest.approx(_width(two.axes[2]))
+    np.testing.assert_array_equal(two.axes[1].get_lines()[0].get_xdata(), [1.0, 2.0])
+
+
+def test_optimisation_page_holds_the_train_heldout_table_under_the_panels():
+    header = ["parameter set", "th_gyro", "th_norm", "th_diff", "mean_size", "train rmse [deg]",
+              "held-out rmse [deg]"]
+    rows = [[name, "0.2", "0.3", "0.85", "100", f"{k:.3f}", f"{k + 0.1:.3f}"]
+            for k, name in enumerate(["optimised", "tab3", "tab4", "tab5", "tab6"])]
+    fig = F.optimisation_figure([(0, 3.0)], {"th_diff": 0.7}, None, "c", table=(header, rows, [set()] * 5))
+    (table,) = [t for ax in fig.axes for t in ax.tables]
+    assert table[1, 0].get_text().get_text() == "optimised" and table[5, 6].get_text().get_text() == "4.100"
+    assert F.table_overflow(fig) == []
+    fig.draw_without_rendering()
+    table_top = table.get_window_extent().y1 / fig.bbox.height
+    panels_bottom = min(ax.get_position().y0 for ax in fig.axes if ax.get_title())
+    assert table_top < panels_bottom - 0.05  # under the panels and their axis labels
+    assert table.get_window_extent().height / fig.bbox.height > 0.2  # a band of the page, not a strip
+
+
+def test_a_table_page_fills_the_page_above_its_caption():
+    """Twelve rows (the variants page) reach down to the caption in a larger font than asked
+    for; many rows keep the font that fits."""
+    header = ["configuration", "switched on (tuned)", "train rmse [deg]", "held-out rmse [deg]"]
+    rows = [[f"tuned + variant {k}", "none", "0.66 ± 0.81 (n=13)", "0.83 ± 1.17 (n=26)"] for k in range(12)]
+    fig = F.table_page("t", header, rows, [set()] * 12, "caption", fontsize=7.5)
+    table = fig.axes[0].tables[0]
+    fig.draw_without_rendering()
+    bottom = table.get_window_extent().y0 / fig.bbox.height
+    assert bottom < 0.16  # the table's axes end at 0.14, the caption is below
+    assert table[1, 0].get_text().get_fontsize() > 7.5 and F.table_overflow(fig) == []
 
 
 BROAD_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "broad"

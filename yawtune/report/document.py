@@ -39,8 +39,9 @@ SUMMARY_SCENARIOS = ("gyro_drift", "motor_noise", "dcm_static", "dcm_magnet", "n
 FIGURE_TITLES = list(F.TITLES.values())
 ERRATA_TITLE = "Errata — Glg. 14 (hard-iron offset) and Glg. 16/17 (tilt compensation), measured"
 VARIANTS_TITLE = "Variants beyond the thesis — tuned variants against the thesis presets, held out"
-OPT_TITLE = "Optimisation — history, Pareto front, parameter importances"
-OPT_TABLE_TITLE = "Optimisation — train / held-out table"
+# one page: the history (with the Pareto front beside it when there is one), the importances
+# and the train / held-out table under them
+OPT_TITLE = "Optimisation — history, importances, train / held-out table"
 SUMMARY_TITLE = "Summary — |drift| against truth per scenario and filter"
 TITLE = "yawtune evaluation report"
 
@@ -51,7 +52,7 @@ BROAD_TITLE = "BROAD — heading RMSE on real IMU data with optical truth (the b
 def page_titles(*, logs=(), broad: bool = False) -> list[str]:
     """The page titles in order (what the tests check the PDF against); the BROAD page only
     when a BROAD directory was given."""
-    out = [TITLE, SUMMARY_TITLE, *FIGURE_TITLES, ERRATA_TITLE, VARIANTS_TITLE, OPT_TITLE, OPT_TABLE_TITLE]
+    out = [TITLE, SUMMARY_TITLE, *FIGURE_TITLES, ERRATA_TITLE, VARIANTS_TITLE, OPT_TITLE]
     out += [BROAD_TITLE] if broad else []
     out += [f"Log — {Path(p).name}" for p in logs]
     return out
@@ -471,6 +472,8 @@ def _variants_page(seeds: tuple[int, ...], seed: int, quick: bool):
     """The variants of SPEC §10 (yawtune.tuning.variants): each row tuned on the training
     seeds of the suite without the held-out scenarios, scored on the report's seeds (held-out
     seeds) and on the held-out scenarios (all seeds)."""
+    import textwrap
+
     from .. import tuning
     from ..tuning.suite import SPLIT_HELDOUT_SCENARIOS, SPLIT_HELDOUT_SEEDS
     from ..tuning.variants import compare_emulated
@@ -483,10 +486,11 @@ def _variants_page(seeds: tuple[int, ...], seed: int, quick: bool):
     train, held = tuning.suite_logs(suite)
     rows = compare_emulated(train, held, trials=trials, seed=seed)
     cols = ["train", SPLIT_HELDOUT_SEEDS, SPLIT_HELDOUT_SCENARIOS]
-    header = ["configuration", "switched on (tuned)", *[f"{c} rmse [deg]" for c in cols]]
+    # headers and the list of switches over two lines or more: narrower columns, a larger font
+    header = ["configuration", "switched on\n(tuned)", *[f"{c}\nrmse [deg]" for c in cols]]
     table, bold = [], []
     for r in rows:
-        on = ", ".join(r.params[0].variants_on) if r.config.tuned else "–"
+        on = "\n".join(textwrap.wrap(", ".join(r.params[0].variants_on), 32)) if r.config.tuned else "–"
         table.append([r.config.label, on or "none", *[f"{r.scores[c].mean:.2f} ± {r.scores[c].std:.2f} "
                                                        f"(n={r.scores[c].n})" for c in cols]])
         bold.append(set())
@@ -551,7 +555,9 @@ _SHORT_HEADERS = {"thesis tab3": "tab3", "thesis tab4": "tab4", "thesis tab5": "
                   "optimised": "opt."}
 
 
-def _opt_table_page(opt: dict, ev: Evaluation):
+def _optimisation_page(opt: dict, ev: Evaluation):
+    """The study's history, importances (and Pareto front) over the table of the optimised
+    set and the presets, train / held-out."""
     header = ["parameter set", "th_gyro", "th_norm", "th_diff", "mean_size", "train rmse [deg]",
               "held-out rmse [deg]"]
     rows, bold = [], []
@@ -570,10 +576,11 @@ def _opt_table_page(opt: dict, ev: Evaluation):
         rows = [["optimised", f"{p.th_gyro:.3g}", f"{p.th_norm:.3g}", f"{p.th_diff:.3g}", str(p.mean_size), "n/a",
                  "n/a"]]
         bold = [set()]
-    return F.table_page(OPT_TABLE_TITLE, header, rows, bold, (
-        f"Source: {opt['source']}. rmse against truth [deg], mean over the logs of each split (train: seeds the "
-        f"study was tuned on; held-out: the report's seeds {ev.seeds[0]}–{ev.seeds[-1]}, never seen)."),
-        fontsize=9)
+    return F.optimisation_figure(opt["history"], opt["importances"], opt["pareto"], (
+        f"Source: {opt['source']}. History: objective of every finished trial and the best so far. Table: rmse "
+        f"against truth [deg], mean over the logs of each split (train: seeds the study was tuned on; held-out: "
+        f"the report's seeds {ev.seeds[0]}–{ev.seeds[-1]}, never seen); the best per column in bold."),
+        table=(header, rows, bold), title=OPT_TITLE)
 
 
 def _title_page(seeds, opt: dict, broad_note: str, quick: bool, logs):
@@ -724,9 +731,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     figs.append(_errata_page(ev, seed))
     step("variants", 0.8)
     figs.append(_variants_page(seeds, seed, quick))
-    figs.append(F.optimisation_figure(opt["history"], opt["importances"], opt["pareto"], (
-        f"Source: {opt['source']}. History: objective of every finished trial and the best so far.")))
-    figs.append(_opt_table_page(opt, ev))
+    figs.append(_optimisation_page(opt, ev))
     if broad is not None:
         step("BROAD", 0.78)
         figs.append(_broad_page(broad, opt, lambda k, n, _trial: step("BROAD", 0.78 + 0.07 * k / n)))

@@ -313,14 +313,17 @@ def bar_figure(title: str, groups: dict, ylabel: str, caption: str):
     return _finish(fig, caption)
 
 
-def optimisation_figure(history, importances, pareto, caption: str):
+def optimisation_figure(history, importances, pareto, caption: str, table=None,
+                        title: str = "Optimisation — history, importances, train / held-out table"):
     """History (trial number, value) with the best so far; importances {param: value}
-    (or a reason string); the Pareto front [(v1, v2)] when the study had two objectives."""
+    (or a reason string); the Pareto front [(v1, v2)] when the study had two objectives,
+    else the history takes its place as well; ``table`` (header, rows, bold) as in
+    :func:`table_page` under the panels (the parameter sets, train / held-out)."""
     fig = plt.figure(figsize=(11.0, 7.2))
-    fig.suptitle("Optimisation — history, Pareto front, parameter importances", fontsize=13, x=0.02, ha="left",
-                 fontweight="bold")
-    gs = fig.add_gridspec(1, 3)
-    ax = fig.add_subplot(gs[0, 0])
+    fig.suptitle(title, fontsize=13, x=0.02, ha="left", fontweight="bold")
+    # with a table the panels take the upper half of the page and the table the band below
+    gs = fig.add_gridspec(1, 3, left=0.07, right=0.98, top=0.88, bottom=0.52 if table else 0.22, wspace=0.32)
+    ax = fig.add_subplot(gs[0, 0] if pareto else gs[0, :2])
     if history:
         n, v = np.array(history, dtype=float).T
         ax.plot(n, v, "o", ms=3, color="#7f7f7f", label="trial")
@@ -334,18 +337,13 @@ def optimisation_figure(history, importances, pareto, caption: str):
     ax.set_ylabel("objective: rmse vs truth [deg]")
     ax.set_title("history", fontsize=10)
     ax.grid(alpha=0.3)
-    ax = fig.add_subplot(gs[0, 1])
     if pareto:
+        ax = fig.add_subplot(gs[0, 1])
         p = np.array(pareto, dtype=float)
         ax.plot(p[:, 0], p[:, 1], "o-", color=COLORS["optimised"])
         ax.set_xlabel("first objective [deg]")
         ax.set_ylabel("second objective")
-    else:
-        ax.text(0.5, 0.5, "no Pareto front:\nthe study had one objective", ha="center", va="center", fontsize=10,
-                transform=ax.transAxes)
-        ax.set_xticks([])
-        ax.set_yticks([])
-    ax.set_title("Pareto front", fontsize=10)
+        ax.set_title("Pareto front", fontsize=10)
     ax = fig.add_subplot(gs[0, 2])
     if isinstance(importances, dict) and importances:
         names = list(importances)
@@ -358,7 +356,13 @@ def optimisation_figure(history, importances, pareto, caption: str):
         ax.set_xticks([])
         ax.set_yticks([])
     ax.set_title("parameter importances", fontsize=10)
-    return _finish(fig, caption)
+    if table:
+        header, rows, bold = table
+        tab_ax = fig.add_axes((0.01, 0.12, 0.98, 0.30))
+        tab_ax.axis("off")
+        _fill_table(fig, tab_ax, header, rows, bold, None, 10.0)
+    _caption(fig, caption)
+    return fig
 
 
 def text_page(title: str, lines: list[str], *, mono: bool = False, fontsize: float = 9.5):
@@ -402,35 +406,37 @@ def table_overflow(fig) -> list[tuple[int, int, float]]:
     return [x for ax in fig.axes for tab in ax.tables for x in _cell_overflow(fig, tab)]
 
 
-def table_page(title: str, header: list[str], rows: list[list[str]], bold: list[set], caption: str,
-               col_widths=None, fontsize: float = 9.0):
-    """A table page: ``bold`` [set of column indices per row] marks the best cells.
+MAX_TABLE_FONT = 12.0  # pt: a short table grows to this, not beyond
+MAX_LINE_STRETCH = 2.2  # a row's lines at most this many times their natural 1.6 font sizes apart
 
-    A cell may hold several lines ("\n"); its row grows with them. Without ``col_widths``
-    each column is as wide as its longest line. The font starts at ``fontsize`` pt and
-    shrinks in 0.25 pt steps while a cell's text does not fit, never below
-    :data:`MIN_TABLE_FONT`."""
-    fig = plt.figure(figsize=(11.0, 7.2))
-    fig.suptitle(title, fontsize=13, x=0.02, ha="left", fontweight="bold")
-    ax = fig.add_axes((0.01, 0.14, 0.98, 0.78))
-    ax.axis("off")
+
+def _fill_table(fig, ax, header: list[str], rows: list[list[str]], bold: list[set], col_widths,
+                fontsize: float):
+    """Draw the table into ``ax`` (axis off) so that it fills the axes: the font is the
+    largest from ``fontsize`` up to :data:`MAX_TABLE_FONT` at which every cell fits
+    (shrinking in 0.25 pt steps, not below :data:`MIN_TABLE_FONT`, where ``fontsize`` does
+    not fit), and the rows share the axes' height, their lines spread at most
+    :data:`MAX_LINE_STRETCH` times the natural distance."""
     table_rows = [header, *rows]
     if col_widths is None:
-        # the longest line per column, in characters (bold headers count a little wider)
-        chars = [max(max((len(x) for x in str(row[c]).split("\n")), default=1) * (1.1 if k == 0 else 1.0)
+        # the longest line per column, in characters (bold headers and best cells count a little wider)
+        chars = [max(max((len(x) for x in str(row[c]).split("\n")), default=1)
+                     * (1.1 if k == 0 or c in bold[k - 1] else 1.0)
                      for k, row in enumerate(table_rows)) + 1.5 for c in range(len(header))]
         col_widths = [w / sum(chars) for w in chars]
     tab = ax.table(cellText=rows, colLabels=header, loc="upper center", cellLoc="center", colWidths=col_widths)
     tab.auto_set_font_size(False)
     lines = [max(str(x).count("\n") + 1 for x in row) for row in table_rows]
-    # a line is 1.6 font sizes high; the rows fill at most the table's axes
-    ax_h_pt = 0.78 * 7.2 * 72.0
+    ax_h_pt = ax.get_position().height * fig.get_figheight() * 72.0
+    # the line height that fills the axes (a quarter line of padding per row)
+    room = ax_h_pt / (sum(lines) + 0.25 * len(lines))
 
     def layout(size: float) -> None:
         tab.set_fontsize(size)
-        line_h = min(1.6 * size, ax_h_pt / (sum(lines) + 0.25 * len(lines))) / ax_h_pt  # axes fraction
+        line_h = min(room, MAX_LINE_STRETCH * 1.6 * size) / ax_h_pt  # axes fraction
         for (r, _c), cell in tab.get_celld().items():
             cell.set_height(line_h * lines[r] + 0.25 * line_h)
+
     for (r, c), cell in tab.get_celld().items():
         if r == 0:
             cell.set_text_props(fontweight="bold")
@@ -440,9 +446,35 @@ def table_page(title: str, header: list[str], rows: list[list[str]], bold: list[
             cell.set_facecolor("#d9f0d3")
     size = fontsize
     layout(size)
-    while _cell_overflow(fig, tab) and size > MIN_TABLE_FONT:
-        size = max(MIN_TABLE_FONT, size - 0.25)
-        layout(size)
+    if _cell_overflow(fig, tab):
+        while _cell_overflow(fig, tab) and size > MIN_TABLE_FONT:
+            size = max(MIN_TABLE_FONT, size - 0.25)
+            layout(size)
+        return tab
+    # room to spare: a larger font, while every cell still fits and a line stays within the room
+    while size + 0.25 <= MAX_TABLE_FONT and 1.6 * (size + 0.25) <= room:
+        layout(size + 0.25)
+        if _cell_overflow(fig, tab):
+            layout(size)
+            break
+        size += 0.25
+    return tab
+
+
+def table_page(title: str, header: list[str], rows: list[list[str]], bold: list[set], caption: str,
+               col_widths=None, fontsize: float = 9.0):
+    """A table page: ``bold`` [set of column indices per row] marks the best cells.
+
+    A cell may hold several lines ("\n"); its row grows with them. Without ``col_widths``
+    each column is as wide as its longest line. The table fills the page above the caption
+    (:func:`_fill_table`): the font starts at ``fontsize`` pt, grows while the cells have room
+    and shrinks in 0.25 pt steps while a cell's text does not fit, never below
+    :data:`MIN_TABLE_FONT`."""
+    fig = plt.figure(figsize=(11.0, 7.2))
+    fig.suptitle(title, fontsize=13, x=0.02, ha="left", fontweight="bold")
+    ax = fig.add_axes((0.01, 0.14, 0.98, 0.78))
+    ax.axis("off")
+    _fill_table(fig, ax, header, rows, bold, col_widths, fontsize)
     _caption(fig, caption)
     return fig
 
