@@ -432,3 +432,18 @@ def test_a_study_stopped_by_ctrl_c_stops_the_report(monkeypatch):
     monkeypatch.setattr(tuning, "optimise", lambda *a, **k: {"interrupted": True, "best": None, "table": []})
     with pytest.raises(KeyboardInterrupt):
         D.run_optimisation(study=None, params=None, seed=1, quick=True, heldout_seeds=(1, 2))
+
+
+def test_a_long_caption_stays_on_the_page_and_under_its_table():
+    """A caption of many lines (the BROAD page names every trial) pushes the table up rather
+    than running into it, and its lines end inside the page."""
+    header = ["filter", "02", "07"]
+    rows = [[f"filter {k}", "1.00", "2.00"] for k in range(8)]
+    caption = " ".join(["02 = 02_undisturbed_slow_rotation_B (undisturbed); 32 = 32_disturbed_attached_magnet_1cm "
+                        "(magnetic disturbance);"] * 12)
+    fig = F.table_page("t", header, rows, [set()] * 8, caption, fontsize=9)
+    fig.draw_without_rendering()
+    table = fig.axes[0].tables[0].get_window_extent()
+    (text,) = [t for t in fig.texts if t.get_text().startswith("02 = ")]
+    text = text.get_window_extent()
+    assert text.y1 < table.y0 and text.x1 <= fig.bbox.width

@@ -139,10 +139,18 @@ def _new(title: str, rows: int = 1, ratios=None, figsize=(11.0, 7.2), sharex: bo
     return fig, list(axes[:, 0])
 
 
-def _caption(fig, text: str) -> None:
+def _caption(fig, text: str):
+    """The caption at the foot of the page (its Text artist), wrapped to the page's width:
+    170 characters a line, fewer where wide letters would run off the right edge."""
     import textwrap
 
-    fig.text(0.02, 0.012, "\n".join(textwrap.wrap(text, 170)), fontsize=8.5, va="bottom", ha="left")
+    artist = fig.text(0.02, 0.012, "", fontsize=8.5, va="bottom", ha="left")
+    renderer = fig.canvas.get_renderer()
+    for chars in range(170, 100, -10):
+        artist.set_text("\n".join(textwrap.wrap(text, chars)))
+        if artist.get_window_extent(renderer).x1 <= 0.985 * fig.bbox.width:
+            break
+    return artist
 
 
 def _finish(fig, caption: str, bottom: float = 0.16) -> object:
@@ -466,16 +474,19 @@ def table_page(title: str, header: list[str], rows: list[list[str]], bold: list[
     """A table page: ``bold`` [set of column indices per row] marks the best cells.
 
     A cell may hold several lines ("\n"); its row grows with them. Without ``col_widths``
-    each column is as wide as its longest line. The table fills the page above the caption
+    each column is as wide as its longest line. The table fills the page down to the caption
     (:func:`_fill_table`): the font starts at ``fontsize`` pt, grows while the cells have room
     and shrinks in 0.25 pt steps while a cell's text does not fit, never below
     :data:`MIN_TABLE_FONT`."""
     fig = plt.figure(figsize=(11.0, 7.2))
     fig.suptitle(title, fontsize=13, x=0.02, ha="left", fontweight="bold")
-    ax = fig.add_axes((0.01, 0.14, 0.98, 0.78))
+    # the table reaches down to the caption, however many lines the caption has
+    text = _caption(fig, caption)
+    fig.draw_without_rendering()
+    bottom = text.get_window_extent().y1 / fig.bbox.height + 0.02
+    ax = fig.add_axes((0.01, bottom, 0.98, 0.92 - bottom))
     ax.axis("off")
     _fill_table(fig, ax, header, rows, bold, col_widths, fontsize)
-    _caption(fig, caption)
     return fig
 
 
