@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 
 RATE = 285.7142857142857  # Hz, BROAD's sampling_rate
+#: 5.25 s: longer than Fusion's 3 s start-up (not scored), so that every row has a score
+SAMPLES = 1500
 #: the earth field in ENU, µT: north and down (Berlin: about 18 µT north, 46 µT down)
 EARTH_FIELD_ENU = np.array([0.0, 18.0, -46.0])
 
@@ -39,7 +41,7 @@ def _motion(seed: int) -> tuple[int, int]:
     return 1 + seed % 2, 40 + 25 * (seed % 4)
 
 
-def write_trial(path: Path, seed: int, samples: int = 300, disturbed: bool = False) -> None:
+def write_trial(path: Path, seed: int, samples: int = SAMPLES, disturbed: bool = False) -> None:
     """One BROAD-shaped HDF5 trial of ``samples`` samples at ``path``."""
     import h5py
     from scipy.spatial.transform import Rotation
@@ -78,7 +80,7 @@ def write_trial(path: Path, seed: int, samples: int = 300, disturbed: bool = Fal
         h["movement"] = movement
 
 
-def write_trials(directory: Path, count: int, samples: int = 300) -> Path:
+def write_trials(directory: Path, count: int, samples: int = SAMPLES) -> Path:
     """``count`` synthetic trials in ``directory`` (made if missing); returns ``directory``."""
     directory.mkdir(parents=True, exist_ok=True)
     for k, name in enumerate(trial_names(count), start=1):
