@@ -193,11 +193,14 @@ def default_params(log: Log) -> FilterParams:
 
 
 def score_run(prepared: PreparedLog, name: str, params: FilterParams | None, outputs: dict,
-              reference: Reference) -> dict:
+              reference: Reference, workspace: Workspace | None = None) -> dict:
     """All scores of one run: heading scores, detection scores where the log knows the
-    disturbances, and the difference to the onboard filtered yaw where it was logged."""
+    disturbances, and the difference to the onboard filtered yaw where it was logged.
+    ``workspace`` lends the score pass its scratch (else a fresh one)."""
     log = prepared.log
-    scores = score_run_heading(prepared.t, outputs, reference)
+    n = len(prepared)
+    work = None if workspace is None else workspace.take("score_work", 2 * n).reshape(2, n)
+    scores = score_run_heading(prepared.t, outputs, reference, work)
     scores["reference"] = reference.kind
     if "failed" in outputs and log.has("truth_disturbed") and params is not None:
         scores.update(detection_scores(prepared.t, outputs["failed"], outputs["ready"],
@@ -252,7 +255,7 @@ def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams
         for p in sets:
             outputs = run_filter(name, prepared, p, workspace=workspace)
             run_params = p if FILTERS[name].uses_params else None
-            run = FilterRun(name, run_params, outputs, score_run(prepared, name, run_params, outputs, ref))
+            run = FilterRun(name, run_params, outputs, score_run(prepared, name, run_params, outputs, ref, workspace))
             result.runs.append(run)
             why = unscored_reason(prepared, run, ref)
             if why:

@@ -234,15 +234,17 @@ def run_heading(outputs: dict, ref: Reference) -> np.ndarray:
     return np.asarray(outputs["yaw"], dtype=np.float64) - ref.euler_offset
 
 
-def score_run_heading(t: np.ndarray, outputs: dict, ref: Reference) -> dict:
+def score_run_heading(t: np.ndarray, outputs: dict, ref: Reference, work: np.ndarray | None = None) -> dict:
     """:func:`score_heading` of a run's heading (:func:`run_heading`) and its ``ready``."""
-    return score_heading(t, run_heading(outputs, ref), outputs.get("ready"), ref)
+    return score_heading(t, run_heading(outputs, ref), outputs.get("ready"), ref, work)
 
 
-def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref: Reference) -> dict:
+def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref: Reference,
+                  work: np.ndarray | None = None) -> dict:
     """Scores of heading ``yaw`` (n,) deg against ``ref``; samples before the first
     ``ready`` sample are not scored. Undefined scores are None. ``yaw`` is in the frame of
-    the reference (:func:`run_heading`)."""
+    the reference (:func:`run_heading`). ``work`` (2, ≥ n) float64: the pass's scratch,
+    for a caller that scores many runs (else a fresh one)."""
     t = np.asarray(t, dtype=np.float64)
     yaw = np.asarray(yaw, dtype=np.float64)
     start_ok = np.ones(len(t), dtype=bool) if ready is None else np.maximum.accumulate(np.asarray(ready, bool))
@@ -269,7 +271,7 @@ def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref:
     ready_all = np.ones(len(t), dtype=np.bool_) if ready is None else np.asarray(ready, dtype=np.bool_)
     n, drift, s2, mx, _, _, _, _, s2_abs, slope = score_pass(
         yaw, ready_all, values, np.asarray(ref.mask, dtype=np.bool_), np.zeros(1), False, ref.north_aligned,
-        np.empty((2, len(t))), t, True)
+        np.empty((2, len(t))) if work is None else work, t, True)
     out["drift"] = float(drift)
     out["drift_rate"] = float(slope) * 60.0 if math.isfinite(slope) else None
     out["rmse"] = math.sqrt(s2 / n)
