@@ -8,6 +8,7 @@ signals to a real child process.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -16,6 +17,7 @@ import shutil
 import signal
 import socket
 import sqlite3
+import stat
 import subprocess
 import sys
 import time
@@ -528,3 +530,143 @@ def test_11_interrupt_while_a_first_run_compiles_its_kernels(tmp_path):
             p.kill()
     assert "Exception ignored" not in err, err
     assert one_line(p.returncode, err, 130) == "yawtune: interrupted before the first trial; nothing stored"
+
+
+# ======================================================================================================
+# Issue 19, the second round. Every case: one line on stderr and exit status 2 (or the right
+# behaviour), and every input, storage, device node and FIFO as it was (checksum and file type).
+# ======================================================================================================
+def snapshot(d: Path) -> dict[str, tuple]:
+    """Each entry of ``d`` (not followed): a link's target, a FIFO's or a device's type and
+    number, a regular file's sha256. A FIFO is never opened (that would block)."""
+    st = stat
+    out = {}
+    for p in sorted(d.rglob("*")):
+        mode = os.lstat(p).st_mode
+        if st.S_ISLNK(mode):
+            out[p.name] = ("symlink", os.readlink(p))
+        elif st.S_ISFIFO(mode):
+            out[p.name] = ("fifo",)
+        elif st.S_ISCHR(mode):
+            out[p.name] = ("char device", os.lstat(p).st_rdev)
+        elif st.S_ISREG(mode):
+            out[p.name] = ("file", hashlib.sha256(p.read_bytes()).hexdigest())
+        elif st.S_ISDIR(mode):
+            out[p.name] = ("dir",)
+    return out
+
+
+@pytest.fixture(scope="module")
+def studies(tmp_path_factory) -> Path:
+    """A directory with a SQLite study (s.db) and a journal study (s.log), 4 trials each, and
+    a parameter file (mine.toml)."""
+    d = tmp_path_factory.mktemp("studies")
+    for storage in ("s.db", "s.log"):
+        code, _, err = yawtune("optimise", DATA / "small_de.csv", "-n", "4", "--study", "s", "--storage", storage,
+                               "--no-progress", "--out", "mine.toml", "--seed", "1", cwd=d)
+        assert code == 0, err
+    with sqlite3.connect(d / "s.db") as con:  # one file: its checksum is the study's
+        con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        con.execute("PRAGMA journal_mode=DELETE")
+    return d
+
+
+@pytest.fixture
+def outputs_dir(studies, tmp_path) -> Path:
+    """A copy of ``studies`` with links to its files, a FIFO, a character device (the numbers
+    of /dev/null, made here, so the system's is never at risk) and a link to /proc/self/fd/1."""
+    d = tmp_path / "w"
+    shutil.copytree(studies, d)
+    os.link(d / "s.db", d / "hard.db")
+    (d / "link.log").symlink_to(d / "s.log")
+    os.link(d / "mine.toml", d / "hard.toml")
+    (d / "link.toml").symlink_to("mine.toml")
+    os.mkfifo(d / "fifo")
+    with contextlib.suppress(PermissionError):  # not root: the device cases skip
+        os.mknod(d / "null", 0o666 | stat.S_IFCHR, os.makedev(1, 3))
+    (d / "stdout").symlink_to("/proc/self/fd/1")
+    return d
+
+
+@pytest.mark.parametrize("args, contains", [
+    (["optimise", "LOG", "-n", "6", "--study", "s", "--storage", "s.db", "--out", "s.db"], "is the study storage"),
+    (["optimise", "LOG", "-n", "6", "--study", "s", "--storage", "s.db", "--out", "hard.db"],
+     "is the study storage s.db"),
+    (["optimise", "LOG", "-n", "6", "--study", "s", "--storage", "journal:s.log", "--out", "s.log"],
+     "is the study storage"),
+    (["optimise", "LOG", "-n", "6", "--study", "s", "--storage", "s.log", "--out", "link.log"],
+     "is the study storage s.log"),
+    (["study", "export", "s", "--storage", "s.db", "--out", "s.db"], "is the study storage"),
+    (["study", "export", "s", "--storage", "s.log", "--out", "link.log"], "is the study storage s.log"),
+    (["study", "export", "s", "--storage", "s.db", "--out", "hard.db"], "is the study storage s.db"),
+])
+def test_19_1_an_output_that_is_the_study_storage_is_refused(outputs_dir, args, contains):
+    d = outputs_dir
+    before = snapshot(d)
+    args = [DATA / "small_de.csv" if a == "LOG" else a for a in args]
+    code, out, err = yawtune(*args, cwd=d)
+    one_line(code, err, 2, contains=(f"--out {args[-1]}", contains, "give another file name"))
+    assert snapshot(d) == before
+
+
+@pytest.mark.parametrize("args", [
+    ["params", "export", "mine.toml", "--out", "mine.toml"],
+    ["params", "export", "mine.toml", "--out", "hard.toml"],
+    ["params", "export", "link.toml", "--out", "mine.toml"],
+    ["params", "export", "mine.toml", "--format", "toml", "--out", "./link.toml"],
+    ["params", "--params", "mine.toml", "--out", "hard.toml"],
+])
+def test_19_1_an_output_that_is_an_input_of_the_command_is_refused(outputs_dir, args):
+    d = outputs_dir
+    before = snapshot(d)
+    code, out, err = yawtune(*args, cwd=d)
+    one_line(code, err, 2, contains=(f"--out {Path(args[-1])}", "is the input", "give another file name"))
+    assert snapshot(d) == before and out == ""
+
+
+@pytest.mark.parametrize("args", [
+    ["params", "export", "mine.toml", "--out", "OUT"],
+    ["params", "--preset", "tab6", "--out", "OUT"],
+    ["study", "export", "s", "--storage", "s.db", "--out", "OUT"],
+    ["replay", "LOG", "-f", "gyro", "--out", "OUT"],
+    ["calibrate", "LOG", "--method", "minmax", "--gyro-bias", "0,0,0", "--out", "OUT"],
+    ["emulate", "static", "--duration", "2", "--out", "OUT"],
+    ["optimise", "LOG", "-n", "6", "--study", "s", "--storage", "s.db", "--out", "OUT"],
+])
+@pytest.mark.parametrize("target, kind", [("fifo", "a FIFO"), ("null", "a character device"),
+                                          ("stdout", "a FIFO")])
+def test_19_1_an_output_that_is_not_a_regular_file_is_refused_and_left_as_it_is(outputs_dir, args, target, kind):
+    d = outputs_dir
+    if not (d / target).exists() and not (d / target).is_symlink():
+        pytest.skip("mknod needs root")
+    target_name = target
+    if args[0] in ("replay", "emulate"):  # they want a .csv name: a link of that name to it
+        target_name = target + ".csv"
+        (d / target_name).symlink_to(target)
+    before = snapshot(d)
+    args = [DATA / "small_de.csv" if a == "LOG" else target_name if a == "OUT" else a for a in args]
+    code, out, err = yawtune(*args, cwd=d)
+    one_line(code, err, 2, contains=(f"--out {target_name}", f"it is {kind}, not a regular file"))
+    assert snapshot(d) == before
+
+
+def test_19_1_a_storage_that_is_a_fifo_or_device_is_refused(outputs_dir):
+    d = outputs_dir
+    before = snapshot(d)
+    for storage in ("journal:fifo", "journal:stdout") + (("journal:null",) if (d / "null").exists() else ()):
+        code, _, err = yawtune("optimise", DATA / "small_de.csv", "-n", "3", "--storage", storage, "--out", "b.toml",
+                               cwd=d)
+        one_line(code, err, 2, contains=(f"--storage {storage.split(':')[1]}", "cannot keep a study there",
+                                         "not a regular file"))
+    assert snapshot(d) == before
+
+
+def test_19_1_an_output_through_a_symlink_writes_its_target_and_keeps_the_link(outputs_dir):
+    d = outputs_dir
+    (d / "real.toml").write_text("old\n")
+    (d / "to_real.toml").symlink_to("real.toml")
+    code, out, err = yawtune("params", "--preset", "tab6", "--out", "to_real.toml", cwd=d)
+    assert code == 0 and err == "", err
+    assert os.readlink(d / "to_real.toml") == "real.toml"
+    assert "\nth_gyro = 0.2\n" in (d / "real.toml").read_text()  # tab6's, where the link leads
+    assert not list(d.glob(".*.tmp"))

@@ -5,6 +5,13 @@ calibration and parameter TOML files) goes through :func:`atomic_path` or
 :func:`write_atomic`: the data is written to a temporary file in the target's own
 directory and moved over the target with :func:`os.replace`, so a reader (or a second
 run) never sees half a file, and an interrupted write leaves the old file as it was.
+
+Only regular files are written: an output that exists as a FIFO, a device node or a
+socket (``/dev/null``, ``/proc/self/fd/1``, ``<(…)``) is refused, never replaced by a
+regular file, and a symlink is written through (the link stays, its target is replaced).
+Before any work a command passes all its outputs, inputs and storages through
+:func:`check_outputs`, so an output is never one of its own inputs or its study storage.
+A temporary left by a killed writer (``kill -9``) is removed by the next write of its target.
 """
 
 from __future__ import annotations
@@ -12,6 +19,8 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
+import stat
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -26,29 +35,106 @@ def _cannot_write(path: Path, exc: OSError, param: str | None) -> YawtuneError:
     return YawtuneError(f"cannot write ({reason})", param=param, value=path)
 
 
+def _kind(mode: int) -> str:
+    """What a file that is not a regular file is, as a message says it."""
+    for test, name in ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"),
+                       (stat.S_ISDIR, "a directory")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def not_regular_reason(path: str | Path) -> str | None:
+    """Why the existing ``path`` (symlinks followed) must not be replaced by a regular file:
+    a FIFO, a device node, a socket, a directory. None when it is a regular file or does
+    not exist (a dangling symlink: its target is created)."""
+    try:
+        mode = os.stat(path).st_mode
+    except (FileNotFoundError, NotADirectoryError):
+        return None
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return "it is a directory; give a file name"
+    return f"it is {_kind(mode)}, not a regular file; yawtune writes regular files only: give a file name"
+
+
+def _target(path: Path) -> Path:
+    """The file a write of ``path`` replaces: a symlink's final target (so the link stays a link)."""
+    return Path(os.path.realpath(path)) if path.is_symlink() else path
+
+
+_TEMPORARY = re.compile(r"\.(?P<name>.+)\.(?P<pid>\d+)\.[0-9a-f]{8}\.tmp\Z")
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's process (EPERM): alive
+        return True
+    return True
+
+
+def remove_stale_temporaries(target: Path) -> int:
+    """Remove the temporaries of ``target`` (``.NAME.PID.XXXXXXXX.tmp``, as :func:`atomic_path`
+    names them) whose writer has ended without removing them (``kill -9``, a power loss);
+    those of a living process are its work in progress and are kept. Returns how many."""
+    removed = 0
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(target.parent):
+            m = _TEMPORARY.match(entry.name)
+            if m is None or m["name"] != target.name or _process_alive(int(m["pid"])):
+                continue
+            with contextlib.suppress(OSError):
+                os.unlink(entry.path)
+                removed += 1
+    return removed
+
+
+def temporary_name(target: Path) -> Path:
+    """A name of its own beside ``target`` (two writers never share it) that
+    :func:`remove_stale_temporaries` recognises."""
+    return target.with_name(f".{target.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path, *, param: str | None = None) -> Iterator[Path]:
     """A temporary file name beside ``path`` for a writer that wants a name
     (``DataFrame.to_csv``, ``Figure.savefig``); when the block ends without an error it
     replaces ``path``, else it is removed and ``path`` is left untouched. The parent
-    directory is created. An ``OSError`` becomes a one-line :class:`YawtuneError` naming
-    ``path`` (and ``param``, the library parameter it came from, when given)."""
+    directory is created. A ``path`` that is a FIFO or a device node is refused (see
+    :func:`not_regular_reason`); a symlink is written through. An ``OSError`` becomes a
+    one-line :class:`YawtuneError` naming ``path`` (and ``param``, the library parameter it
+    came from, when given)."""
     path = Path(path)
+    reason = not_regular_reason(path)
+    if reason is not None:
+        raise _refused(path, reason, param)
+    target = _target(path)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
+        target.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise _cannot_write(path, exc, param) from None
-    # a name of its own (two writers never share it), created by the writer itself so the
-    # file gets the usual permissions (mkstemp's would be 0600)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    remove_stale_temporaries(target)
+    # created by the writer itself so the file gets the usual permissions (mkstemp's would be 0600)
+    tmp = temporary_name(target)
     try:
         yield tmp
-        os.replace(tmp, path)
+        os.replace(tmp, target)
     except OSError as exc:
         raise _cannot_write(path, exc, param) from None
     finally:
         with contextlib.suppress(OSError):
             tmp.unlink(missing_ok=True)
+
+
+def _refused(path: Path, reason: str, param: str | None) -> YawtuneError:
+    if param is None:
+        return YawtuneError(f"{path}: cannot write ({reason})")
+    return YawtuneError(f"cannot write ({reason})", param=param, value=path)
 
 
 def write_atomic(path: str | Path, data: str | bytes, *, param: str | None = None) -> Path:
@@ -73,19 +159,20 @@ def _same_file(a: Path, b: Path) -> bool:
     return a.resolve() == b.resolve()
 
 
-def check_not_input(path: str | Path, inputs, *, param: str | None = None) -> Path:
+def check_not_input(path: str | Path, inputs, *, param: str | None = None, what: str = "the input") -> Path:
     """Refuse an output ``path`` that is one of ``inputs`` (the files a command reads:
-    logs, their sidecars, parameter and calibration files). Symlinks, ``./x`` and
-    absolute spellings resolve to the same file, so each is caught: writing there would
-    replace the input."""
+    logs, their sidecars, parameter and calibration files; ``what`` says what they are,
+    e.g. "the study storage"). Symlinks, hard links, ``./x`` and absolute spellings name
+    the same file, so each is caught: writing there would replace the input."""
     path = Path(path)
     for given in inputs:
         if given is None:
             continue
         given = Path(given)
         if _same_file(path, given):
-            what = "the input" if given == path or given.resolve() == path.resolve() else f"the input {given}"
-            message = f"is {what}; writing there would replace it: give another file name"
+            # the input's own name when the output only leads to it (a link, another spelling)
+            shown = what if os.path.abspath(given) == os.path.abspath(path) else f"{what} {given}"
+            message = f"is {shown}; writing there would replace it: give another file name"
             if param is None:
                 raise YawtuneError(f"{path}: {message}")
             raise YawtuneError(message, param=param, value=path)
@@ -105,14 +192,16 @@ def unwritable_reason(path: str | Path) -> str | None:
 
 
 def _unwritable_reason(path: Path) -> str | None:
-    if path.is_dir():
-        return "it is a directory; give a file name"
+    reason = not_regular_reason(path)
+    if reason is not None:
+        return reason
+    path = _target(path)
     parent = path.parent
     while not parent.exists() and parent != parent.parent:
         parent = parent.parent
     if not parent.is_dir():
         return f"{parent} is not a directory"
-    probe = parent / f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
+    probe = temporary_name(parent / path.name)
     try:
         fd = os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600)
         os.close(fd)
@@ -143,6 +232,43 @@ def check_output(path: str | Path | None, inputs=(), *, param: str | None = None
         return None
     check_not_input(path, inputs, param=param)
     return check_writable(path, param=param)
+
+
+def check_storage_file(path: str | Path | None, *, param: str = "storage") -> Path | None:
+    """Refuse a study storage file that exists but is not a regular file (a FIFO, a
+    device node such as ``/dev/null``: a study there would be lost without a word)."""
+    if path is None:
+        return None
+    reason = not_regular_reason(path)
+    if reason is not None and not reason.startswith("it is a directory"):
+        raise YawtuneError(f"cannot keep a study there ({reason})", param=param, value=path)
+    return Path(path)
+
+
+def check_outputs(outputs: dict[str, str | Path | None], inputs=(), *,
+                  storages: dict[str, str | Path | None] | None = None) -> None:
+    """The one check of a command's outputs, before any work. Refuses an output (``outputs``
+    maps the library parameter that names it to the path; None: not written)
+
+    - that is one of ``inputs`` or a sidecar of one (by inode: hard links and symlinks too);
+    - that is a study storage in ``storages`` (replacing it would lose every trial);
+    - that is another output of the same command;
+    - that cannot be written, or is not a regular file (see :func:`unwritable_reason`);
+
+    and a storage file that is an input or not a regular file."""
+    from .io.i8quatplay import sidecar_paths
+
+    files = [Path(p) for p in inputs if p is not None]
+    files += [sc for p in files for sc in sidecar_paths(p) if sc.is_file()]
+    kept = {param: Path(p) for param, p in (storages or {}).items() if p is not None}
+    for param, path in kept.items():
+        check_not_input(path, files, param=param)
+        check_storage_file(path, param=param)
+    named = [(k, Path(v)) for k, v in outputs.items() if v is not None]
+    for i, (param, path) in enumerate(named):
+        check_not_input(path, list(kept.values()), param=param, what="the study storage")
+        check_output(path, files, param=param)
+        check_not_input(path, [p for _, p in named[i + 1:]], param=param, what="another output")
 
 
 def json_default(o):

@@ -184,21 +184,12 @@ def _print_table(table: Table, *, natural: bool = False) -> None:
 
 
 def _check_outputs(outputs: dict[str, Path | None], inputs: list, more: dict[str, Path | None] | None = None) -> None:
-    """Refuse, before any work, an output that is one of the ``inputs`` (or a log's
-    sidecar) or that cannot be written, and two outputs that are one file; ``more`` are
-    files written that must only not be inputs (a study storage reports its own errors)."""
-    from ..fileio import check_output, check_not_input
-    from ..io.i8quatplay import sidecar_paths
+    """Refuse, before any work, what :func:`yawtune.fileio.check_outputs` refuses: an output
+    that is an input (or a log's sidecar), a study storage in ``more``, another output, not
+    a regular file, or not writable; and a storage that is an input."""
+    from ..fileio import check_outputs
 
-    files = [Path(p) for p in inputs if p is not None]
-    files += [sc for p in files for sc in sidecar_paths(p) if sc.is_file()]
-    for param, path in (more or {}).items():
-        if path is not None:
-            check_not_input(path, files, param=param)
-    named = [(k, v) for k, v in outputs.items() if v is not None]
-    for i, (param, path) in enumerate(named):
-        check_output(path, files, param=param)
-        check_not_input(path, [p for _, p in named[i + 1:]], param=param)
+    check_outputs(outputs, inputs, storages=more)
 
 
 def _load(path: Path, mapping: Path | None, rate: float | None, fix_gaps: bool):

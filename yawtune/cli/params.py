@@ -49,11 +49,12 @@ def params_show(
             raise YawtuneError(f"--preset, --params, --out and --json go with `yawtune params` alone; "
                                f"see yawtune params {ctx.invoked_subcommand} --help")
         return
-    from ..fileio import write_atomic
+    from ..fileio import check_outputs, write_atomic
     from ..filters.params import PARAMETERS, PRESET_SOURCES, FilterParams
 
     if preset and params:
         raise YawtuneError("give either --preset or --params, not both")
+    check_outputs({"out": out}, [params])
     chosen = FilterParams.preset(preset) if preset else FilterParams.from_toml(params) if params else None
     if out is not None:
         write_atomic(out, (chosen or FilterParams(name="defaults")).to_toml(annotated=True), param="out")
@@ -132,7 +133,7 @@ def params_export(
 
     Example: yawtune params export reports/mine.toml --format c --out yaw_filter.h
     """
-    from ..fileio import write_atomic
+    from ..fileio import check_outputs, write_atomic
     from ..filters.params import FilterParams
 
     formats = ("c", "toml")
@@ -141,6 +142,7 @@ def params_export(
     if sample_time < 1:
         raise YawtuneError("give the firmware's sample time in ms, at least 1", param="sample_time",
                            value=sample_time)
+    check_outputs({"out": out}, [source])
     p = FilterParams.from_toml(source)
     text = p.to_c_header(sample_time) if fmt == "c" else p.to_toml(annotated=True)
     if out is None:

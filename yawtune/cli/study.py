@@ -111,11 +111,13 @@ def study_export(
     """
     import shlex
 
-    from ..tuning import export_study
+    from ..tuning import export_study, storage_file
     from ..tuning.study import file_name
+    from .common import _check_outputs
 
-    path, params = export_study(name, out if out is not None else Path("reports") / f"{file_name(name)}.toml",
-                                storage)
+    out = out if out is not None else Path("reports") / f"{file_name(name)}.toml"
+    _check_outputs({"out": out}, [], more={"storage": storage_file(storage)})
+    path, params = export_study(name, out, storage)
     say(f"wrote {path}: th_gyro {params.th_gyro:.4g}, th_norm {params.th_norm:.4g}, "
         f"th_diff {params.th_diff:.4g}, mean_size {params.mean_size}")
     say(f"use it: yawtune replay LOG --params {shlex.quote(str(path))}")

@@ -573,6 +573,7 @@ def check_log_output(path: str | Path, *, param: str | None = None) -> Path:
         raise (YawtuneError(message, param=param, value=path) if param else
                YawtuneError(f"{path}: {message}")) from None
     check_writable(path, param=param)
+    check_writable(sp, param=None)  # the sidecar, a FIFO or a device node too, is never replaced
     return path
 
 

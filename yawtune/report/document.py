@@ -694,6 +694,9 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     for p in logs:
         if not p.is_file():
             raise YawtuneError("no such file", param="logs", value=p)
+    from ..fileio import check_outputs
+
+    check_outputs({"out": out}, [*logs, params])
     broad_note = "not included: no BROAD directory given (--broad DIR adds it)."
     if broad is not None:
         from ..benchmark import broad_trials

@@ -14,7 +14,7 @@ from .space import SearchSpace, parse_space
 from .suite import SuiteDefinition
 from .logs import TuningLog
 from .objective import Evaluator
-from .storage import open_storage, close_storage, storage_errors
+from .storage import open_storage, close_storage, storage_errors, storage_file
 from .samplers import make_sampler
 from .progress import Reporter, stage
 from .progress_bar import _Progress
@@ -120,7 +120,7 @@ def _optimise(train, heldout, *, trials, space, filter_name, objective, second, 
                                        objective=objective, second=second, sampler=sampler, seed=seed)
         config = _config_of(space, filter_name, objective, second, train, suite)
         study_name = study_name or default_study_name(suite, objective)
-        out = _checked_out(None if out is None else str(out).replace("{study}", file_name(study_name)))
+        out = _checked_out(None if out is None else str(out).replace("{study}", file_name(study_name)), storage)
         reporter = None if console is None else console if isinstance(console, Reporter) else Reporter(console)
         with stage(reporter, "compiling the filter"):  # numba: seconds on a first run, then cached
             _warm_up(evaluator, space, workers)
@@ -163,12 +163,17 @@ def _checked_evaluator(train: list[TuningLog], heldout: list[TuningLog], *, tria
     return evaluator
 
 
-def _checked_out(out: str | Path | None) -> Path | None:
+def _checked_out(out: str | Path | None, storage: str | None) -> Path | None:
+    """``out`` (the default's ``{study}`` filled in) refused if it is a directory, the study's
+    own storage, not a regular file or not writable."""
+    from ..fileio import check_outputs
+
     if out is None:
         return None
     out = Path(out)
     if out.is_dir():
         raise YawtuneError("is a directory; give a .toml file name", param="out", value=out)
+    check_outputs({"out": out}, storages={"storage": storage_file(storage)})
     return out
 
 
