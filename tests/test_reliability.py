@@ -670,3 +670,110 @@ def test_19_1_an_output_through_a_symlink_writes_its_target_and_keeps_the_link(o
     assert os.readlink(d / "to_real.toml") == "real.toml"
     assert "\nth_gyro = 0.2\n" in (d / "real.toml").read_text()  # tab6's, where the link leads
     assert not list(d.glob(".*.tmp"))
+
+
+# -- 19.2 tracebacks: values beyond their type, seeds beyond 32 bits, malformed BROAD files ---------------
+@pytest.mark.parametrize("setting, shown", [
+    ("mean_size=inf", "mean_size = 'inf' is out of range"), ("mean_size=1e999", "mean_size = '1e999' is out of range"),
+    ("period=inf", "period = 'inf' is out of range"), ("ref_timeout=inf", "ref_timeout = 'inf' is out of range"),
+    ("period=-inf", "period = '-inf' is out of range"), ("mean_size=nan", "mean_size = 'nan' is out of range"),
+])
+def test_19_2_set_values_beyond_an_integer_are_one_line(setting, shown):
+    code, out, err = yawtune("replay", LOGS / "static.csv", "-f", "thesis", "--set", setting)
+    one_line(code, err, 2, contains=(f"--set {setting}", f"parameter {shown}", "an integer from"))
+    assert out == ""
+
+
+@pytest.mark.parametrize("body, shown", [
+    ("mean_size = inf", "mean_size = inf is out of range"), ("period = -inf", "period = -inf is out of range"),
+    ("ref_timeout = nan", "ref_timeout = nan is out of range"),
+])
+def test_19_2_toml_values_beyond_an_integer_are_one_line(tmp_path, body, shown):
+    p = tmp_path / "p.toml"
+    p.write_text(f"[filter]\n{body}\n", encoding="utf-8")
+    before = snapshot(tmp_path)
+    code, out, err = yawtune("replay", LOGS / "static.csv", "-f", "thesis", "--params", p)
+    one_line(code, err, 2, contains=(f"{p}: parameter {shown}",))
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("item, contains", [
+    ("mean_size=inf", "parameter mean_size = 'inf' is out of range"),
+    ("mean_size=1:inf", "LOW and HIGH must be finite"), ("mean_size=1:1e999", "LOW and HIGH must be finite"),
+    ("period=inf", "parameter period = 'inf' is out of range"),
+])
+def test_19_2_param_values_beyond_an_integer_are_one_line(tmp_path, item, contains):
+    code, out, err = yawtune("optimise", LOGS / "static.csv", "-n", "2", "--param", item, "--storage",
+                             tmp_path / "s.db", "--out", tmp_path / "b.toml")
+    one_line(code, err, 2, contains=(f"--param {item!r}", contains))
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("args, contains", [
+    (["optimise", "LOG", "--seed", "18446744073709551616"], "at most 2**32 - 1 = 4294967295"),
+    (["optimise", "LOG", "--seed", "4294967296"], "at most 2**32 - 1"),
+    (["optimise", "LOG", "--seed", "4294967295", "-j", "2"], "with 2 workers at most 4294967294"),
+    (["optimise", "LOG", "--seed", "-1"], "a non-negative integer"),
+    (["optimise", "--scenario", "static", "--seed", "18446744073709551616"], "at most 2**32 - 1"),
+    (["report", "--quick", "--seed", "18446744073709551616", "--out", "r.pdf"], "at most 2**32 - 1"),
+])
+def test_19_2_seeds_beyond_32_bits_are_refused_before_any_work(tmp_path, args, contains):
+    args = [DATA / "small_de.csv" if a == "LOG" else a for a in args]
+    if args[0] == "optimise":
+        args += ["-n", "3", "--storage", "s.db", "--out", "b.toml", "--no-progress"]
+    t0 = time.monotonic()
+    code, out, err = yawtune(*args, cwd=tmp_path)
+    one_line(code, err, 2, contains=("--seed", contains))
+    assert not list(tmp_path.iterdir()) and time.monotonic() - t0 < 20
+
+
+def _broad_like(path: Path, n: int = 400, **change) -> Path:
+    """A small BROAD-like trial (still, level, movement all through) with datasets or the
+    sampling_rate replaced by ``change`` (None removes one)."""
+    h5py = pytest.importorskip("h5py")
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    data = {"imu_gyr": np.zeros((n, 3)), "imu_acc": np.tile([0.0, 0.0, 9.81], (n, 1)),
+            "imu_mag": np.tile([0.0, 20.0, -40.0], (n, 1)), "opt_quat": q, "movement": np.ones(n, dtype=bool)}
+    rate = change.pop("sampling_rate", 100.0)
+    data.update(change)
+    with h5py.File(path, "w") as h:
+        h.attrs["sampling_rate"] = rate
+        for k, v in data.items():
+            if v is not None:
+                h[k] = v
+    return path
+
+
+MALFORMED = {
+    "lengths": (dict(imu_acc=np.tile([0.0, 0.0, 9.81], (300, 1))), "the datasets differ in length"),
+    "quat-n3": (dict(opt_quat=np.tile([1.0, 0.0, 0.0], (400, 1))), "opt_quat has shape 400×3, expected N×4"),
+    "gyr-1d": (dict(imu_gyr=np.zeros(400)), "imu_gyr has shape 400, expected N×3"),
+    "gyr-transposed": (dict(imu_gyr=np.zeros((3, 400))), "imu_gyr has shape 3×400, expected N×3 (transposed?"),
+    "movement-float": (dict(movement=np.full(400, 0.5)), "movement row 0 is 0.5; it must be 0 or 1"),
+    "rate-string": (dict(sampling_rate="fast"), "the sampling_rate attribute is 'fast', not a number"),
+    "rate-zero": (dict(sampling_rate=0.0), "the sampling_rate attribute is 0 Hz; it must be a finite rate > 0"),
+    "rate-nan": (dict(sampling_rate=float("nan")), "the sampling_rate attribute is nan Hz"),
+    "gyr-strings": (dict(imu_gyr=np.array([[b"a", b"b", b"c"]] * 400)), "imu_gyr holds |S1 values, not numbers"),
+}
+
+
+@pytest.mark.parametrize("case", list(MALFORMED))
+@pytest.mark.parametrize("command", ["replay", "columns", "benchmark"])
+def test_19_2_malformed_broad_files_are_one_line_naming_the_dataset(tmp_path, case, command):
+    change, contains = MALFORMED[case]
+    d = tmp_path / "broad"
+    d.mkdir()
+    p = _broad_like(d / "01_trial.hdf5", **change)
+    before = snapshot(d)
+    args = {"replay": ["replay", p, "-f", "gyro"], "columns": ["columns", p],
+            "benchmark": ["benchmark", "broad", d, "-f", "gyro"]}[command]
+    code, out, err = yawtune(*args, "--json")
+    one_line(code, err, 2, contains=(f"{p}: not a BROAD trial: ", contains))
+    assert out == "" and snapshot(d) == before
+
+
+def test_19_2_a_well_formed_broad_like_file_replays_and_an_n_by_1_movement_is_read(tmp_path):
+    p = _broad_like(tmp_path / "ok.hdf5", movement=np.ones((400, 1), dtype=np.uint8))
+    code, out, err = yawtune("replay", p, "-f", "gyro", "--json")
+    assert code == 0 and "Traceback" not in err, err
+    assert json.loads(out)["reference"]["scored_samples"] == 400

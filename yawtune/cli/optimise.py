@@ -150,8 +150,10 @@ def optimise(
     from ..scoring import parse_checkpoints, parse_windows
 
     from ..tuning.progress import Reporter
+    from ..tuning.samplers import check_seed
 
     space = tuning.parse_space(param, period)
+    check_seed(seed, workers=workers)  # before the suite is emulated
     _check_outputs({"out": out}, [*(logs or []), *((holdout or []) if logs else [])], more={
         "storage": tuning.storage_file(storage)})  # a journal named like a log would be appended to
     reporter = None if (as_json or no_progress) else Reporter(err_console)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -180,7 +181,13 @@ class FilterParams:
         table = data.get("filter", data)
         if not isinstance(table, dict):
             raise YawtuneError(f"{path}: expected a [filter] table of parameters")
-        table = {k: v for k, v in table.items() if not isinstance(v, dict)}
+        # a table inside [filter] (or, without [filter], any table) holds no parameter: its
+        # values would be ignored without a word
+        nested = next((k for k, v in table.items() if isinstance(v, dict)), None)
+        if nested is not None:
+            where = f"[filter.{nested}]" if "filter" in data else f"[{nested}]"
+            raise YawtuneError(f"{path}: {where} is a table, not a parameter; write the parameters as keys of "
+                               "[filter], e.g. th_gyro = 0.5")
         try:
             params = cls.from_dict(table, source=str(path))
         except YawtuneError as exc:
@@ -330,26 +337,67 @@ VARIANT_PARAMS: dict[str, tuple[str, ...]] = {
 
 
 
+#: A number as a person writes it: digits, a point, an exponent; inf and nan (refused by
+#: the range checks with their own message). Python's float() also takes "1_0" (10) and
+#: "٣" (Arabic-Indic 3), which a user never meant as numbers.
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:inf|infinity|nan)", re.IGNORECASE)
+_TRUE, _FALSE = ("1", "true", "yes", "on"), ("0", "false", "no", "off")
+
+
+def parse_number(text: str) -> float:
+    """``text`` as a float, in the plain decimal syntax of :data:`_NUMBER` (ValueError else)."""
+    text = text.strip()
+    if not _NUMBER.fullmatch(text):
+        raise ValueError(text)
+    return float(text)
+
+
+def _is_bool(value: Any) -> bool:
+    import numpy as np
+
+    return isinstance(value, (bool, np.bool_))
+
+
+def _is_number(value: Any) -> bool:
+    import numbers
+
+    return isinstance(value, numbers.Real) and not _is_bool(value)
+
+
 def _coerce(name: str, value: Any) -> Any:
-    try:
-        if name in _STR_PARAMS:
-            return str(value)
-        if name in _BOOL_PARAMS:
-            if isinstance(value, str):
-                if value.lower() in ("1", "true", "yes", "on"):
-                    return True
-                if value.lower() in ("0", "false", "no", "off"):
-                    return False
-                raise ValueError(value)
+    """``value`` (a string from ``--set``/``--param``, or a TOML or Optuna value) as the type of
+    parameter ``name``. A TOML ``true`` is no number and a ``1`` no boolean: each is refused,
+    as are an integer parameter beyond what it holds (``inf``, ``1e999``) and a string that
+    only Python reads as a number (``1_0``)."""
+    kind = ("a string" if name in _STR_PARAMS else "true or false" if name in _BOOL_PARAMS
+            else "an integer" if name in _INT_PARAMS else "a number")
+    given = ("true" if value else "false") if _is_bool(value) else repr(value)  # as TOML writes it
+    bad = YawtuneError(f"parameter {name} = {given} is not a valid value: give {kind}")
+    if name in _STR_PARAMS:
+        if not isinstance(value, str):
+            raise bad
+        return value
+    if name in _BOOL_PARAMS:
+        if _is_bool(value):
             return bool(value)
-        if name in _INT_PARAMS:
-            f = float(value)
-            if f != int(f):
-                raise ValueError(value)
-            return int(f)
-        return float(value)
-    except (TypeError, ValueError):
-        raise YawtuneError(f"parameter {name} = {value!r} is not a valid value") from None
+        if isinstance(value, str) and value.strip().lower() in _TRUE + _FALSE:
+            return value.strip().lower() in _TRUE
+        raise bad
+    if isinstance(value, str):
+        try:
+            value = parse_number(value)
+        except ValueError:
+            raise bad from None
+    elif not _is_number(value):
+        raise bad
+    if name in _INT_PARAMS:
+        f = float(value)
+        if not math.isfinite(f):
+            raise YawtuneError(f"parameter {name} = {given} is out of range: it must be {PARAMETERS[name].must}")
+        if f != int(f):
+            raise bad
+        return int(f)
+    return float(value)
 
 
 # Thesis threshold sets; mean_size 100 as chosen in §5.2.1.

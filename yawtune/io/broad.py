@@ -64,20 +64,74 @@ def _open(path: Path):
         raise YawtuneError(f"{path}: not a readable HDF5 file ({exc})") from None
 
 
+def _not_broad(path: Path, what: str) -> YawtuneError:
+    return YawtuneError(f"{path}: not a BROAD trial: {what}")
+
+
+def _sampling_rate(h, path: Path) -> float:
+    """The ``sampling_rate`` attribute as a finite rate > 0 in Hz."""
+    raw = h.attrs["sampling_rate"]
+    value = np.asarray(raw)
+    if value.size != 1 or value.dtype.kind not in "iuf":
+        shown = raw.decode("utf-8", "replace") if isinstance(raw, bytes) else raw
+        raise _not_broad(path, f"the sampling_rate attribute is {shown!r}, not a number (Hz)")
+    rate = float(value.reshape(()))
+    if not (np.isfinite(rate) and rate > 0):
+        raise _not_broad(path, f"the sampling_rate attribute is {rate:g} Hz; it must be a finite rate > 0")
+    return rate
+
+
+def _dataset(h, name: str, path: Path, columns: int | None) -> np.ndarray:
+    """Dataset ``name`` as float64, checked to be numeric and (n, ``columns``), or (n,)
+    with ``columns`` None; a malformed one is a one-line error naming it and its shape."""
+    import h5py
+
+    ds = h[name]
+    if not isinstance(ds, h5py.Dataset):
+        raise _not_broad(path, f"{name} is a group, not a dataset")
+    if ds.dtype.kind not in "biuf":
+        raise _not_broad(path, f"{name} holds {ds.dtype} values, not numbers")
+    shape = tuple(ds.shape)
+    want = "N" if columns is None else f"N×{columns}"
+    if columns is None and len(shape) == 2 and shape[1] == 1:
+        shape = shape[:1]
+    ok = len(shape) == 1 if columns is None else (len(shape) == 2 and shape[1] == columns)
+    if not ok:
+        flipped = columns is not None and len(shape) == 2 and shape[0] == columns
+        hint = " (transposed? BROAD stores one row per sample)" if flipped else ""
+        raise _not_broad(path, f"{name} has shape {'×'.join(map(str, shape)) or 'scalar'}, expected {want}{hint}")
+    try:
+        return np.asarray(ds, dtype=np.float64).reshape(shape)
+    except OSError as exc:  # a truncated or damaged file fails only when the data is read
+        raise YawtuneError(f"{path}: cannot read {name} ({str(exc).splitlines()[0]}); the file may be "
+                           "truncated or damaged") from None
+
+
 def read_broad(path: str | Path) -> Log:
     path = Path(path)
     with _open(path) as h:
         missing = [k for k in ("imu_gyr", "imu_acc", "imu_mag") if k not in h]
         if missing or "sampling_rate" not in h.attrs:
             raise YawtuneError(f"{path}: not a BROAD trial (missing {', '.join(missing) or 'sampling_rate'})")
-        rate = float(h.attrs["sampling_rate"])
-        gyr = np.asarray(h["imu_gyr"], dtype=np.float64)
-        acc = np.asarray(h["imu_acc"], dtype=np.float64)
-        mag = np.asarray(h["imu_mag"], dtype=np.float64)
-        quat = np.asarray(h["opt_quat"], dtype=np.float64) if "opt_quat" in h else None
-        movement = np.asarray(h["movement"], dtype=bool) if "movement" in h else None
+        rate = _sampling_rate(h, path)
+        gyr = _dataset(h, "imu_gyr", path, 3)
+        acc = _dataset(h, "imu_acc", path, 3)
+        mag = _dataset(h, "imu_mag", path, 3)
+        quat = _dataset(h, "opt_quat", path, 4) if "opt_quat" in h else None
+        movement = _dataset(h, "movement", path, None) if "movement" in h else None
         info = h.attrs.get("info", "")
         info = info.decode("utf-8", "replace") if isinstance(info, bytes) else str(info)
+    lengths = {"imu_gyr": len(gyr), "imu_acc": len(acc), "imu_mag": len(mag)}
+    lengths |= {} if quat is None else {"opt_quat": len(quat)}
+    lengths |= {} if movement is None else {"movement": len(movement)}
+    if len(set(lengths.values())) > 1:
+        raise _not_broad(path, "the datasets differ in length (" + ", ".join(f"{k} {v}" for k, v in lengths.items())
+                         + " rows); every one has a row per sample")
+    if not len(gyr):
+        raise _not_broad(path, "its datasets have no rows")
+    if movement is not None and not np.all((movement == 0) | (movement == 1)):
+        bad = int(np.flatnonzero((movement != 0) & (movement != 1))[0])
+        raise _not_broad(path, f"movement row {bad} is {movement[bad]:g}; it must be 0 or 1 (false or true)")
     n = len(gyr)
     cols = {"t": np.arange(n) / rate}
     for j, ax in enumerate("xyz"):

@@ -683,8 +683,9 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     t0 = time.perf_counter()
     if study is not None and params is not None:
         raise YawtuneError("give either {study} or {params}, not both", param="study", also=("params",))
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise YawtuneError("the seed must be a non-negative integer", param="seed", value=repr(seed))
+    from ..tuning.samplers import check_seed
+
+    check_seed(seed)  # it seeds the report's own study too
     out = Path(out)
     if out.suffix.lower() != ".pdf":
         raise YawtuneError("give a .pdf file name", param="out", value=out)

@@ -8,6 +8,25 @@ from ..errors import YawtuneError
 
 SAMPLERS = ("tpe", "gp", "cmaes", "random")
 TPE_STARTUP_TRIALS = 10
+#: The largest seed a sampler takes: numpy's RandomState, under every Optuna sampler, holds 32 bits.
+MAX_SEED = 2**32 - 1
+
+
+def check_seed(seed, *, workers: int = 1, param: str = "seed") -> int | None:
+    """Refuse, before any work, a sampler seed that is not an integer in 0 … 2³²−1, counting
+    the seeds ``seed + i`` of ``workers`` worker processes (a worker's seed beyond the bound
+    would fail only when it starts, after the others have run)."""
+    import numbers
+
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise YawtuneError("the seed must be a non-negative integer", param=param, value=repr(seed))
+    top = MAX_SEED - (workers - 1)
+    if seed > top:
+        each = f" (worker i uses seed + i: with {workers} workers at most {top})" if workers > 1 else ""
+        raise YawtuneError(f"the seed must be at most 2**32 - 1 = {MAX_SEED}{each}", param=param, value=seed)
+    return int(seed)
 
 
 def make_sampler(name: str, seed: int | None, n_objectives: int = 1):

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import YawtuneError
-from ..filters.params import PARAM_NAMES, PARAMETERS, VARIANT_ON, VARIANT_PARAMS, VARIANT_SWITCHES, FilterParams
+from ..filters.params import (PARAM_NAMES, PARAMETERS, VARIANT_ON, VARIANT_PARAMS, VARIANT_SWITCHES, FilterParams,
+                              parse_number)
 
 
 #: Default ranges. Wide on purpose: each spans the thesis's four presets (0.1 … 1.5) by
@@ -241,7 +242,7 @@ def _parse_range(item: str, name: str, value: str) -> Range:
     lo_s, _, hi_s = value.partition(":")
     log, integer = _SEARCHABLE[name]
     try:
-        lo, hi = float(lo_s), float(hi_s)
+        lo, hi = parse_number(lo_s), parse_number(hi_s)
     except ValueError:
         raise _item_error(item, "LOW and HIGH must be numbers") from None
     if not (math.isfinite(lo) and math.isfinite(hi)):

@@ -15,7 +15,7 @@ from .suite import SuiteDefinition
 from .logs import TuningLog
 from .objective import Evaluator
 from .storage import open_storage, close_storage, storage_errors, storage_file
-from .samplers import make_sampler
+from .samplers import check_seed, make_sampler
 from .progress import Reporter, stage
 from .progress_bar import _Progress
 from .records import OptimiseResult
@@ -159,6 +159,7 @@ def _checked_evaluator(train: list[TuningLog], heldout: list[TuningLog], *, tria
         if second == "lag" and tl.rate is None:
             raise YawtuneError(f"held-out log {tl.label} is scored at checkpoints only", param="second",
                                value="lag")
+    check_seed(seed, workers=workers)
     make_sampler(sampler, seed, evaluator.n_objectives)  # refuse a sampler that cannot run, now
     return evaluator
 
