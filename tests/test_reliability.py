@@ -777,3 +777,95 @@ def test_19_2_a_well_formed_broad_like_file_replays_and_an_n_by_1_movement_is_re
     code, out, err = yawtune("replay", p, "-f", "gyro", "--json")
     assert code == 0 and "Traceback" not in err, err
     assert json.loads(out)["reference"]["scored_samples"] == 400
+
+
+def _states(storage: Path) -> dict[str, int]:
+    """Trial states of study 's' in a SQLite or journal storage (a journal read by Optuna's own reader)."""
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    st = (f"sqlite:///{storage}" if storage.suffix == ".db" else JournalStorage(JournalFileBackend(str(storage))))
+    counts: dict[str, int] = {}
+    for t in optuna.load_study(study_name="s", storage=st).trials:
+        counts[t.state.name] = counts.get(t.state.name, 0) + 1
+    return counts
+
+
+def _complete_values(storage: Path) -> dict[int, list[float]]:
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    st = (f"sqlite:///{storage}" if storage.suffix == ".db" else JournalStorage(JournalFileBackend(str(storage))))
+    return {t.number: list(t.values) for t in optuna.load_study(study_name="s", storage=st).trials
+            if t.state.name == "COMPLETE"}
+
+
+@needs_unshare
+@pytest.mark.parametrize("storage, size_k, fill", [("s.log", 128, 90_000), ("s.log", 128, 110_000),
+                                                   ("s.db", 1024, 700_000), ("s.db", 1024, 760_000)])
+def test_19_2_a_full_disk_stops_the_run_with_one_line_and_the_study_resumes_whole(tmp_path, storage, size_k, fill):
+    """A tmpfs of ``size_k`` KiB (in a private mount namespace: gone with the child), ``fill``
+    bytes taken by a filler file: the run stops when the journal or database cannot grow;
+    the storage is copied out, the filler removed and the same study resumed."""
+    mnt, out = tmp_path / "mnt", tmp_path / "out"
+    mnt.mkdir()
+    out.mkdir()
+    run = [sys.executable, "-m", "yawtune", "optimise", str(DATA / "small_de.csv"), "--study", "s", "--storage",
+           str(mnt / storage), "--no-progress", "--seed", "3", "--out", str(out / "b.toml")]
+    first = " ".join(f"'{a}'" for a in run) + " -n 100000"
+    # the second run asks for the trials the first kept, + 5: $K counted from the copy
+    count = (f"{sys.executable} -c \"import sys; sys.path.insert(0, '{REPO / 'tests'}'); "
+             f"from test_reliability import _states; print(_states(__import__('pathlib').Path('{out / storage}'))"
+             ".get('COMPLETE', 0))\"")
+    script = "\n".join([
+        "set -u", f"mount -t tmpfs -o size={size_k}k tmpfs '{mnt}'", f"head -c {fill} /dev/zero > '{mnt}/filler'",
+        f"{first} > '{out}/run1.out' 2> '{out}/run1.err'; echo $? > '{out}/rc1'",
+        f"cp '{mnt / storage}' '{out / storage}'", f"K=$({count})", f"rm '{mnt}/filler'",
+        " ".join(f"'{a}'" for a in run) + f" -n $((K + 5)) > '{out}/run2.out' 2> '{out}/run2.err';"
+        f" echo $? > '{out}/rc2'", f"cp '{mnt / storage}' '{out}/after{Path(storage).suffix}'"])
+    p = subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c", script], cwd=tmp_path, env=env(),
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    err1 = (out / "run1.err").read_text()
+    one_line(int((out / "rc1").read_text()), err1, 2, contains=(
+        f"cannot write to the study storage {mnt / storage}", "full", "free space, then run the same command again"))
+    kept = _complete_values(out / storage)
+    # the trial being written when the disk filled may stay RUNNING (marking it FAIL needs a
+    # write too); the resume marks it FAIL, as any trial of a process that is gone
+    assert len(kept) >= 2 and _states(out / storage).get("RUNNING", 0) <= 1, _states(out / storage)
+    code2, err2 = int((out / "rc2").read_text()), (out / "run2.err").read_text()
+    assert code2 == 0 and "Traceback" not in err2 and err2 == "", err2
+    after = _complete_values(out / f"after{Path(storage).suffix}")
+    assert len(after) == len(kept) + 5 and all(after[k] == v for k, v in kept.items())  # no finished trial lost
+    assert "RUNNING" not in _states(out / f"after{Path(storage).suffix}")
+
+
+def test_19_2_a_journal_torn_by_a_killed_writer_resumes_with_its_finished_trials(tmp_path, studies):
+    shutil.copy(studies / "s.log", tmp_path / "s.log")
+    kept = _complete_values(tmp_path / "s.log")
+    with open(tmp_path / "s.log", "ab") as f:  # what a write cut short by kill -9 or a full disk leaves
+        f.write(b'{"op_code":5,"worker_id":"x","trial_id":3,"sta')
+    code, out, err = yawtune("optimise", DATA / "small_de.csv", "-n", str(len(kept) + 3), "--study", "s",
+                             "--storage", "s.log", "--no-progress", "--out", "b.toml", "--seed", "1", cwd=tmp_path)
+    assert code == 0 and err == "", err
+    after = _complete_values(tmp_path / "s.log")
+    assert len(after) == len(kept) + 3 and all(after[k] == v for k, v in kept.items())
+    assert (tmp_path / "s.log").read_bytes().endswith(b"\n")
+
+
+@needs_unshare
+def test_19_2_a_journal_on_a_read_only_file_system_is_one_line_and_still_readable(tmp_path, studies):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    shutil.copy(studies / "s.log", ro / "s.log")
+    before = snapshot(ro)
+    code, _, err = in_readonly_mount(ro, "optimise", DATA / "small_de.csv", "-n", "50", "--study", "s",
+                                     "--no-progress", "--storage", ro / "s.log", "--out", tmp_path / "b.toml")
+    one_line(code, err, 2, contains=(f"the study storage {ro / 's.log'}", "Read-only file system",
+                                     "the storage is read-only"))
+    code, out, err = in_readonly_mount(ro, "study", "show", "s", "--storage", ro / "s.log")
+    assert code == 0 and "Traceback" not in err and "study s in" in out, err
+    assert snapshot(ro) == before

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import datetime as _dt
 import multiprocessing
 import os
 import queue as _queue
@@ -73,16 +74,30 @@ def _process_gone(owner: str | None) -> bool:
     return False
 
 
+#: When this process started (naive local time, as Optuna stamps a trial's start).
+_PROCESS_START = _dt.datetime.now()
+
+
+def _ownerless_orphan(trial) -> bool:
+    """A RUNNING trial without an owner, claimed before this process started: yawtune sets
+    the owner right after claiming a trial, so this is one whose owner could not be written
+    (the storage failed in between, e.g. a full disk). A living run sets it within
+    milliseconds, long before a resume that started later gets here (seconds of loading)."""
+    start = trial.datetime_start
+    return OWNER_ATTR not in trial.user_attrs and start is not None and start < _PROCESS_START
+
+
 def fail_orphaned_trials(study, owners: set[str] | None = None) -> int:
     """Mark FAIL the RUNNING trials of ``study`` whose process is gone: those owned by
     ``owners`` (processes of this run that have ended), or, with None, those whose owner
-    no longer exists on this machine (a killed run, on resume). Returns how many."""
+    no longer exists on this machine (a killed run, on resume) or that have no owner (see
+    :func:`_ownerless_orphan`). Returns how many."""
     from optuna.trial import TrialState
 
     failed = 0
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         owner = t.user_attrs.get(OWNER_ATTR)
-        if (owner in owners) if owners is not None else _process_gone(owner):
+        if (owner in owners) if owners is not None else (_process_gone(owner) or _ownerless_orphan(t)):
             with contextlib.suppress(Exception):  # finished meanwhile by its own process: leave it
                 study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
                 failed += 1
@@ -237,8 +252,11 @@ def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, wor
             if interrupted:
                 _stop(procs, events, progress)
             _join(procs, events, progress)
-            if interrupted or any(p.exitcode != 0 for p in procs):
-                _fail_trials_of(setup, procs)
+            if interrupted or errors or any(p.exitcode != 0 for p in procs):
+                # a worker that failed on the storage (a full disk) may have left its trial
+                # RUNNING; if the storage still refuses, the next run marks it (its process is gone)
+                with contextlib.suppress(YawtuneError):
+                    _fail_trials_of(setup, procs)
     bad = [p.exitcode for p in procs if p.exitcode not in (0, None) and not interrupted]
     if bad and not errors:
         errors.append(YawtuneError(f"a worker process exited with status {bad[0]}"))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import hashlib
 import time
@@ -241,6 +242,12 @@ def _run(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: in
             errors, interrupted = _run_workers(setup, evaluator, remaining, workers, progress, start_method)
     except KeyboardInterrupt:
         interrupted = True
+    except YawtuneError:  # the storage failed (a full disk): mark this process's trial FAIL if it still can
+        progress.stop()
+        if workers == 1:
+            with contextlib.suppress(YawtuneError):  # if not, the next run marks it (its process is gone)
+                _fail_own_trials(setup)
+        raise
     finally:
         progress.stop()
     if interrupted and workers == 1:
