@@ -869,3 +869,194 @@ def test_19_2_a_journal_on_a_read_only_file_system_is_one_line_and_still_readabl
     code, out, err = in_readonly_mount(ro, "study", "show", "s", "--storage", ro / "s.log")
     assert code == 0 and "Traceback" not in err and "study s in" in out, err
     assert snapshot(ro) == before
+
+
+# -- 19.3 silently wrong --------------------------------------------------------------------------------
+@pytest.mark.parametrize("body, contains", [
+    ("mean_size = true", "parameter mean_size = true is not a valid value: give an integer"),
+    ("th_gyro = true", "parameter th_gyro = true is not a valid value: give a number"),
+    ("th_norm = false", "parameter th_norm = false is not a valid value: give a number"),
+    ("hold = 1", "parameter hold = 1 is not a valid value: give true or false"),
+    ("tilt = 1", "parameter tilt = 1 is not a valid value: give a string"),
+    ("th_gyro = 0.3\n[filter.x]\nth_diff = 5", "[filter.x] is a table, not a parameter"),
+    ("[filter.criteria]\nth_gyro = 0.3", "[filter.criteria] is a table, not a parameter"),
+])
+def test_19_3_toml_values_of_the_wrong_type_and_nested_tables_are_refused(tmp_path, body, contains):
+    p = tmp_path / "p.toml"
+    p.write_text(f"[filter]\n{body}\n", encoding="utf-8")
+    before = snapshot(tmp_path)
+    for args in (["replay", LOGS / "static.csv", "-f", "thesis", "--params", p], ["params", "--params", p],
+                 ["params", "export", p]):
+        code, out, err = yawtune(*args)
+        one_line(code, err, 2, contains=(f"{p}: ", contains))
+        assert out == ""
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("args, contains", [
+    (["replay", "LOG", "-f", "thesis", "--set", "th_gyro=1_0"], "--set th_gyro=1_0: parameter th_gyro = '1_0' is not"),
+    (["replay", "LOG", "-f", "thesis", "--set", "mean_size=1_00"], "parameter mean_size = '1_00' is not a valid"),
+    (["replay", "LOG", "-f", "thesis", "--set", "mean_size=true"], "parameter mean_size = 'true' is not a valid"),
+    (["optimise", "LOG", "-n", "2", "--param", "th_gyro=0.1:1_0"], "LOW and HIGH must be numbers"),
+    (["optimise", "LOG", "-n", "2", "--param", "mean_size=1_0"], "parameter mean_size = '1_0' is not a valid"),
+])
+def test_19_3_numbers_only_python_reads_are_refused(tmp_path, args, contains):
+    args = [LOGS / "static.csv" if a == "LOG" else a for a in args]
+    code, out, err = yawtune(*args, "--out", tmp_path / ("b.toml" if args[0] == "optimise" else "r.csv"))
+    one_line(code, err, 2, contains=contains)
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.fixture
+def two_names(tmp_path) -> Path:
+    shutil.copy(LOGS / "static.csv", tmp_path / "a.csv")
+    shutil.copy(LOGS / "static.yawtune.json", tmp_path / "a.yawtune.json")
+    shutil.copy(LOGS / "rotations.csv", tmp_path / "b.csv")
+    os.link(tmp_path / "a.csv", tmp_path / "hard.csv")
+    (tmp_path / "link.csv").symlink_to("a.csv")
+    return tmp_path
+
+
+@pytest.mark.parametrize("args, contains", [
+    (["a.csv", "a.csv"], "LOGS a.csv: is given twice (the same file as a.csv); each log counts once"),
+    (["a.csv", "b.csv", "./a.csv"], "LOGS a.csv: is given twice"),
+    (["a.csv", "hard.csv"], "LOGS hard.csv: is given twice (the same file as a.csv)"),
+    (["a.csv", "--holdout", "a.csv"], "--holdout a.csv: is the training log a.csv"),
+    (["a.csv", "--holdout", "link.csv"], "--holdout link.csv: is the training log a.csv"),
+    (["link.csv", "--holdout", "b.csv", "--holdout", "hard.csv"], "--holdout hard.csv: is the training log link.csv"),
+    (["a.csv", "--holdout", "b.csv", "--holdout", "b.csv"], "--holdout b.csv: is held out twice"),
+])
+def test_19_3_a_log_given_twice_or_held_out_and_trained_on_is_refused(two_names, args, contains):
+    before = snapshot(two_names)
+    code, out, err = yawtune("optimise", *args, "-n", "2", "--storage", "s.db", "--out", "o.toml", cwd=two_names)
+    one_line(code, err, 2, contains=contains)
+    assert snapshot(two_names) == before
+
+
+@pytest.mark.parametrize("entries, contains", [
+    ('[[log]]\npath = "a.csv"\n[[log]]\npath = "hard.csv"\nsplit = "held-out"\n',
+     "log 2 (hard.csv): the same file as log 1"),
+    ('[[log]]\npath = "a.csv"\ncheckpoints = [[30, 1e6]]\n',
+     "checkpoints '30:1e+06': the heading change must be a number of degrees within ±3600"),
+    ('[[log]]\npath = "a.csv"\ncheckpoints = ["30:1e6"]\n', "checkpoints '30:1e6': the heading change must be"),
+    ('[[log]]\npath = "a.csv"\ncheckpoints = [[30, 0], [30, 45]]\n', "two checkpoints at 30 s (0° and 45°): give one "
+     "heading per time"),
+    ('[[log]]\npath = "a.csv"\ncheckpoints = "10:0,10:5"\n', "two checkpoints at 10 s (0° and 5°)"),
+])
+def test_19_3_manifest_duplicates_and_checkpoints_are_checked_as_the_cli_checks_them(two_names, entries, contains):
+    (two_names / "m.toml").write_text(entries, encoding="utf-8")
+    before = snapshot(two_names)
+    code, out, err = yawtune("optimise", "--manifest", "m.toml", "-n", "2", "--storage", "s.db", "--out", "o.toml",
+                             cwd=two_names)
+    one_line(code, err, 2, contains=("m.toml: log ", contains))
+    assert snapshot(two_names) == before
+
+
+@pytest.mark.parametrize("marks, contains", [
+    (["30:0", "30:45"], "two --checkpoint at 30 s (0° and 45°): give one heading per time"),
+    (["30:0,30:0"], "two --checkpoint at 30 s"),
+    (["1e5e5:0"], "--checkpoint '1e5e5:0': write it as TIME:HEADING"),
+])
+def test_19_3_two_checkpoints_at_one_time_are_refused(marks, contains):
+    args = [a for m in marks for a in ("--checkpoint", m)]
+    code, out, err = yawtune("replay", LOGS / "static.csv", "-f", "gyro", "-r", "checkpoint", *args)
+    one_line(code, err, 2, contains=contains)
+    assert "RankWarning" not in err and out == ""
+
+
+@pytest.mark.parametrize("body, args, contains", [
+    ("th_gyro = 1e300", [], "parameter th_gyro = 1e+300 does not fit the firmware's float"),
+    ("th_diff = 1e-300", [], "parameter th_diff = 1e-300 does not fit the firmware's float"),
+    ("bias_max = 1e39", [], "the compiler would make it inf"),
+    ("", ["--sample-time", "10" * 15], f"--sample-time {'10' * 15}: YAW_FILTER_SAMPLE_TIME"),
+    ("period = 100000", ["--sample-time", "100000"], "does not fit a 32-bit integer constant"),
+])
+def test_19_3_params_export_refuses_what_the_firmware_cannot_hold(tmp_path, body, args, contains):
+    p = tmp_path / "p.toml"
+    p.write_text(f"[filter]\n{body}\n", encoding="utf-8")
+    before = snapshot(tmp_path)
+    code, out, err = yawtune("params", "export", p, *args, "--out", tmp_path / "y.h")
+    one_line(code, err, 2, contains=contains)
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.skipif(not shutil.which("cc"), reason="no C compiler (cc) here to check the header with")
+@pytest.mark.parametrize("body, sample_time", [("", 10), ("th_gyro = 3.4e38\nth_norm = 1.2e-38\nmean_size = 100000\n"
+                                                         "ref_timeout = 10000000", 20000)])
+def test_19_3_params_export_writes_a_header_that_compiles_with_its_values(tmp_path, body, sample_time):
+    p = tmp_path / "p.toml"
+    p.write_text(f"[filter]\n{body}\n", encoding="utf-8")
+    code, out, err = yawtune("params", "export", p, "--sample-time", sample_time, "--out", tmp_path / "yaw_filter.h")
+    assert code == 0 and "Traceback" not in err, err
+    from yawtune.filters.params import FilterParams
+
+    want = FilterParams.from_toml(p)
+    checks = [f"_Static_assert(YAW_FILTER_MEAN_SIZE == {want.mean_size}L, \"mean_size\");",
+              f"_Static_assert(YAW_FILTER_REF_TIMEOUT == {want.ref_timeout}L, \"ref_timeout\");",
+              f"_Static_assert(YAW_FILTER_SAMPLE_TIME == {want.period * sample_time}L, \"sample time\");",
+              # a float constant beyond FLT_MAX is inf and one below FLT_MIN a denormal or 0: neither is
+              f"_Static_assert(YAW_FILTER_TH_GYRO > {want.th_gyro * 0.999:.9g} && "
+              "YAW_FILTER_TH_GYRO <= 3.40282347e38f, \"th_gyro\");",
+              f"_Static_assert(YAW_FILTER_TH_NORM >= 1.17549435e-38f && "
+              f"YAW_FILTER_TH_NORM > {want.th_norm * 0.999:.9g}, \"th_norm\");"]
+    (tmp_path / "check.c").write_text('#include "yaw_filter.h"\n' + "\n".join(checks) + "\n", encoding="utf-8")
+    # (no -pedantic: a float comparison in _Static_assert is a GNU C extension, which this check needs)
+    c = subprocess.run(["cc", "-std=gnu11", "-Wall", "-Wextra", "-Werror", "-fsyntax-only",
+                        str(tmp_path / "check.c")], cwd=tmp_path, capture_output=True, text=True)
+    assert c.returncode == 0, c.stderr
+
+
+@pytest.mark.parametrize("case, change, contains", [
+    ("no-movement", dict(movement=np.zeros(400, dtype=bool)), "no movement samples"),
+    ("truth-all-nan", dict(opt_quat=np.full((400, 4), np.nan)), "no optical truth (opt_quat) during the movement"),
+    ("truth-zero-rows", dict(opt_quat=np.zeros((400, 4))), "no optical truth (opt_quat) during the movement"),
+])
+def test_19_3_benchmark_warns_about_a_trial_with_nothing_to_score(tmp_path, case, change, contains):
+    d = tmp_path / "broad"
+    d.mkdir()
+    bad = _broad_like(d / "01_bad.hdf5", **change)
+    _broad_like(d / "02_good.hdf5")
+    before = snapshot(d)
+    code, out, err = yawtune("benchmark", "broad", d, "-f", "gyro", "--json")
+    assert code == 0 and err == "", err
+    obj = json.loads(out)
+    assert obj["warnings"] == [f"{bad}: {contains}" + obj["warnings"][0][len(f"{bad}: {contains}"):]]
+    assert "so nothing is scored; the trial is left out of its group's means" in obj["warnings"][0]
+    good = [t["heading_rmse"] for t in obj["trials"] if t["trial"] == "02_good"]
+    assert [g["heading_rmse"] for g in obj["groups"]] == good and good[0] is not None  # the mean of the scored one
+    code, out, err = yawtune("benchmark", "broad", d, "-f", "gyro")
+    err = "".join(x + "\n" for x in err.splitlines() if not x.startswith("BROAD trials: "))  # progress, if slow
+    text = one_message(code, err, 0, contains=(f"warning: {bad}: {contains}",))
+    assert "RuntimeWarning" not in text and "--fix-gaps" not in text
+    assert snapshot(d) == before
+
+
+@pytest.mark.parametrize("command", ["replay", "benchmark"])
+def test_19_3_nan_sensor_values_in_a_broad_trial_name_no_option_the_command_lacks(tmp_path, command):
+    gyr = np.zeros((400, 3))
+    gyr[10:20, 1] = np.nan
+    d = tmp_path / "broad"
+    d.mkdir()
+    p = _broad_like(d / "01_nan.hdf5", imu_gyr=gyr)
+    code, out, err = yawtune(*(["replay", p] if command == "replay" else ["benchmark", "broad", d]), "-f", "gyro")
+    line = one_line(code, err, 2, contains=(f"{p}: imu_gyr has 10 NaN or infinite value(s), the first at row 10, "
+                                            "column y", "must be finite"))
+    assert "--fix-gaps" not in line and "RuntimeWarning" not in err
+
+
+@pytest.mark.parametrize("encoding, name", [("utf-16", "UTF-16LE"), ("utf-16-be", "UTF-16BE"),
+                                            ("utf-16-le", "UTF-16LE"), ("utf-32", "UTF-32LE")])
+def test_19_3_a_utf16_csv_is_named_with_how_to_save_it(tmp_path, encoding, name):
+    p = tmp_path / "wide.csv"
+    p.write_bytes((LOGS / "static.csv").read_text(encoding="utf-8").encode(encoding))
+    before = snapshot(tmp_path)
+    for command in ("replay", "columns"):
+        code, out, err = yawtune(command, p)
+        one_line(code, err, 2, contains=(f"{p}: the file is {name} text", "yawtune reads UTF-8",
+                                         f"iconv -f {name} -t UTF-8"))
+    assert snapshot(tmp_path) == before
+    if shutil.which("iconv"):  # the command the message gives works
+        conv = subprocess.run(["iconv", "-f", name, "-t", "UTF-8", str(p)], capture_output=True, check=True)
+        (tmp_path / "u8.csv").write_bytes(conv.stdout)
+        code, out, err = yawtune("replay", tmp_path / "u8.csv", "-f", "gyro", "--json")
+        assert code == 0 and json.loads(out)["results"][0]["label"] == "gyro", err

@@ -62,6 +62,12 @@ def _num(v: float) -> float | None:
     return v if math.isfinite(v) else None
 
 
+def _mean(values: list[float]) -> float:
+    """The mean of the finite ``values`` (NaN when there are none, without numpy's warning)."""
+    finite = [v for v in values if math.isfinite(v)]
+    return float(np.mean(finite)) if finite else math.nan
+
+
 def rmse(errors: np.ndarray, mask: np.ndarray | None = None) -> float:
     """RMS (deg) of ``errors`` (n,) deg over ``mask`` (n,) bool, NaN samples left out."""
     e = np.asarray(errors, dtype=np.float64)
@@ -105,6 +111,7 @@ class BenchmarkResult:
 
     trials: list[TrialScore] = field(default_factory=list)
     groups: list[GroupScore] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)  # a trial with nothing to score, as replay warns
 
     @property
     def group_names(self) -> list[str]:
@@ -116,7 +123,8 @@ class BenchmarkResult:
         return min(rows, key=lambda g: g.heading_rmse).filter if rows else None
 
     def to_json(self) -> dict:
-        return {"trials": [t.to_json() for t in self.trials], "groups": [g.to_json() for g in self.groups]}
+        out = {"trials": [t.to_json() for t in self.trials], "groups": [g.to_json() for g in self.groups]}
+        return out | ({"warnings": list(self.warnings)} if self.warnings else {})
 
 
 def trial_group(name: str, info: str = "") -> str:
@@ -200,8 +208,19 @@ def run_row(row: str, prepared, params: FilterParams | None = None) -> np.ndarra
     return prepared.orientation(out["yaw"])
 
 
+def unscored_reason(log, q_true: np.ndarray) -> str | None:
+    """Why no sample of a trial can be scored (None: some can): the benchmark scores the
+    movement phase where the optical truth is there."""
+    moving = log.array("movement") > 0.5
+    if not moving.any():
+        return "no movement samples (the benchmark scores the movement phase only)"
+    if not (moving & np.all(np.isfinite(q_true), axis=1)).any():
+        return "no optical truth (opt_quat) during the movement phase"
+    return None
+
+
 def score_trial(path: str | Path, rows: list[str], params: FilterParams | None = None,
-                calibration=None) -> list[TrialScore]:
+                calibration=None, warnings: list[str] | None = None) -> list[TrialScore]:
     """Every row's RMSEs on one trial. ``calibration`` (a :class:`~yawtune.calibration.Calibration`,
     e.g. an ellipsoid fit with hard and soft iron) replaces the trial's own (none: identity)
     for every row: the thesis kernel (6D path), dcm and the peers."""
@@ -215,6 +234,9 @@ def score_trial(path: str | Path, rows: list[str], params: FilterParams | None =
         raise YawtuneError(f"{path}: no 'movement' dataset; the benchmark scores the movement phase only")
     q_true = truth_quaternion(log)
     mask = (log.array("movement") > 0.5) & np.all(np.isfinite(q_true), axis=1)
+    reason = unscored_reason(log, q_true)
+    if reason is not None and warnings is not None:
+        warnings.append(f"{path}: {reason}, so nothing is scored; the trial is left out of its group's means")
     prepared = PreparedLog(log, calibration)
     group = trial_group(path.stem, log.meta.get("info", ""))
     out = []
@@ -237,14 +259,15 @@ def benchmark_broad(directory: str | Path, filters: list[str] | None = None, par
     rows = select_rows(filters, params)
     result = BenchmarkResult()
     for k, path in enumerate(trials):
-        result.trials.extend(score_trial(path, rows, params, calibration))
+        result.trials.extend(score_trial(path, rows, params, calibration, result.warnings))
         if progress is not None:
             progress(k + 1, len(trials), path.stem)
     groups = list(dict.fromkeys(t.group for t in result.trials))
     for g in groups:
         for row in rows:
             ts = [t for t in result.trials if t.group == g and t.filter == row]
-            result.groups.append(GroupScore(g, row, float(np.mean([t.heading_rmse for t in ts])),
-                                            float(np.mean([t.inclination_rmse for t in ts])),
-                                            float(np.mean([t.total_rmse for t in ts])), len(ts)))
+            ts = [t for t in ts if math.isfinite(t.heading_rmse)] or ts  # unscored trials (warned) left out
+            result.groups.append(GroupScore(g, row, _mean([t.heading_rmse for t in ts]),
+                                            _mean([t.inclination_rmse for t in ts]),
+                                            _mean([t.total_rmse for t in ts]), len(ts)))
     return result

@@ -148,9 +148,10 @@ def write_atomic(path: str | Path, data: str | bytes, *, param: str | None = Non
     return path
 
 
-def _same_file(a: Path, b: Path) -> bool:
+def same_file(a: str | Path, b: str | Path) -> bool:
     """Whether ``a`` and ``b`` name one file: by inode when both exist (hard links and
     symlinks included), else by their resolved paths."""
+    a, b = Path(a), Path(b)
     try:
         if a.exists() and b.exists():
             return os.path.samefile(a, b)
@@ -169,7 +170,7 @@ def check_not_input(path: str | Path, inputs, *, param: str | None = None, what:
         if given is None:
             continue
         given = Path(given)
-        if _same_file(path, given):
+        if same_file(path, given):
             # the input's own name when the output only leads to it (a link, another spelling)
             shown = what if os.path.abspath(given) == os.path.abspath(path) else f"{what} {given}"
             message = f"is {shown}; writing there would replace it: give another file name"

@@ -27,6 +27,7 @@ from pathlib import Path
 
 from .calibration import Calibration
 from .errors import YawtuneError, read_toml
+from .fileio import same_file
 
 SPLITS = ("train", "held-out")
 _KEYS = ("path", "split", "clean", "checkpoints", "calibration", "label")
@@ -91,8 +92,11 @@ def _pairs(value, what: str, example: str) -> list[tuple[float, float]]:
 
         try:
             return parse_windows(value) if what == "clean" else parse_checkpoints([value])
-        except YawtuneError:
-            raise YawtuneError(f"{what} {value!r}: write it as {example}") from None
+        except YawtuneError as exc:
+            if "write" in exc.message:  # not a pair: say how the manifest writes one
+                raise YawtuneError(f"{what} {value!r}: write it as {example}") from None
+            reason = YawtuneError(exc.message, param=exc.param, also=exc.also).render(lambda name: name)
+            raise YawtuneError(f"{what} {value!r}: {reason}") from None
     if not isinstance(value, list):
         raise YawtuneError(f"{what} must be a list of pairs, e.g. {example}")
     out = []
@@ -105,6 +109,16 @@ def _pairs(value, what: str, example: str) -> list[tuple[float, float]]:
             raise YawtuneError(f"{what} entry {item!r}: a pair of two finite numbers, e.g. {example}")
         out.append((nums[0], nums[1]))
     return out
+
+
+def _checkpoints(pairs) -> list[tuple[float, float]]:
+    """A log's checkpoints, checked as ``--checkpoint`` checks them (within ±3600°, one per time)."""
+    from .scoring import check_checkpoints
+
+    try:
+        return check_checkpoints(pairs)
+    except YawtuneError as exc:
+        raise YawtuneError(exc.render(lambda name: name)) from None
 
 
 def _entry(raw, index: int, base: Path) -> ManifestEntry:
@@ -126,7 +140,7 @@ def _entry(raw, index: int, base: Path) -> ManifestEntry:
     for a, b in clean:
         if not b > a:
             raise YawtuneError(f"clean window [{a:g}, {b:g}]: the end must be after the start")
-    checkpoints = sorted(_pairs(raw.get("checkpoints", []), "checkpoints", "[[245, 0]] or [\"245:0\"]"))
+    checkpoints = _checkpoints(_pairs(raw.get("checkpoints", []), "checkpoints", "[[245, 0]] or [\"245:0\"]"))
     cal = raw.get("calibration")
     cal_path = None
     if cal is not None:
@@ -159,7 +173,7 @@ def read_manifest(path: str | Path) -> Manifest:
         except YawtuneError as exc:
             raise YawtuneError(f"{where}: {exc}") from None
         for other in entries:
-            if other.path == e.path:
+            if same_file(other.path, e.path):  # a symlink or a hard link to it too
                 raise YawtuneError(f"{where}: the same file as log {other.index}")
             if other.label == e.label:
                 raise YawtuneError(f"{where}: label {e.label!r} is already log {other.index}'s; give a label = …")

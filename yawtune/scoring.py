@@ -17,6 +17,7 @@ heading at T s differed by H deg from the true heading at the first scored sampl
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from dataclasses import dataclass, field
@@ -65,10 +66,11 @@ def parse_windows(text: str | None) -> list[tuple[float, float]]:
     out = []
     for part in text.split(","):
         m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*:\s*([0-9.eE+-]+)\s*", part)
-        if not m:
+        try:  # (the pattern also lets through "1..2" and "+-", which are no numbers)
+            a, b = float(m.group(1)), float(m.group(2))
+        except (AttributeError, ValueError):
             raise YawtuneError("write windows as START:END seconds, e.g. 0:120,200:300", param="clean",
-                               value=repr(text))
-        a, b = float(m.group(1)), float(m.group(2))
+                               value=repr(text)) from None
         if not (math.isfinite(a) and math.isfinite(b) and b > a):
             raise YawtuneError(f"{{clean}} window {part.strip()!r}: END must be after START", param="clean")
         out.append((a, b))
@@ -81,20 +83,36 @@ def parse_checkpoints(items: list[str] | None) -> list[tuple[float, float]]:
     for item in items or []:
         for part in item.split(","):
             m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*:\s*([0-9.eE+-]+)\s*", part)
-            if not m:
-                raise YawtuneError("write it as TIME:HEADING, e.g. 245:0", param="checkpoints", value=repr(part))
-            tc, heading = float(m.group(1)), float(m.group(2))
-            if not math.isfinite(tc):
-                raise YawtuneError("the time must be a finite number of seconds", param="checkpoints",
-                                   value=repr(part.strip()))
-            # the scores wrap the error to ±180°, so a huge heading would silently score as
-            # whatever its float rounding leaves (30:1e20 scored a drift of 0.0)
-            if not (math.isfinite(heading) and abs(heading) <= MAX_CHECKPOINT_HEADING):
-                raise YawtuneError(f"the heading change must be a number of degrees within "
-                                   f"±{MAX_CHECKPOINT_HEADING:g} (ten turns)", param="checkpoints",
-                                   value=repr(part.strip()))
-            out.append((tc, heading))
-    return sorted(out)
+            try:  # (the pattern also lets through "1e5e5" and "+-", which are no numbers)
+                out.append((float(m.group(1)), float(m.group(2)), part.strip()))
+            except (AttributeError, ValueError):
+                raise YawtuneError("write it as TIME:HEADING, e.g. 245:0", param="checkpoints",
+                                   value=repr(part)) from None
+    return check_checkpoints(out)
+
+
+def check_checkpoints(marks) -> list[tuple[float, float]]:
+    """Checkpoints ``[(t s, heading change deg)]`` (or ``(t, heading, as written)``) checked and
+    sorted by time: finite times, headings within ±:data:`MAX_CHECKPOINT_HEADING`, and one
+    heading per time (two at one time made a degenerate drift-rate fit)."""
+    out = []
+    for mark in marks:
+        tc, heading = float(mark[0]), float(mark[1])
+        shown = repr(mark[2]) if len(mark) > 2 else repr(f"{mark[0]:g}:{mark[1]:g}")
+        if not math.isfinite(tc):
+            raise YawtuneError("the time must be a finite number of seconds", param="checkpoints", value=shown)
+        # the scores wrap the error to ±180°, so a huge heading would silently score as
+        # whatever its float rounding leaves (30:1e20 scored a drift of 0.0)
+        if not (math.isfinite(heading) and abs(heading) <= MAX_CHECKPOINT_HEADING):
+            raise YawtuneError(f"the heading change must be a number of degrees within "
+                               f"±{MAX_CHECKPOINT_HEADING:g} (ten turns)", param="checkpoints", value=shown)
+        out.append((tc, heading))
+    out.sort()
+    for (t0, h0), (t1, h1) in itertools.pairwise(out):
+        if t0 == t1:
+            raise YawtuneError(f"two {{checkpoints}} at {t0:g} s ({h0:g}° and {h1:g}°): give one heading per "
+                               "time", param="checkpoints")
+    return out
 
 
 def moving_mean(x: np.ndarray, n: int) -> np.ndarray:

@@ -77,3 +77,5 @@ def benchmark_broad_cmd(
         _print_table(table)
     say("metric: q_err = q_est ⊗ q_true⁻¹ (earth frame), movement samples, no heading offset removed; "
         "best = lowest mean heading RMSE")
+    for w in result.warnings:  # (with --json they are in its "warnings")
+        say(f"warning: {w}", err=True)

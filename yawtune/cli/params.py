@@ -144,7 +144,10 @@ def params_export(
                            value=sample_time)
     check_outputs({"out": out}, [source])
     p = FilterParams.from_toml(source)
-    text = p.to_c_header(sample_time) if fmt == "c" else p.to_toml(annotated=True)
+    try:
+        text = p.to_c_header(sample_time) if fmt == "c" else p.to_toml(annotated=True)
+    except YawtuneError as exc:  # a value the firmware's C types cannot hold: name the file it came from
+        raise exc if exc.param else YawtuneError(f"{source}: {exc}") from None
     if out is None:
         sys.stdout.write(text)
         return

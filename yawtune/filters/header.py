@@ -8,7 +8,9 @@ mean-filter size are in samples of the signal processing (``SAMPLE_TIME`` 10 ms)
 the period is also given in ms (``YAW_FILTER_SAMPLE_TIME``, derived).
 
 Floats are written with Python's shortest round-trip repr and an ``f`` suffix, so
-:func:`parse_c_header` gives back exactly the values written.
+:func:`parse_c_header` gives back exactly the values written; a value a C ``float`` cannot
+hold (beyond ±3.4e38, or nonzero below 1.2e-38) is refused, as is an integer beyond 32 bits
+(one beyond 16 bits gets an ``L``: an ``int`` of a small MCU is 16 bits).
 """
 
 from __future__ import annotations
@@ -53,12 +55,38 @@ MACROS: dict[str, tuple[str, str, str]] = {
 CHOICES = {"trust_weight": ("gyro", "mag"), "sum_db": ("absolute", "signed")}
 
 
+#: What a C ``float`` holds (IEEE 754 single): a literal beyond FLT_MAX compiles to inf, one
+#: below FLT_MIN (the smallest normal) to a denormal or 0, so the firmware would run another filter.
+FLT_MAX = 3.4028234663852886e38
+FLT_MIN = 1.1754943508222875e-38
+#: The largest integer constant written: a 32-bit ``long`` (an ``int`` of a 16-bit MCU holds
+#: 32767 only, so larger ones get an ``L`` suffix); beyond it a constant does not compile everywhere.
+INT32_MAX = 2**31 - 1
+INT16_MAX = 2**15 - 1
+
+
+def _float_literal(name: str, v: float) -> str:
+    v = float(v)
+    if v != 0.0 and not (FLT_MIN <= abs(v) <= FLT_MAX):
+        raise YawtuneError(f"parameter {name} = {v!r} does not fit the firmware's float (from {FLT_MIN:.3g} to "
+                           f"{FLT_MAX:.3g}): the compiler would make it {'inf' if abs(v) > FLT_MAX else '0'}; "
+                           "give a value within that range")
+    return f"{v!r}f"
+
+
+def _int_literal(name: str, v: int) -> str:
+    v = int(v)
+    if abs(v) > INT32_MAX:
+        raise YawtuneError(f"{name} = {v} does not fit a 32-bit integer constant (at most {INT32_MAX})")
+    return f"{v}L" if abs(v) > INT16_MAX else str(v)
+
+
 def _value(name: str, v) -> str:
     kind = MACROS[name][1]
     if kind == "float":
-        return f"{float(v)!r}f"
+        return _float_literal(name, v)
     if kind == "int":
-        return str(int(v))
+        return _int_literal(name, v)
     if kind == "enum":
         return str(TILT_CODES[v])
     if kind == "choice":
@@ -78,7 +106,13 @@ def c_header(params, sample_time_ms: int = FIRMWARE_SAMPLE_TIME_MS) -> str:
              "#ifndef YAW_FILTER_H", "#define YAW_FILTER_H", ""]
     for name, (macro, _, comment) in MACROS.items():
         lines.append(f"#define {macro:<{width}} {_value(name, d[name]):<12} /* {comment} */")
-    lines.append(f"#define {'YAW_FILTER_SAMPLE_TIME':<{width}} {int(d['period']) * sample_time_ms:<12} "
+    period_ms = int(d["period"]) * sample_time_ms
+    if period_ms > INT32_MAX:
+        raise YawtuneError(f"YAW_FILTER_SAMPLE_TIME = period {d['period']} x the sample time = {period_ms} ms does "
+                           f"not fit a 32-bit integer constant (at most {INT32_MAX})", param="sample_time",
+                           value=sample_time_ms)
+    period_ms = _int_literal("YAW_FILTER_SAMPLE_TIME", period_ms)
+    lines.append(f"#define {'YAW_FILTER_SAMPLE_TIME':<{width}} {period_ms:<12} "
                  f"/* ms: sample time of correct_yaw(), = YAW_FILTER_PERIOD x SAMPLE_TIME {sample_time_ms} ms */")
     lines += ["", "#endif /* YAW_FILTER_H */", ""]
     return "\n".join(lines)
@@ -105,7 +139,7 @@ def parse_c_header(text: str, source: str = "yaw_filter.h") -> dict:
             if kind == "float":
                 out[name] = float(raw[:-1] if raw[-1:] in "fF" else raw)
             else:
-                code = int(raw)
+                code = int(raw[:-1] if raw[-1:] in "lL" else raw)
                 if kind == "int":
                     out[name] = code
                 elif kind == "enum":

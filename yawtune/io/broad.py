@@ -129,6 +129,17 @@ def read_broad(path: str | Path) -> Log:
                          + " rows); every one has a row per sample")
     if not len(gyr):
         raise _not_broad(path, "its datasets have no rows")
+    for name, values in (("imu_gyr", gyr), ("imu_acc", acc), ("imu_mag", mag)):
+        bad = ~np.isfinite(values)
+        if bad.any():  # (a CSV's gaps can be interpolated with --fix-gaps; a BROAD trial is replayed as recorded)
+            row, col = (int(i) for i in np.argwhere(bad)[0])
+            raise YawtuneError(f"{path}: {name} has {int(bad.sum())} NaN or infinite value(s), the first at row "
+                               f"{row}, column {'xyz'[col]}; a BROAD trial's sensor data must be finite (only "
+                               "opt_quat may have gaps)")
+    if quat is not None:
+        # a row of zeros is no rotation: a dropout, like a NaN row (normalising it divided by 0)
+        norm = np.linalg.norm(np.where(np.isfinite(quat), quat, 0.0), axis=1)
+        quat[~(np.all(np.isfinite(quat), axis=1) & (norm > 1e-6))] = np.nan
     if movement is not None and not np.all((movement == 0) | (movement == 1)):
         bad = int(np.flatnonzero((movement != 0) & (movement != 1))[0])
         raise _not_broad(path, f"movement row {bad} is {movement[bad]:g}; it must be 0 or 1 (false or true)")

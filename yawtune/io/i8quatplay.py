@@ -209,12 +209,38 @@ _NUM_COMMA = re.compile(r"^[+-]?(\d+,?\d*|,\d+)([eE][+-]?\d+)?$")
 _FRAMING = {"$", "#"}
 
 
+def _wide_encoding(raw: bytes) -> str | None:
+    """"UTF-16LE"/"UTF-16BE"/"UTF-32LE"/"UTF-32BE" when ``raw`` (a file's first bytes) is text
+    in that encoding: by its byte-order mark, or, without one, by the NUL byte beside each
+    ASCII character (every other byte NUL, on the same side)."""
+    for bom, name in ((b"\xff\xfe\x00\x00", "UTF-32LE"), (b"\x00\x00\xfe\xff", "UTF-32BE"),
+                      (b"\xff\xfe", "UTF-16LE"), (b"\xfe\xff", "UTF-16BE")):
+        if raw.startswith(bom):
+            return name
+    head = raw[: 512 - 512 % 4]
+    if len(head) < 8:
+        return None
+    for name, step, at in (("UTF-32LE", 4, 0), ("UTF-32BE", 4, 3), ("UTF-16LE", 2, 0), ("UTF-16BE", 2, 1)):
+        chars, rest = head[at::step], bytes(b for i, b in enumerate(head) if i % step != at)
+        if not rest.strip(b"\x00") and all(32 <= c < 127 or c in b"\t\r\n" for c in chars):
+            return name
+    return None
+
+
 def _read_head(path: Path, nbytes: int = 65536) -> list[str]:
     with reading(path, "log"), open(path, "rb") as fh:
         raw = fh.read(nbytes)
     if not raw.strip():
         raise YawtuneError(f"{path}: the file is empty")
     if b"\x00" in raw:
+        encoding = _wide_encoding(raw)
+        if encoding is not None:
+            import shlex
+
+            excel = " (what Excel's \"Unicode Text\" writes)" if encoding.startswith("UTF-16") else ""
+            raise YawtuneError(f"{path}: the file is {encoding} text{excel}; yawtune "
+                               f"reads UTF-8: save it as \"CSV UTF-8\", or convert it with iconv -f {encoding} -t "
+                               f"UTF-8 {shlex.quote(str(path))} > {shlex.quote(path.stem + '-utf8.csv')}")
         raise YawtuneError(f"{path}: not a CSV text file (it contains binary data)")
     try:
         text = raw.decode("utf-8-sig")

@@ -172,6 +172,30 @@ class TrainingSet:
     source: TrainingSource
 
 
+def check_distinct_logs(paths, holdout) -> None:
+    """Refuse a log given twice (it would count twice in the mean) and a held-out log that
+    is also a training log (its "held-out" score would be a training score), as the
+    manifest does: by inode, so a symlink or a hard link to a listed log is caught too."""
+    from pathlib import Path
+
+    from ..fileio import same_file
+
+    seen: list[tuple[str, Path]] = []
+    for param, given in [("paths", Path(p)) for p in paths] + [("holdout", Path(p)) for p in holdout]:
+        for other_param, other in seen:
+            if not same_file(given, other):
+                continue
+            if param == other_param == "paths":
+                message = f"is given twice (the same file as {other}); each log counts once"
+            elif param == other_param:
+                message = f"is held out twice (the same file as {other})"
+            else:
+                message = (f"is the training log {other}; a held-out log must be one the study never saw: hold "
+                           "out another log")
+            raise YawtuneError(message, param=param, value=given)
+        seen.append((param, given))
+
+
 def training_set(paths=None, *, manifest=None, suite: str | None = None, holdout=None, scenarios=None,
                  train_seeds=None,
                  heldout_seeds=None, duration: float | None = None, clean=None, checkpoints=None,
@@ -213,6 +237,7 @@ def _training_set(paths, *, manifest, suite, holdout, scenarios, train_seeds, he
             if value:
                 raise YawtuneError("{" + name + "} belongs to {suite}; with {paths}, hold logs out with {holdout} FILE",
                                    param=name, also=("suite", "paths", "holdout"))
+        check_distinct_logs(paths, holdout or [])
         train = file_logs(paths, SPLIT_TRAIN, clean=windows, checkpoints=marks, progress=progress,
                           label="preparing the training logs")
         held = file_logs(holdout or [], SPLIT_HELDOUT, clean=windows, checkpoints=marks, progress=progress,
