@@ -1060,3 +1060,86 @@ def test_19_3_a_utf16_csv_is_named_with_how_to_save_it(tmp_path, encoding, name)
         (tmp_path / "u8.csv").write_bytes(conv.stdout)
         code, out, err = yawtune("replay", tmp_path / "u8.csv", "-f", "gyro", "--json")
         assert code == 0 and json.loads(out)["results"][0]["label"] == "gyro", err
+
+
+# -- 19.4 hangs and races --------------------------------------------------------------------------------
+def _fed_fifo(path: Path, source: Path) -> subprocess.Popen:
+    """A FIFO at ``path`` that a writer process fills with ``source`` once."""
+    os.mkfifo(path)
+    return subprocess.Popen(["sh", "-c", f"cat '{source}' > '{path}'"])
+
+
+@pytest.mark.parametrize("command", [["replay", "-f", "gyro", "--json"], ["columns", "--json"]])
+def test_19_4_a_fifo_is_read_once_like_the_file(tmp_path, command):
+    shutil.copy(LOGS / "static.csv", tmp_path / "plain.csv")  # without its sidecar, as a pipe has none
+    want = yawtune(command[0], tmp_path / "plain.csv", *command[1:])
+    writer = _fed_fifo(tmp_path / "fifo.csv", LOGS / "static.csv")
+    try:
+        code, out, err = yawtune(command[0], tmp_path / "fifo.csv", *command[1:])
+    finally:
+        writer.kill()
+        writer.wait()
+    assert code == 0 and err == "", err
+    got, expected = json.loads(out), json.loads(want[1])
+    for obj in (got, expected):
+        obj.pop("log", None), obj.pop("file", None), obj.pop("sidecar", None)
+    assert got == expected
+    assert stat.S_ISFIFO(os.lstat(tmp_path / "fifo.csv").st_mode)
+
+
+@pytest.mark.skipif(not shutil.which("bash"), reason="process substitution <(…) needs bash")
+@pytest.mark.parametrize("source", [LOGS / "static.csv", DATA / "small_de.csv"])
+def test_19_4_process_substitution_is_read_once(tmp_path, source):
+    cmd = f"'{sys.executable}' -m yawtune replay <(cat '{source}') -f gyro --json"
+    p = subprocess.run(["bash", "-c", cmd], env=env(), capture_output=True, text=True, timeout=180)
+    assert p.returncode == 0 and p.stderr == "", p.stderr
+    shutil.copy(source, tmp_path / "plain.csv")  # without its sidecar, as a pipe has none
+    direct = yawtune("replay", tmp_path / "plain.csv", "-f", "gyro", "--json")
+    assert json.loads(p.stdout)["samples"] == json.loads(direct[1])["samples"] > 0
+    assert json.loads(p.stdout)["results"][0]["scores"] == json.loads(direct[1])["results"][0]["scores"]
+
+
+def test_19_4_process_substitution_errors_name_the_pipe_not_a_temporary_copy():
+    cmd = f"'{sys.executable}' -m yawtune replay <(head -c 300 '{LOGS / 'static.csv'}') -f gyro"
+    p = subprocess.run(["bash", "-c", cmd], env=env(), capture_output=True, text=True, timeout=180)
+    line = one_line(p.returncode, p.stderr, 2, contains=("/dev/fd/", "the file has a header but no data rows"))
+    assert "yawtune-stream-" not in line
+
+
+@pytest.mark.parametrize("device", ["/dev/zero", "/dev/null"])
+@pytest.mark.parametrize("command", ["replay", "columns", "calibrate"])
+def test_19_4_a_device_as_a_log_is_refused_at_once(device, command):
+    t0 = time.monotonic()
+    code, out, err = yawtune(command, device)
+    one_line(code, err, 2, contains=(f"{device}: is a character device, not a log file",))
+    assert time.monotonic() - t0 < 30 and stat.S_ISCHR(os.stat(device).st_mode)
+
+
+def _two_at_once(tmp_path: Path, storage: str, study: str = "s") -> list[tuple[int, str, str]]:
+    """Two `optimise` processes started at the same moment on one study."""
+    procs = [subprocess.Popen([sys.executable, "-m", "yawtune", "optimise", str(DATA / "small_de.csv"), "-n", "6",
+                               "--study", study, "--storage", storage, "--no-progress", "--out", f"b{k}.toml"],
+                              cwd=tmp_path, env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for k in range(2)]
+    outputs = [p.communicate(timeout=300) for p in procs]
+    return [(p.returncode, out, err) for p, (out, err) in zip(procs, outputs, strict=True)]
+
+
+@pytest.mark.parametrize("storage", ["new.db", "new.log", "old.db"])
+def test_19_4_two_runs_started_together_on_a_new_study_both_join_it(tmp_path, studies, storage):
+    if storage == "old.db":  # a new study in an existing database
+        shutil.copy(studies / "s.db", tmp_path / "old.db")
+    for study in ("x", "y"):  # two rounds: the race is a matter of milliseconds
+        for code, out, err in _two_at_once(tmp_path, storage, study):
+            assert code == 0 and "Traceback" not in err and err == "", err
+            assert f"study {study}: " in out, out
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    st = (f"sqlite:///{tmp_path / storage}" if storage.endswith(".db") else
+          optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / storage))))
+    names = sorted(s.study_name for s in optuna.get_all_study_summaries(st))
+    assert names == (["s", "x", "y"] if storage == "old.db" else ["x", "y"])
+    for study in ("x", "y"):
+        s = optuna.load_study(study_name=study, storage=st)
+        assert "yawtune" in s.user_attrs and sum(t.state.name == "COMPLETE" for t in s.trials) >= 6

@@ -2,20 +2,80 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import stat
+from collections.abc import Iterator
 from pathlib import Path
 
+from ..errors import YawtuneError
 from ..log import Log
+
+#: The most a pipe (a FIFO, ``<(…)``, ``/dev/stdin``) is read: more than any log, and a
+#: stream without end (``<(yes)``) fills no disk.
+MAX_STREAM_BYTES = 2 << 30
+
+
+@contextlib.contextmanager
+def readable_file(path: str | Path, what: str = "log") -> Iterator[Path]:
+    """``path`` as a regular file the readers may open as often as they like.
+
+    The readers open a file more than once (its head to sniff the format, then the body),
+    which a pipe cannot give: a FIFO's second open waited for a writer for ever, and a
+    process substitution ``<(cat x.csv)`` was empty the second time ("a header but no data
+    rows"). A FIFO or socket is therefore read once, into a private temporary file that is
+    removed after the block; a device node (``/dev/zero``) is refused. Any other path
+    (regular, missing: the reader says so) is yielded as it is."""
+    path = Path(path)
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        yield path
+        return
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        kind = "character" if stat.S_ISCHR(mode) else "block"
+        raise YawtuneError(f"{path}: is a {kind} device, not a {what} file")
+    if not (stat.S_ISFIFO(mode) or stat.S_ISSOCK(mode)):
+        yield path
+        return
+    import shutil
+    import tempfile
+
+    suffix = path.suffix if path.suffix.lower() in (".hdf5", ".h5") else ".csv"
+    with tempfile.TemporaryDirectory(prefix="yawtune-stream-") as d:
+        copy = Path(d) / f"stream{suffix}"
+        with open(path, "rb") as src, open(copy, "wb") as dst:
+            shutil.copyfileobj(src, dst)  # blocks until a writer opens the FIFO, as cat does
+            if dst.tell() > MAX_STREAM_BYTES:
+                raise YawtuneError(f"{path}: more than {MAX_STREAM_BYTES >> 30} GiB from a pipe; save it to a file")
+        yield copy
+
+
+def _named_as(exc: YawtuneError, copy: Path, path: Path) -> YawtuneError:
+    """``exc`` with the temporary copy's name replaced by the name the user gave."""
+    return YawtuneError(str(exc).replace(str(copy), str(path)))
 
 
 def load_log(path: str | Path, *, mapping=None, rate: float | None = None, fix_gaps: bool = False) -> Log:
     """Read any supported log file into a :class:`~yawtune.log.Log`.
 
     ``.hdf5``/``.h5`` are read as BROAD benchmark trials; everything else as an
-    I8QuatPlay CSV export (see :func:`yawtune.io.i8quatplay.read_i8quatplay`).
+    I8QuatPlay CSV export (see :func:`yawtune.io.i8quatplay.read_i8quatplay`). A pipe is
+    read once (see :func:`readable_file`).
     """
     p = Path(path)
+    with readable_file(p) as readable:
+        try:
+            log = _load(readable, mapping=mapping, rate=rate, fix_gaps=fix_gaps)
+        except YawtuneError as exc:
+            raise (exc if readable == p else _named_as(exc, readable, p)) from None
+    if readable != p:
+        log.source = str(p)
+    return log
+
+
+def _load(p: Path, *, mapping, rate, fix_gaps) -> Log:
     if p.suffix.lower() in (".hdf5", ".h5"):
-        from ..errors import YawtuneError
         from .broad import read_broad
 
         # an HDF5 trial carries its own names, units and rate: an option meant for a CSV

@@ -4,13 +4,27 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..errors import YawtuneError
 from ..log import COLUMNS
 
 
 def describe(path: str | Path, mapping=None, rate: float | None = None) -> dict:
     """A JSON-able description: format, each column's source → canonical name, unit,
-    scale and how it was recognised, and notes on what is missing."""
+    scale and how it was recognised, and notes on what is missing. A pipe is read once
+    (see :func:`yawtune.io.readable_file`)."""
+    from . import _named_as, readable_file
+
     path = Path(path)
+    with readable_file(path) as readable:
+        try:
+            out = _describe(readable, mapping, rate)
+        except YawtuneError as exc:
+            raise (exc if readable == path else _named_as(exc, readable, path)) from None
+    out["file"] = str(path)
+    return out
+
+
+def _describe(path: Path, mapping, rate) -> dict:
     if path.suffix.lower() in (".hdf5", ".h5"):
         from .broad import describe_broad
 

@@ -69,11 +69,20 @@ def importances(study) -> dict | str:
     done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
     if len(done) < 4:
         return f"needs at least 4 finished trials, the study has {len(done)}"
+    import warnings
+
     try:
         target = None if len(study.directions) == 1 else (lambda t: t.values[0])
-        imp = optuna.importance.get_param_importances(study, target=target)
+        # a degenerate study (few trials, equal scores) makes PED-ANOVA warn on stderr that the
+        # importances are all equal: then they say nothing, and the reason is given instead
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            imp = optuna.importance.get_param_importances(study, target=target)
     except Exception as exc:  # noqa: BLE001 - Optuna raises several kinds for degenerate studies
         return f"not available: {_one_line(exc)}"
+    said = [w for w in caught if issubclass(w.category, UserWarning)]
+    if said:
+        return f"not available: {_one_line(said[0].message)}"
     return {k: float(v) for k, v in imp.items()}
 
 

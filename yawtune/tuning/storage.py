@@ -179,7 +179,6 @@ def _sqlite_url(path: Path, create: bool) -> str:
 
 def _rdb_storage(url: str, shown: str, create: bool):
     """An Optuna RDBStorage on ``url`` (``shown`` names it in messages, password hidden)."""
-    import optuna
 
     try:
         from sqlalchemy.engine import make_url
@@ -191,9 +190,7 @@ def _rdb_storage(url: str, shown: str, create: bool):
     backend = parsed.get_backend_name()
     engine_kwargs, heartbeat = _engine_settings(parsed, create)
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeat_interval
-            storage = optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, **heartbeat)
+        storage = _new_rdb_storage(url, engine_kwargs, heartbeat)
     except ImportError as exc:
         cause = exc.__cause__ if isinstance(exc.__cause__, ImportError) else exc
         raise YawtuneError(f"the database driver is not installed "
@@ -204,6 +201,30 @@ def _rdb_storage(url: str, shown: str, create: bool):
     if backend == "sqlite" and create:  # reading a study (study list/show) leaves its file as it is
         _sqlite_wal(storage)
     return storage
+
+
+def _new_rdb_storage(url: str, engine_kwargs: dict, heartbeat: dict, attempts: int = 5):
+    """``RDBStorage(url)``, once more when another process created the tables at the same
+    moment: two runs started together on a new database both check that the tables are
+    missing and both create them, and the later one failed with "table studies already
+    exists" (SQLAlchemy's ``create_all`` checks, then creates), or with a duplicate of the
+    schema's version row."""
+    import time
+
+    import optuna
+
+    for attempt in range(attempts):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeat_interval
+                return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, **heartbeat)
+        except Exception as exc:  # noqa: BLE001 - only the race is retried; everything else is raised
+            text = str(exc)
+            raced = "already exists" in text or "UNIQUE constraint failed" in text or "duplicate key" in text
+            if attempt == attempts - 1 or not raced:
+                raise
+            time.sleep(0.05 * (attempt + 1))
+    raise AssertionError("unreachable")
 
 
 def _with_driver(parsed, url: str) -> str:

@@ -199,27 +199,24 @@ def _open_study(study_name: str, storage: str | None, n_objectives: int, config:
     st = open_storage(storage)
     try:
         directions = ["minimize"] * n_objectives
-        try:
-            existing = optuna.load_study(study_name=study_name, storage=st)
-        except KeyError:
-            existing = None
-        if existing is not None:
-            if len(existing.directions) != len(directions):
-                raise YawtuneError(f"study {study_name!r} has {len(existing.directions)} objective(s), this run "
-                                   f"{len(directions)}; resume it with the same options or choose another "
-                                   "{study_name} name", param="study_name")
-            _check_resume(existing, config)
-            study = existing
-            fail_orphaned_trials(study)  # RUNNING forever: their process was killed
-        else:
-            study = optuna.create_study(study_name=study_name, storage=st, directions=directions,
-                                        load_if_exists=True)
-            if not study.trials:
-                for values in preset_starts(space):
-                    study.enqueue_trial(values, skip_if_exists=True)
-        if "yawtune" not in study.user_attrs:
+        # create or load in one call: two runs started together on a new study both get it
+        # (a load first and a create after raced: one of them failed)
+        study = optuna.create_study(study_name=study_name, storage=st, directions=directions, load_if_exists=True)
+        if len(study.directions) != len(directions):
+            raise YawtuneError(f"study {study_name!r} has {len(study.directions)} objective(s), this run "
+                               f"{len(directions)}; resume it with the same options or choose another "
+                               "{study_name} name", param="study_name")
+        if "yawtune" not in study.user_attrs and not study.trials:
+            # marked as yawtune's before its first trial (the presets below): a run that
+            # loads it meanwhile sees either an empty study or a marked one, never a study
+            # with trials and no mark ("not made by yawtune optimise")
             study.set_user_attr("yawtune", {**config, "version": __version__,
                                             "created": _dt.datetime.now().isoformat(timespec="seconds")})
+        _check_resume(study, config)  # (read back: of two runs with other options, one is refused)
+        fail_orphaned_trials(study)  # RUNNING forever: their process was killed
+        if not study.trials:
+            for values in preset_starts(space):
+                study.enqueue_trial(values, skip_if_exists=True)
         before = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
     finally:
         close_storage(st)
