@@ -290,7 +290,8 @@ def test_replay_prints_the_table(run):
     code, out, err = run("replay", path, "--wide")
     assert code == 0, err
     assert snapshot(DATA) == before
-    assert "500 samples, 5.0 s, reference: truth" in out
+    # (the title line starts with the log's path: wrapped at 80 columns when the checkout's path is long)
+    assert "500 samples, 5.0 s, reference: truth" in " ".join(out.split())
     rows = {cells[0]: cells[1:] for cells in
             ([c.strip() for c in line.split("│")[1:-1]] for line in out.splitlines() if line.startswith("│"))}
     assert list(rows) == ["gyro", "concept1[tab4]", "reject[tab4]", "thesis[tab4]"]

@@ -1143,3 +1143,109 @@ def test_19_4_two_runs_started_together_on_a_new_study_both_join_it(tmp_path, st
     for study in ("x", "y"):
         s = optuna.load_study(study_name=study, storage=st)
         assert "yawtune" in s.user_attrs and sum(t.state.name == "COMPLETE" for t in s.trials) >= 6
+
+
+# -- 19.5 late errors and stale files --------------------------------------------------------------------
+@pytest.mark.parametrize("case, contains", [
+    ("bad-log", "bad.csv: no column is recognised"),
+    ("truncated-broad", "02_t.hdf5: not a readable HDF5 file"),
+    ("broad-without-movement", "01_m.hdf5: no 'movement' dataset"),
+    ("proc-out", "--out /proc/x.pdf: cannot write"),
+    ("figures-a-file", "--out r/figures/00_title.png: cannot write"),
+    ("fifo-log", "--logs fifo.csv: is not a regular file"),
+])
+def test_19_5_report_refuses_bad_inputs_and_outputs_before_any_work(tmp_path, case, contains):
+    args = ["report", "--quick", "--out", "r/e.pdf"]
+    if case == "bad-log":
+        (tmp_path / "bad.csv").write_text("garbage;x\n1;2\n", encoding="utf-8")
+        args += ["--logs", "bad.csv"]
+    elif case == "truncated-broad":
+        (tmp_path / "br").mkdir()
+        _broad_like(tmp_path / "br" / "01_ok.hdf5")
+        (tmp_path / "br" / "02_t.hdf5").write_bytes((tmp_path / "br" / "01_ok.hdf5").read_bytes()[:3000])
+        args += ["--broad", "br"]
+    elif case == "broad-without-movement":
+        (tmp_path / "br").mkdir()
+        _broad_like(tmp_path / "br" / "01_m.hdf5", movement=None)
+        args += ["--broad", "br"]
+    elif case == "proc-out":
+        args[-1] = "/proc/x.pdf"
+    elif case == "figures-a-file":
+        (tmp_path / "r").mkdir()
+        (tmp_path / "r" / "figures").write_text("a file where the PNGs would go\n")
+    else:
+        os.mkfifo(tmp_path / "fifo.csv")
+        args += ["--logs", "fifo.csv"]
+    before = snapshot(tmp_path)
+    t0 = time.monotonic()
+    code, out, err = yawtune(*args, cwd=tmp_path)
+    one_line(code, err, 2, contains=contains)
+    assert time.monotonic() - t0 < 30, "refused only after the work"  # the report's work takes > 30 s here
+    assert snapshot(tmp_path) == before
+
+
+def test_19_5_png_set_moves_the_figures_after_the_file_and_keeps_the_old_set_on_an_error(tmp_path):
+    from yawtune.fileio import png_set, write_atomic
+
+    figs = tmp_path / "figures"
+    figs.mkdir()
+    (figs / "00_old.png").write_bytes(b"old 0")
+    (figs / "07_gone.png").write_bytes(b"old 7: a page the new set has not")
+    (figs / "notes.txt").write_text("the user's own file")
+    before = snapshot(tmp_path)
+    with pytest.raises(KeyboardInterrupt), png_set(figs) as staging:
+        (staging / "00_old.png").write_bytes(b"new 0")
+        raise KeyboardInterrupt  # Ctrl-C before the PDF was written
+    assert snapshot(tmp_path) == before  # the earlier set, whole, and no staging directory
+    with png_set(figs) as staging:
+        (staging / "00_old.png").write_bytes(b"new 0")
+        (staging / "01_new.png").write_bytes(b"new 1")
+        write_atomic(tmp_path / "e.pdf", b"%PDF new")
+        assert not (figs / "01_new.png").exists()  # not before the block ends (the PDF is written)
+    assert sorted(p.name for p in figs.iterdir()) == ["00_old.png", "01_new.png", "notes.txt"]
+    assert (figs / "00_old.png").read_bytes() == b"new 0"
+
+
+def test_19_5_temporaries_of_a_killed_writer_are_removed_by_the_next_write(tmp_path):
+    from yawtune.fileio import png_set, write_atomic
+
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead = int(gone.stdout)  # a process that has ended, as kill -9 leaves one
+    figs = tmp_path / "figures"
+    figs.mkdir()
+    (tmp_path / f".e.pdf.{dead}.0123abcd.tmp").write_bytes(b"half a PDF")
+    (tmp_path / f".e.pdf.{os.getpid()}.0123abcd.tmp").write_bytes(b"a living writer's")
+    (tmp_path / f".other.pdf.{dead}.0123abcd.tmp").write_bytes(b"another file's")
+    (figs / f".png-set.{dead}.0123abcd.tmp").mkdir()
+    (figs / f".png-set.{dead}.0123abcd.tmp" / "00_x.png").write_bytes(b"half a set")
+    with png_set(figs):
+        write_atomic(tmp_path / "e.pdf", b"%PDF")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["e.pdf", "figures", f".e.pdf.{os.getpid()}.0123abcd.tmp", f".other.pdf.{dead}.0123abcd.tmp"])
+    assert list(figs.iterdir()) == []
+
+
+def test_19_5_ctrl_c_while_the_report_is_written_keeps_the_earlier_pdf_with_its_pngs(tmp_path):
+    r = tmp_path / "r"
+    (r / "figures").mkdir(parents=True)
+    (r / "e.pdf").write_bytes(b"%PDF the earlier report")
+    for k in range(3):
+        (r / "figures" / f"{k:02d}_earlier.png").write_bytes(f"earlier {k}".encode())
+    before = snapshot(tmp_path)
+    p = subprocess.Popen([sys.executable, "-m", "yawtune", "report", "--quick", "--out", str(r / "e.pdf")],
+                         cwd=tmp_path, env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 600
+        while time.monotonic() < deadline and p.poll() is None:  # the first PNG of the new set is written
+            if any(s.is_dir() and any(s.iterdir()) for s in (r / "figures").glob(".png-set.*.tmp")):
+                break
+            time.sleep(0.05)
+        assert p.poll() is None, p.communicate()
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    line = one_line(p.returncode, "\n".join(x for x in err.splitlines() if not x.startswith("report:")), 130)
+    assert line == f"yawtune: interrupted; the report was not written ({r / 'e.pdf'} is the earlier one, untouched)"
+    assert snapshot(tmp_path) == before  # the PDF and its PNGs as they were, no temporary left

@@ -208,6 +208,21 @@ def run_row(row: str, prepared, params: FilterParams | None = None) -> np.ndarra
     return prepared.orientation(out["yaw"])
 
 
+def load_trial(path: str | Path):
+    """A BROAD trial as a :class:`~yawtune.log.Log`, refused (one line) when it cannot be
+    scored: unreadable, malformed, without a movement dataset or without optical truth.
+    ``report --broad`` calls it for every trial before any work."""
+    from .io import load_log
+    from .io.broad import truth_quaternion
+
+    path = Path(path)
+    log = load_log(path)
+    if not log.has("movement"):
+        raise YawtuneError(f"{path}: no 'movement' dataset; the benchmark scores the movement phase only")
+    truth_quaternion(log)  # no opt_quat: refused here
+    return log
+
+
 def unscored_reason(log, q_true: np.ndarray) -> str | None:
     """Why no sample of a trial can be scored (None: some can): the benchmark scores the
     movement phase where the optical truth is there."""
@@ -224,14 +239,11 @@ def score_trial(path: str | Path, rows: list[str], params: FilterParams | None =
     """Every row's RMSEs on one trial. ``calibration`` (a :class:`~yawtune.calibration.Calibration`,
     e.g. an ellipsoid fit with hard and soft iron) replaces the trial's own (none: identity)
     for every row: the thesis kernel (6D path), dcm and the peers."""
-    from .io import load_log
     from .io.broad import truth_quaternion
     from .replay import PreparedLog
 
     path = Path(path)
-    log = load_log(path)
-    if not log.has("movement"):
-        raise YawtuneError(f"{path}: no 'movement' dataset; the benchmark scores the movement phase only")
+    log = load_trial(path)
     q_true = truth_quaternion(log)
     mask = (log.array("movement") > 0.5) & np.all(np.isfinite(q_true), axis=1)
     reason = unscored_reason(log, q_true)

@@ -131,6 +131,47 @@ def atomic_path(path: str | Path, *, param: str | None = None) -> Iterator[Path]
             tmp.unlink(missing_ok=True)
 
 
+_STAGING = re.compile(r"\.png-set\.(?P<pid>\d+)\.[0-9a-f]{8}\.tmp\Z")
+_REPORT_PNG = re.compile(r"\d\d_[a-z0-9_]+\.png\Z")
+
+
+@contextlib.contextmanager
+def png_set(directory: str | Path) -> Iterator[Path]:
+    """A temporary directory inside ``directory`` for a set of figures (the report's PNGs)
+    that belongs with another file: the caller writes the other file (atomically) inside the
+    block, and only when the block ends without an error are the figures moved in place —
+    after it — and the report's PNGs of an earlier set that this one does not have removed
+    (``NN_name.png``), so the directory holds the set of the file beside it. On an error or
+    an interrupt the staging directory is removed and ``directory`` is as it was; one left
+    by a killed process (``kill -9``) is removed by the next set written there."""
+    import shutil
+
+    directory = Path(directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with contextlib.suppress(OSError):
+            for entry in os.scandir(directory):
+                m = _STAGING.match(entry.name)
+                if m is not None and not _process_alive(int(m["pid"])):
+                    shutil.rmtree(entry.path, ignore_errors=True)
+        staging = directory / f".png-set.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
+        staging.mkdir()
+    except OSError as exc:
+        raise _cannot_write(directory, exc, "out") from None
+    try:
+        yield staging
+        names = {p.name for p in staging.iterdir()}
+        for name in sorted(names):
+            os.replace(staging / name, directory / name)
+        for old in directory.iterdir():
+            if _REPORT_PNG.match(old.name) and old.name not in names:
+                old.unlink()
+    except OSError as exc:
+        raise _cannot_write(directory, exc, "out") from None
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
 def _refused(path: Path, reason: str, param: str | None) -> YawtuneError:
     if param is None:
         return YawtuneError(f"{path}: cannot write ({reason})")

@@ -24,7 +24,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import YawtuneError
-from ..fileio import atomic_path
+from ..fileio import atomic_path, png_set
 from ..filters import FILTERS
 from ..filters.params import FilterParams
 from . import figures as F
@@ -694,8 +694,9 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     logs = [Path(p) for p in logs]
     for p in logs:
         if not p.is_file():
-            raise YawtuneError("no such file", param="logs", value=p)
-    from ..fileio import check_outputs
+            raise YawtuneError("no such file" if not p.exists() else "is not a regular file (the report reads each "
+                               "log twice, which a pipe cannot give): save it to a file", param="logs", value=p)
+    from ..fileio import check_outputs, check_writable
 
     check_outputs({"out": out}, [*logs, params])
     broad_note = "not included: no BROAD directory given (--broad DIR adds it)."
@@ -704,6 +705,9 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
 
         trials = broad_trials(broad)  # a missing or empty directory is a one-line error before the work
         broad_note = f"{len(trials)} trials of {broad}, scored with the benchmark's metric (its own page)."
+    _check_inputs(logs, trials if broad is not None else [])
+    fig_dir = out.parent / "figures"
+    check_writable(fig_dir / "00_title.png", param="out")  # the PNGs beside the PDF, before the work too
     n_seeds = 2 if quick else 5
     seeds = tuple(range(seed, seed + n_seeds))
 
@@ -741,21 +745,34 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     for f in figs:
         st = f._suptitle.get_text() if f._suptitle is not None else ""
         titles.append(st)
-    fig_dir = out.parent / "figures"
     pngs = []
     metadata = {"Title": "yawtune evaluation report", "Author": "yawtune", "Creator": f"yawtune {__version__}",
                 "Producer": f"yawtune {__version__} (matplotlib)", "CreationDate": _dt.datetime.now(_dt.UTC)}
-    with atomic_path(out, param="out") as tmp, PdfPages(tmp, metadata=metadata) as pdf:
+    # the PNGs are a set with the PDF: written into a temporary directory and moved in place
+    # only after the PDF is, so an interrupted run leaves the earlier PDF with its own PNGs
+    with (png_set(fig_dir) as staging, atomic_path(out, param="out") as tmp,
+          PdfPages(tmp, metadata=metadata) as pdf):
         for k, f in enumerate(figs):
             pdf.savefig(f)
             slug = "".join(c if c.isalnum() else "_" for c in titles[k].split(" — ")[0]).lower()
             slug = "_".join(part for part in slug.split("_") if part)
             png = fig_dir / f"{k:02d}_{slug or 'page'}.png"
-            with atomic_path(png) as png_tmp:
-                f.savefig(png_tmp, format="png", dpi=80)
+            f.savefig(staging / png.name, format="png", dpi=80)
             pngs.append(png)
             import matplotlib.pyplot as plt
 
             plt.close(f)
             step("writing", 0.85 + 0.15 * (k + 1) / len(figs))
     return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt["source"]])
+
+
+def _check_inputs(logs: list[Path], trials: list[Path]) -> None:
+    """Read every ``--logs`` file and ``--broad`` trial now: a bad one is refused before the
+    emulation (it was found only at its page, after ~15 s of work)."""
+    from ..benchmark import load_trial
+    from ..io import load_log
+
+    for p in logs:
+        load_log(p)
+    for p in trials:
+        load_trial(p)
