@@ -112,6 +112,11 @@ def _journal_backend(path: Path):
             try:
                 if not os.path.getsize(self._file_path) or not os.access(self._file_path, os.W_OK):
                     return  # a read-only journal is only read, and the reader skips a torn last line
+                with open(self._file_path, "rb") as f:  # the usual case, whole, needs no lock
+                    f.seek(-1, os.SEEK_END)
+                    if f.read(1) == b"\n":
+                        return
+                # torn, or an append in progress: look again under the lock writers hold
                 with get_lock_file(self._lock), open(self._file_path, "rb+") as f:
                     size = f.seek(0, os.SEEK_END)
                     f.seek(size - 1)
