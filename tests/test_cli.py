@@ -281,7 +281,9 @@ def test_replay_prints_the_compact_table_by_default(run):
         assert rows[label][:3] == [f"{s[k]:.3f}" for k in ("drift", "rmse", "max_abs")], label
     assert rows["thesis[tab4]"][3:] == ["4", "84.0 %"] and rows["gyro"][3:] == ["–", "–"]
     assert "drift_rate" not in out and "precision" not in out
-    assert max(len(line) for line in out.splitlines()) <= 80
+    # every line fits, but for the log's path, which is never cut (in a deep checkout it is
+    # longer than 80 columns and has the title's first line to itself)
+    assert all(len(line) <= 80 or line.strip() == str(path) for line in out.splitlines()), out
 
 
 def test_replay_prints_the_table(run):
