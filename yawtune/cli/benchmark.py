@@ -69,6 +69,8 @@ def benchmark_broad_cmd(
             _print_group_trials(result, group)
     say("metric: q_err = q_est ⊗ q_true⁻¹ (earth frame), movement samples, no heading offset removed; "
         "best = lowest mean heading RMSE" + ("" if wide else "; inclination and total per trial: --json"))
+    for w in result.warnings:  # (with --json they are in its "warnings")
+        say(f"warning: {w}", err=True)
 
 
 def _trials_of(result, group: str) -> list[str]:

@@ -76,13 +76,19 @@ def importances(study) -> dict | str:
 
     try:
         target = None if len(study.directions) == 1 else (lambda t: t.values[0])
-        with warnings.catch_warnings():
-            # with a target (a Pareto study's first objective) Optuna warns that low values are
-            # sought, which is what every yawtune objective means: not the user's concern
-            warnings.filterwarnings("ignore", message="PedAnovaImportanceEvaluator computes", category=UserWarning)
+        # a degenerate study (few trials, equal scores) makes PED-ANOVA warn on stderr that the
+        # importances are all equal: then they say nothing, and the reason is given instead
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             imp = optuna.importance.get_param_importances(study, target=target)
     except Exception as exc:  # noqa: BLE001 - Optuna raises several kinds for degenerate studies
         return f"not available: {_one_line(exc)}"
+    # (with a target, a Pareto study's first objective, Optuna also warns that low values are
+    # sought, which is what every yawtune objective means: not a reason, and not shown)
+    said = [w for w in caught if issubclass(w.category, UserWarning)
+            and "PedAnovaImportanceEvaluator computes" not in str(w.message)]
+    if said:
+        return f"not available: {_one_line(said[0].message)}"
     return {k: float(v) for k, v in imp.items()}
 
 
