@@ -18,7 +18,7 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
 # the package directories that hold @njit(cache=True) functions
-KERNEL_DIRS = (PACKAGE, PACKAGE / "filters", PACKAGE / "emulator", PACKAGE / "tuning")
+KERNEL_DIRS = (PACKAGE, PACKAGE / "filters", PACKAGE / "emulator", PACKAGE / "tuning", PACKAGE / "scoring")
 
 
 def _can_write_in(directory: Path) -> bool:

@@ -46,43 +46,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .calibration import Calibration
-from .errors import YawtuneError
 from .filters.thesis import SensorSteps
 from .geometry import (G_STD, Q_ENU_TO_NED, Q_NWU_TO_NED, Q_ZUP_TO_ZDOWN, euler_from_matrix,  # noqa: F401
-                       heading_of_rotation, quat_about_z, quat_conj, quat_mul, quat_normalise, quat_to_matrix)
+                       euler_of, heading_of_rotation, quat_about_z, quat_conj, quat_from_matrix, quat_mul,
+                       quat_normalise, quat_to_matrix, sample_time, yaw_of)
 
 ATTITUDE_CHOICES = ("auto", "onboard", "vqf6d")
-
-
-def quat_from_matrix(r: np.ndarray) -> np.ndarray:
-    """(n, 3, 3) rotation matrices → (n, 4) unit quaternions with w ≥ 0 (Shepperd's method)."""
-    r = np.asarray(r, dtype=np.float64).reshape(-1, 3, 3)
-    tr = np.trace(r, axis1=1, axis2=2)
-    cand = np.stack([tr, r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]], axis=1)
-    k = np.argmax(cand, axis=1)
-    q = np.empty((len(r), 4))
-    for case in range(4):
-        s = k == case
-        if not s.any():
-            continue
-        m = r[s]
-        if case == 0:
-            t = np.sqrt(1.0 + tr[s]) * 2
-            q[s] = np.stack([t / 4, (m[:, 2, 1] - m[:, 1, 2]) / t, (m[:, 0, 2] - m[:, 2, 0]) / t,
-                             (m[:, 1, 0] - m[:, 0, 1]) / t], axis=1)
-        elif case == 1:
-            t = np.sqrt(1.0 + m[:, 0, 0] - m[:, 1, 1] - m[:, 2, 2]) * 2
-            q[s] = np.stack([(m[:, 2, 1] - m[:, 1, 2]) / t, t / 4, (m[:, 0, 1] + m[:, 1, 0]) / t,
-                             (m[:, 0, 2] + m[:, 2, 0]) / t], axis=1)
-        elif case == 2:
-            t = np.sqrt(1.0 + m[:, 1, 1] - m[:, 0, 0] - m[:, 2, 2]) * 2
-            q[s] = np.stack([(m[:, 0, 2] - m[:, 2, 0]) / t, (m[:, 0, 1] + m[:, 1, 0]) / t, t / 4,
-                             (m[:, 1, 2] + m[:, 2, 1]) / t], axis=1)
-        else:
-            t = np.sqrt(1.0 + m[:, 2, 2] - m[:, 0, 0] - m[:, 1, 1]) * 2
-            q[s] = np.stack([(m[:, 1, 0] - m[:, 0, 1]) / t, (m[:, 0, 2] + m[:, 2, 0]) / t,
-                             (m[:, 1, 2] + m[:, 2, 1]) / t, t / 4], axis=1)
-    return q * np.where(q[:, :1] < 0, -1.0, 1.0)
 
 
 def quat_from_euler(yaw, pitch, roll) -> np.ndarray:
@@ -92,26 +61,7 @@ def quat_from_euler(yaw, pitch, roll) -> np.ndarray:
     return quat_from_matrix(rotation_body_to_ned(np.radians(yaw), np.radians(pitch), np.radians(roll)))
 
 
-def yaw_of(q: np.ndarray) -> np.ndarray:
-    """Euler yaw (n,) deg in (−180, 180] of body → z-down-earth quaternions (n, 4)."""
-    w, x, y, z = np.moveaxis(np.atleast_2d(q), -1, 0)
-    return np.degrees(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
-
-
-def euler_of(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(yaw, pitch, roll) (n,) deg, DIN 9300 order, of body → z-down-earth quaternions (n, 4)."""
-    return euler_from_matrix(quat_to_matrix(q))
-
-
 # -- the 6D path -----------------------------------------------------------------------
-def sample_time(t: np.ndarray) -> float:
-    """VQF needs one sample time: the median step of ``t`` (n,) s."""
-    t = np.asarray(t, dtype=np.float64)
-    if t.size < 2:
-        raise YawtuneError("the 6D attitude needs at least two samples")
-    return float(np.median(np.diff(t)))
-
-
 def vqf6d(t, gyro, acc) -> np.ndarray:
     """VQF's online 6D orientation (defaults), body → 6D earth frame with z **down**.
 

@@ -298,8 +298,6 @@ def check_outputs(outputs: dict[str, str | Path | None], inputs=(), *,
     - that cannot be written, or is not a regular file (see :func:`unwritable_reason`);
 
     and a storage file that is an input or not a regular file."""
-    from .io.i8quatplay import sidecar_paths
-
     files = [Path(p) for p in inputs if p is not None]
     files += [sc for p in files for sc in sidecar_paths(p) if sc.is_file()]
     kept = {param: Path(p) for param, p in (storages or {}).items() if p is not None}
@@ -364,3 +362,23 @@ def dumps(obj, indent: int | None = 2) -> str:
         warnings = tree.get("warnings") if isinstance(tree.get("warnings"), list) else []
         tree["warnings"] = [*warnings, f"{len(places)} non-finite number(s) written as null: {shown}"]
     return json.dumps(tree, indent=indent, allow_nan=False)
+
+
+# the sidecar of a log (its metadata as JSON), named here because the output check needs it too
+SIDECAR_SUFFIX = ".yawtune.json"
+
+
+def sidecar_path(path: str | Path) -> Path:
+    """Where the sidecar of the log ``path`` goes: ``x.csv`` → ``x.yawtune.json``, a name
+    nobody gives their own output (``x.json`` is what ``--json > x.json`` would empty)."""
+    return Path(path).with_suffix(SIDECAR_SUFFIX)
+
+
+def old_sidecar_path(path: str | Path) -> Path:
+    """The sidecar name of yawtune before 0.x (``x.csv`` → ``x.json``), still read."""
+    return Path(path).with_suffix(".json")
+
+
+def sidecar_paths(path: str | Path) -> list[Path]:
+    """Both sidecar names of the log ``path`` (the files a command reading it reads)."""
+    return [sidecar_path(path), old_sidecar_path(path)]

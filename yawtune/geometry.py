@@ -3,7 +3,7 @@
 Quaternions are [w, x, y, z] (Hamilton), shape (n, 4) or (4,), and map body to earth
 coordinates: v_earth = q ⊗ v_body ⊗ q*. yawtune's frames: body x forward, y right,
 z down; earth north, east, down; heading clockwise seen from above. This module imports
-nothing of yawtune, so every layer (importers, filters, scoring) can use it.
+nothing of yawtune but its error type, so every layer (importers, filters, scoring) can use it.
 """
 
 from __future__ import annotations
@@ -81,3 +81,55 @@ def heading_of_rotation(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=np.float64)
     h = np.degrees(2.0 * np.arctan2(q[..., 3], q[..., 0]))
     return h - 360.0 * np.floor((h + 180.0) / 360.0)
+
+
+def quat_from_matrix(r: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotation matrices → (n, 4) unit quaternions with w ≥ 0 (Shepperd's method)."""
+    r = np.asarray(r, dtype=np.float64).reshape(-1, 3, 3)
+    tr = np.trace(r, axis1=1, axis2=2)
+    cand = np.stack([tr, r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]], axis=1)
+    k = np.argmax(cand, axis=1)
+    q = np.empty((len(r), 4))
+    for case in range(4):
+        s = k == case
+        if not s.any():
+            continue
+        m = r[s]
+        if case == 0:
+            t = np.sqrt(1.0 + tr[s]) * 2
+            q[s] = np.stack([t / 4, (m[:, 2, 1] - m[:, 1, 2]) / t, (m[:, 0, 2] - m[:, 2, 0]) / t,
+                             (m[:, 1, 0] - m[:, 0, 1]) / t], axis=1)
+        elif case == 1:
+            t = np.sqrt(1.0 + m[:, 0, 0] - m[:, 1, 1] - m[:, 2, 2]) * 2
+            q[s] = np.stack([(m[:, 2, 1] - m[:, 1, 2]) / t, t / 4, (m[:, 0, 1] + m[:, 1, 0]) / t,
+                             (m[:, 0, 2] + m[:, 2, 0]) / t], axis=1)
+        elif case == 2:
+            t = np.sqrt(1.0 + m[:, 1, 1] - m[:, 0, 0] - m[:, 2, 2]) * 2
+            q[s] = np.stack([(m[:, 0, 2] - m[:, 2, 0]) / t, (m[:, 0, 1] + m[:, 1, 0]) / t, t / 4,
+                             (m[:, 1, 2] + m[:, 2, 1]) / t], axis=1)
+        else:
+            t = np.sqrt(1.0 + m[:, 2, 2] - m[:, 0, 0] - m[:, 1, 1]) * 2
+            q[s] = np.stack([(m[:, 1, 0] - m[:, 0, 1]) / t, (m[:, 0, 2] + m[:, 2, 0]) / t,
+                             (m[:, 1, 2] + m[:, 2, 1]) / t, t / 4], axis=1)
+    return q * np.where(q[:, :1] < 0, -1.0, 1.0)
+
+
+def yaw_of(q: np.ndarray) -> np.ndarray:
+    """Euler yaw (n,) deg in (−180, 180] of body → z-down-earth quaternions (n, 4)."""
+    w, x, y, z = np.moveaxis(np.atleast_2d(q), -1, 0)
+    return np.degrees(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+def euler_of(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(yaw, pitch, roll) (n,) deg, DIN 9300 order, of body → z-down-earth quaternions (n, 4)."""
+    return euler_from_matrix(quat_to_matrix(q))
+
+
+def sample_time(t: np.ndarray) -> float:
+    """VQF needs one sample time: the median step of ``t`` (n,) s."""
+    t = np.asarray(t, dtype=np.float64)
+    if t.size < 2:
+        from .errors import YawtuneError
+
+        raise YawtuneError("the 6D attitude needs at least two samples")
+    return float(np.median(np.diff(t)))

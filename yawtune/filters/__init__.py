@@ -59,7 +59,7 @@ def _on_6d(prepared, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         return out
     import numpy as np
 
-    from ..attitude import yaw_of
+    from ..geometry import yaw_of
 
     q = prepared.orientation(out["yaw"])
     out["heading_6d"] = out["yaw"]

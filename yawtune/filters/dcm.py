@@ -47,7 +47,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..attitude import quat_about_z, quat_from_matrix, quat_mul
+from ..geometry import quat_about_z, quat_from_matrix, quat_mul
 from ..log import ACC
 from .params import FilterParams
 from .peers import QUAT_OUTPUTS

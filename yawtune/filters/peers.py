@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..attitude import (G_STD, Q_ENU_TO_NED, Q_NWU_TO_NED, quat_conj, quat_from_matrix, quat_mul, quat_normalise,
+from ..geometry import (G_STD, Q_ENU_TO_NED, Q_NWU_TO_NED, quat_conj, quat_from_matrix, quat_mul, quat_normalise,
                         sample_time, yaw_of)
 from ..errors import YawtuneError
 

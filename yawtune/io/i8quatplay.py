@@ -34,7 +34,7 @@ import pyarrow.compute as pc
 import pyarrow.csv as pa_csv
 
 from ..errors import YawtuneError, read_toml, reading
-from ..fileio import json_default, write_atomic
+from ..fileio import SIDECAR_SUFFIX, json_default, old_sidecar_path, sidecar_path, sidecar_paths, write_atomic  # noqa: F401
 from ..log import COLUMNS, Log
 from .units import unit_factor
 
@@ -615,25 +615,6 @@ def _fill_gaps(values: np.ndarray, max_gap: int, source: str, path: Path, first_
 
 
 # -- sidecar -----------------------------------------------------------------------------
-SIDECAR_SUFFIX = ".yawtune.json"
-
-
-def sidecar_path(path: str | Path) -> Path:
-    """Where the sidecar of the log ``path`` goes: ``x.csv`` → ``x.yawtune.json``, a name
-    nobody gives their own output (``x.json`` is what ``--json > x.json`` would empty)."""
-    return Path(path).with_suffix(SIDECAR_SUFFIX)
-
-
-def old_sidecar_path(path: str | Path) -> Path:
-    """The sidecar name of yawtune before 0.x (``x.csv`` → ``x.json``), still read."""
-    return Path(path).with_suffix(".json")
-
-
-def sidecar_paths(path: str | Path) -> list[Path]:
-    """Both sidecar names of the log ``path`` (the files a command reading it reads)."""
-    return [sidecar_path(path), old_sidecar_path(path)]
-
-
 def read_sidecar(path: str | Path) -> dict:
     """Calibration, firmware parameters and scenario data from ``<name>.yawtune.json``,
     else from the old ``<name>.json`` when that one is a yawtune sidecar (any other file

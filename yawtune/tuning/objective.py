@@ -11,7 +11,7 @@ from ..filters import FILTERS, run_filter
 # the batch evaluator's objectives, checks and score pass, so that both evaluators compute the
 # same numbers (OBJECTIVES and SECOND_OBJECTIVES are re-exported by yawtune.tuning)
 from ..filters.batch import OBJECTIVES, SECOND_OBJECTIVES, check_objectives, objective_of_pass  # noqa: F401
-from ..filters.batch import score_pass as _score_pass
+from ..scoring._pass import score_pass as _score_pass
 from ..filters.params import FilterParams
 from ..replay import score_run
 from ..scoring import run_heading, score_heading

@@ -25,7 +25,7 @@ the frame of the reference's values R:
   wrapped per sample as the benchmark's is. A filter that gives its own orientation (the
   peers, dcm) is scored through that same error of its quaternion.
 
-The compiled objective of the optimiser (:func:`yawtune.filters.batch.score_pass`) runs
+The compiled objective of the optimiser (:func:`yawtune.scoring._pass.score_pass`) runs
 exactly these expressions on the same Ψ and R.
 
 References: ``truth`` (ground truth columns), ``mag`` (the mean-filtered, tilt-compensated
@@ -43,8 +43,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import YawtuneError
-from .tilt import wrap
+from ..errors import YawtuneError
+from ..tilt import wrap
 
 REFERENCE_MEAN_SIZE = 100  # samples; the mean filter of the magnetic reference (§5.2.1)
 MAX_CHECKPOINT_HEADING = 3600.0  # deg: a checkpoint's heading change, ten turns at most
@@ -243,7 +243,7 @@ def run_heading(outputs: dict, ref: Reference) -> np.ndarray:
     if "heading_6d" in outputs:
         return np.asarray(outputs["heading_6d"], dtype=np.float64)
     if ref.orientation is not None and all(k in outputs for k in QUAT_OUTPUTS):
-        from .geometry import heading_of_rotation, quat_conj, quat_mul, quat_normalise
+        from ..geometry import heading_of_rotation, quat_conj, quat_mul, quat_normalise
 
         q_est = quat_normalise(np.stack([outputs[k] for k in QUAT_OUTPUTS], axis=1))
         finite = np.all(np.isfinite(ref.orientation), axis=1)
@@ -283,7 +283,7 @@ def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref:
             out["drift_rate"] = None if slope is None else slope * 60.0
         out["scored_samples"] = len(e)
         return out
-    from .filters.batch import score_pass
+    from ._pass import score_pass
 
     values = np.asarray(ref.values, dtype=np.float64)
     ready_all = np.ones(len(t), dtype=np.bool_) if ready is None else np.asarray(ready, dtype=np.bool_)
