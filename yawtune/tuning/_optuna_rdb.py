@@ -1,6 +1,7 @@
 """The one door to Optuna's internals (issue 18): everything yawtune does below Optuna's
-public API is here, checked once per process against the installed Optuna, with the public
-API as the fallback.
+public API is here, checked against the installed Optuna, with the public API as the
+fallback: the batched write of finished trials (below) and the all-or-nothing journal
+appends (:func:`all_or_nothing_journal_backend`).
 
 Why it exists: the batched trial loop (:mod:`.batched`) writes a batch of finished trials in
 one database transaction, counted against the target under the study's write lock, where
@@ -170,3 +171,85 @@ def _insert(session, study_id: int, frozen: list) -> None:
                                                            intermediate_value=stored,
                                                            intermediate_value_type=kind))
     session.add_all(rows)
+
+
+class JournalWriteError(OSError):
+    """An ``OSError`` of a write to a journal file (a full disk, a read-only file system):
+    the storage's error, which :func:`storage_errors` turns into one line."""
+
+
+def all_or_nothing_journal_backend(path):
+    """Optuna's journal file backend, with every append all or nothing.
+
+    Optuna appends an operation as one JSON line; a write that fails part-way (a full disk,
+    a quota, Ctrl-C, ``kill -9``) leaves a torn line, and the next append joins the torn
+    line to its own, after which the journal no longer loads (every resume failed with an
+    ``AttributeError``). Here a failed append cuts the file back to its length before the
+    append, under the journal's lock, and opening a journal cuts a torn last line left by
+    a process killed mid-write: the journal only ever holds whole operations, so a study
+    resumes with every trial that was finished."""
+    import contextlib
+    import os
+
+    from optuna.storages.journal import JournalFileBackend
+
+    try:  # the journal's own lock, which Optuna's writers hold: an internal name (checked here)
+        from optuna.storages.journal._file import get_lock_file
+    except ImportError:  # an Optuna without it: its plain backend (a torn line stays possible)
+        return JournalFileBackend(str(path))
+
+    class AllOrNothingJournalFileBackend(JournalFileBackend):
+        def __init__(self, file_path: str) -> None:
+            super().__init__(file_path)
+            self._cut_torn_tail()
+
+        def _cut_torn_tail(self) -> None:
+            try:
+                if not os.path.getsize(self._file_path) or not os.access(self._file_path, os.W_OK):
+                    return  # a read-only journal is only read, and the reader skips a torn last line
+                with open(self._file_path, "rb") as f:  # the usual case, whole, needs no lock
+                    f.seek(-1, os.SEEK_END)
+                    if f.read(1) == b"\n":
+                        return
+                # torn, or an append in progress: look again under the lock writers hold
+                with get_lock_file(self._lock), open(self._file_path, "rb+") as f:
+                    size = f.seek(0, os.SEEK_END)
+                    f.seek(size - 1)
+                    if f.read(1) == b"\n":
+                        return
+                    keep, step = size, 1 << 16
+                    while keep > 0:  # back to the last line end
+                        start = max(0, keep - step)
+                        f.seek(start)
+                        chunk = f.read(keep - start)
+                        at = chunk.rfind(b"\n")
+                        if at >= 0:
+                            keep = start + at + 1
+                            break
+                        keep = start
+                    f.truncate(keep)
+                    f.flush()
+                    os.fsync(f.fileno())
+            except OSError:
+                return  # cannot take the lock or write (a read-only place): the reader copes
+
+        def append_logs(self, logs) -> None:
+            import json
+
+            text = "\n".join(json.dumps(log, separators=(",", ":")) for log in logs) + "\n"
+            try:
+                with get_lock_file(self._lock):
+                    size = os.path.getsize(self._file_path)
+                    try:
+                        with open(self._file_path, "ab") as f:
+                            f.write(text.encode("utf-8"))
+                            f.flush()
+                            os.fsync(f.fileno())
+                    except BaseException:
+                        with contextlib.suppress(OSError):  # shrinking a file needs no free space
+                            os.truncate(self._file_path, size)
+                        raise
+            except OSError as exc:
+                raise JournalWriteError(exc.errno, exc.strerror or str(exc), self._file_path) from exc
+
+    return AllOrNothingJournalFileBackend(str(path))

@@ -7,6 +7,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+from ._optuna_rdb import JournalWriteError, all_or_nothing_journal_backend
 from ..errors import YawtuneError
 
 
@@ -83,90 +84,13 @@ def _existing_file(path: Path, create: bool, what: str) -> None:
         raise YawtuneError(f"is a directory, not a {what} file", param="storage", value=path)
 
 
-class JournalWriteError(OSError):
-    """An ``OSError`` of a write to a journal file (a full disk, a read-only file system):
-    the storage's error, which :func:`storage_errors` turns into one line."""
-
-
-def _journal_backend(path: Path):
-    """Optuna's journal file backend, with every append all or nothing.
-
-    Optuna appends an operation as one JSON line; a write that fails part-way (a full disk,
-    a quota, Ctrl-C, ``kill -9``) leaves a torn line, and the next append joins the torn
-    line to its own, after which the journal no longer loads (every resume failed with an
-    ``AttributeError``). Here a failed append cuts the file back to its length before the
-    append, under the journal's lock, and opening a journal cuts a torn last line left by
-    a process killed mid-write: the journal only ever holds whole operations, so a study
-    resumes with every trial that was finished."""
-    import os
-
-    from optuna.storages.journal import JournalFileBackend
-    from optuna.storages.journal._file import get_lock_file
-
-    class AllOrNothingJournalFileBackend(JournalFileBackend):
-        def __init__(self, file_path: str) -> None:
-            super().__init__(file_path)
-            self._cut_torn_tail()
-
-        def _cut_torn_tail(self) -> None:
-            try:
-                if not os.path.getsize(self._file_path) or not os.access(self._file_path, os.W_OK):
-                    return  # a read-only journal is only read, and the reader skips a torn last line
-                with open(self._file_path, "rb") as f:  # the usual case, whole, needs no lock
-                    f.seek(-1, os.SEEK_END)
-                    if f.read(1) == b"\n":
-                        return
-                # torn, or an append in progress: look again under the lock writers hold
-                with get_lock_file(self._lock), open(self._file_path, "rb+") as f:
-                    size = f.seek(0, os.SEEK_END)
-                    f.seek(size - 1)
-                    if f.read(1) == b"\n":
-                        return
-                    keep, step = size, 1 << 16
-                    while keep > 0:  # back to the last line end
-                        start = max(0, keep - step)
-                        f.seek(start)
-                        chunk = f.read(keep - start)
-                        at = chunk.rfind(b"\n")
-                        if at >= 0:
-                            keep = start + at + 1
-                            break
-                        keep = start
-                    f.truncate(keep)
-                    f.flush()
-                    os.fsync(f.fileno())
-            except OSError:
-                return  # cannot take the lock or write (a read-only place): the reader copes
-
-        def append_logs(self, logs) -> None:
-            import json
-
-            text = "\n".join(json.dumps(log, separators=(",", ":")) for log in logs) + "\n"
-            try:
-                with get_lock_file(self._lock):
-                    size = os.path.getsize(self._file_path)
-                    try:
-                        with open(self._file_path, "ab") as f:
-                            f.write(text.encode("utf-8"))
-                            f.flush()
-                            os.fsync(f.fileno())
-                    except BaseException:
-                        with contextlib.suppress(OSError):  # shrinking a file needs no free space
-                            os.truncate(self._file_path, size)
-                        raise
-            except OSError as exc:
-                raise JournalWriteError(exc.errno, exc.strerror or str(exc), self._file_path) from exc
-
-    return AllOrNothingJournalFileBackend(str(path))
-
-
 def _journal_storage(path: Path, create: bool):
     from optuna.storages import JournalStorage
 
     _existing_file(path, create, "journal")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        return JournalStorage(_journal_backend(path))
+        return JournalStorage(all_or_nothing_journal_backend(path))
     except (OSError, ValueError) as exc:
         raise YawtuneError(f"cannot open journal storage {path}: {_one_line(exc)}") from None
     except Exception as exc:  # noqa: BLE001 - a corrupt journal raises what the json reader raises

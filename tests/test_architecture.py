@@ -1,0 +1,52 @@
+"""The architecture as checks (issue 18): Optuna's private modules are reached from one module
+only, and no module of the package imports one of the layers above its own (``lint-imports``
+with pyproject.toml's contract; CI runs it too)."""
+
+from __future__ import annotations
+
+import ast
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "yawtune"
+OPTUNA_DOOR = PACKAGE / "tuning" / "_optuna_rdb.py"
+
+
+def _private_optuna_imports(path: Path) -> list[str]:
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        names = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        found += [f"{path.relative_to(PACKAGE)}:{node.lineno}: {n}" for n in names
+                  if n.startswith("optuna") and any(part.startswith("_") for part in n.split("."))]
+    return found
+
+
+def test_only_the_optuna_door_imports_optuna_internals():
+    found = [f for p in PACKAGE.rglob("*.py") if p != OPTUNA_DOOR for f in _private_optuna_imports(p)]
+    assert not found, found
+    assert _private_optuna_imports(OPTUNA_DOOR)  # the door itself does (else this test checks nothing)
+
+
+def test_no_private_optuna_attribute_outside_the_door():
+    """``study._storage``, ``trial._trial_id`` and the like: only in the door."""
+    private = ("._storage", "._study_id", "._trial_id", "._backend")
+    found = [f"{p.relative_to(PACKAGE)}:{k + 1}" for p in PACKAGE.rglob("*.py") if p != OPTUNA_DOOR
+             for k, line in enumerate(p.read_text(encoding="utf-8").splitlines())
+             if any(a in line for a in private) and not line.lstrip().startswith("#")]
+    assert not found, found
+
+
+def test_the_layers_contract_holds():
+    exe = shutil.which("lint-imports")
+    if exe is None:
+        pytest.skip("import-linter is not installed (it is in the test extra)")
+    r = subprocess.run([exe], cwd=PACKAGE.parent, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "1 kept, 0 broken" in r.stdout
