@@ -426,7 +426,7 @@ def test_rate_for_a_file_without_time(tmp_path):
     assert bits(log.t).tolist() == bits(np.arange(5) / 50.0).tolist()
     assert log.t[-1] == 0.08
     assert log.rate == pytest.approx(50.0, rel=1e-12)
-    with pytest.raises(YawtuneError, match=r"no time column; give the sample rate with --rate HZ"):
+    with pytest.raises(YawtuneError, match=r"no time column; give the sample rate with rate HZ"):
         read_untouched(p)
     for bad in (0, -100, float("nan"), float("inf")):
         with pytest.raises(YawtuneError, match=r"the sample rate must be a positive number of Hz"):
@@ -435,7 +435,7 @@ def test_rate_for_a_file_without_time(tmp_path):
 
 def test_rate_for_a_file_with_time_is_an_error(tmp_path):
     p = write(tmp_path, "t.csv", "t,gyro_z\n0,1\n0.01,1\n")
-    with pytest.raises(YawtuneError, match=r"has a time column; --rate is only for files without one"):
+    with pytest.raises(YawtuneError, match=r"has a time column; rate is only for files without one"):
         read_untouched(p, rate=100)
 
 
@@ -644,7 +644,7 @@ def test_writer_dialects_layout(tmp_path):
     assert read_untouched(de).meta["dialect"] == "semicolon-separated, decimal comma"
     assert read_untouched(en).meta["dialect"] == "comma-separated, decimal point"
     assert not (tmp_path / "de.yawtune.json").exists()  # no metadata, no sidecar
-    with pytest.raises(YawtuneError, match=r"--dialect 'fr': choose de .* or en"):
+    with pytest.raises(YawtuneError, match=r"^dialect = 'fr': choose de .* or en"):
         write_i8quatplay(_small_log(), tmp_path / "fr.csv", dialect="fr")
 
 

@@ -208,8 +208,9 @@ def test_a_study_that_contradicts_the_canonical_score_is_an_internal_error(run, 
         return rows
 
     monkeypatch.setattr(objective, "score_sets", shifted)  # what the result table calls
-    code, out, err = run("optimise", tmp_path / "flight.csv", "--trials", "4", "--storage",
-                         f"sqlite:///{tmp_path / 's.db'}", "--study", "bad", "--out", tmp_path / "bad.toml")
+    code, out, err = run("optimise", tmp_path / "flight.csv", "--trials", "4", "--storage",  # (no stage lines:
+                         f"sqlite:///{tmp_path / 's.db'}", "--study", "bad", "--out", tmp_path / "bad.toml",
+                         "--no-progress")  # a loaded machine prints them, and stderr must be the one line)
     assert code == 1
     assert err.startswith("yawtune: internal error: study 'bad': its best rmse ") and err.count("\n") == 1
     assert "nothing was written" in err and not (tmp_path / "bad.toml").exists()

@@ -80,9 +80,9 @@ def _load(p: Path, *, mapping, rate, fix_gaps) -> Log:
 
         # an HDF5 trial carries its own names, units and rate: an option meant for a CSV
         # would otherwise be ignored without a word
-        for given, option in ((mapping, "--mapping"), (rate, "--rate"), (fix_gaps, "--fix-gaps")):
+        for given, name in ((mapping, "mapping"), (rate, "rate"), (fix_gaps, "fix_gaps")):
             if given:
-                raise YawtuneError(f"{p}: {option} is for CSV exports; a BROAD .hdf5 file needs none")
+                raise YawtuneError(f"{p}: {{{name}}} is for CSV exports; a BROAD .hdf5 file needs none", also=(name,))
 
         return read_broad(p)
     from .i8quatplay import read_i8quatplay

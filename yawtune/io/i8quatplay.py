@@ -401,8 +401,8 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     if not any(c.canonical for c in used):
         found = ", ".join(c.source for c in used) or "none"
         raise YawtuneError(
-            f"{path}: no column is recognised (found: {found}); map them with --mapping FILE.toml "
-            "(see `yawtune columns`)"
+            f"{path}: no column is recognised (found: {found}); map them with {{mapping}} FILE.toml "
+            "(see `yawtune columns`)", also=("mapping",)
         )
     # Every field is named, plus one spare slot: a row with one field more than the
     # header is accepted only when that field is empty (a trailing delimiter); a row
@@ -444,12 +444,13 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     if "t" not in df.columns:
         r = plan.rate
         if r is None:
-            raise YawtuneError(f"{path}: no time column; give the sample rate with --rate HZ")
+            raise YawtuneError(f"{path}: no time column; give the sample rate with {{rate}} HZ", also=("rate",))
         if isinstance(r, bool) or not isinstance(r, (int, float)) or not (r > 0 and math.isfinite(r)):
-            raise YawtuneError(f"--rate {r!r}: the sample rate must be a positive number of Hz")
+            raise YawtuneError("the sample rate must be a positive number of Hz", param="rate", value=repr(r))
         df.insert(0, "t", np.arange(len(df)) / float(r))
     elif plan.rate is not None:
-        raise YawtuneError(f"{path}: the file has a time column; --rate is only for files without one")
+        raise YawtuneError(f"{path}: the file has a time column; {{rate}} is only for files without one",
+                           also=("rate",))
     meta = {"first_line": plan.first_data_line, "dialect": plan.dialect, "warnings": gaps,
             "columns": [c.__dict__ for c in plan.columns]}
     meta.update(read_sidecar(path))
@@ -726,6 +727,6 @@ def check_dialect(dialect: str) -> str:
     """``dialect`` if it is one this CSV layout has: ``de`` (``;`` and decimal comma) or
     ``en`` (``,`` and point). The CLI calls it before emulating, the writer before writing."""
     if dialect not in DIALECTS:
-        # names the CLI flag: tests/test_i8quatplay.py pins this message on the library call
-        raise YawtuneError(f"--dialect {dialect!r}: choose de (';' and decimal comma) or en (',' and point)")
+        raise YawtuneError("choose de (';' and decimal comma) or en (',' and point)", param="dialect",
+                           value=repr(dialect))
     return dialect
