@@ -452,21 +452,39 @@ def _fill_table(fig, ax, header: list[str], rows: list[list[str]], bold: list[se
         elif c in bold[r - 1]:
             cell.set_text_props(fontweight="bold")
             cell.set_facecolor("#d9f0d3")
-    size = fontsize
-    layout(size)
-    if _cell_overflow(fig, tab):
-        while _cell_overflow(fig, tab) and size > MIN_TABLE_FONT:
-            size = max(MIN_TABLE_FONT, size - 0.25)
-            layout(size)
+    def fits(size: float) -> bool:
+        layout(size)
+        return not _cell_overflow(fig, tab)
+
+    # Each check draws the whole figure (a table page: 0.3–0.5 s), so the 0.25 pt steps are
+    # searched by bisection: a larger font never fits where a smaller one does not, so the
+    # size found is the one stepping would find, in about 5 checks instead of up to 20.
+    if not fits(fontsize):
+        # the largest of fontsize − 0.25, − 0.5, … that fits; MIN_TABLE_FONT where none does
+        smaller = list(dict.fromkeys(max(MIN_TABLE_FONT, fontsize - 0.25 * k)
+                                     for k in range(1, int((fontsize - MIN_TABLE_FONT) / 0.25) + 2)))
+        n = _leading(smaller, lambda s: not fits(s))
+        layout(smaller[min(n, len(smaller) - 1)])
         return tab
     # room to spare: a larger font, while every cell still fits and a line stays within the room
-    while size + 0.25 <= MAX_TABLE_FONT and 1.6 * (size + 0.25) <= room:
-        layout(size + 0.25)
-        if _cell_overflow(fig, tab):
-            layout(size)
-            break
-        size += 0.25
+    larger = [fontsize + 0.25 * k for k in range(1, int((MAX_TABLE_FONT - fontsize) / 0.25) + 1)]
+    larger = [s for s in larger if s <= MAX_TABLE_FONT and 1.6 * s <= room]
+    n = _leading(larger, fits)
+    layout(larger[n - 1] if n else fontsize)
     return tab
+
+
+def _leading(items: list, holds) -> int:
+    """How many of ``items`` from the front satisfy ``holds``, for a ``holds`` that is true up
+    to some item and false from there on (bisection: about log2(len) calls)."""
+    lo, hi = 0, len(items)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if holds(items[mid]):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
 def table_page(title: str, header: list[str], rows: list[list[str]], bold: list[set], caption: str,
