@@ -30,6 +30,8 @@ def report(
     seed: Annotated[int, typer.Option("--seed", metavar="N",
                                       help="First emulator seed (the report uses 5, --quick 2).")] = 1,
     quick: Annotated[bool, typer.Option("--quick", help="Fewer seeds and a shorter study (< 30 s).")] = False,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v",
+                                          help="Print the seconds of each stage on stderr at the end.")] = False,
 ) -> None:
     """Write the PDF evaluation report: thesis figures, summary table, errata, optimisation.
 
@@ -56,6 +58,9 @@ def report(
         except (KeyboardInterrupt, Interrupted):  # the PDF is written atomically, at the end
             earlier = f" ({out} is the earlier one, untouched)" if out.exists() else ""
             raise Interrupted(f"interrupted; the report was not written{earlier}") from None
+    if verbose:
+        for name, seconds in result.stage_seconds.items():
+            say(f"{name}: {seconds:.1f} s", err=True)
     say(f"wrote {result.pdf} ({len(result.pages)} pages, {len(result.figures)} PNGs in "
         f"{result.figures[0].parent if result.figures else '-'}) in {result.elapsed_s:.1f} s; seeds "
         f"{result.seeds[0]}–{result.seeds[-1]}")

@@ -68,6 +68,9 @@ class ReportResult:
     seeds: tuple[int, ...] = ()
     elapsed_s: float = 0.0
     notes: list[str] = field(default_factory=list)
+    #: wall seconds per stage, in the order run: optimisation, summary table, figures, errata,
+    #: variants, (BROAD), (user logs), writing
+    stage_seconds: dict[str, float] = field(default_factory=dict)
 
 
 # ---- optimisation (with _variants_page, the only places that use yawtune.tuning) ----------
@@ -84,6 +87,11 @@ def study_history(study: str, storage: str | None) -> list[tuple[int, float]]:
             return [(t.number, t.values[0]) for t in s.get_trials(deepcopy=False) if t.values]
         finally:
             close_storage(st)
+
+
+def own_study_train_seeds(quick: bool) -> tuple[int, ...]:
+    """The training seeds of the short study the report runs when given no study or file."""
+    return (101,) if quick else (101, 102)
 
 
 def run_optimisation(*, study: str | None, params: str | Path | None, seed: int, quick: bool,
@@ -117,7 +125,7 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
                 "train_seeds": (), "objective": objective, "train_value": shown.best.values[0],
                 "pareto": pareto, "importances": shown.importances, "table": []}
     trials = 8 if quick else 60
-    train_seeds = (101,) if quick else (101, 102)
+    train_seeds = own_study_train_seeds(quick)
     suite = tuning.THESIS_SUITE.with_changes(train_seeds=train_seeds, heldout_seeds=heldout_seeds,
                                              duration=30.0 if quick else 120.0)
     train, held = tuning.suite_logs(suite)
@@ -155,15 +163,42 @@ def _columns(opt: FilterParams | None, train_seeds=()) -> list[tuple[str, str, s
     return cols
 
 
-class Evaluation:
-    """Emulated runs, replayed with every filter, cached per (scenario, seed)."""
+@dataclass(frozen=True)
+class RunKey:
+    """What one replay depends on: the emulated log (scenario, seed, duration in s or None for
+    the scenario's own) and the filter with the parameter values it runs with (None for a
+    filter without parameters). Parameter sets compare by value, not by name, so the scenario's
+    preset and the same preset asked for by name are one run."""
 
-    def __init__(self, seeds: tuple[int, ...], optimised: FilterParams | None, train_seeds=()) -> None:
+    scenario: str
+    seed: int
+    filter: str
+    params: FilterParams | None
+    duration: float | None = None
+
+
+@dataclass(frozen=True)
+class FilterRun:
+    """One filter replayed on one emulated log: its outputs ({name: (n,) array}, yaw in deg)
+    and its scores against the emulator's truth (SPEC §7, ``drift`` in deg)."""
+
+    outputs: dict
+    scores: dict
+
+
+class Evaluation:
+    """The report's one evaluation cache: emulated logs per (scenario, seed, duration) and
+    filter runs per :class:`RunKey`, each computed once for all pages."""
+
+    def __init__(self, seeds: tuple[int, ...], optimised: FilterParams | None, train_seeds=(),
+                 emulating: dict | None = None) -> None:
         self.seeds = seeds
         self.train_seeds = tuple(train_seeds)
         self.optimised = optimised
         self._logs: dict = {}
-        self._runs: dict = {}
+        self._runs: dict[RunKey, FilterRun | None] = {}
+        #: (scenario, seed, duration) → Future of its Log, emulated in another process
+        self._emulating = dict(emulating or {})
 
     def prepared(self, scenario: str, seed: int, duration: float | None = None):
         from ..emulator import emulate
@@ -171,7 +206,9 @@ class Evaluation:
 
         key = (scenario, seed, duration)
         if key not in self._logs:
-            self._logs[key] = PreparedLog(emulate(scenario, seed=seed, duration=duration))
+            future = self._emulating.pop(key, None)
+            log = future.result() if future is not None else emulate(scenario, seed=seed, duration=duration)
+            self._logs[key] = PreparedLog(log)
         return self._logs[key]
 
     def params(self, scenario: str, which: str | None) -> FilterParams:
@@ -181,23 +218,23 @@ class Evaluation:
             return self.optimised
         return FilterParams.preset(which or get_scenario(scenario).preset)
 
-    def run(self, scenario: str, seed: int, name: str, which: str | None = None, duration=None) -> dict | None:
+    def run(self, scenario: str, seed: int, name: str, which: str | None = None, duration=None) -> FilterRun | None:
         """Outputs and scores of one filter/parameter set, or None where the filter cannot run."""
         from ..filters import run_filter
         from ..replay import score_run
 
-        key = (scenario, seed, name, which, duration)
+        p = self.params(scenario, which)
+        key = RunKey(scenario, seed, name, p if FILTERS[name].uses_params else None, duration)
         if key not in self._runs:
             pr = self.prepared(scenario, seed, duration)
-            p = self.params(scenario, which)
             try:
                 out = run_filter(name, pr, p)
             except (YawtuneError, ImportError, ValueError):
                 self._runs[key] = None
                 return None
             ref = pr.reference("truth")
-            scores = score_run(pr, name, p if FILTERS[name].uses_params else None, out, ref)
-            self._runs[key] = {"outputs": out, "scores": scores}
+            scores = score_run(pr, name, key.params, out, ref)
+            self._runs[key] = FilterRun(out, scores)
         return self._runs[key]
 
     def drifts(self, scenario: str, name: str, which: str | None = None) -> np.ndarray:
@@ -205,10 +242,68 @@ class Evaluation:
         vals = []
         for s in (self.train_seeds if which == "optimised train" else self.seeds):
             r = self.run(scenario, s, name, which)
-            if r is None or r["scores"].get("drift") is None:
+            if r is None or r.scores.get("drift") is None:
                 return np.array([])
-            vals.append(abs(r["scores"]["drift"]))
+            vals.append(abs(r.scores["drift"]))
         return np.array(vals)
+
+
+def _emulated(scenario: str, seed: int):
+    from ..emulator import emulate
+
+    return emulate(scenario, seed=seed)
+
+
+def _ignore_sigint() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the report's to handle: it stops the pool
+
+
+def _start_emulating(seeds: tuple[int, ...]):
+    """(pool, {(scenario, seed, None): Future of its Log}) for the summary table's logs, emulated
+    in one forked worker while this process runs the optimisation (the emulator is the larger
+    part of the summary table's time, and the two do not depend on each other); (None, {})
+    where fork is not available (then :class:`Evaluation` emulates them itself)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return None, {}
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("fork"),
+                               initializer=_ignore_sigint)
+    return pool, {(scen, s, None): pool.submit(_emulated, scen, s) for s in seeds for scen in SUMMARY_SCENARIOS}
+
+
+def _write_png(fig, path: Path) -> None:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=80)
+
+
+def _write_pngs(figs, paths) -> None:
+    import signal
+
+    def stop(_signum, _frame):
+        raise SystemExit(1)  # atomic_path removes the half-written PNG
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it terminates this process
+    for fig, path in zip(figs, paths, strict=True):
+        _write_png(fig, path)
+
+
+def _start_png_writer(figs, paths):
+    """A forked process that writes every page as PNG while this one writes the PDF: the two
+    renderings (Agg at 80 dpi, PDF) of the same pages share nothing and take about as long as
+    each other; the child gets the figures by fork, nothing is pickled. None where fork is not
+    available (then the PNGs are written beside the PDF pages, in this process)."""
+    import multiprocessing
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    writer = multiprocessing.get_context("fork").Process(target=_write_pngs, args=(figs, paths), daemon=True)
+    writer.start()
+    return writer
 
 
 def _ms(v: np.ndarray) -> str:
@@ -258,8 +353,8 @@ def _heading_data(ev: Evaluation, scenario: str, seed: int, *, mag_absolute=Fals
     from ..emulator.firmware import filter_mode
 
     pr = ev.prepared(scenario, seed)
-    th = ev.run(scenario, seed, "thesis")["outputs"]
-    gy = ev.run(scenario, seed, "gyro")["outputs"]
+    th = ev.run(scenario, seed, "thesis").outputs
+    gy = ev.run(scenario, seed, "gyro").outputs
     series = {"gyro": F.relative(gy["yaw"]), "thesis": th["yaw"] - th["yaw"][0],
               "truth": F.relative(pr.log.array("truth_yaw"))}
     i0 = int(np.argmax(th["ready"])) if th["ready"].any() else 0
@@ -291,7 +386,7 @@ def _figure_pages(ev: Evaluation, seed: int):
     # Abb. 8
     pr = ev.prepared("gyro_drift", seed)
     dg = ev.drifts("gyro_drift", "gyro")
-    pages.append(F.abb8(pr.t, ev.run("gyro_drift", seed, "gyro")["outputs"]["yaw"], (
+    pages.append(F.abb8(pr.t, ev.run("gyro_drift", seed, "gyro").outputs["yaw"], (
         f"Emulated test board at rest, 300 s (seed {seed} shown). Unfiltered drift after 300 s: ours {_stat(dg)}; "
         f"thesis: over 5° (≈1°/min).")))
     # Abb. 12/13
@@ -310,22 +405,22 @@ def _figure_pages(ev: Evaluation, seed: int):
         f"(n = {incs.size}); thesis 20–30 %.")))
     # Abb. 15/16
     rest, dist = ev.prepared("dcm_static", seed), ev.prepared("dcm_magnet", seed)
-    fl = np.array([np.std(ev.run("dcm_static", s, "dcm")["outputs"]["yaw"]) for s in ev.seeds])
+    fl = np.array([np.std(ev.run("dcm_static", s, "dcm").outputs["yaw"]) for s in ev.seeds])
     dd = ev.drifts("dcm_static", "dcm")
-    mx = np.array([ev.run("dcm_magnet", s, "dcm")["scores"]["max_abs"] for s in ev.seeds])
+    mx = np.array([ev.run("dcm_magnet", s, "dcm").scores["max_abs"] for s in ev.seeds])
     pages.append(F.abb15_16(
-        (rest.t, ev.run("dcm_static", seed, "dcm")["outputs"]["yaw"], rel_truth(rest)),
-        (dist.t, ev.run("dcm_magnet", seed, "dcm")["outputs"]["yaw"], rel_truth(dist), _events(dist)),
+        (rest.t, ev.run("dcm_static", seed, "dcm").outputs["yaw"], rel_truth(rest)),
+        (dist.t, ev.run("dcm_magnet", seed, "dcm").outputs["yaw"], rel_truth(dist), _events(dist)),
         f"Top (Abb. 15): dcm on the test board at rest, 300 s: fluctuation (sd) ours {fl.mean():.2f}° "
         f"(n = {fl.size}), |drift| {_stat(dd)}; thesis ≈0.5° fluctuation, no noticeable drift. Bottom (Abb. 16): "
         f"magnet at ≈10 cm (red), steel screwdriver (orange); dcm has no disturbance rejection and follows the "
         f"field: max |error| vs truth {_stat(mx)}; thesis: 'considerable deviation' (no number)."))
     # Abb. 17/18 analogues
     rot, mag_rest = ev.prepared("rotations", seed), ev.prepared("static_magnet", seed)
-    y17 = ev.run("rotations", seed, "reject")["outputs"]["yaw"]
-    y18 = ev.run("static_magnet", seed, "reject")["outputs"]["yaw"]
-    m17 = np.array([ev.run("rotations", s, "reject")["scores"]["max_abs"] for s in ev.seeds])
-    m18 = np.array([ev.run("static_magnet", s, "reject")["scores"]["max_abs"] for s in ev.seeds])
+    y17 = ev.run("rotations", seed, "reject").outputs["yaw"]
+    y18 = ev.run("static_magnet", seed, "reject").outputs["yaw"]
+    m17 = np.array([ev.run("rotations", s, "reject").scores["max_abs"] for s in ev.seeds])
+    m18 = np.array([ev.run("static_magnet", s, "reject").scores["max_abs"] for s in ev.seeds])
     pages.append(F.abb17_18(
         (rot.t, y17 - y17[0], rel_truth(rot)), (mag_rest.t, y18 - y18[0], rel_truth(mag_rest)),
         f"Analogues, not reproductions: Abb. 17/18 are measurements of Otto 2012 (quaternion filter that ignores the "
@@ -356,7 +451,7 @@ def _figure_pages(ev: Evaluation, seed: int):
     # Abb. 37: the gap magnetic − filtered from before the scripted field change to the end
     gaps = []
     for s in ev.seeds:
-        o = ev.run("quad_unfiltered_control", s, "thesis")["outputs"]
+        o = ev.run("quad_unfiltered_control", s, "thesis").outputs
         g = o["mag_angle"] - o["yaw"]
         gaps.append(abs((g[-1] - g[15000]) if len(g) > 15000 else g[-1] - g[0]))
     gaps = np.array(gaps)
@@ -376,13 +471,13 @@ def _figure_pages(ev: Evaluation, seed: int):
     # Abb. 41/42
     pr = ev.prepared("quad_calibration", seed)
     cur = PreparedLog(pr.log, Calibration.from_dict(pr.log.meta["calibrations"]["current"]))
-    gy = ev.run("quad_calibration", seed, "gyro")["outputs"]["yaw"]
+    gy = ev.run("quad_calibration", seed, "gyro").outputs["yaw"]
     old_h, cur_h = pr.steps("corrected").mag_heading, cur.steps("corrected").mag_heading
     dev_old, dev_cur = [], []
     for s in ev.seeds:
         p2 = ev.prepared("quad_calibration", s)
         c2 = PreparedLog(p2.log, Calibration.from_dict(p2.log.meta["calibrations"]["current"]))
-        g2 = ev.run("quad_calibration", s, "gyro")["outputs"]["yaw"]
+        g2 = ev.run("quad_calibration", s, "gyro").outputs["yaw"]
         dev_old.append(np.max(np.abs(F.relative(p2.steps("corrected").mag_heading) - F.relative(g2))))
         dev_cur.append(np.max(np.abs(F.relative(c2.steps("corrected").mag_heading) - F.relative(g2))))
     pages.append(F.abb41_42(pr.t, gy, old_h, cur_h, (
@@ -418,9 +513,11 @@ def _flight_counterfactual(ev: Evaluation):
     p = ev.params("flight", None)
     for s in ev.seeds:
         for control in out:
-            pr = ev.prepared("flight", s) if control == "scenario" else PreparedLog(
-                emulate("flight", seed=s, control_yaw=control))
-            o = run_filter("thesis", pr, p)
+            if control == "scenario":  # the run the flight page and the summary table already made
+                pr, o = ev.prepared("flight", s), ev.run("flight", s, "thesis").outputs
+            else:
+                pr = PreparedLog(emulate("flight", seed=s, control_yaw=control))
+                o = run_filter("thesis", pr, p)
             k = int(np.searchsorted(pr.t, 245.0)) - 1
             tr = pr.log.array("truth_yaw")
             out[control][0].append(abs((o["yaw"][k] - o["yaw"][0]) - (tr[k] - tr[0])))
@@ -439,10 +536,12 @@ def _errata_page(ev: Evaluation, seed: int):
     from ..replay import PreparedLog
     from ..scoring import moving_mean, score_heading
 
-    def scores(pr, params):
+    def scores(pr, params, scen, s):
         ref = pr.reference("truth")
         mag = moving_mean(np.unwrap(pr.steps(params.tilt).mag_heading, period=360.0), 100)
-        o = run_filter("thesis", pr, params)
+        # the scenario's own log with its preset is the summary table's run: taken from the cache
+        cached = pr is ev.prepared(scen, s) and params == ev.params(scen, None)
+        o = ev.run(scen, s, "thesis").outputs if cached else run_filter("thesis", pr, params)
         return (score_heading(pr.t, mag, None, ref)["rmse"], score_heading(pr.t, o["yaw"], o["ready"], ref)["rmse"])
 
     groups = {}
@@ -456,10 +555,11 @@ def _errata_page(ev: Evaluation, seed: int):
             if eq == "Glg. 14":
                 # the hard-iron offset from the log's own turns: (max+min)/2 against the printed (max−min)/2
                 for lab, h in (("corrected", hard_iron_minmax(pr.mag)), ("as printed", half_range_minmax(pr.mag))):
-                    vals[lab].append(scores(PreparedLog(pr.log, Calibration(gyro_bias=pr.bias, hard_iron=h)), p))
+                    vals[lab].append(scores(PreparedLog(pr.log, Calibration(gyro_bias=pr.bias, hard_iron=h)), p,
+                                            scen, s))
             else:
                 for lab, tilt in (("corrected", "corrected"), ("as printed", "thesis")):
-                    vals[lab].append(scores(pr, p.replace(tilt=tilt)))
+                    vals[lab].append(scores(pr, p.replace(tilt=tilt), scen, s))
         for j, what in enumerate(("Ψ_mag", "filter")):
             groups[f"{eq}\n{scen}\n{what}"] = {k: float(np.mean([v[j] for v in vs])) for k, vs in vals.items()}
     return F.bar_figure(ERRATA_TITLE, groups, "rmse vs truth [deg]", (
@@ -696,7 +796,6 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     matplotlib.use("Agg")
     matplotlib.rcParams["figure.max_open_warning"] = 0  # the pages are kept open until the PDF is written
     matplotlib.rcParams["pdf.fonttype"] = 42  # TrueType: the page text can be extracted (titles, numbers)
-    from matplotlib.backends.backend_pdf import PdfPages
 
     t0 = time.perf_counter()
     if study is not None and params is not None:
@@ -721,13 +820,40 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     n_seeds = 2 if quick else 5
     seeds = tuple(range(seed, seed + n_seeds))
 
+    stage_seconds: dict[str, float] = {}
+    current = [None, time.perf_counter()]
+
     def step(stage, frac):
-        if progress:
+        if stage != current[0]:  # a new stage: the one before it ends now
+            now = time.perf_counter()
+            if current[0] is not None:
+                stage_seconds[current[0]] = stage_seconds.get(current[0], 0.0) + now - current[1]
+            current[0], current[1] = stage, now
+        if progress and stage is not None:
             progress(stage, frac)
+
+    # the report's own short study trains on these seeds: its summary column 'optimised train' replays them
+    own_study_seeds = own_study_train_seeds(quick) if study is None and params is None else ()
+    pool, emulating = _start_emulating(seeds + own_study_seeds)
+    try:
+        return _build(out, study=study, params=params, logs=logs, broad=broad, seed=seed, quick=quick, step=step,
+                      storage=storage, seeds=seeds, broad_note=broad_note, emulating=emulating, t0=t0,
+                      stage_seconds=stage_seconds)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _build(out: Path, *, study, params, logs, broad, seed, quick, step, storage, seeds, broad_note, emulating, t0,
+           stage_seconds) -> ReportResult:
+    """The pages of :func:`build_report` and the writing, once its arguments are checked."""
+    import time
+
+    from matplotlib.backends.backend_pdf import PdfPages
 
     step("optimisation", 0.0)
     opt = run_optimisation(study=study, params=params, seed=seed, quick=quick, heldout_seeds=seeds, storage=storage)
-    ev = Evaluation(seeds, opt["params"], opt.get("train_seeds", ()))
+    ev = Evaluation(seeds, opt["params"], opt.get("train_seeds", ()), emulating)
     step("summary table", 0.25)
     done = [0]
 
@@ -742,11 +868,13 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     figs.append(_errata_page(ev, seed))
     step("variants", 0.8)
     figs.append(_variants_page(seeds, seed, quick))
+    step("optimisation page", 0.8)
     figs.append(_optimisation_page(opt, ev))
     if broad is not None:
         step("BROAD", 0.78)
         figs.append(_broad_page(broad, opt, lambda k, n, _trial: step("BROAD", 0.78 + 0.07 * k / n)))
     for p in logs:
+        step("user logs", 0.85)
         figs.append(_log_page(p))
     step("writing", 0.85)
     titles = []
@@ -755,19 +883,32 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         titles.append(st)
     fig_dir = out.parent / "figures"
     pngs = []
+    for k, title in enumerate(titles):
+        slug = "".join(c if c.isalnum() else "_" for c in title.split(" — ")[0]).lower()
+        slug = "_".join(part for part in slug.split("_") if part)
+        pngs.append(fig_dir / f"{k:02d}_{slug or 'page'}.png")
     metadata = {"Title": "yawtune evaluation report", "Author": "yawtune", "Creator": f"yawtune {__version__}",
                 "Producer": f"yawtune {__version__} (matplotlib)", "CreationDate": _dt.datetime.now(_dt.UTC)}
-    with atomic_path(out, param="out") as tmp, PdfPages(tmp, metadata=metadata) as pdf:
-        for k, f in enumerate(figs):
-            pdf.savefig(f)
-            slug = "".join(c if c.isalnum() else "_" for c in titles[k].split(" — ")[0]).lower()
-            slug = "_".join(part for part in slug.split("_") if part)
-            png = fig_dir / f"{k:02d}_{slug or 'page'}.png"
-            with atomic_path(png) as png_tmp:
-                f.savefig(png_tmp, format="png", dpi=80)
-            pngs.append(png)
-            import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt
 
-            plt.close(f)
-            step("writing", 0.85 + 0.15 * (k + 1) / len(figs))
-    return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt["source"]])
+    png_writer = _start_png_writer(figs, pngs)
+    try:
+        with atomic_path(out, param="out") as tmp, PdfPages(tmp, metadata=metadata) as pdf:
+            for k, f in enumerate(figs):
+                pdf.savefig(f)
+                if png_writer is None:
+                    _write_png(f, pngs[k])
+                plt.close(f)
+                step("writing", 0.85 + 0.15 * (k + 1) / len(figs))
+        if png_writer is not None:
+            png_writer.join()
+            if png_writer.exitcode != 0:
+                raise YawtuneError(f"writing the PNGs failed (exit status {png_writer.exitcode}); the PDF is "
+                                   "written, run the report again for the PNGs", param="out", value=fig_dir)
+    finally:
+        if png_writer is not None and png_writer.is_alive():  # interrupted: the PNGs stop too
+            png_writer.terminate()
+            png_writer.join()
+    step(None, 1.0)
+    return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt["source"]],
+                        stage_seconds)
