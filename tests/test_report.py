@@ -32,11 +32,11 @@ def quick_pdf(tmp_path_factory):
     params = out.parent / "p.toml"
     params.write_text(FilterParams.preset("tab6").to_toml(), encoding="utf-8")
     res = CliRunner().invoke(cli.app, ["report", "--quick", "--out", str(out), "--params", str(params),
-                                       "--logs", "logs/static_magnet.csv"])
+                                       "--logs", "logs/static_magnet.csv", "--verbose"])
     assert res.exit_code == 0, res.output
     assert f"wrote {out} (23 pages, 23 PNGs" in " ".join(res.stdout.split())
     figures = sorted((out.parent / "figures").glob("*.png"))
-    return out, figures
+    return out, figures, res.stderr
 
 
 def test_variants_page_after_the_errata_before_the_optimisation():
@@ -52,7 +52,7 @@ def _page_texts(pdf):
 
 
 def test_quick_pdf_page_titles_in_order(quick_pdf):
-    out, figures = quick_pdf
+    out, figures, _ = quick_pdf
     texts, reader = _page_texts(out)
     expected = D.page_titles(logs=["logs/static_magnet.csv"])
     # one page per title, in order (the text order inside a page is the drawing order,
@@ -76,9 +76,51 @@ def test_quick_pdf_page_titles_in_order(quick_pdf):
 
 
 def test_summary_row_has_a_number_for_every_filter(quick_pdf):
-    out, _ = quick_pdf
+    out, _, _ = quick_pdf
     text = pypdf.PdfReader(str(out)).pages[1].extract_text()
     assert "static_magnet" in text and "dcm" in text and "optimised" in text and "n = 2" in text
+
+
+def test_verbose_prints_each_stage_once_with_its_seconds(quick_pdf):
+    """--verbose: one line per stage on stderr, in the order run; together they are the run's time
+    within the start-up (the CLI's own line says how long build_report took)."""
+    _, figures, err = quick_pdf
+    import re
+
+    stages = re.findall(r"^([a-zA-Z ]+): (\d+\.\d) s$", err, flags=re.M)
+    assert [name for name, _ in stages] == ["optimisation", "summary table", "figures", "errata", "variants",
+                                            "optimisation page", "user logs", "writing"]
+    assert all(float(sec) >= 0.0 for _, sec in stages) and float(dict(stages)["writing"]) > 0.0
+    assert len(figures) == 23  # written by the forked PNG writer, every one of them
+    assert not list(figures[0].parent.glob("*.tmp"))
+
+
+def test_one_run_per_parameter_values():
+    """The evaluation cache is keyed by the values a filter runs with: the scenario's preset
+    and the same preset asked for by name are one run, another preset is another."""
+    ev = D.Evaluation((1,), FilterParams.preset("tab4"))
+    ev._logs[("static", 1, None)] = PreparedLog(emulate("static", seed=1, duration=20.0))
+    preset = ev.params("static", None).name
+    by_default, by_name = ev.run("static", 1, "thesis"), ev.run("static", 1, "thesis", preset)
+    assert isinstance(by_default, D.FilterRun) and by_name is by_default
+    other = ev.run("static", 1, "thesis", "tab3" if preset != "tab3" else "tab4")
+    assert other is not by_default and len(ev._runs) == 2
+    assert ev.run("static", 1, "gyro", "tab3") is ev.run("static", 1, "gyro")  # gyro takes no parameters
+    np.testing.assert_array_equal(by_default.outputs["yaw"],
+                                  run_filter("thesis", ev.prepared("static", 1), FilterParams.preset(preset))["yaw"])
+
+
+def test_leading_counts_what_stepping_counts():
+    for n in range(0, 12):
+        items = list(range(11))
+        calls = []
+
+        def holds(x, n=n, calls=calls):
+            calls.append(x)
+            return x < n
+
+        assert D.F._leading(items, holds) == min(n, 11)
+        assert len(calls) <= 4  # bisection: ceil(log2(12)) checks, not one per item
 
 
 def test_interrupted_report_leaves_the_earlier_pdf(tmp_path, monkeypatch):
