@@ -9,7 +9,8 @@ worker and PNG writer count), the load average before it, and the stage seconds 
 ``--verbose`` prints. Then the median and spread (min…max) of wall and CPU seconds.
 
 ``--baseline DIR``: a copy of the package (``DIR/yawtune``) run round-robin with this one,
-through ``PYTHONPATH`` (the same interpreter and numba cache), so that the machine's load
+through ``PYTHONPATH`` (the same interpreter; each run starts in its temporary directory, so
+that ``python -m`` does not find the checkout it was started from first), so that the machine's load
 hits both alike; the line ``ratio this / baseline`` divides the median CPU and wall seconds.
 """
 
@@ -36,7 +37,7 @@ def _once(args: list[str], env: dict[str, str]) -> tuple[float, float, dict[str,
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         res = subprocess.run([*_yawtune(), "report", *args, "--out", str(Path(tmp) / "r.pdf")],
-                             capture_output=True, text=True, env=env, check=False)
+                             capture_output=True, text=True, env=env, check=False, cwd=tmp)
         wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if res.returncode != 0:

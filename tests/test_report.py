@@ -91,7 +91,7 @@ def test_verbose_prints_each_stage_once_with_its_seconds(quick_pdf):
     assert [name for name, _ in stages] == ["optimisation", "summary table", "figures", "errata", "variants",
                                             "optimisation page", "user logs", "writing"]
     assert all(float(sec) >= 0.0 for _, sec in stages) and float(dict(stages)["writing"]) > 0.0
-    assert len(figures) == 23  # written by the forked PNG writer, every one of them
+    assert len(figures) == 23
     assert not list(figures[0].parent.glob("*.tmp"))
 
 

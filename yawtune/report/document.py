@@ -89,11 +89,6 @@ def study_history(study: str, storage: str | None) -> list[tuple[int, float]]:
             close_storage(st)
 
 
-def own_study_train_seeds(quick: bool) -> tuple[int, ...]:
-    """The training seeds of the short study the report runs when given no study or file."""
-    return (101,) if quick else (101, 102)
-
-
 def run_optimisation(*, study: str | None, params: str | Path | None, seed: int, quick: bool,
                      heldout_seeds: tuple[int, ...], storage: str | None = None) -> dict:
     """The optimised parameter set and what the report shows of its study.
@@ -125,7 +120,7 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
                 "train_seeds": (), "objective": objective, "train_value": shown.best.values[0],
                 "pareto": pareto, "importances": shown.importances, "table": []}
     trials = 8 if quick else 60
-    train_seeds = own_study_train_seeds(quick)
+    train_seeds = (101,) if quick else (101, 102)
     suite = tuning.THESIS_SUITE.with_changes(train_seeds=train_seeds, heldout_seeds=heldout_seeds,
                                              duration=30.0 if quick else 120.0)
     train, held = tuning.suite_logs(suite)
@@ -190,15 +185,12 @@ class Evaluation:
     """The report's one evaluation cache: emulated logs per (scenario, seed, duration) and
     filter runs per :class:`RunKey`, each computed once for all pages."""
 
-    def __init__(self, seeds: tuple[int, ...], optimised: FilterParams | None, train_seeds=(),
-                 emulating: dict | None = None) -> None:
+    def __init__(self, seeds: tuple[int, ...], optimised: FilterParams | None, train_seeds=()) -> None:
         self.seeds = seeds
         self.train_seeds = tuple(train_seeds)
         self.optimised = optimised
         self._logs: dict = {}
         self._runs: dict[RunKey, FilterRun | None] = {}
-        #: (scenario, seed, duration) → Future of its Log, emulated in another process
-        self._emulating = dict(emulating or {})
 
     def prepared(self, scenario: str, seed: int, duration: float | None = None):
         from ..emulator import emulate
@@ -206,9 +198,7 @@ class Evaluation:
 
         key = (scenario, seed, duration)
         if key not in self._logs:
-            future = self._emulating.pop(key, None)
-            log = future.result() if future is not None else emulate(scenario, seed=seed, duration=duration)
-            self._logs[key] = PreparedLog(log)
+            self._logs[key] = PreparedLog(emulate(scenario, seed=seed, duration=duration))
         return self._logs[key]
 
     def params(self, scenario: str, which: str | None) -> FilterParams:
@@ -246,64 +236,6 @@ class Evaluation:
                 return np.array([])
             vals.append(abs(r.scores["drift"]))
         return np.array(vals)
-
-
-def _emulated(scenario: str, seed: int):
-    from ..emulator import emulate
-
-    return emulate(scenario, seed=seed)
-
-
-def _ignore_sigint() -> None:
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the report's to handle: it stops the pool
-
-
-def _start_emulating(seeds: tuple[int, ...]):
-    """(pool, {(scenario, seed, None): Future of its Log}) for the summary table's logs, emulated
-    in one forked worker while this process runs the optimisation (the emulator is the larger
-    part of the summary table's time, and the two do not depend on each other); (None, {})
-    where fork is not available (then :class:`Evaluation` emulates them itself)."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    if "fork" not in multiprocessing.get_all_start_methods():
-        return None, {}
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("fork"),
-                               initializer=_ignore_sigint)
-    return pool, {(scen, s, None): pool.submit(_emulated, scen, s) for s in seeds for scen in SUMMARY_SCENARIOS}
-
-
-def _write_png(fig, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=80)
-
-
-def _write_pngs(figs, paths) -> None:
-    import signal
-
-    def stop(_signum, _frame):
-        raise SystemExit(1)  # atomic_path removes the half-written PNG
-
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it terminates this process
-    for fig, path in zip(figs, paths, strict=True):
-        _write_png(fig, path)
-
-
-def _start_png_writer(figs, paths):
-    """A forked process that writes every page as PNG while this one writes the PDF: the two
-    renderings (Agg at 80 dpi, PDF) of the same pages share nothing and take about as long as
-    each other; the child gets the figures by fork, nothing is pickled. None where fork is not
-    available (then the PNGs are written beside the PDF pages, in this process)."""
-    import multiprocessing
-
-    if "fork" not in multiprocessing.get_all_start_methods():
-        return None
-    writer = multiprocessing.get_context("fork").Process(target=_write_pngs, args=(figs, paths), daemon=True)
-    writer.start()
-    return writer
 
 
 def _ms(v: np.ndarray) -> str:
@@ -796,6 +728,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     matplotlib.use("Agg")
     matplotlib.rcParams["figure.max_open_warning"] = 0  # the pages are kept open until the PDF is written
     matplotlib.rcParams["pdf.fonttype"] = 42  # TrueType: the page text can be extracted (titles, numbers)
+    from matplotlib.backends.backend_pdf import PdfPages
 
     t0 = time.perf_counter()
     if study is not None and params is not None:
@@ -832,28 +765,9 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         if progress and stage is not None:
             progress(stage, frac)
 
-    # the report's own short study trains on these seeds: its summary column 'optimised train' replays them
-    own_study_seeds = own_study_train_seeds(quick) if study is None and params is None else ()
-    pool, emulating = _start_emulating(seeds + own_study_seeds)
-    try:
-        return _build(out, study=study, params=params, logs=logs, broad=broad, seed=seed, quick=quick, step=step,
-                      storage=storage, seeds=seeds, broad_note=broad_note, emulating=emulating, t0=t0,
-                      stage_seconds=stage_seconds)
-    finally:
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _build(out: Path, *, study, params, logs, broad, seed, quick, step, storage, seeds, broad_note, emulating, t0,
-           stage_seconds) -> ReportResult:
-    """The pages of :func:`build_report` and the writing, once its arguments are checked."""
-    import time
-
-    from matplotlib.backends.backend_pdf import PdfPages
-
     step("optimisation", 0.0)
     opt = run_optimisation(study=study, params=params, seed=seed, quick=quick, heldout_seeds=seeds, storage=storage)
-    ev = Evaluation(seeds, opt["params"], opt.get("train_seeds", ()), emulating)
+    ev = Evaluation(seeds, opt["params"], opt.get("train_seeds", ()))
     step("summary table", 0.25)
     done = [0]
 
@@ -883,32 +797,21 @@ def _build(out: Path, *, study, params, logs, broad, seed, quick, step, storage,
         titles.append(st)
     fig_dir = out.parent / "figures"
     pngs = []
-    for k, title in enumerate(titles):
-        slug = "".join(c if c.isalnum() else "_" for c in title.split(" — ")[0]).lower()
-        slug = "_".join(part for part in slug.split("_") if part)
-        pngs.append(fig_dir / f"{k:02d}_{slug or 'page'}.png")
     metadata = {"Title": "yawtune evaluation report", "Author": "yawtune", "Creator": f"yawtune {__version__}",
                 "Producer": f"yawtune {__version__} (matplotlib)", "CreationDate": _dt.datetime.now(_dt.UTC)}
-    import matplotlib.pyplot as plt
+    with atomic_path(out, param="out") as tmp, PdfPages(tmp, metadata=metadata) as pdf:
+        for k, f in enumerate(figs):
+            pdf.savefig(f)
+            slug = "".join(c if c.isalnum() else "_" for c in titles[k].split(" — ")[0]).lower()
+            slug = "_".join(part for part in slug.split("_") if part)
+            png = fig_dir / f"{k:02d}_{slug or 'page'}.png"
+            with atomic_path(png) as png_tmp:
+                f.savefig(png_tmp, format="png", dpi=80)
+            pngs.append(png)
+            import matplotlib.pyplot as plt
 
-    png_writer = _start_png_writer(figs, pngs)
-    try:
-        with atomic_path(out, param="out") as tmp, PdfPages(tmp, metadata=metadata) as pdf:
-            for k, f in enumerate(figs):
-                pdf.savefig(f)
-                if png_writer is None:
-                    _write_png(f, pngs[k])
-                plt.close(f)
-                step("writing", 0.85 + 0.15 * (k + 1) / len(figs))
-        if png_writer is not None:
-            png_writer.join()
-            if png_writer.exitcode != 0:
-                raise YawtuneError(f"writing the PNGs failed (exit status {png_writer.exitcode}); the PDF is "
-                                   "written, run the report again for the PNGs", param="out", value=fig_dir)
-    finally:
-        if png_writer is not None and png_writer.is_alive():  # interrupted: the PNGs stop too
-            png_writer.terminate()
-            png_writer.join()
+            plt.close(f)
+            step("writing", 0.85 + 0.15 * (k + 1) / len(figs))
     step(None, 1.0)
     return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt["source"]],
                         stage_seconds)
