@@ -153,9 +153,11 @@ def optimise(
     from ..scoring import parse_checkpoints, parse_windows
 
     from ..tuning.progress import Reporter
+    from ..tuning.samplers import check_seed
 
     tuning.check_objective_choice(objective, second_objective)  # before any log is read
     space = tuning.parse_space(param, period)
+    check_seed(seed, workers=workers)  # before the suite is emulated
     _check_outputs({"out": out}, [*(logs or []), *((holdout or []) if logs else [])], more={
         "storage": tuning.storage_file(storage)})  # a journal named like a log would be appended to
     reporter = None if (as_json or no_progress) else Reporter(err_console)

@@ -7,6 +7,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+from ._optuna_rdb import JournalWriteError, all_or_nothing_journal_backend
 from ..errors import YawtuneError
 
 
@@ -85,12 +86,11 @@ def _existing_file(path: Path, create: bool, what: str) -> None:
 
 def _journal_storage(path: Path, create: bool):
     from optuna.storages import JournalStorage
-    from optuna.storages.journal import JournalFileBackend
 
     _existing_file(path, create, "journal")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        return JournalStorage(JournalFileBackend(str(path)))
+        return JournalStorage(all_or_nothing_journal_backend(path))
     except (OSError, ValueError) as exc:
         raise YawtuneError(f"cannot open journal storage {path}: {_one_line(exc)}") from None
     except Exception as exc:  # noqa: BLE001 - a corrupt journal raises what the json reader raises
@@ -108,7 +108,6 @@ def _sqlite_url(path: Path, create: bool) -> str:
 
 def _rdb_storage(url: str, shown: str, create: bool):
     """An Optuna RDBStorage on ``url`` (``shown`` names it in messages, password hidden)."""
-    import optuna
 
     try:
         from sqlalchemy.engine import make_url
@@ -120,9 +119,7 @@ def _rdb_storage(url: str, shown: str, create: bool):
     backend = parsed.get_backend_name()
     engine_kwargs, heartbeat = _engine_settings(parsed, create)
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeat_interval
-            storage = optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, **heartbeat)
+        storage = _new_rdb_storage(url, engine_kwargs, heartbeat)
     except ImportError as exc:
         cause = exc.__cause__ if isinstance(exc.__cause__, ImportError) else exc
         raise YawtuneError(f"the database driver is not installed "
@@ -133,6 +130,30 @@ def _rdb_storage(url: str, shown: str, create: bool):
     if backend == "sqlite" and create:  # reading a study (study list/show) leaves its file as it is
         _sqlite_wal(storage)
     return storage
+
+
+def _new_rdb_storage(url: str, engine_kwargs: dict, heartbeat: dict, attempts: int = 5):
+    """``RDBStorage(url)``, once more when another process created the tables at the same
+    moment: two runs started together on a new database both check that the tables are
+    missing and both create them, and the later one failed with "table studies already
+    exists" (SQLAlchemy's ``create_all`` checks, then creates), or with a duplicate of the
+    schema's version row."""
+    import time
+
+    import optuna
+
+    for attempt in range(attempts):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeat_interval
+                return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, **heartbeat)
+        except Exception as exc:  # noqa: BLE001 - only the race is retried; everything else is raised
+            text = str(exc)
+            raced = "already exists" in text or "UNIQUE constraint failed" in text or "duplicate key" in text
+            if attempt == attempts - 1 or not raced:
+                raise
+            time.sleep(0.05 * (attempt + 1))
+    raise AssertionError("unreachable")
 
 
 def _with_driver(parsed, url: str) -> str:
@@ -205,7 +226,7 @@ def _is_storage_error(exc: BaseException) -> bool:
 
     import optuna
 
-    if isinstance(exc, (optuna.exceptions.StorageInternalError, sqlite3.Error)):
+    if isinstance(exc, (optuna.exceptions.StorageInternalError, sqlite3.Error, JournalWriteError)):
         return True
     try:
         from sqlalchemy.exc import SQLAlchemyError
@@ -240,6 +261,9 @@ def storage_errors(spec: str | None, what: str = "use"):
         low = reason.lower()
         if "readonly" in low or "read-only" in low or "permission" in low:
             hint = "; the storage is read-only: use a writable copy, or another {storage}"
+        elif "no space left" in low or "disk is full" in low or "quota" in low:
+            hint = ("; the disk is full: free space, then run the same command again to resume (the finished "
+                    "trials are kept)")
         elif "malformed" in low or "not a database" in low or "corrupt" in low:
             hint = "; the file is damaged: restore a backup, or start a new study in another {storage}"
         raise YawtuneError(f"cannot {what} the study storage {describe_storage(spec)}: {reason}{hint}",

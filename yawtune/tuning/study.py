@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import hashlib
 import time
@@ -14,8 +15,8 @@ from .space import SearchSpace, parse_space
 from .suite import SPLIT_TRAIN, SuiteDefinition
 from .logs import TuningLog
 from .objective import Evaluator, resolve_objective
-from .storage import open_storage, close_storage, storage_errors
-from .samplers import make_sampler
+from .storage import open_storage, close_storage, storage_errors, storage_file
+from .samplers import check_seed, make_sampler
 from .progress import Reporter, stage
 from .progress_bar import _Progress
 from .records import OptimiseResult
@@ -125,7 +126,7 @@ def _optimise(train, heldout, *, trials, space, filter_name, objective, second, 
                                        objective=objective, second=second, sampler=sampler, seed=seed)
         config = _config_of(space, filter_name, objective, second, train, suite)
         study_name = study_name or default_study_name(suite, objective)
-        out = _checked_out(None if out is None else str(out).replace("{study}", file_name(study_name)))
+        out = _checked_out(None if out is None else str(out).replace("{study}", file_name(study_name)), storage)
         reporter = None if console is None else console if isinstance(console, Reporter) else Reporter(console)
         with stage(reporter, "compiling the filter"):  # numba: seconds on a first run, then cached
             _warm_up(evaluator, space, workers)
@@ -168,16 +169,22 @@ def _checked_evaluator(train: list[TuningLog], heldout: list[TuningLog], *, tria
         if second == "lag" and tl.rate is None:
             raise YawtuneError(f"held-out log {tl.label} is scored at checkpoints only", param="second",
                                value="lag")
+    check_seed(seed, workers=workers)
     make_sampler(sampler, seed, evaluator.n_objectives)  # refuse a sampler that cannot run, now
     return evaluator
 
 
-def _checked_out(out: str | Path | None) -> Path | None:
+def _checked_out(out: str | Path | None, storage: str | None) -> Path | None:
+    """``out`` (the default's ``{study}`` filled in) refused if it is a directory, the study's
+    own storage, not a regular file or not writable."""
+    from ..fileio import check_outputs
+
     if out is None:
         return None
     out = Path(out)
     if out.is_dir():
         raise YawtuneError("is a directory; give a .toml file name", param="out", value=out)
+    check_outputs({"out": out}, storages={"storage": storage_file(storage)})
     return out
 
 
@@ -201,27 +208,24 @@ def _open_study(study_name: str, storage: str | None, n_objectives: int, config:
     st = open_storage(storage)
     try:
         directions = ["minimize"] * n_objectives
-        try:
-            existing = optuna.load_study(study_name=study_name, storage=st)
-        except KeyError:
-            existing = None
-        if existing is not None:
-            if len(existing.directions) != len(directions):
-                raise YawtuneError(f"study {study_name!r} has {len(existing.directions)} objective(s), this run "
-                                   f"{len(directions)}; resume it with the same options or choose another "
-                                   "{study_name} name", param="study_name")
-            _check_resume(existing, config)
-            study = existing
-            fail_orphaned_trials(study)  # RUNNING forever: their process was killed
-        else:
-            study = optuna.create_study(study_name=study_name, storage=st, directions=directions,
-                                        load_if_exists=True)
-            if not study.trials:
-                for values in preset_starts(space):
-                    study.enqueue_trial(values, skip_if_exists=True)
-        if "yawtune" not in study.user_attrs:
+        # create or load in one call: two runs started together on a new study both get it
+        # (a load first and a create after raced: one of them failed)
+        study = optuna.create_study(study_name=study_name, storage=st, directions=directions, load_if_exists=True)
+        if len(study.directions) != len(directions):
+            raise YawtuneError(f"study {study_name!r} has {len(study.directions)} objective(s), this run "
+                               f"{len(directions)}; resume it with the same options or choose another "
+                               "{study_name} name", param="study_name")
+        if "yawtune" not in study.user_attrs and not study.trials:
+            # marked as yawtune's before its first trial (the presets below): a run that
+            # loads it meanwhile sees either an empty study or a marked one, never a study
+            # with trials and no mark ("not made by yawtune optimise")
             study.set_user_attr("yawtune", {**config, "version": __version__,
                                             "created": _dt.datetime.now().isoformat(timespec="seconds")})
+        _check_resume(study, config)  # (read back: of two runs with other options, one is refused)
+        fail_orphaned_trials(study)  # RUNNING forever: their process was killed
+        if not study.trials:
+            for values in preset_starts(space):
+                study.enqueue_trial(values, skip_if_exists=True)
         before = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
     finally:
         close_storage(st)
@@ -244,6 +248,12 @@ def _run(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: in
             errors, interrupted = _run_workers(setup, evaluator, remaining, workers, progress, start_method)
     except KeyboardInterrupt:
         interrupted = True
+    except YawtuneError:  # the storage failed (a full disk): mark this process's trial FAIL if it still can
+        progress.stop()
+        if workers == 1:
+            with contextlib.suppress(YawtuneError):  # if not, the next run marks it (its process is gone)
+                _fail_own_trials(setup)
+        raise
     finally:
         progress.stop()
     if interrupted and workers == 1:

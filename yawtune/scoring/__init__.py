@@ -25,7 +25,7 @@ the frame of the reference's values R:
   wrapped per sample as the benchmark's is. A filter that gives its own orientation (the
   peers, dcm) is scored through that same error of its quaternion.
 
-The compiled objective of the optimiser (:func:`yawtune.filters.batch.score_pass`) runs
+The compiled objective of the optimiser (:func:`yawtune.scoring._pass.score_pass`) runs
 exactly these expressions on the same Ψ and R.
 
 References: ``truth`` (ground truth columns), ``mag`` (the mean-filtered, tilt-compensated
@@ -36,14 +36,15 @@ heading at T s differed by H deg from the true heading at the first scored sampl
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import YawtuneError
-from .tilt import wrap
+from ..errors import YawtuneError
+from ..tilt import wrap
 
 REFERENCE_MEAN_SIZE = 100  # samples; the mean filter of the magnetic reference (§5.2.1)
 MAX_CHECKPOINT_HEADING = 3600.0  # deg: a checkpoint's heading change, ten turns at most
@@ -98,10 +99,11 @@ def parse_windows(text: str | None) -> list[tuple[float, float]]:
     out = []
     for part in text.split(","):
         m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*:\s*([0-9.eE+-]+)\s*", part)
-        if not m:
+        try:  # (the pattern also lets through "1..2" and "+-", which are no numbers)
+            a, b = float(m.group(1)), float(m.group(2))
+        except (AttributeError, ValueError):
             raise YawtuneError("write windows as START:END seconds, e.g. 0:120,200:300", param="clean",
-                               value=repr(text))
-        a, b = float(m.group(1)), float(m.group(2))
+                               value=repr(text)) from None
         if not (math.isfinite(a) and math.isfinite(b) and b > a):
             raise YawtuneError(f"{{clean}} window {part.strip()!r}: END must be after START", param="clean")
         out.append((a, b))
@@ -114,20 +116,36 @@ def parse_checkpoints(items: list[str] | None) -> list[tuple[float, float]]:
     for item in items or []:
         for part in item.split(","):
             m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*:\s*([0-9.eE+-]+)\s*", part)
-            if not m:
-                raise YawtuneError("write it as TIME:HEADING, e.g. 245:0", param="checkpoints", value=repr(part))
-            tc, heading = float(m.group(1)), float(m.group(2))
-            if not math.isfinite(tc):
-                raise YawtuneError("the time must be a finite number of seconds", param="checkpoints",
-                                   value=repr(part.strip()))
-            # the scores wrap the error to ±180°, so a huge heading would silently score as
-            # whatever its float rounding leaves (30:1e20 scored a drift of 0.0)
-            if not (math.isfinite(heading) and abs(heading) <= MAX_CHECKPOINT_HEADING):
-                raise YawtuneError(f"the heading change must be a number of degrees within "
-                                   f"±{MAX_CHECKPOINT_HEADING:g} (ten turns)", param="checkpoints",
-                                   value=repr(part.strip()))
-            out.append((tc, heading))
-    return sorted(out)
+            try:  # (the pattern also lets through "1e5e5" and "+-", which are no numbers)
+                out.append((float(m.group(1)), float(m.group(2)), part.strip()))
+            except (AttributeError, ValueError):
+                raise YawtuneError("write it as TIME:HEADING, e.g. 245:0", param="checkpoints",
+                                   value=repr(part)) from None
+    return check_checkpoints(out)
+
+
+def check_checkpoints(marks) -> list[tuple[float, float]]:
+    """Checkpoints ``[(t s, heading change deg)]`` (or ``(t, heading, as written)``) checked and
+    sorted by time: finite times, headings within ±:data:`MAX_CHECKPOINT_HEADING`, and one
+    heading per time (two at one time made a degenerate drift-rate fit)."""
+    out = []
+    for mark in marks:
+        tc, heading = float(mark[0]), float(mark[1])
+        shown = repr(mark[2]) if len(mark) > 2 else repr(f"{mark[0]:g}:{mark[1]:g}")
+        if not math.isfinite(tc):
+            raise YawtuneError("the time must be a finite number of seconds", param="checkpoints", value=shown)
+        # the scores wrap the error to ±180°, so a huge heading would silently score as
+        # whatever its float rounding leaves (30:1e20 scored a drift of 0.0)
+        if not (math.isfinite(heading) and abs(heading) <= MAX_CHECKPOINT_HEADING):
+            raise YawtuneError(f"the heading change must be a number of degrees within "
+                               f"±{MAX_CHECKPOINT_HEADING:g} (ten turns)", param="checkpoints", value=shown)
+        out.append((tc, heading))
+    out.sort()
+    for (t0, h0), (t1, h1) in itertools.pairwise(out):
+        if t0 == t1:
+            raise YawtuneError(f"two {{checkpoints}} at {t0:g} s ({h0:g}° and {h1:g}°): give one heading per "
+                               "time", param="checkpoints")
+    return out
 
 
 def moving_mean(x: np.ndarray, n: int) -> np.ndarray:
@@ -225,7 +243,7 @@ def run_heading(outputs: dict, ref: Reference) -> np.ndarray:
     if "heading_6d" in outputs:
         return np.asarray(outputs["heading_6d"], dtype=np.float64)
     if ref.orientation is not None and all(k in outputs for k in QUAT_OUTPUTS):
-        from .geometry import heading_of_rotation, quat_conj, quat_mul, quat_normalise
+        from ..geometry import heading_of_rotation, quat_conj, quat_mul, quat_normalise
 
         q_est = quat_normalise(np.stack([outputs[k] for k in QUAT_OUTPUTS], axis=1))
         finite = np.all(np.isfinite(ref.orientation), axis=1)
@@ -234,15 +252,17 @@ def run_heading(outputs: dict, ref: Reference) -> np.ndarray:
     return np.asarray(outputs["yaw"], dtype=np.float64) - ref.euler_offset
 
 
-def score_run_heading(t: np.ndarray, outputs: dict, ref: Reference) -> dict:
+def score_run_heading(t: np.ndarray, outputs: dict, ref: Reference, work: np.ndarray | None = None) -> dict:
     """:func:`score_heading` of a run's heading (:func:`run_heading`) and its ``ready``."""
-    return score_heading(t, run_heading(outputs, ref), outputs.get("ready"), ref)
+    return score_heading(t, run_heading(outputs, ref), outputs.get("ready"), ref, work)
 
 
-def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref: Reference) -> dict:
+def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref: Reference,
+                  work: np.ndarray | None = None) -> dict:
     """Scores of heading ``yaw`` (n,) deg against ``ref``; samples before the first
     ``ready`` sample are not scored. Undefined scores are None. ``yaw`` is in the frame of
-    the reference (:func:`run_heading`)."""
+    the reference (:func:`run_heading`). ``work`` (2, ≥ n) float64: the pass's scratch,
+    for a caller that scores many runs (else a fresh one)."""
     t = np.asarray(t, dtype=np.float64)
     yaw = np.asarray(yaw, dtype=np.float64)
     start_ok = np.ones(len(t), dtype=bool) if ready is None else np.maximum.accumulate(np.asarray(ready, bool))
@@ -263,13 +283,13 @@ def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref:
             out["drift_rate"] = None if slope is None else slope * 60.0
         out["scored_samples"] = len(e)
         return out
-    from .filters.batch import score_pass
+    from ._pass import score_pass
 
     values = np.asarray(ref.values, dtype=np.float64)
     ready_all = np.ones(len(t), dtype=np.bool_) if ready is None else np.asarray(ready, dtype=np.bool_)
     n, drift, s2, mx, _, _, _, _, s2_abs, slope = score_pass(
         yaw, ready_all, values, np.asarray(ref.mask, dtype=np.bool_), np.zeros(1), False, ref.north_aligned,
-        np.empty((2, len(t))), t, True)
+        np.empty((2, len(t))) if work is None else work, t, True)
     out["drift"] = float(drift)
     out["drift_rate"] = float(slope) * 60.0 if math.isfinite(slope) else None
     out["rmse"] = math.sqrt(s2 / n)
