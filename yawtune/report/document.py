@@ -68,6 +68,9 @@ class ReportResult:
     seeds: tuple[int, ...] = ()
     elapsed_s: float = 0.0
     notes: list[str] = field(default_factory=list)
+    #: wall seconds per stage, in the order run: optimisation, summary table, figures, errata,
+    #: variants, (BROAD), (user logs), writing
+    stage_seconds: dict[str, float] = field(default_factory=dict)
 
 
 # ---- optimisation (with _variants_page, the only places that use yawtune.tuning) ----------
@@ -155,15 +158,39 @@ def _columns(opt: FilterParams | None, train_seeds=()) -> list[tuple[str, str, s
     return cols
 
 
+@dataclass(frozen=True)
+class RunKey:
+    """What one replay depends on: the emulated log (scenario, seed, duration in s or None for
+    the scenario's own) and the filter with the parameter values it runs with (None for a
+    filter without parameters). Parameter sets compare by value, not by name, so the scenario's
+    preset and the same preset asked for by name are one run."""
+
+    scenario: str
+    seed: int
+    filter: str
+    params: FilterParams | None
+    duration: float | None = None
+
+
+@dataclass(frozen=True)
+class FilterRun:
+    """One filter replayed on one emulated log: its outputs ({name: (n,) array}, yaw in deg)
+    and its scores against the emulator's truth (SPEC §7, ``drift`` in deg)."""
+
+    outputs: dict
+    scores: dict
+
+
 class Evaluation:
-    """Emulated runs, replayed with every filter, cached per (scenario, seed)."""
+    """The report's one evaluation cache: emulated logs per (scenario, seed, duration) and
+    filter runs per :class:`RunKey`, each computed once for all pages."""
 
     def __init__(self, seeds: tuple[int, ...], optimised: FilterParams | None, train_seeds=()) -> None:
         self.seeds = seeds
         self.train_seeds = tuple(train_seeds)
         self.optimised = optimised
         self._logs: dict = {}
-        self._runs: dict = {}
+        self._runs: dict[RunKey, FilterRun | None] = {}
 
     def prepared(self, scenario: str, seed: int, duration: float | None = None):
         from ..emulator import emulate
@@ -181,23 +208,23 @@ class Evaluation:
             return self.optimised
         return FilterParams.preset(which or get_scenario(scenario).preset)
 
-    def run(self, scenario: str, seed: int, name: str, which: str | None = None, duration=None) -> dict | None:
+    def run(self, scenario: str, seed: int, name: str, which: str | None = None, duration=None) -> FilterRun | None:
         """Outputs and scores of one filter/parameter set, or None where the filter cannot run."""
         from ..filters import run_filter
         from ..replay import score_run
 
-        key = (scenario, seed, name, which, duration)
+        p = self.params(scenario, which)
+        key = RunKey(scenario, seed, name, p if FILTERS[name].uses_params else None, duration)
         if key not in self._runs:
             pr = self.prepared(scenario, seed, duration)
-            p = self.params(scenario, which)
             try:
                 out = run_filter(name, pr, p)
             except (YawtuneError, ImportError, ValueError):
                 self._runs[key] = None
                 return None
             ref = pr.reference("truth")
-            scores = score_run(pr, name, p if FILTERS[name].uses_params else None, out, ref)
-            self._runs[key] = {"outputs": out, "scores": scores}
+            scores = score_run(pr, name, key.params, out, ref)
+            self._runs[key] = FilterRun(out, scores)
         return self._runs[key]
 
     def drifts(self, scenario: str, name: str, which: str | None = None) -> np.ndarray:
@@ -205,9 +232,9 @@ class Evaluation:
         vals = []
         for s in (self.train_seeds if which == "optimised train" else self.seeds):
             r = self.run(scenario, s, name, which)
-            if r is None or r["scores"].get("drift") is None:
+            if r is None or r.scores.get("drift") is None:
                 return np.array([])
-            vals.append(abs(r["scores"]["drift"]))
+            vals.append(abs(r.scores["drift"]))
         return np.array(vals)
 
 
@@ -258,8 +285,8 @@ def _heading_data(ev: Evaluation, scenario: str, seed: int, *, mag_absolute=Fals
     from ..emulator.firmware import filter_mode
 
     pr = ev.prepared(scenario, seed)
-    th = ev.run(scenario, seed, "thesis")["outputs"]
-    gy = ev.run(scenario, seed, "gyro")["outputs"]
+    th = ev.run(scenario, seed, "thesis").outputs
+    gy = ev.run(scenario, seed, "gyro").outputs
     series = {"gyro": F.relative(gy["yaw"]), "thesis": th["yaw"] - th["yaw"][0],
               "truth": F.relative(pr.log.array("truth_yaw"))}
     i0 = int(np.argmax(th["ready"])) if th["ready"].any() else 0
@@ -291,7 +318,7 @@ def _figure_pages(ev: Evaluation, seed: int):
     # Abb. 8
     pr = ev.prepared("gyro_drift", seed)
     dg = ev.drifts("gyro_drift", "gyro")
-    pages.append(F.abb8(pr.t, ev.run("gyro_drift", seed, "gyro")["outputs"]["yaw"], (
+    pages.append(F.abb8(pr.t, ev.run("gyro_drift", seed, "gyro").outputs["yaw"], (
         f"Emulated test board at rest, 300 s (seed {seed} shown). Unfiltered drift after 300 s: ours {_stat(dg)}; "
         f"thesis: over 5° (≈1°/min).")))
     # Abb. 12/13
@@ -310,22 +337,22 @@ def _figure_pages(ev: Evaluation, seed: int):
         f"(n = {incs.size}); thesis 20–30 %.")))
     # Abb. 15/16
     rest, dist = ev.prepared("dcm_static", seed), ev.prepared("dcm_magnet", seed)
-    fl = np.array([np.std(ev.run("dcm_static", s, "dcm")["outputs"]["yaw"]) for s in ev.seeds])
+    fl = np.array([np.std(ev.run("dcm_static", s, "dcm").outputs["yaw"]) for s in ev.seeds])
     dd = ev.drifts("dcm_static", "dcm")
-    mx = np.array([ev.run("dcm_magnet", s, "dcm")["scores"]["max_abs"] for s in ev.seeds])
+    mx = np.array([ev.run("dcm_magnet", s, "dcm").scores["max_abs"] for s in ev.seeds])
     pages.append(F.abb15_16(
-        (rest.t, ev.run("dcm_static", seed, "dcm")["outputs"]["yaw"], rel_truth(rest)),
-        (dist.t, ev.run("dcm_magnet", seed, "dcm")["outputs"]["yaw"], rel_truth(dist), _events(dist)),
+        (rest.t, ev.run("dcm_static", seed, "dcm").outputs["yaw"], rel_truth(rest)),
+        (dist.t, ev.run("dcm_magnet", seed, "dcm").outputs["yaw"], rel_truth(dist), _events(dist)),
         f"Top (Abb. 15): dcm on the test board at rest, 300 s: fluctuation (sd) ours {fl.mean():.2f}° "
         f"(n = {fl.size}), |drift| {_stat(dd)}; thesis ≈0.5° fluctuation, no noticeable drift. Bottom (Abb. 16): "
         f"magnet at ≈10 cm (red), steel screwdriver (orange); dcm has no disturbance rejection and follows the "
         f"field: max |error| vs truth {_stat(mx)}; thesis: 'considerable deviation' (no number)."))
     # Abb. 17/18 analogues
     rot, mag_rest = ev.prepared("rotations", seed), ev.prepared("static_magnet", seed)
-    y17 = ev.run("rotations", seed, "reject")["outputs"]["yaw"]
-    y18 = ev.run("static_magnet", seed, "reject")["outputs"]["yaw"]
-    m17 = np.array([ev.run("rotations", s, "reject")["scores"]["max_abs"] for s in ev.seeds])
-    m18 = np.array([ev.run("static_magnet", s, "reject")["scores"]["max_abs"] for s in ev.seeds])
+    y17 = ev.run("rotations", seed, "reject").outputs["yaw"]
+    y18 = ev.run("static_magnet", seed, "reject").outputs["yaw"]
+    m17 = np.array([ev.run("rotations", s, "reject").scores["max_abs"] for s in ev.seeds])
+    m18 = np.array([ev.run("static_magnet", s, "reject").scores["max_abs"] for s in ev.seeds])
     pages.append(F.abb17_18(
         (rot.t, y17 - y17[0], rel_truth(rot)), (mag_rest.t, y18 - y18[0], rel_truth(mag_rest)),
         f"Analogues, not reproductions: Abb. 17/18 are measurements of Otto 2012 (quaternion filter that ignores the "
@@ -356,7 +383,7 @@ def _figure_pages(ev: Evaluation, seed: int):
     # Abb. 37: the gap magnetic − filtered from before the scripted field change to the end
     gaps = []
     for s in ev.seeds:
-        o = ev.run("quad_unfiltered_control", s, "thesis")["outputs"]
+        o = ev.run("quad_unfiltered_control", s, "thesis").outputs
         g = o["mag_angle"] - o["yaw"]
         gaps.append(abs((g[-1] - g[15000]) if len(g) > 15000 else g[-1] - g[0]))
     gaps = np.array(gaps)
@@ -376,13 +403,13 @@ def _figure_pages(ev: Evaluation, seed: int):
     # Abb. 41/42
     pr = ev.prepared("quad_calibration", seed)
     cur = PreparedLog(pr.log, Calibration.from_dict(pr.log.meta["calibrations"]["current"]))
-    gy = ev.run("quad_calibration", seed, "gyro")["outputs"]["yaw"]
+    gy = ev.run("quad_calibration", seed, "gyro").outputs["yaw"]
     old_h, cur_h = pr.steps("corrected").mag_heading, cur.steps("corrected").mag_heading
     dev_old, dev_cur = [], []
     for s in ev.seeds:
         p2 = ev.prepared("quad_calibration", s)
         c2 = PreparedLog(p2.log, Calibration.from_dict(p2.log.meta["calibrations"]["current"]))
-        g2 = ev.run("quad_calibration", s, "gyro")["outputs"]["yaw"]
+        g2 = ev.run("quad_calibration", s, "gyro").outputs["yaw"]
         dev_old.append(np.max(np.abs(F.relative(p2.steps("corrected").mag_heading) - F.relative(g2))))
         dev_cur.append(np.max(np.abs(F.relative(c2.steps("corrected").mag_heading) - F.relative(g2))))
     pages.append(F.abb41_42(pr.t, gy, old_h, cur_h, (
@@ -418,9 +445,11 @@ def _flight_counterfactual(ev: Evaluation):
     p = ev.params("flight", None)
     for s in ev.seeds:
         for control in out:
-            pr = ev.prepared("flight", s) if control == "scenario" else PreparedLog(
-                emulate("flight", seed=s, control_yaw=control))
-            o = run_filter("thesis", pr, p)
+            if control == "scenario":  # the run the flight page and the summary table already made
+                pr, o = ev.prepared("flight", s), ev.run("flight", s, "thesis").outputs
+            else:
+                pr = PreparedLog(emulate("flight", seed=s, control_yaw=control))
+                o = run_filter("thesis", pr, p)
             k = int(np.searchsorted(pr.t, 245.0)) - 1
             tr = pr.log.array("truth_yaw")
             out[control][0].append(abs((o["yaw"][k] - o["yaw"][0]) - (tr[k] - tr[0])))
@@ -439,10 +468,12 @@ def _errata_page(ev: Evaluation, seed: int):
     from ..replay import PreparedLog
     from ..scoring import moving_mean, score_heading
 
-    def scores(pr, params):
+    def scores(pr, params, scen, s):
         ref = pr.reference("truth")
         mag = moving_mean(np.unwrap(pr.steps(params.tilt).mag_heading, period=360.0), 100)
-        o = run_filter("thesis", pr, params)
+        # the scenario's own log with its preset is the summary table's run: taken from the cache
+        cached = pr is ev.prepared(scen, s) and params == ev.params(scen, None)
+        o = ev.run(scen, s, "thesis").outputs if cached else run_filter("thesis", pr, params)
         return (score_heading(pr.t, mag, None, ref)["rmse"], score_heading(pr.t, o["yaw"], o["ready"], ref)["rmse"])
 
     groups = {}
@@ -456,10 +487,11 @@ def _errata_page(ev: Evaluation, seed: int):
             if eq == "Glg. 14":
                 # the hard-iron offset from the log's own turns: (max+min)/2 against the printed (max−min)/2
                 for lab, h in (("corrected", hard_iron_minmax(pr.mag)), ("as printed", half_range_minmax(pr.mag))):
-                    vals[lab].append(scores(PreparedLog(pr.log, Calibration(gyro_bias=pr.bias, hard_iron=h)), p))
+                    vals[lab].append(scores(PreparedLog(pr.log, Calibration(gyro_bias=pr.bias, hard_iron=h)), p,
+                                            scen, s))
             else:
                 for lab, tilt in (("corrected", "corrected"), ("as printed", "thesis")):
-                    vals[lab].append(scores(pr, p.replace(tilt=tilt)))
+                    vals[lab].append(scores(pr, p.replace(tilt=tilt), scen, s))
         for j, what in enumerate(("Ψ_mag", "filter")):
             groups[f"{eq}\n{scen}\n{what}"] = {k: float(np.mean([v[j] for v in vs])) for k, vs in vals.items()}
     return F.bar_figure(ERRATA_TITLE, groups, "rmse vs truth [deg]", (
@@ -729,8 +761,16 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     n_seeds = 2 if quick else 5
     seeds = tuple(range(seed, seed + n_seeds))
 
+    stage_seconds: dict[str, float] = {}
+    current = [None, time.perf_counter()]
+
     def step(stage, frac):
-        if progress:
+        if stage != current[0]:  # a new stage: the one before it ends now
+            now = time.perf_counter()
+            if current[0] is not None:
+                stage_seconds[current[0]] = stage_seconds.get(current[0], 0.0) + now - current[1]
+            current[0], current[1] = stage, now
+        if progress and stage is not None:
             progress(stage, frac)
 
     step("optimisation", 0.0)
@@ -750,11 +790,13 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     figs.append(_errata_page(ev, seed))
     step("variants", 0.8)
     figs.append(_variants_page(seeds, seed, quick))
+    step("optimisation page", 0.8)
     figs.append(_optimisation_page(opt, ev))
     if broad is not None:
         step("BROAD", 0.78)
         figs.append(_broad_page(broad, opt, lambda k, n, _trial: step("BROAD", 0.78 + 0.07 * k / n)))
     for p in logs:
+        step("user logs", 0.85)
         figs.append(_log_page(p))
     step("writing", 0.85)
     titles = []
@@ -779,7 +821,9 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
 
             plt.close(f)
             step("writing", 0.85 + 0.15 * (k + 1) / len(figs))
-    return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt["source"]])
+    step(None, 1.0)
+    return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt["source"]],
+                        stage_seconds)
 
 
 def _check_inputs(logs: list[Path], trials: list[Path]) -> None:
