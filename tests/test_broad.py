@@ -37,5 +37,7 @@ def test_replay_scores_only_the_movement_phase(broad_dir):
 def test_csv_options_are_refused_for_hdf5(broad_dir):
     from yawtune.errors import YawtuneError
 
-    with pytest.raises(YawtuneError, match="--rate is for CSV exports"):
+    with pytest.raises(YawtuneError, match="rate is for CSV exports") as exc:
         load_log(broad_dir / f"{TRIALS[0]}.hdf5", rate=100.0)
+    shown = exc.value.render(lambda name: f"--{name}")  # as the CLI names it
+    assert shown.endswith("--rate is for CSV exports; a BROAD .hdf5 file needs none")

@@ -533,7 +533,7 @@ BAD_INPUTS = [
         "nothing recognised",
         b"foo,bar\n1,2\n",
         {},
-        r"no column is recognised \(found: foo, bar\); map them with --mapping",
+        r"no column is recognised \(found: foo, bar\); map them with mapping",  # the CLI says --mapping
     ),
     (
         "text in a number column",
@@ -556,7 +556,7 @@ BAD_INPUTS = [
     ),
     ("decimal comma in a comma file", b"t,gyro_z\n0,1,5\n0,01,2,5\n", {}, r"more than the 2 of the header"),
     ("unknown unit", b"t [s],gyro_z [furlong/s]\n0,1\n", {}, r"unknown unit 'furlong/s'"),
-    ("no time", b"gyro_z\t\tmag_x\n1\t\t2\n", {}, r"no time column; give the sample rate with --rate HZ"),
+    ("no time", b"gyro_z\t\tmag_x\n1\t\t2\n", {}, r"no time column; give the sample rate with rate HZ"),
     (
         "nan",
         b"t,gyro_z\n0,1\n0.01,nan\n0.02,\n",
