@@ -4,10 +4,10 @@
 >>> result = replay(load_log("logs/static_magnet.csv"))
 """
 
-import importlib
 import sys
 import types
 
+from ._lazy import lazy_getattr
 from ._numba_cache import ensure_cache_dir
 
 __version__ = "0.1.0"
@@ -30,12 +30,7 @@ _PUBLIC = {
 __all__ = list(_PUBLIC)
 
 
-def __getattr__(name: str):
-    if name not in _PUBLIC:
-        raise AttributeError(f"module 'yawtune' has no attribute {name!r}")
-    value = getattr(importlib.import_module(_PUBLIC[name], __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _PUBLIC, globals())
 
 
 def __dir__() -> list[str]:

@@ -8,7 +8,7 @@ one seeded scenario per experiment of the thesis, with ground truth.
 ['gyro_drift', 'motor_noise', 'noise_mean_filter']
 """
 
-import importlib
+from .._lazy import lazy_getattr
 
 # the engine (pandas, numba) loads with the first emulation: `yawtune scenarios` needs only the scenarios
 _PUBLIC = {"SCENARIOS": ".scenarios", "Scenario": ".scenarios", "emulate": ".engine", "get_scenario": ".scenarios",
@@ -16,9 +16,4 @@ _PUBLIC = {"SCENARIOS": ".scenarios", "Scenario": ".scenarios", "emulate": ".eng
 __all__ = list(_PUBLIC)
 
 
-def __getattr__(name: str):
-    if name not in _PUBLIC:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(_PUBLIC[name], __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _PUBLIC, globals())

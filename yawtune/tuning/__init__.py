@@ -52,7 +52,7 @@ Decisions (SPEC §9 leaves them open; each is documented where it is made):
   compares threshold sets and nothing else.
 """
 
-import importlib
+from .._lazy import lazy_getattr
 
 # the public names load on first use, each from its module: the objective and the runner load numba,
 # pandas and optuna, which `yawtune --help` and `yawtune study list` do without
@@ -144,9 +144,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
-    if name not in _PUBLIC:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(_PUBLIC[name], __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _PUBLIC, globals())
