@@ -13,6 +13,12 @@ An argument ``<synthetic BROAD: N trials>`` is a directory of N small BROAD-shap
 that ``tests/broad_synthetic.py`` writes for the run (the same files every time), so that
 ``benchmark broad`` is seen at 2, 7 and 39 trials without the real data.
 
+Cases in :data:`IN_TMP` run in a fresh temporary directory that holds a copy of the log (and its sidecar), so
+that what they print (the storage URL, the rerun command) names only relative paths: the
+``optimise`` case with one worker and ``--seed`` repeats exactly, and ``study show`` reads the
+study that the same ``optimise`` command line writes first. Their one clock-dependent line
+(``N trials in S s (R trials/s)``) is masked.
+
 Cases named ``*_80.*`` run at ``COLUMNS=80`` (the width rich uses for piped output too), the
 others at 100; every line of an 80-column case must fit 80 columns.
 
@@ -66,6 +72,17 @@ CASES: dict[str, list[str]] = {
     "benchmark_broad_39_80.txt": ["benchmark", "broad", "<synthetic BROAD: 39 trials>"],
     "benchmark_broad_7_wide_80.txt": ["benchmark", "broad", "<synthetic BROAD: 7 trials>", "--wide"],
 }
+# a seeded one-worker study: the same trials, values and table on every run
+_OPTIMISE = ["optimise", "small_de.csv", "--trials", "6", "--seed", "1", "--workers", "1", "--no-progress",
+             "--storage", "sqlite:///study.db", "--study", "g", "--out", "g.toml"]
+#: cases run in a fresh temporary directory: name -> (files copied into it, commands run before)
+IN_TMP: dict[str, tuple[list[str], list[list[str]]]] = {
+    "optimise_small_de_seed_80.txt": (["tests/data/small_de.csv", "tests/data/small_de.json"], []),
+    "study_show_80.txt": (["tests/data/small_de.csv", "tests/data/small_de.json"], [_OPTIMISE]),
+}
+CASES["optimise_small_de_seed_80.txt"] = _OPTIMISE
+CASES["study_show_80.txt"] = ["study", "show", "g", "--storage", "sqlite:///study.db"]
+CLOCK = re.compile(r"^(\d+ trials) in [\d.]+ s \([\d.]+ trials/s\)$", re.MULTILINE)
 #: cases whose output may be wider than their terminal (asked for with --wide)
 WIDE = {"replay_small_de_wide_80.txt", "benchmark_broad_7_wide_80.txt"}
 #: cases whose stderr is a progress report, which depends on how fast the machine is: it
@@ -92,24 +109,35 @@ def width_of(name: str) -> int:
     return 80 if name.rsplit(".", 1)[0].endswith("_80") else 100
 
 
-def run_cli(args: list[str], columns: int = 100) -> tuple[int, str, str]:
+def run_cli(args: list[str], columns: int = 100, cwd: Path = REPO) -> tuple[int, str, str]:
     args = [str(synthetic_broad(int(m[1]))) if (m := SYNTHETIC_BROAD.fullmatch(a)) else a for a in args]
     env = {k: v for k, v in os.environ.items()
            if k not in ("FORCE_COLOR", "NO_COLOR", "TTY_COMPATIBLE", "TTY_INTERACTIVE", "COLUMNS", "LINES")}
     env.update(PYTHONPATH=str(REPO) + os.pathsep + env.get("PYTHONPATH", ""), COLUMNS=str(columns), LINES="40")
-    p = subprocess.run([sys.executable, "-m", "yawtune", *args], cwd=REPO, env=env, capture_output=True,
+    p = subprocess.run([sys.executable, "-m", "yawtune", *args], cwd=cwd, env=env, capture_output=True,
                        text=True, encoding="utf-8", timeout=120)
     return p.returncode, p.stdout, p.stderr
 
 
 def normalise(text: str) -> str:
     text = text.replace(str(REPO) + os.sep, "<repo>/").replace(str(REPO), "<repo>")
+    text = CLOCK.sub(r"\1 in <seconds> s (<rate> trials/s)", text)
     return "\n".join(line.rstrip() for line in text.splitlines()) + "\n"
 
 
 def render(name: str, args: list[str]) -> str:
     """What the golden file holds: the output, and for text cases a header and stderr."""
-    code, out, err = run_cli(args, width_of(name))
+    if name in IN_TMP:
+        files, before = IN_TMP[name]
+        with tempfile.TemporaryDirectory(prefix="yawtune-golden-") as tmp:
+            for f in files:
+                shutil.copy(REPO / f, tmp)
+            for command in before:
+                code, out, err = run_cli(command, width_of(name), Path(tmp))
+                assert code == 0, (command, out, err)
+            code, out, err = run_cli(args, width_of(name), Path(tmp))
+    else:
+        code, out, err = run_cli(args, width_of(name))
     assert "Traceback" not in err, err
     if name.endswith(".json"):
         assert code == 0 and err == "", (code, err)
@@ -144,7 +172,8 @@ def test_golden(name):
 def test_80_column_output_fits_80_columns(name):
     """What a person at an 80-column terminal (or a pipe) sees: no line is wider."""
     text = (GOLDEN / name).read_text(encoding="utf-8")
-    wide = [line for line in text.splitlines() if len(line) > 80]
+    # the first line is the command that ran (the golden's header), not what it printed
+    wide = [line for line in text.splitlines()[1:] if len(line) > 80]
     assert not wide, f"{name}: {len(wide)} line(s) over 80 columns, e.g. {wide[0]!r}"
 
 
