@@ -260,7 +260,7 @@ ALLOCATOR = Allocator()
 
 def sensor_kernels(t, gyro, mag, roll, pitch, bias, cal):
     """The sensor stage's compiled kernels alone over pre-allocated arrays: the fused
-    one that ``sensor_steps`` runs (where thesis.py has it), and the per-sample and the
+    one that ``sensor_steps`` runs (where filters/thesis/_sensor.py has it), and the per-sample and the
     sample-to-sample kernel each over the whole log."""
     n = t.shape[0]
     code = thesis.TILT_CODES["corrected"]
