@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .calibration import Calibration
-from .filters.thesis import SensorSteps
+from .filters.thesis import SensorSteps, log_sample_time
 from .geometry import (G_STD, Q_ENU_TO_NED, Q_NWU_TO_NED, Q_ZUP_TO_ZDOWN, euler_from_matrix,  # noqa: F401
                        euler_of, heading_of_rotation, quat_about_z, quat_conj, quat_from_matrix, quat_mul,
                        quat_normalise, quat_to_matrix, sample_time, yaw_of)
@@ -149,7 +149,8 @@ def sixd_inputs(t, gyro, acc, mag, bias, calibration: Calibration, quat: np.ndar
     d_norm[1:] = np.abs(np.diff(b))
     steps = SensorSteps(np.ascontiguousarray(d_norm), np.ascontiguousarray(g + (c - north)),
                         np.ascontiguousarray(d_yaw), np.ascontiguousarray(b),
-                        np.ascontiguousarray(m_earth[:, 2]))  # |B| and (R·m)_z: the reference criterion
+                        np.ascontiguousarray(m_earth[:, 2]),  # |B| and (R·m)_z: the reference criterion
+                        sample_time=log_sample_time(t))  # dt of the time-constant blend
     return SixD(q, g, c, steps)
 
 

@@ -34,7 +34,8 @@ from ..errors import YawtuneError
 from ..scoring import Reference, score_heading
 from ..scoring._pass import pairwise_sum, score_pass  # noqa: F401 - the batch kernel's pass
 from .params import FilterParams
-from .thesis import _S2_SIZE, VARIANTS, SensorSteps, _filter_kernel_yaw, field_arrays, filter_steps, variant_options
+from .thesis import (_S2_SIZE, OPT_BLEND_TC, OPT_DT_TAU, OPT_TAU_MAG, VARIANTS, SensorSteps, _filter_kernel_yaw,
+                     field_arrays, filter_steps, log_sample_time, variant_options)
 
 OBJECTIVES = ("rmse", "rmse_abs", "drift", "max_abs")
 SECOND_OBJECTIVES = ("not_ready", "lag")
@@ -71,7 +72,7 @@ def objective_of_pass(objective: str, n: int, drift: float, sum_e2: float, max_a
 
 
 @njit(cache=True)
-def _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask, rate, use_rate, th_gyro, th_norm,
+def _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, dts, north, ref, mask, rate, use_rate, th_gyro, th_norm,
              th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats):
     """Set k of the batch over every log (see :func:`_batch_kernel`)."""
     # this set's buffers: one filter run at a time, reused log after log
@@ -89,6 +90,8 @@ def _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask
         st[:] = 0.0  # new_filter_state: zeros
         ring[:] = 0.0
         nk = norm[a:b] if uses_field else norm
+        if opts[k, OPT_BLEND_TC] != 0.0:
+            opts[k, OPT_DT_TAU] = dts[li] / opts[k, OPT_TAU_MAG]  # the blend's dt/τ at this log's rate
         vk = vert[a:b] if uses_field else vert
         _filter_kernel_yaw(db[a:b], psi_raw[a:b], dpsi[a:b], nk, vk, th_gyro[k], th_norm[k], th_diff[k],
                            mean_size[k], period[k], alpha_max[k], trust_step[k], absolute[k], hold[k], variant,
@@ -115,10 +118,11 @@ def _longest(bounds):
 
 
 @njit(cache=True, parallel=True)
-def _batch_kernel(db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask, rate, use_rate, th_gyro, th_norm, th_diff,
-                  mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats):
+def _batch_kernel(db, psi_raw, dpsi, norm, vert, bounds, dts, north, ref, mask, rate, use_rate, th_gyro, th_norm,
+                  th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats):
     """K sets × L logs, the sets spread over numba's threads. Logs are concatenated:
     log l is samples bounds[l] … bounds[l+1] of db, psi_raw, dpsi (the sensor steps),
+    dts (L,) s its sample time (the time-constant blend's dt/τ is set per log from it),
     north (L,) bool whether log l's reference is north-aligned (:func:`score_pass`),
     norm, vert (|B| and vertical field: empty when no set's variants read them),
     ref, mask and rate. Per-set arrays (K,), opts (K, N_OPTS) the variants' options
@@ -126,20 +130,26 @@ def _batch_kernel(db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask, rate,
     score_pass's results per set and log."""
     longest = _longest(bounds)
     for k in prange(th_gyro.shape[0]):
-        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask, rate, use_rate, th_gyro, th_norm,
-                 th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats)
+        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, dts, north, ref, mask, rate, use_rate, th_gyro,
+                 th_norm, th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats)
 
 
 @njit(cache=True)
-def _batch_kernel_serial(db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask, rate, use_rate, th_gyro, th_norm,
+def _batch_kernel_serial(db, psi_raw, dpsi, norm, vert, bounds, dts, north, ref, mask, rate, use_rate, th_gyro, th_norm,
                          th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats):
     """:func:`_batch_kernel` in the calling thread. It starts no thread pool, so it is
     also safe in processes forked after it ran (GNU OpenMP, numba's usual threading
     layer on Linux, is not fork-safe); ``threads=1`` uses it."""
     longest = _longest(bounds)
     for k in range(th_gyro.shape[0]):
-        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, north, ref, mask, rate, use_rate, th_gyro, th_norm,
-                 th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats)
+        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, dts, north, ref, mask, rate, use_rate, th_gyro,
+                 th_norm, th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats)
+
+
+def _sample_time_of(lg) -> float:
+    """A batch log's sample time s (the median step of its times, as the sensor steps'), NaN when unknown."""
+    dt = log_sample_time(lg.t)
+    return math.nan if dt is None else float(dt)
 
 
 def _cat(arrays) -> np.ndarray:
@@ -206,6 +216,8 @@ class BatchEvaluator:
         self._checkpoint = [i for i, lg in enumerate(self.logs) if lg.reference.values is None]
         lengths = [len(self.logs[i].t) for i in self._compiled]
         self._bounds = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+        # the time-constant blend's dt per log (NaN: unknown, refused when a set needs it)
+        self._dts = np.array([_sample_time_of(self.logs[i]) for i in self._compiled], dtype=np.float64)
         self._north = np.array([self.logs[i].reference.north_aligned for i in self._compiled], dtype=np.bool_)
         self._ref = _cat([self.logs[i].reference.values for i in self._compiled]).astype(np.float64)
         self._mask = _cat([self.logs[i].reference.mask for i in self._compiled]).astype(np.bool_)
@@ -266,13 +278,17 @@ class BatchEvaluator:
                 db, psi, dpsi = self._concatenated_steps(tilt)
                 group = [sets[j] for j in idx]
                 norm, vert = self._concatenated_fields(tilt, group)
-                opts = np.ascontiguousarray(np.stack([variant_options(p) for p in group]))
+                if any(p.blend == "time_constant" for p in group) and not np.all(np.isfinite(self._dts)):
+                    raise YawtuneError("blend=time_constant needs each log's sample time; a log has fewer than two "
+                                       "samples or no positive time step", param="params")
+                dt0 = float(self._dts[0]) if self._dts.size else 1.0  # set per log by the kernel
+                opts = np.ascontiguousarray(np.stack([variant_options(p, dt0) for p in group]))
                 part = np.empty((len(group), len(self._compiled), _N_STATS))
                 def col(name, dtype, group=group):
                     return np.array([getattr(p, name) for p in group], dtype=dtype)
 
-                kernel(db, psi, dpsi, norm, vert, self._bounds, self._north, self._ref, self._mask, self._rate,
-                       self.use_rate,
+                kernel(db, psi, dpsi, norm, vert, self._bounds, self._dts, self._north, self._ref, self._mask,
+                       self._rate, self.use_rate,
                               col("th_gyro", np.float64), col("th_norm", np.float64), col("th_diff", np.float64),
                               col("mean_size", np.int64), col("period", np.int64), col("alpha_max", np.float64),
                               col("trust_step", np.float64),

@@ -50,9 +50,13 @@ MACROS: dict[str, tuple[str, str, str]] = {
     "mean_reset": ("YAW_FILTER_MEAN_RESET", "bool", "1: a failed test empties the mean filter (5.3.1)"),
     "trust_weight": ("YAW_FILTER_TRUST_WEIGHT_MAG", "choice", "0: trust scales alpha (Glg. 18), 1: 1 - alpha"),
     "sum_db": ("YAW_FILTER_SUM_DB_SIGNED", "choice", "0: sum of |dB| (criterion 2), 1: |sum of dB|"),
+    "blend": ("YAW_FILTER_BLEND_TC", "choice",
+              "0: Glg. 18/19 per period, 1: per sample psi += dpsi_gyro + dt/tau*wrap(psi_mag_raw + offset - psi)"),
+    "tau_mag": ("YAW_FILTER_TAU_MAG", "float", "s: time constant of the magnetometer's pull (blend 1)"),
+    "gate": ("YAW_FILTER_GATE", "bool", "1: the pull only while the latest test passed (blend 1)"),
 }
 # codes of the "choice" macros
-CHOICES = {"trust_weight": ("gyro", "mag"), "sum_db": ("absolute", "signed")}
+CHOICES = {"trust_weight": ("gyro", "mag"), "sum_db": ("absolute", "signed"), "blend": ("thesis", "time_constant")}
 
 
 #: What a C ``float`` holds (IEEE 754 single): a literal beyond FLT_MAX compiles to inf, one

@@ -19,6 +19,7 @@ TILT_MODES = ("corrected", "thesis", "off")
 HEADING_MODES = ("relative", "absolute")
 TRUST_WEIGHTS = ("gyro", "mag")
 SUM_DB_MODES = ("absolute", "signed")
+BLEND_MODES = ("thesis", "time_constant")
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,12 @@ class FilterParams:
     trust_weight gyro|mag       Glg. 18 scales α (gyro, the default) or, as §4.2.2 says,
                                 the magnetometer's weight 1 − α by the trust
     sum_db       absolute|signed criterion 2 on Σ|ΔB| (default) or |ΣΔB| (signed changes)
+    blend        thesis|time_constant  the correction: Glg. 18/19 per period (thesis) or, per
+                                sample, Ψ ← Ψ + Δψ_gyro − b/period + w·(dt/τ)·wrap(Ψ_mag_raw + offset − Ψ)
+                                (issue 20 item 5; dt the log's median sample time)
+    tau_mag      s              time_constant: the time constant τ of the magnetometer's pull
+    gate         bool           time_constant: the plausibility test gates the pull (w = 1 only
+                                while the latest test passed; else w = 1 always)
     """
 
     th_gyro: float = 0.5
@@ -89,6 +96,9 @@ class FilterParams:
     mean_reset: bool = False
     trust_weight: str = "gyro"
     sum_db: str = "absolute"
+    blend: str = "thesis"
+    tau_mag: float = 20.0
+    gate: bool = False
     # Not a filter parameter but part of a set's identity in tables and TOML.
     name: str = field(default="custom", compare=False)
 
@@ -313,26 +323,35 @@ PARAMETERS: dict[str, ParamSpec] = {p.name: p for p in (
               choices=TRUST_WEIGHTS),
     ParamSpec("sum_db", "choice", " | ".join(SUM_DB_MODES), "criterion 2 sums absolute (SPEC decision) or "
               "signed changes of |B|", "§4.2.2", choices=SUM_DB_MODES),
+    ParamSpec("blend", "choice", " | ".join(BLEND_MODES), "variant: the correction, Glg. 18/19 every period "
+              "(thesis) or a per-sample pull towards the raw magnetic heading with time constant tau_mag "
+              "(time_constant)", "Glg. 18/19 (yawtune variant, issue 20)", choices=BLEND_MODES),
+    ParamSpec("tau_mag", "s", "> 0", "blend=time_constant: time constant of the magnetometer's pull on the "
+              "heading (dt/tau_mag per sample)", "Glg. 18/19 (yawtune variant, issue 20)", low=0.0,
+              high=math.inf, open_low=True, open_high=True, must="a finite number > 0 (seconds)"),
+    ParamSpec("gate", "bool", "true | false", "blend=time_constant: the magnetometer pulls only while the "
+              "latest plausibility test passed (ignored with blend=thesis)", "§4.2.2 (yawtune variant, issue 20)"),
 )}
 assert tuple(PARAMETERS) == PARAM_NAMES, "every FilterParams field has its entry in PARAMETERS"
 _INT_PARAMS = {"mean_size", "period", "ref_timeout"}
-_BOOL_PARAMS = {"hold", "bias_estimation", "lag_align", "guard", "ref_criterion", "mean_reset"}
-_STR_PARAMS = {"tilt", "heading", "name", "trust_weight", "sum_db"}
+_BOOL_PARAMS = {"hold", "bias_estimation", "lag_align", "guard", "ref_criterion", "mean_reset", "gate"}
+_STR_PARAMS = {"tilt", "heading", "name", "trust_weight", "sum_db", "blend"}
 
 # The variants' switches (SPEC §10) and their "off" value (the plain filter of SPEC §3).
 VARIANT_SWITCHES: dict[str, Any] = {
     "bias_estimation": False, "lag_align": False, "guard": False, "ref_criterion": False,
-    "mean_reset": False, "trust_weight": "gyro", "sum_db": "absolute",
+    "mean_reset": False, "trust_weight": "gyro", "sum_db": "absolute", "blend": "thesis",
 }
 # The "on" value of each switch.
 VARIANT_ON: dict[str, Any] = {
     "bias_estimation": True, "lag_align": True, "guard": True, "ref_criterion": True,
-    "mean_reset": True, "trust_weight": "mag", "sum_db": "signed",
+    "mean_reset": True, "trust_weight": "mag", "sum_db": "signed", "blend": "time_constant",
 }
 # Each variant's own parameters (tuned with it).
 VARIANT_PARAMS: dict[str, tuple[str, ...]] = {
     "bias_estimation": ("bias_gain", "bias_max"), "guard": ("guard_rate",),
     "ref_criterion": ("th_ref_norm", "th_ref_dip", "ref_gain", "ref_timeout"),
+    "blend": ("tau_mag", "gate"),
 }
 
 

@@ -39,6 +39,7 @@ exceeds the gyro change; on an error use the gyro and re-set the offset).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,25 +49,26 @@ from ...errors import YawtuneError
 from ...tilt import TILT_CODES
 from ..params import FilterParams
 from ._core import _filter_core, _filter_kernel, _filter_kernel_variants, _filter_kernel_yaw, any_variant_on
-from ._layout import (_ALPHA, _BIAS, _COUNT, _COUNTDOWN, _ENTERED, _FAILED, _FIRST_DONE, _GUARD_TRIPS, _OFFSET,
-                      _PASSED, _POS, _PSI, _PSI_MAG_PREV, _REF_DIP, _REF_NORM, _S1_B, _S1_PSI_RAW, _S1_PSI_UNWRAPPED,
-                      _S1_SIZE, _S1_STARTED, _S1_T, _S2_SIZE, _STARTED, _SUM, _SUM_DB, _SUM_DPSI, _TRUST, _YAW_GYRO,
-                      FAILED_DIFF, FAILED_GYRO, FAILED_NONE, FAILED_NORM, FAILED_REF, N_OPTS, OPT_BIAS, OPT_BIAS_GAIN,
-                      OPT_BIAS_MAX, OPT_GUARD, OPT_GUARD_RATE, OPT_LAG, OPT_MEAN_RESET, OPT_REF, OPT_REF_GAIN,
-                      OPT_REF_TIMEOUT, OPT_SUM_SIGNED, OPT_TH_REF_DIP, OPT_TH_REF_NORM, OPT_TRUST_MAG, OUTPUT_NAMES,
-                      VARIANT_CONCEPT1, VARIANT_REJECT, VARIANT_THESIS, VARIANTS, FilterOutputs)
+from ._layout import (FAILED_DIFF, FAILED_GYRO, FAILED_NONE, FAILED_NORM, FAILED_REF, FilterOutputs, N_OPTS, OPT_BIAS,
+                      OPT_BIAS_GAIN, OPT_BIAS_MAX, OPT_BLEND_TC, OPT_DT_TAU, OPT_GATE, OPT_GUARD, OPT_GUARD_RATE,
+                      OPT_LAG, OPT_MEAN_RESET, OPT_REF, OPT_REF_GAIN, OPT_REF_TIMEOUT, OPT_SUM_SIGNED, OPT_TAU_MAG,
+                      OPT_TH_REF_DIP, OPT_TH_REF_NORM, OPT_TRUST_MAG, OUTPUT_NAMES, VARIANTS, VARIANT_CONCEPT1,
+                      VARIANT_REJECT, VARIANT_THESIS, _ALPHA, _BIAS, _COUNT, _COUNTDOWN, _ENTERED, _FAILED,
+                      _FIRST_DONE, _GUARD_TRIPS, _OFFSET, _PASSED, _POS, _PSI, _PSI_MAG_PREV, _REF_DIP, _REF_NORM,
+                      _S1_B, _S1_PSI_RAW, _S1_PSI_UNWRAPPED, _S1_SIZE, _S1_STARTED, _S1_T, _S2_SIZE, _STARTED, _SUM,
+                      _SUM_DB, _SUM_DPSI, _TRUST, _YAW_GYRO)
 from ._sensor import _SENSOR_BLOCK, _field_kernel, _sample_kernel, _sample_rows, _sensor_kernel, _sequence_kernel
 
 __all__ = [  # the names other modules import from here; the kernels' private ones too
     "FAILED_DIFF", "FAILED_GYRO", "FAILED_NONE", "FAILED_NORM", "FAILED_REF", "N_OPTS", "OUTPUT_NAMES",
-    "VARIANT_CONCEPT1", "VARIANT_REJECT", "VARIANT_THESIS", "VARIANTS", "FilterOutputs", "FilterState",
-    "SensorSteps", "ThesisFilter", "Workspace", "any_variant_on", "field_arrays", "filter_steps",
-    "new_filter_state", "new_sensor_state", "sensor_steps", "variant_options",
-    "OPT_BIAS", "OPT_BIAS_GAIN", "OPT_BIAS_MAX", "OPT_GUARD", "OPT_GUARD_RATE", "OPT_LAG", "OPT_MEAN_RESET",
-    "OPT_REF", "OPT_REF_GAIN", "OPT_REF_TIMEOUT", "OPT_SUM_SIGNED", "OPT_TH_REF_DIP", "OPT_TH_REF_NORM",
-    "OPT_TRUST_MAG", "_S1_SIZE", "_S2_SIZE", "_SENSOR_BLOCK", "_field_kernel", "_filter_core", "_filter_kernel",
-    "_filter_kernel_variants", "_filter_kernel_yaw", "_rows", "_sample_kernel", "_sample_rows",
-    "_sensor_kernel", "_sequence_kernel",
+    "VARIANT_CONCEPT1", "VARIANT_REJECT", "VARIANT_THESIS", "VARIANTS", "FilterOutputs", "FilterState", "SensorSteps",
+    "ThesisFilter", "Workspace", "any_variant_on", "field_arrays", "filter_steps", "new_filter_state",
+    "new_sensor_state", "sensor_steps", "variant_options", "OPT_BIAS", "OPT_BIAS_GAIN", "OPT_BIAS_MAX", "OPT_GUARD",
+    "OPT_GUARD_RATE", "OPT_LAG", "OPT_MEAN_RESET", "OPT_REF", "OPT_REF_GAIN", "OPT_REF_TIMEOUT", "OPT_SUM_SIGNED",
+    "OPT_TH_REF_DIP", "OPT_TH_REF_NORM", "OPT_TRUST_MAG", "OPT_BLEND_TC", "OPT_DT_TAU", "OPT_GATE", "OPT_TAU_MAG",
+    "log_sample_time", "_S1_SIZE", "_S2_SIZE", "_SENSOR_BLOCK", "_field_kernel", "_filter_core", "_filter_kernel",
+    "_filter_kernel_variants", "_filter_kernel_yaw", "_rows", "_sample_kernel", "_sample_rows", "_sensor_kernel",
+    "_sequence_kernel"
 ]
 
 
@@ -79,6 +81,8 @@ class SensorSteps:
     d_yaw_gyro  deg  ψ̇_i·(t_i − t_{i−1}), the Euler yaw increment of the gyro
     norm        G    |B_i| of the calibrated field (the signed ΣΔB and the reference criterion)
     vertical    G    its down component in the level frame (the dip of the reference criterion)
+    sample_time s    the log's sample time, the median step of its times (the time-constant
+                     blend's dt); None where unknown
 
     ``norm`` and ``vertical`` are computed on first use by :meth:`fields` where the steps
     come from :func:`sensor_steps` (the plain filter never reads them); None in hand-made
@@ -90,6 +94,7 @@ class SensorSteps:
     d_yaw_gyro: np.ndarray
     norm: np.ndarray | None = None
     vertical: np.ndarray | None = None
+    sample_time: float | None = None
     source: tuple | None = field(default=None, repr=False, compare=False)
 
     def fields(self) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -117,9 +122,11 @@ def new_filter_state(params: FilterParams) -> tuple[np.ndarray, np.ndarray]:
     return np.zeros(_S2_SIZE), np.zeros(2 * params.mean_size)
 
 
-def variant_options(params: FilterParams) -> np.ndarray:
+def variant_options(params: FilterParams, sample_time: float | None = None) -> np.ndarray:
     """(:data:`N_OPTS`,) float64: the variants' switches (0/1) and parameters of
-    ``params`` in the kernel's slots (``OPT_*``). All zero switches = the plain filter."""
+    ``params`` in the kernel's slots (``OPT_*``). All zero switches = the plain filter.
+    ``sample_time`` s (the log's, :func:`log_sample_time`) gives the blend's dt/τ; only
+    ``blend=time_constant`` needs it."""
     o = np.zeros(N_OPTS)
     o[OPT_BIAS] = float(params.bias_estimation)
     o[OPT_BIAS_GAIN] = params.bias_gain
@@ -135,7 +142,27 @@ def variant_options(params: FilterParams) -> np.ndarray:
     o[OPT_MEAN_RESET] = float(params.mean_reset)
     o[OPT_TRUST_MAG] = float(params.trust_weight == "mag")
     o[OPT_SUM_SIGNED] = float(params.sum_db == "signed")
+    o[OPT_BLEND_TC] = float(params.blend == "time_constant")
+    o[OPT_GATE] = float(params.gate)
+    o[OPT_TAU_MAG] = params.tau_mag
+    if params.blend == "time_constant":
+        if sample_time is None or not (math.isfinite(sample_time) and sample_time > 0.0):
+            raise YawtuneError("blend=time_constant needs the log's sample time (dt/tau_mag per sample); these "
+                               "sensor steps have none: make them with sensor_steps (at least two samples) or "
+                               "give sample_time", param="params")
+        o[OPT_DT_TAU] = sample_time / params.tau_mag
     return o
+
+
+def log_sample_time(t) -> float | None:
+    """The sample time s of a log with times ``t`` (n,) s: the median step (as
+    :func:`yawtune.geometry.sample_time`, VQF's), None with fewer than two samples or no
+    positive step. The time-constant blend takes dt/tau_mag per sample from it."""
+    t = np.asarray(t, dtype=np.float64)
+    if t.shape[0] < 2:
+        return None
+    dt = float(np.median(np.diff(t)))
+    return dt if math.isfinite(dt) and dt > 0.0 else None
 
 
 _EMPTY = np.zeros(0)
@@ -210,12 +237,13 @@ def sensor_steps(t, gyro, mag, roll, pitch, bias, calibration: Calibration, tilt
                    calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt], state,
                    out.d_norm, out.mag_heading, out.d_yaw_gyro)
     out.source = (mag3, roll, pitch, calibration, tilt)
+    out.sample_time = log_sample_time(t)
     return out
 
 
 def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesis",
                  state: tuple[np.ndarray, np.ndarray] | None = None, *,
-                 workspace: Workspace | None = None) -> FilterOutputs:
+                 workspace: Workspace | None = None, sample_time: float | None = None) -> FilterOutputs:
     """Stage 2: mean filter, status and correct_yaw over ``steps``.
 
     Returns a dict of (n,) arrays: ``yaw`` deg (continuous, not wrapped), ``yaw_gyro``
@@ -226,6 +254,8 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
     worst-case guard's trips so far. ``state`` (from :func:`new_filter_state`) is
     updated in place for chunked use. With a ``workspace`` the outputs are views of its
     buffers (see :class:`Workspace`): the same values, without fresh pages.
+    ``sample_time`` s: the log's, for ``blend=time_constant`` (default: the steps' own,
+    ``steps.sample_time``; a chunked caller gives the whole log's).
     """
     n = len(steps)
     st, ring = new_filter_state(params) if state is None else state
@@ -236,7 +266,7 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
     out["passed"] = take("passed", n, np.bool_)
     out["failed"] = take("failed", n, np.int8)
     guard = take("guard_trips", n if params.variants_on else 0, np.int32)  # the variants kernel writes it
-    opts = variant_options(params)
+    opts = variant_options(params, steps.sample_time if sample_time is None else sample_time)
     kernel = _filter_kernel_variants if params.variants_on else _filter_kernel
     kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro, norm, vertical,
                    float(params.th_gyro), float(params.th_norm), float(params.th_diff),
@@ -339,16 +369,19 @@ class ThesisFilter:
     >>> out = f.update(t, gyro, mag, roll, pitch)   # repeat for the next chunk
 
     ``gyro_bias`` must be known in advance for chunked use; when the calibration has
-    none, the bias is taken from the first chunk (its first 2000 samples).
+    none, the bias is taken from the first chunk (its first 2000 samples). Likewise the
+    sample time s (``blend=time_constant``'s dt): given, or the median step of the first
+    chunk with two samples (with the previous chunk's last sample), then kept.
     """
 
     def __init__(self, params: FilterParams, calibration: Calibration | None = None,
-                 variant: str = "thesis") -> None:
+                 variant: str = "thesis", sample_time: float | None = None) -> None:
         if variant not in VARIANTS:
             raise ValueError(f"unknown variant {variant!r}")
         self.params = params
         self.calibration = calibration or Calibration()
         self.variant = variant
+        self._given_sample_time = sample_time
         self.reset()
 
     @property
@@ -360,6 +393,7 @@ class ThesisFilter:
         """Back to the state before the first sample (as PyVQF's ``resetState``); a gyro
         bias taken from an earlier first chunk is forgotten too."""
         self.bias = self.calibration.gyro_bias
+        self.sample_time = self._given_sample_time
         self._sensor_state = new_sensor_state()
         self._filter_state = new_filter_state(self.params)
 
@@ -373,6 +407,12 @@ class ThesisFilter:
         zeros = np.zeros(n)
         roll = zeros if roll is None else roll
         pitch = zeros if pitch is None else pitch
+        if self.sample_time is None and n > 0:
+            started = self._sensor_state[_S1_STARTED] != 0.0
+            self.sample_time = log_sample_time(np.concatenate(([self._sensor_state[_S1_T]], t)) if started else t)
         steps = sensor_steps(t, gyro, mag, roll, pitch, self.bias, self.calibration,
                              self.params.tilt, self._sensor_state)
-        return filter_steps(steps, self.params, self.variant, self._filter_state)
+        # a first chunk of one sample has no sample time yet; the blend does not pull
+        # before the first correction, so dt/τ is not read there (any positive value)
+        dt = self.sample_time if self.sample_time is not None else 1.0
+        return filter_steps(steps, self.params, self.variant, self._filter_state, sample_time=dt)

@@ -10,20 +10,21 @@ import numpy as np
 from numba import njit
 
 from ...tilt import wrap180
-from ._layout import (_ALPHA, _BIAS, _COUNT, _COUNTDOWN, _ENTERED, _FAILED, _FIRST_DONE, _GUARD_TRIPS, _GYRO_SUM,
-                      _NORM_PREV, _OFFSET, _PASSED, _POS, _PSI, _PSI_MAG_PREV, _REF_DIP, _REF_FAILS, _REF_NORM,
-                      _REF_SET, _STARTED, _SUM, _SUM_DB, _SUM_DPSI, _SUM_NORM, _SUM_VERT, _TRUST, _YAW_GYRO,
-                      FAILED_DIFF, FAILED_GYRO, FAILED_NONE, FAILED_NORM, FAILED_REF, OPT_BIAS, OPT_BIAS_GAIN,
-                      OPT_BIAS_MAX, OPT_GUARD, OPT_GUARD_RATE, OPT_LAG, OPT_MEAN_RESET, OPT_REF, OPT_REF_GAIN,
-                      OPT_REF_TIMEOUT, OPT_SUM_SIGNED, OPT_TH_REF_DIP, OPT_TH_REF_NORM, OPT_TRUST_MAG,
-                      VARIANT_CONCEPT1, VARIANT_REJECT)
+from ._layout import (FAILED_DIFF, FAILED_GYRO, FAILED_NONE, FAILED_NORM, FAILED_REF, OPT_BIAS, OPT_BIAS_GAIN,
+                      OPT_BIAS_MAX, OPT_BLEND_TC, OPT_DT_TAU, OPT_GATE, OPT_GUARD, OPT_GUARD_RATE, OPT_LAG,
+                      OPT_MEAN_RESET, OPT_REF, OPT_REF_GAIN, OPT_REF_TIMEOUT, OPT_SUM_SIGNED, OPT_TH_REF_DIP,
+                      OPT_TH_REF_NORM, OPT_TRUST_MAG, VARIANT_CONCEPT1, VARIANT_REJECT, _ALPHA, _BIAS, _COUNT,
+                      _COUNTDOWN, _ENTERED, _FAILED, _FIRST_DONE, _GUARD_HIT, _GUARD_TRIPS, _GYRO_SUM, _NORM_PREV,
+                      _OFFSET, _PASSED, _POS, _PSI, _PSI_HELD, _PSI_MAG_PREV, _REF_DIP, _REF_FAILS, _REF_NORM,
+                      _REF_SET, _STARTED, _SUM, _SUM_DB, _SUM_DPSI, _SUM_NORM, _SUM_VERT, _TRUST, _YAW_GYRO)
 
 
 @njit(cache=True, inline="always")
 def any_variant_on(opts):
     """A switch of ``opts`` (:func:`variant_options`) is on."""
     return (opts[OPT_BIAS] != 0.0 or opts[OPT_LAG] != 0.0 or opts[OPT_GUARD] != 0.0 or opts[OPT_REF] != 0.0
-            or opts[OPT_MEAN_RESET] != 0.0 or opts[OPT_TRUST_MAG] != 0.0 or opts[OPT_SUM_SIGNED] != 0.0)
+            or opts[OPT_MEAN_RESET] != 0.0 or opts[OPT_TRUST_MAG] != 0.0 or opts[OPT_SUM_SIGNED] != 0.0
+            or opts[OPT_BLEND_TC] != 0.0)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -86,6 +87,12 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
     mean_reset = variants and opts[OPT_MEAN_RESET] != 0.0
     trust_mag = variants and opts[OPT_TRUST_MAG] != 0.0
     sum_signed = variants and opts[OPT_SUM_SIGNED] != 0.0
+    # the time-constant blend (issue 20 item 5): Ψ moves every sample, Glg. 18 is not applied
+    use_tc = variants and opts[OPT_BLEND_TC] != 0.0
+    dt_tau = opts[OPT_DT_TAU] if variants else 0.0
+    use_gate = variants and opts[OPT_GATE] != 0.0
+    psi_held = st[_PSI_HELD] if variants else 0.0
+    guard_hit = variants and st[_GUARD_HIT] != 0.0
     for k in range(db.shape[0]):
         # --- calculate_mag_angle: mean filter over the last mean_size raw headings
         x = psi_raw[k]
@@ -106,6 +113,8 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
         if not started:
             psi = psi_mag if absolute else 0.0
             yaw_gyro = psi
+            if use_tc:
+                psi_held = psi
             started = True
             if sum_signed:
                 norm_prev = norm[k]
@@ -122,6 +131,24 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
         if use_ref:
             sum_norm += norm[k]
             sum_vert += vert[k]
+        if use_tc:
+            # Ψ ← Ψ + Δψ_gyro − b/period + w·(dt/τ)·wrap180(Ψ_mag_raw + offset − Ψ): the pull
+            # towards the raw heading (the blend is its own low-pass), taken on the previous Ψ;
+            # from the first correction on (the offset is set there), and with the gate only
+            # while the latest test passed (w = 1, else 0)
+            pull = 0.0
+            if first_done and (passed or not use_gate):
+                pull = dt_tau * wrap180(x + offset - psi)
+                if use_guard:
+                    # the guard's bound per period, spread over its samples
+                    bound = guard_rate / period
+                    if pull > bound:
+                        pull = bound
+                        guard_hit = True
+                    elif pull < -bound:
+                        pull = -bound
+                        guard_hit = True
+            psi += (dpsi[k] - bias / period) + pull
         # --- correct_yaw after samples period−1, 2·period−1, …
         countdown -= 1
         if countdown == 0:
@@ -133,9 +160,15 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
             if not first_done:
                 # First period: Ψ_mag_prev = Ψ_mag and offset = Ψ − Ψ_mag, so the first
                 # update is gyro-only whichever branch runs.
-                target = pm if absolute else psi + sum_dpsi
-                offset = target - pm
-                psi = target - sum_dpsi
+                if use_tc:
+                    # Ψ has taken the period's gyro steps already; the offset stays from now on
+                    if absolute:
+                        psi = pm
+                    offset = psi - pm
+                else:
+                    target = pm if absolute else psi + sum_dpsi
+                    offset = target - pm
+                    psi = target - sum_dpsi
                 psi_mag_prev = pm
                 first_done = True
             d_mag = wrap180(pm - psi_mag_prev)
@@ -174,27 +207,37 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
                 ok = False
             # the gyro's prediction; bias is 0.0 with bias estimation off (x − 0.0 == x)
             predicted = psi + (sum_dpsi - bias)
+            if use_tc:
+                # the blend corrected every sample; the test only gates it (and trains b)
+                if guard_hit:
+                    guard_trips += 1
+                    guard_hit = False
+                psi_held = psi
             if ok:
-                psi = pm + offset if variant == VARIANT_CONCEPT1 else alpha * predicted + (1.0 - alpha) * (pm + offset)
-                if use_guard:
-                    # the worst-case guard: the magnetometer may move the heading away
-                    # from the (de-drifted) gyro heading by at most guard_rate per period
-                    correction = psi - predicted
-                    if correction > guard_rate:
-                        psi = predicted + guard_rate
-                        guard_trips += 1
-                    elif correction < -guard_rate:
-                        psi = predicted - guard_rate
-                        guard_trips += 1
+                if not use_tc:
+                    psi = pm + offset if variant == VARIANT_CONCEPT1 else \
+                        alpha * predicted + (1.0 - alpha) * (pm + offset)
+                    if use_guard:
+                        # the worst-case guard: the magnetometer may move the heading away
+                        # from the (de-drifted) gyro heading by at most guard_rate per period
+                        correction = psi - predicted
+                        if correction > guard_rate:
+                            psi = predicted + guard_rate
+                            guard_trips += 1
+                        elif correction < -guard_rate:
+                            psi = predicted - guard_rate
+                            guard_trips += 1
                 if use_bias:
                     # trusted: the gyro's excess over the magnetic change is its drift
                     bias += bias_gain * (-d_gm - bias)
                     bias = max(-bias_max, min(bias_max, bias))
                 trust = min(1.0, trust + trust_step)
             else:
-                psi += sum_dpsi - bias
-                if variant != VARIANT_REJECT:
-                    offset = psi - pm
+                if not use_tc:
+                    # (the blend keeps its offset: it pulls towards the start's magnetic frame)
+                    psi += sum_dpsi - bias
+                    if variant != VARIANT_REJECT:
+                        offset = psi - pm
                 trust = 0.0
                 if failed != FAILED_NONE:
                     # a failed test makes the status not ready until the mean filter has
@@ -231,7 +274,11 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
             psi_mag_prev = pm
             sum_dpsi = 0.0
             sum_db = 0.0
-        o_yaw[k] = psi if hold else psi + sum_dpsi
+        if use_tc:
+            # the blend's Ψ has every sample's step; hold: Ψ at the last correction, as the thesis's
+            o_yaw[k] = psi_held if hold else psi
+        else:
+            o_yaw[k] = psi if hold else psi + sum_dpsi
         o_ready[k] = ready
         if store_all:
             o_yaw_gyro[k] = yaw_gyro
@@ -271,6 +318,9 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
     st[_REF_DIP] = ref_dip
     st[_REF_FAILS] = ref_fails
     st[_GUARD_TRIPS] = guard_trips
+    if variants:
+        st[_PSI_HELD] = psi_held
+        st[_GUARD_HIT] = 1.0 if guard_hit else 0.0
 
 
 @njit(cache=True, error_model="numpy")
