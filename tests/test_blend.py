@@ -289,3 +289,41 @@ def test_params_lists_the_blend(run):
     assert rows["tau_mag"].split()[:3] == ["tau_mag", "s", "20"]
     assert rows["blend"].split()[:3] == ["blend", "choice", "thesis"]
     assert "gate" in rows
+
+
+# ---- where variants go: the search space and the compared configurations ----------------------
+def test_search_space_of_the_blend():
+    from yawtune.tuning import Choice, parse_space
+    from yawtune.tuning.variants import TIME_CONSTANT, TIME_CONSTANT_GATED, configurations
+
+    space = parse_space(["variants=blend"])
+    by = {r.name: r for r in space.ranges}
+    assert by["blend"].choices == ("thesis", "time_constant") and by["gate"].choices == (False, True)
+    assert (by["tau_mag"].low, by["tau_mag"].high, by["tau_mag"].log) == (1.0, 200.0, True)
+    gate_only = parse_space(["blend=time_constant", "gate=false|true"])
+    assert [r.name for r in gate_only.ranges if isinstance(r, Choice)] == ["gate"]
+    assert [r.name for r in TIME_CONSTANT.space().ranges] == ["tau_mag"]  # the open blend: one parameter
+    assert dict(TIME_CONSTANT.space().fixed)["gate"] is False
+    gated = TIME_CONSTANT_GATED.space()
+    assert {r.name for r in gated.ranges} == {"th_gyro", "th_norm", "th_diff", "mean_size", "tau_mag"}
+    assert gated.params({"th_gyro": 1.0, "th_norm": 0.2, "th_diff": 0.5, "mean_size": 50, "tau_mag": 7.0}).gate
+    labels = [c.label for c in configurations()]
+    assert {"tuned + blend", TIME_CONSTANT.label, TIME_CONSTANT_GATED.label} <= set(labels)
+    assert TIME_CONSTANT.label not in [c.label for c in configurations(["guard"])]
+    with pytest.raises(YawtuneError, match=r"tau_mag = 0.0 is out of range: it must be a finite number > 0"):
+        parse_space(["tau_mag=0:10"])
+
+
+def test_a_tuned_open_blend_finds_tau_on_emulated_drift():
+    # a short study over the open blend's one parameter, on the long drift board: the
+    # batch evaluator's dt/τ per log and the Optuna loop together
+    from yawtune import tuning
+    from yawtune.emulator import emulate
+    from yawtune.tuning.variants import TIME_CONSTANT, tune
+
+    logs = [tuning.tuning_log(emulate("static_strong_drift", seed=s, duration=120.0), f"d#{s}", "train")
+            for s in (1, 2)]
+    best = tune(BatchEvaluator.from_logs(logs, "thesis", "rmse"), TIME_CONSTANT.space(), 16, seed=0)
+    assert best.blend == "time_constant" and not best.gate
+    # a strong drift wants a short τ (the error is drift·τ): far below the default 20 s
+    assert best.tau_mag < 10.0

@@ -111,7 +111,8 @@ def _all_off_but_tuned(p: FilterParams) -> FilterParams:
     """Every switch explicitly off, every variant parameter far from its default."""
     return p.replace(bias_estimation=False, bias_gain=0.3, bias_max=0.17, lag_align=False, guard=False,
                      guard_rate=0.001, ref_criterion=False, th_ref_norm=0.003, th_ref_dip=0.4, ref_gain=0.04,
-                     ref_timeout=7, mean_reset=False, trust_weight="gyro", sum_db="absolute")
+                     ref_timeout=7, mean_reset=False, trust_weight="gyro", sum_db="absolute", blend="thesis",
+                     tau_mag=0.37, gate=True)
 
 
 @pytest.mark.parametrize("variant", list(VARIANTS))
@@ -134,7 +135,7 @@ def test_variants_switch_on_one_at_a_time_and_change_the_result():
     extra = {"sum_db": {"th_norm": 0.05}, "ref_criterion": {"th_ref_norm": 0.01}}
     for name in VARIANT_SWITCHES:
         base = TAB4.replace(**extra.get(name, {}))
-        on = {"trust_weight": "mag", "sum_db": "signed"}.get(name, "true")
+        on = {"trust_weight": "mag", "sum_db": "signed", "blend": "time_constant"}.get(name, "true")
         p = base.with_settings([f"{name}={on}"])
         assert p.variants_on == (name,)
         assert not np.array_equal(filter_steps(steps, p)["yaw"], filter_steps(steps, base)["yaw"]), name
@@ -306,8 +307,9 @@ def test_search_space_of_the_variants():
     choices = {r.name: r.choices for r in space.ranges if isinstance(r, Choice)}
     assert choices == {"bias_estimation": (False, True), "lag_align": (False, True), "guard": (False, True),
                        "ref_criterion": (False, True), "trust_weight": ("gyro", "mag"),
-                       "sum_db": ("absolute", "signed")}
-    assert {r.name for r in space.ranges} >= {"bias_gain", "th_ref_dip", "ref_timeout"}
+                       "sum_db": ("absolute", "signed"), "blend": ("thesis", "time_constant"),
+                       "gate": (False, True)}
+    assert {r.name for r in space.ranges} >= {"bias_gain", "th_ref_dip", "ref_timeout", "tau_mag"}
     assert next(r for r in space.ranges if r.name == "guard_rate").high == 0.1
     assert dict(space.fixed)["mean_reset"] is False
     one = parse_space(["trust_weight=gyro|mag"])

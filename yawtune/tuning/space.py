@@ -104,6 +104,7 @@ _SEARCHABLE = {"th_gyro": (True, False), "th_norm": (True, False), "th_diff": (T
 #: th_ref_dip  0.2 … 30 deg
 #: ref_gain    1e-5 … 0.05 per period
 #: ref_timeout 0 … 3000 periods (never … 5 min)
+#: tau_mag     1 … 200 s (the time-constant blend; BROAD's best open τ ≈ 20–40 s, issue 20)
 VARIANT_RANGES: dict[str, Range] = {
     "bias_gain": Range("bias_gain", 1e-4, 0.1, log=True, integer=False),
     "bias_max": Range("bias_max", 1e-3, 0.2, log=True, integer=False),
@@ -112,7 +113,11 @@ VARIANT_RANGES: dict[str, Range] = {
     "th_ref_dip": Range("th_ref_dip", 0.2, 30.0, log=True, integer=False),
     "ref_gain": Range("ref_gain", 1e-5, 0.05, log=True, integer=False),
     "ref_timeout": Range("ref_timeout", 0, 3000, log=False, integer=True),
+    "tau_mag": Range("tau_mag", 1.0, 200.0, log=True, integer=False),
 }
+#: The variants' own categorical parameters: the blend's gate (the plausibility test holds
+#: the magnetometer out, or not), searched with ``variants=blend``; ``gate=false|true`` alone.
+VARIANT_CHOICES: dict[str, Choice] = {"gate": Choice("gate", (False, True))}
 _SEARCHABLE.update({n: (r.log, r.integer) for n, r in VARIANT_RANGES.items()})
 UNITS = {name: PARAMETERS[name].unit for name in _SEARCHABLE}
 
@@ -173,7 +178,7 @@ def parse_space(items: list[str] | None = None, period: int | None = None) -> Se
         for name in _variant_names(item):
             ranges[name] = Choice(name, (VARIANT_SWITCHES[name], VARIANT_ON[name]))
             for own in VARIANT_PARAMS.get(name, ()):
-                ranges[own] = VARIANT_RANGES[own]
+                ranges[own] = VARIANT_RANGES[own] if own in VARIANT_RANGES else VARIANT_CHOICES[own]
     for item in items:
         name, value = _split_item(item, seen)
         if "|" in value:
@@ -190,7 +195,8 @@ def parse_space(items: list[str] | None = None, period: int | None = None) -> Se
         fixed["period"] = _coerce(period, "period", period, param="period", shown=str(period))
     if not ranges:
         raise YawtuneError("{items} fixed every parameter: nothing is left to search", param="items")
-    order = list(DEFAULT_RANGES) + [n for n in _SEARCHABLE if n not in DEFAULT_RANGES] + list(VARIANT_SWITCHES)
+    order = (list(DEFAULT_RANGES) + [n for n in _SEARCHABLE if n not in DEFAULT_RANGES] + list(VARIANT_SWITCHES)
+             + list(VARIANT_CHOICES))
     order = list(dict.fromkeys(order))
     space = SearchSpace(tuple(ranges[n] for n in order if n in ranges),
                         tuple((n, fixed[n]) for n in PARAM_NAMES if n in fixed))
@@ -215,7 +221,7 @@ def _variant_names(item: str) -> list[str]:
 def _parse_choice(item: str, name: str, value: str) -> Choice:
     """The categorical search of ``SWITCH=a|b``: only the variants' switches (and tilt,
     heading) take a choice."""
-    if name not in VARIANT_SWITCHES and name not in ("tilt", "heading", "hold"):
+    if name not in VARIANT_SWITCHES and name not in VARIANT_CHOICES and name not in ("tilt", "heading", "hold"):
         raise _item_error(item, f"{name} is not categorical; search it with {name}=LOW:HIGH or fix it")
     choices = tuple(dict.fromkeys(_coerce(item, name, v.strip()) for v in value.split("|") if v.strip()))
     if len(choices) < 2:

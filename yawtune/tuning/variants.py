@@ -47,6 +47,7 @@ class Configuration:
     label: str
     preset: str | None = None
     variants: tuple[str, ...] = ()
+    settings: tuple[str, ...] = ()  # ``--param`` items of its space (ranges or fixed values)
 
     @property
     def tuned(self) -> bool:
@@ -54,17 +55,30 @@ class Configuration:
 
     def space(self, items: Sequence[str] = ()) -> SearchSpace:
         extra = [f"variants={','.join(self.variants)}"] if self.variants else []
-        return parse_space(list(items) + extra)
+        return parse_space(list(items) + list(self.settings) + extra)
+
+
+#: The time-constant blend (issue 20 item 5) as two configurations: open, with τ its one
+#: searched parameter (the test is not read: the thresholds stay tab4's), and gated by the
+#: plausibility test, τ searched with the thresholds and mean_size.
+TIME_CONSTANT = Configuration("tuned time_constant (open)", settings=(
+    "blend=time_constant", "gate=false", "tau_mag=1:200", "th_gyro=0.5", "th_norm=0.1", "th_diff=0.2",
+    "mean_size=100"))
+TIME_CONSTANT_GATED = Configuration("tuned time_constant gated", settings=(
+    "blend=time_constant", "gate=true", "tau_mag=1:200"))
 
 
 def configurations(variants: Sequence[str] | None = None) -> list[Configuration]:
     """tab4, tab6, tuned thresholds, tuned + each of ``variants`` alone (default: every
-    switch of :data:`~yawtune.filters.params.VARIANT_SWITCHES`), tuned + all."""
+    switch of :data:`~yawtune.filters.params.VARIANT_SWITCHES`), tuned + all; with the
+    blend among them also :data:`TIME_CONSTANT` and :data:`TIME_CONSTANT_GATED`."""
     names = list(VARIANT_SWITCHES) if variants is None else list(variants)
     rows = [Configuration("thesis tab4", "tab4"), Configuration("thesis tab6", "tab6"),
             Configuration("tuned thresholds")]
     rows += [Configuration(f"tuned + {v}", variants=(v,)) for v in names]
     rows.append(Configuration("tuned + all variants", variants=tuple(VARIANT_SWITCHES)))
+    if "blend" in names:
+        rows += [TIME_CONSTANT, TIME_CONSTANT_GATED]
     return rows
 
 
