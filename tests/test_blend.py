@@ -310,6 +310,7 @@ def test_search_space_of_the_blend():
     labels = [c.label for c in configurations()]
     assert {"tuned + blend", TIME_CONSTANT.label, TIME_CONSTANT_GATED.label} <= set(labels)
     assert TIME_CONSTANT.label not in [c.label for c in configurations(["guard"])]
+    assert labels[-1] == "tuned + all variants"
     with pytest.raises(YawtuneError, match=r"tau_mag = 0.0 is out of range: it must be a finite number > 0"):
         parse_space(["tau_mag=0:10"])
 

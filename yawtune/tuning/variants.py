@@ -76,9 +76,10 @@ def configurations(variants: Sequence[str] | None = None) -> list[Configuration]
     rows = [Configuration("thesis tab4", "tab4"), Configuration("thesis tab6", "tab6"),
             Configuration("tuned thresholds")]
     rows += [Configuration(f"tuned + {v}", variants=(v,)) for v in names]
-    rows.append(Configuration("tuned + all variants", variants=tuple(VARIANT_SWITCHES)))
     if "blend" in names:
         rows += [TIME_CONSTANT, TIME_CONSTANT_GATED]
+    # last: the report's variants page quotes the last row as "all variants"
+    rows.append(Configuration("tuned + all variants", variants=tuple(VARIANT_SWITCHES)))
     return rows
 
 
