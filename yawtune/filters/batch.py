@@ -56,6 +56,37 @@ def check_objectives(objective: str, second: str | None) -> None:
 _PARALLEL_PID: int | None = None
 
 
+#: How the per-log objective values combine into a trial's value (``--aggregate``): ``mean``
+#: (every log weighs the same: the default, and the thesis's plain mean), ``max`` (the worst
+#: log), ``cvar`` (the mean of the worst ⌈α·n⌉ of the n logs, α = :data:`CVAR_ALPHA`). With
+#: one log all three are that log's value.
+AGGREGATES = ("mean", "max", "cvar")
+#: cvar's tail fraction α: the mean of the worst half of the logs. A quarter would make cvar
+#: the maximum on every set of up to 4 logs (⌈0.25·4⌉ = 1), as BROAD's leave-one-out has.
+CVAR_ALPHA = 0.5
+
+
+def check_aggregate(aggregate: str) -> None:
+    """A YawtuneError naming the choices when ``aggregate`` is not one of :data:`AGGREGATES`."""
+    if aggregate not in AGGREGATES:
+        raise YawtuneError(f"choose {', '.join(AGGREGATES)}", param="aggregate", value=repr(aggregate))
+
+
+def aggregate_logs(per_log, aggregate: str = "mean") -> float:
+    """The trial's value from its per-log objective values ``per_log`` (L,): their mean, their
+    maximum, or the mean of the worst ⌈α·L⌉ (:data:`CVAR_ALPHA`). NaN when one is NaN (a log
+    without a scored sample), as the mean always was."""
+    per_log = np.asarray(per_log, dtype=np.float64)
+    if aggregate == "mean":
+        return float(np.mean(per_log))
+    if np.isnan(per_log).any():
+        return math.nan
+    if aggregate == "max":
+        return float(np.max(per_log))
+    worst = math.ceil(CVAR_ALPHA * per_log.size)
+    return float(np.mean(np.sort(per_log)[per_log.size - worst:]))
+
+
 def objective_of_pass(objective: str, n: int, drift: float, sum_e2: float, max_abs: float,
                       sum_e2_abs: float = math.nan) -> float:
     """One log's objective value from :func:`score_pass`'s statistics (NaN: nothing scored)."""
@@ -169,8 +200,9 @@ class BatchLog:
 class BatchEvaluator:
     """The objective of ``tuning.Evaluator`` for many parameter sets per call.
 
-    ``values(sets)`` → (K, 1 or 2) float64: per set the objective (mean over the logs of
-    the per-log rmse, |drift| or max |e|; NaN when a log has no scored sample) and the
+    ``values(sets)`` → (K, 1 or 2) float64: per set the objective (``aggregate``, default the
+    mean, over the logs of the per-log rmse, |drift| or max |e| (:func:`aggregate_logs`); NaN
+    when a log has no scored sample) and the
     second objective (``not_ready``: mean fraction; ``lag``: |Σe·ω / Σω²| s pooled over
     the logs). Bit-identical to ``Evaluator(logs, filter_name, objective, second).values``.
 
@@ -181,13 +213,14 @@ class BatchEvaluator:
     """
 
     def __init__(self, logs: Sequence[BatchLog], filter_name: str, objective: str, second: str | None = None,
-                 threads: int | None = None):
+                 threads: int | None = None, aggregate: str = "mean"):
         if not logs:
             raise YawtuneError("no training logs to tune on")
         if filter_name not in VARIANTS:
             raise YawtuneError(f"choose one with thresholds: {', '.join(VARIANTS)}", param="filter_name",
                                value=repr(filter_name))
         check_objectives(objective, second)
+        check_aggregate(aggregate)
         if objective == "rmse_abs" and any(lg.reference.values is None for lg in logs):
             raise YawtuneError("{objective} rmse_abs compares absolute headings and needs a continuous reference; "
                                "a log is scored at checkpoints only: use rmse", param="objective")
@@ -199,6 +232,7 @@ class BatchEvaluator:
         self.variant = VARIANTS[filter_name]
         self.objective = objective
         self.second = second
+        self.aggregate = aggregate
         self.threads = threads
         self.use_rate = second == "lag"
         # logs with a continuous reference run compiled; checkpoint logs in Python
@@ -216,11 +250,11 @@ class BatchEvaluator:
 
     @classmethod
     def from_logs(cls, logs, filter_name: str, objective: str, second: str | None = None,
-                  threads: int | None = None) -> BatchEvaluator:
+                  threads: int | None = None, aggregate: str = "mean") -> BatchEvaluator:
         """From tuning logs (anything with ``prepared`` (a PreparedLog), ``reference``
         and ``rate``, as ``tuning.TuningLog``)."""
         return cls([BatchLog(tl.prepared.steps, tl.prepared.t, tl.reference, tl.rate) for tl in logs],
-                   filter_name, objective, second, threads)
+                   filter_name, objective, second, threads, aggregate)
 
     @property
     def n_objectives(self) -> int:
@@ -309,7 +343,7 @@ class BatchEvaluator:
                 ready = out["ready"]
                 started = np.maximum.accumulate(ready)
                 not_ready[i] = float(((~ready) & started).sum() / max(1, started.sum()))
-            values[j, 0] = float(np.mean(per_log))
+            values[j, 0] = aggregate_logs(per_log, self.aggregate)
             if self.second == "not_ready":
                 values[j, 1] = float(np.mean(not_ready))
             elif self.second == "lag":

@@ -10,7 +10,8 @@ from ..errors import YawtuneError
 from ..filters import FILTERS, run_filter
 # the batch evaluator's objectives, checks and score pass, so that both evaluators compute the
 # same numbers (OBJECTIVES and SECOND_OBJECTIVES are re-exported by yawtune.tuning)
-from ..filters.batch import OBJECTIVES, SECOND_OBJECTIVES, check_objectives, objective_of_pass  # noqa: F401
+from ..filters.batch import (AGGREGATES, CVAR_ALPHA, OBJECTIVES, SECOND_OBJECTIVES, aggregate_logs,  # noqa: F401
+                             check_aggregate, check_objectives, objective_of_pass)
 from ..scoring._pass import score_pass as _score_pass
 from ..filters.params import FilterParams
 from ..replay import score_run
@@ -63,11 +64,16 @@ def resolve_objective(objective: str, logs: list[TuningLog], space=None):
 class Evaluator:
     """The objective over a set of tuning logs, for one filter.
 
+    ``aggregate`` combines the per-log values into the first objective (mean, max or cvar:
+    :func:`~yawtune.filters.batch.aggregate_logs`); the second objective is always the
+    mean (not_ready) or the pooled lag.
+
     ``values(params)`` → a tuple of 1 or 2 floats (objective, second objective), both to
     be minimised; NaN when a log has no scored sample. Per call it runs only the
     filter stage over each log's cached sensor steps."""
 
-    def __init__(self, logs: list[TuningLog], filter_name: str, objective: str, second: str | None = None):
+    def __init__(self, logs: list[TuningLog], filter_name: str, objective: str, second: str | None = None,
+                 aggregate: str = "mean"):
         if not logs:
             raise YawtuneError("no training logs to tune on")
         if filter_name not in FILTERS or not FILTERS[filter_name].uses_params:
@@ -75,6 +81,7 @@ class Evaluator:
             raise YawtuneError(f"choose one with thresholds: {', '.join(usable)}", param="filter_name",
                                value=repr(filter_name))
         check_objectives(objective, second)
+        check_aggregate(aggregate)
         if objective == "rmse_abs":
             at_checkpoints = [tl.label for tl in logs if tl.reference.values is None]
             if at_checkpoints:
@@ -93,6 +100,7 @@ class Evaluator:
         self.filter = filter_name
         self.objective = objective
         self.second = second
+        self.aggregate = aggregate
         self._empty = np.zeros(1)
         self._scratch = np.empty((2, 0))
 
@@ -130,7 +138,7 @@ class Evaluator:
             lag_num += ln
             lag_den += ld
             not_ready[k] = nnr / max(1, nst)
-        first = float(np.mean(per_log))
+        first = aggregate_logs(per_log, self.aggregate)
         if self.second is None:
             return (first,)
         if self.second == "not_ready":

@@ -44,6 +44,7 @@ class OptimiseSetup:
     seed: int | None
     target: int
     build: Callable[[], list[TuningLog]] | None = None
+    aggregate: str = "mean"
 
 
 _INHERITED_EVALUATOR: Evaluator | None = None  # set in the parent right before forking
@@ -179,7 +180,8 @@ def batch_evaluator(evaluator: Evaluator, threads: int | None = None) -> BatchEv
     cache = evaluator.__dict__.setdefault("_batch", {})
     if threads not in cache:
         cache[threads] = BatchEvaluator.from_logs(evaluator.logs, evaluator.filter, evaluator.objective,
-                                                  evaluator.second, threads=threads)
+                                                  evaluator.second, threads=threads,
+                                                  aggregate=evaluator.aggregate)
     return cache[threads]
 
 
@@ -218,7 +220,7 @@ def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent
     try:
         evaluator = _INHERITED_EVALUATOR
         if evaluator is None:  # spawned: load the logs once, here
-            evaluator = Evaluator(setup.build(), setup.filter, setup.objective, setup.second)
+            evaluator = Evaluator(setup.build(), setup.filter, setup.objective, setup.second, setup.aggregate)
 
         def on_trial(trial):
             events.put(("trial", index, trial.number, trial.state.name,
