@@ -108,3 +108,42 @@ def test_a_study_name_cannot_pick_the_folder_of_its_file():
     from yawtune.tuning.study import file_name
 
     assert file_name("../../etc/x") == "_.._etc_x" and file_name("thesis-rmse-1") == "thesis-rmse-1"
+
+
+# ---- --cv and --aggregate (issue 20) ------------------------------------------------------------
+def test_cv_below_two_folds_is_one_line_before_any_log_is_read(run):
+    code, out, err = run("optimise", *SMALL, "--cv", "1", "--trials", "4")
+    assert code == 2 and out == ""
+    assert err == "yawtune: error: --cv 1: give at least 2 folds (K ≥ number of logs: leave one log out)\n"
+
+
+def test_cv_with_one_training_log_is_one_line(run, tmp_path):
+    code, out, err = run("optimise", "--suite", "thesis", "--scenario", "static", "--train-seeds", "1",
+                         "--heldout-seeds", "2", "--duration", "5", "--cv", "3", "--trials", "4", "--storage",
+                         tmp_path / "s.db", "--json")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert err.startswith("yawtune: error: --cv 3: cross-validation needs at least 2 training logs")
+    assert not (tmp_path / "s.db").exists()  # refused before the study was made
+
+
+def test_an_unknown_aggregate_is_one_line(run):
+    code, out, err = run("optimise", *SMALL, "--aggregate", "median")
+    assert code == 2 and out == ""
+    assert err == "yawtune: error: --aggregate 'median': choose mean, max, cvar\n"
+
+
+def test_optimise_cv_fits_80_columns_and_says_the_verdict(run, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run("optimise", "--suite", "thesis", "--scenario", "static", "--scenario", "rotations",
+                         "--duration", "10", "--train-seeds", "1,2", "--heldout-seeds", "101", "--trials", "8",
+                         "--seed", "1", "--cv", "9", "--storage", "s.db", "--study", "c", "--no-progress")
+    assert code == 0, err
+    assert max(len(line) for line in out.splitlines()) <= 80, out
+    text = " ".join(out.split())
+    assert "cross-validation, 4 folds of whole logs (leave one log out), 8 trials each, aggregate mean" in text
+    assert "cross-validated rmse: tuned " in text and "(n = 4 logs): use " in text
+    toml = (tmp_path / "reports" / "c.toml").read_text()
+    assert "[cross_validation]" in toml and toml.count("[[cross_validation.fold]]") == 4
+    code, out, err = run("study", "export", "c", "--storage", "s.db", "--out", "tuned.toml")
+    assert code == 0, err
+    assert FilterParams.from_toml(tmp_path / "tuned.toml").th_gyro == tuning.best_params("c", "s.db").th_gyro

@@ -65,6 +65,12 @@ CASES: dict[str, list[str]] = {
     "benchmark_broad_7_80.txt": ["benchmark", "broad", "<synthetic BROAD: 7 trials>"],
     "benchmark_broad_39_80.txt": ["benchmark", "broad", "<synthetic BROAD: 39 trials>"],
     "benchmark_broad_7_wide_80.txt": ["benchmark", "broad", "<synthetic BROAD: 7 trials>", "--wide"],
+    # cross-validation (issue 20): one worker and a seed repeat the folds' studies and the study exactly;
+    # <tmp> is a fresh directory for the storage and the TOML
+    "optimise_cv_80.txt": ["optimise", "--suite", "thesis", "--scenario", "static", "--scenario", "rotations",
+                           "--duration", "10", "--train-seeds", "1,2", "--heldout-seeds", "101", "--trials", "8",
+                           "--seed", "1", "--cv", "4", "--storage", "<tmp>/s.db", "--study", "cv",
+                           "--out", "<tmp>/cv.toml", "--no-progress"],
 }
 #: cases whose output may be wider than their terminal (asked for with --wide)
 WIDE = {"replay_small_de_wide_80.txt", "benchmark_broad_7_wide_80.txt"}
@@ -72,6 +78,8 @@ WIDE = {"replay_small_de_wide_80.txt", "benchmark_broad_7_wide_80.txt"}
 #: is checked to be only that, and left out of the golden file
 PROGRESS = {n: re.compile(r"BROAD trials: \d+/\d+ .*") for n in CASES if n.startswith("benchmark_broad_")}
 SYNTHETIC_BROAD = re.compile(r"<synthetic BROAD: (\d+) trials>")
+#: the one line of ``optimise`` that depends on how fast the machine is
+TIMING = re.compile(r"^\d+ trials in [\d.]+ s \([\d.]+ trials/s\)$", re.MULTILINE)
 _synthetic_dirs: dict[int, Path] = {}
 
 
@@ -94,6 +102,12 @@ def width_of(name: str) -> int:
 
 def run_cli(args: list[str], columns: int = 100) -> tuple[int, str, str]:
     args = [str(synthetic_broad(int(m[1]))) if (m := SYNTHETIC_BROAD.fullmatch(a)) else a for a in args]
+    if any("<tmp>" in a for a in args):
+        tmp = tempfile.mkdtemp(prefix="yawtune-golden-")
+        atexit.register(shutil.rmtree, tmp, ignore_errors=True)
+        args = [a.replace("<tmp>", tmp) for a in args]
+        code, out, err = run_cli(args, columns)
+        return code, out.replace(tmp, "<tmp>"), err.replace(tmp, "<tmp>")
     env = {k: v for k, v in os.environ.items()
            if k not in ("FORCE_COLOR", "NO_COLOR", "TTY_COMPATIBLE", "TTY_INTERACTIVE", "COLUMNS", "LINES")}
     env.update(PYTHONPATH=str(REPO) + os.pathsep + env.get("PYTHONPATH", ""), COLUMNS=str(columns), LINES="40")
@@ -104,6 +118,7 @@ def run_cli(args: list[str], columns: int = 100) -> tuple[int, str, str]:
 
 def normalise(text: str) -> str:
     text = text.replace(str(REPO) + os.sep, "<repo>/").replace(str(REPO), "<repo>")
+    text = TIMING.sub("<N trials in T s>", text)
     return "\n".join(line.rstrip() for line in text.splitlines()) + "\n"
 
 
@@ -123,7 +138,11 @@ def render(name: str, args: list[str]) -> str:
     return normalise(text + f"--- exit {code}\n")
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
+#: cases that take more than a few seconds (the optimiser's cross-validation: 5 studies)
+SLOW = {"optimise_cv_80.txt"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(CASES)])
 def test_golden(name):
     got = render(name, CASES[name])
     path = GOLDEN / name

@@ -140,6 +140,16 @@ def optimise(
         typer.Option("--out", "-o", metavar="FILE",
                      help="Best parameters as TOML, for replay --params (default: reports/STUDY.toml)."),
     ] = None,
+    cv: Annotated[
+        int | None,
+        typer.Option("--cv", metavar="K",
+                     help="Cross-validate first over K folds of whole training logs (K ≥ logs: leave one out); "
+                          "the preset is written if the tuned set does not beat it."),
+    ] = None,
+    aggregate: Annotated[
+        str, typer.Option("--aggregate", metavar="NAME",
+                          help="How the per-log scores combine: mean, max, or cvar (mean of the worst half).")
+    ] = "mean",
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON summary object.")] = False,
     no_progress: Annotated[
         bool, typer.Option("--no-progress", help="No progress (a bar on a terminal, else a line every 5 s).")
@@ -155,7 +165,13 @@ def optimise(
     from ..tuning.progress import Reporter
     from ..tuning.samplers import check_seed
 
+    from ..tuning.cv import check_folds
+    from ..tuning.objective import check_aggregate
+
     tuning.check_objective_choice(objective, second_objective)  # before any log is read
+    check_aggregate(aggregate)
+    if cv is not None:
+        check_folds(cv, 2, param="cv")  # K ≥ 2 now; against the number of logs once they are read
     space = tuning.parse_space(param, period)
     check_seed(seed, workers=workers)  # before the suite is emulated
     _check_outputs({"out": out}, [*(logs or []), *((holdout or []) if logs else [])], more={
@@ -199,10 +215,43 @@ def optimise(
         suite=data.suite,
         console=reporter,
         build=data.source,
+        aggregate=aggregate,
+        cv=cv,
     )
     emit(summary, as_json, _render_optimise)
     if summary.interrupted:
         raise typer.Exit(130)
+
+
+def _render_cv(cv) -> None:
+    """A cross-validation (:class:`~yawtune.tuning.records.CrossValidation`): its chosen
+    configuration fold by fold against the presets, mean and sd over the logs, the other
+    configurations' scores, and the verdict."""
+    from pathlib import PurePath
+
+    chosen = cv.chosen_configuration
+    loo = all(len(f.heldout) == 1 for f in chosen.folds)
+    say(f"cross-validation, {cv.folds} folds of whole logs" + (" (leave one log out)" if loo else "")
+        + f", {cv.trials} trials each, aggregate {cv.aggregate}; {cv.objective} [{cv.unit}] on each fold's "
+        "held-out logs:")
+    table = Table()
+    table.add_column("fold", justify="right", no_wrap=True)
+    table.add_column("held-out logs")
+    table.add_column("tuned", justify="right", no_wrap=True)
+    for p in cv.presets:
+        table.add_column(escape(p.name), justify="right", no_wrap=True)
+    for f in chosen.folds:
+        logs = ", ".join(PurePath(x).name for x in f.heldout)
+        table.add_row(str(f.fold), escape(logs), _fmt(f.tuned), *[_fmt(v) for v in f.presets])
+    n = chosen.tuned.n
+    table.add_row("", escape(f"mean over {n} logs"), _fmt(chosen.tuned.mean), *[_fmt(p.score.mean) for p in cv.presets],
+                  end_section=False)
+    table.add_row("", "sd", _fmt(chosen.tuned.sd), *[_fmt(p.score.sd) for p in cv.presets])
+    _print_table(table)
+    if len(cv.configurations) > 1:
+        say("configurations, cross-validated: " + "; ".join(
+            f"{c.label} {c.tuned.text()}" + (" (chosen)" if c.label == cv.chosen else "") for c in cv.configurations))
+    say(cv.verdict.line)
 
 
 def _rerun_command(study: str, trials: int, argv: list[str] | None = None) -> list[str]:
@@ -274,6 +323,10 @@ def _render_optimise(s) -> None:
     if g:
         pct = "" if g.gain_pct is None else f" ({g.gain_pct:+.1f} %)"
         say(f"held-out gain over the best thesis preset ({g.best_preset}): {g.gain:+.3f} {unit}{pct}")
+    if s.heldout_verdict:
+        say(s.heldout_verdict.line)
+    if s.cross_validation:
+        _render_cv(s.cross_validation)
     imp = s.importances
     if isinstance(imp, dict):
         say("importances: " + ", ".join(f"{k} {v:.2f}" for k, v in imp.items()))
@@ -282,10 +335,14 @@ def _render_optimise(s) -> None:
     if s.pareto_front:
         say(f"Pareto front ({s.objective}, {second}): "
             + "; ".join(f"#{t.trial} {t.values[0]:.3f}/{t.values[1]:.3g}" for t in s.pareto_front[:10]))
+    rec = s.recommendation
+    if rec and rec.set != "optimised":
+        say(f"{rec.reason} (`yawtune study export {s.study}` writes it)")
     if s.params_file:
         import shlex
 
-        say(f"wrote {s.params_file}; use it: yawtune replay LOG --params {shlex.quote(s.params_file)}")
+        what = f" (the thesis preset {rec.set})" if rec and rec.set != "optimised" else ""
+        say(f"wrote {s.params_file}{what}; use it: yawtune replay LOG --params {shlex.quote(s.params_file)}")
     if s.trials_per_s:
         say(f"{n.this_run} trials in {s.elapsed_s:.1f} s ({s.trials_per_s:.1f} trials/s)")
     if s.interrupted:

@@ -92,10 +92,16 @@ def importances(study) -> dict | str:
     return {k: float(v) for k, v in imp.items()}
 
 
-def _summarise(study, evaluator: Evaluator, train, heldout, space, suite, out, storage) -> dict:
+#: study user attribute: what the last optimise run found on unseen logs and recommended
+#: (``heldout_verdict``, ``cross_validation``, ``recommendation``: their JSON), for
+#: ``study show`` and ``report --study``
+RESULT_ATTR = "yawtune_result"
+
+
+def _summarise(study, evaluator: Evaluator, train, heldout, space, suite, out, storage, cv=None) -> dict:
     from optuna.trial import TrialState
 
-    from .objective import OBJECTIVE_UNITS, score_sets  # numba: not for `yawtune study list`
+    from .objective import OBJECTIVE_UNITS, aggregate_logs, score_sets  # numba: not for `yawtune study list`
 
     counts = {s.name.lower(): 0 for s in (TrialState.COMPLETE, TrialState.FAIL, TrialState.RUNNING,
                                            TrialState.PRUNED, TrialState.WAITING)}
@@ -109,6 +115,7 @@ def _summarise(study, evaluator: Evaluator, train, heldout, space, suite, out, s
         "suite": None if suite is None else suite.to_json(),
         "space": space.to_json(),
         "train_logs": [tl.to_json() for tl in train], "heldout_logs": [tl.to_json() for tl in heldout],
+        "aggregate": evaluator.aggregate,
     }
     bt = best_trial(study)
     sets = preset_sets(space)
@@ -135,8 +142,13 @@ def _summarise(study, evaluator: Evaluator, train, heldout, space, suite, out, s
     summary["table"] = rows
     if bt is not None:
         # the objective the study minimised equals the canonical train score of its best set
-        summary["best"]["train_check"] = rows[0]["train"]
-        check_rescore(study.study_name, evaluator.objective, bt.values[0], rows[0]["train"])
+        # (the per-log scores combined as the study combined them: for the mean, the train column)
+        objective = evaluator.objective
+        train_logs = [r[objective] for r in rows[0]["per_log"] if r["split"] == SPLIT_TRAIN]
+        train_check = rows[0]["train"] if evaluator.aggregate == "mean" else \
+            aggregate_logs(train_logs, evaluator.aggregate) if train_logs else None
+        summary["best"]["train_check"] = train_check
+        check_rescore(study.study_name, objective, bt.values[0], train_check)
         presets = [r for r in rows[1:] if r["heldout"] is not None]
         if presets and rows[0]["heldout"] is not None:
             bp = min(presets, key=lambda r: r["heldout"])
@@ -150,11 +162,55 @@ def _summarise(study, evaluator: Evaluator, train, heldout, space, suite, out, s
             summary["pareto_front"] = [{"trial": t.number, "values": list(t.values), "params": t.params}
                                        for t in sorted(study.best_trials, key=lambda t: t.values[0])]
         summary["importances"] = importances(study)
+        held_verdict = _heldout_verdict(rows, objective)
+        chosen, rec = recommend(best, sets[1:], held_verdict, cv)
+        summary.update(heldout_verdict=held_verdict, cross_validation=cv, recommendation=rec)
+        # kept with the study for `study show`, `study export` and `report --study`
+        study.set_user_attr(RESULT_ATTR, finite({"heldout_verdict": None if held_verdict is None else
+                                                 held_verdict.to_json(),
+                                                 "cross_validation": None if cv is None else cv.to_json(),
+                                                 "recommendation": rec.to_json()}))
         if out is not None:
-            write_params(best, out, study=study.study_name, objective=evaluator.objective,
-                         value=bt.values[0], storage=describe_storage(storage))
+            write_params(chosen, out, study=study.study_name, objective=objective,
+                         value=bt.values[0], storage=describe_storage(storage), aggregate=evaluator.aggregate,
+                         recommendation=rec, verdicts=[v for v in (held_verdict, None if cv is None else
+                                                                   cv.verdict) if v is not None], cv=cv)
             summary["params_file"] = str(out)
     return summary
+
+
+def _heldout_verdict(rows: list[dict], objective: str):
+    """The study's best set against the presets on the held-out logs (None without any)."""
+    from .cv import verdict
+
+    def held(row):
+        return [r[objective] for r in row["per_log"] if r["split"] != SPLIT_TRAIN]
+
+    if not held(rows[0]):
+        return None
+    return verdict("held-out", objective, held(rows[0]), [(r["name"], held(r)) for r in rows[1:]])
+
+
+def recommend(best: FilterParams, presets: list[FilterParams], heldout_verdict=None, cv=None):
+    """(the set to write, its :class:`~.records.Recommendation`): the tuned set ``best``,
+    or the best preset of the first verdict it does not win — on the held-out logs (logs no
+    study saw), else the cross-validated ones."""
+    from .records import Recommendation
+
+    verdicts = [v for v in (heldout_verdict, None if cv is None else cv.verdict) if v is not None]
+    for v in verdicts:
+        if not v.tuned_wins:
+            p = next(q for q in presets if q.name == v.best_preset)
+            reason = (f"recommended: the thesis preset {p.name}, not the tuned set, which does not beat it on the "
+                      f"{v.basis} logs; the tuned set stays in the study as its best trial")
+            return p, Recommendation(p.name, v.basis, reason, p.to_dict())
+    if verdicts:
+        reason = ("recommended: the tuned set, which beats the best preset on the "
+                  + " and the ".join(v.basis for v in verdicts) + " logs")
+    else:
+        reason = ("recommended: the tuned set, judged on its training logs only (hold logs out or "
+                  "cross-validate to see whether it beats the presets on logs it was not tuned on)")
+    return best, Recommendation(best.name, verdicts[0].basis if verdicts else None, reason, best.to_dict())
 
 
 #: how far (relative) a study's value and the canonical re-score of its best set may differ
@@ -175,14 +231,71 @@ def check_rescore(study_name: str, objective: str, value: float, rescored: float
 
 
 def write_params(params: FilterParams, path: str | Path, *, study: str, objective: str, value: float,
-                 storage: str) -> Path:
-    """Write ``params`` as TOML (atomically) with a comment naming where they came from."""
+                 storage: str, aggregate: str = "mean", recommendation=None, verdicts=(), cv=None,
+                 note: str | None = None) -> Path:
+    """Write ``params`` as TOML (atomically) with a comment naming where they came from.
+
+    ``recommendation`` (a :class:`~.records.Recommendation`) says why ``params`` is the set
+    written (a preset when the tuned set does not beat it); ``verdicts`` and ``cv`` (a
+    :class:`~.records.CrossValidation`) are written after ``[filter]`` as ``[[verdict]]`` and
+    ``[cross_validation]`` tables, which :meth:`FilterParams.from_toml` does not read.
+    ``note`` is one more comment line."""
     from .objective import OBJECTIVE_UNITS
 
-    head = (f"# optimised by yawtune optimise: study {study!r} in {storage}\n"
-            + (f"# train {objective} = {value:.6g} {OBJECTIVE_UNITS[objective]} (mean over the training logs)\n"
-               if math.isfinite(value) else f"# train {objective}: not finite (no trial gave a finite score)\n"))
-    return write_atomic(path, head + params.to_toml(), param="out")
+    combined = {"mean": "mean", "max": "worst", "cvar": "cvar, the mean of the worst half,"}[aggregate]
+    train = (f"train {objective} = {value:.6g} {OBJECTIVE_UNITS[objective]} ({combined} over the training logs)"
+             if math.isfinite(value) else f"train {objective}: not finite (no trial gave a finite score)")
+    if recommendation is not None and recommendation.set != "optimised" and params.name != "optimised":
+        head = (f"# {recommendation.set}: the set yawtune optimise recommends for study {study!r} in {storage}\n"
+                + "".join(f"# {v.line}\n" for v in verdicts)
+                + f"# {recommendation.reason}\n"
+                + f"# (its {train}; `yawtune study export {study}` writes it)\n")
+    else:
+        head = f"# optimised by yawtune optimise: study {study!r} in {storage}\n# {train}\n"
+        head += "".join(f"# {v.line}\n" for v in verdicts)
+    if note:
+        head += f"# {note}\n"
+    tail = "".join(_verdict_toml(v) for v in verdicts) + ("" if cv is None else _cv_toml(cv))
+    return write_atomic(path, head + params.to_toml() + tail, param="out")
+
+
+def _toml_value(v) -> str:
+    import json
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)  # a JSON string is a TOML basic string
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if v is None:
+        return "nan"  # (only numbers are ever missing: a score no log had)
+    return repr(float(v)) if isinstance(v, float) else str(v)
+
+
+def _verdict_toml(v) -> str:
+    lines = ["", "[[verdict]]", f"basis = {_toml_value(v.basis)}", f"objective = {_toml_value(v.objective)}",
+             f"tuned_mean = {_toml_value(v.tuned.mean)}", f"tuned_sd = {_toml_value(v.tuned.sd)}",
+             f"best_preset = {_toml_value(v.best_preset)}", f"preset_mean = {_toml_value(v.preset.mean)}",
+             f"preset_sd = {_toml_value(v.preset.sd)}", f"logs = {v.tuned.n}",
+             f"tuned_wins = {_toml_value(v.tuned_wins)}", f"line = {_toml_value(v.line)}"]
+    return "\n".join(lines) + "\n"
+
+
+def _cv_toml(cv) -> str:
+    """The cross-validation's per-fold numbers of its chosen configuration as TOML tables."""
+    lines = ["", "[cross_validation]", f"folds = {cv.folds}", f"aggregate = {_toml_value(cv.aggregate)}",
+             f"trials = {cv.trials}", f"sampler = {_toml_value(cv.sampler)}",
+             *([] if cv.seed is None else [f"seed = {cv.seed}"]),
+             f"chosen = {_toml_value(cv.chosen)}", f"presets = {_toml_value([p.name for p in cv.presets])}"]
+    for c in cv.configurations:
+        lines += ["", "[[cross_validation.configuration]]", f"label = {_toml_value(c.label)}",
+                  f"variants = {_toml_value(c.variants)}", f"tuned_mean = {_toml_value(c.tuned.mean)}",
+                  f"tuned_sd = {_toml_value(c.tuned.sd)}", f"logs = {c.tuned.n}"]
+    for f in cv.chosen_configuration.folds:
+        lines += ["", "[[cross_validation.fold]]", f"fold = {f.fold}", f"heldout = {_toml_value(f.heldout)}",
+                  f"tuned = {_toml_value(f.tuned)}", f"presets = {_toml_value(f.presets)}"]
+    return "\n".join(lines) + "\n"
 
 def finite(obj):
     """``obj`` with every non-finite float replaced by None (JSON has no NaN)."""

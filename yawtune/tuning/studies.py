@@ -9,7 +9,7 @@ from ..errors import YawtuneError
 from .storage import describe_storage, open_storage, close_storage, storage_errors
 from .records import StudyDetail, StudySummary
 from ..filters.params import FilterParams
-from .results import best_trial, finite, importances, write_params
+from .results import RESULT_ATTR, best_trial, finite, importances, write_params
 
 
 def list_studies(storage: str | None = None) -> list[StudySummary]:
@@ -50,8 +50,9 @@ def _load_study(name: str, st, storage: str | None):
                            f"{', '.join(names) if names else 'no studies'} (see `yawtune study list`)") from None
 
 
-def _best(name: str, storage: str | None) -> tuple[FilterParams, float, str]:
-    """(best set, its train value, the objective) of a stored study."""
+def _best(name: str, storage: str | None) -> tuple[FilterParams, float, str, dict, str]:
+    """(best set, its train value, the objective, the last optimise run's results
+    (:data:`~.results.RESULT_ATTR`, {} if none), the aggregate) of a stored study."""
     import optuna
 
     from .objective import OBJECTIVE_UNITS  # numba: not for `yawtune study list`
@@ -69,7 +70,8 @@ def _best(name: str, storage: str | None) -> tuple[FilterParams, float, str]:
         except YawtuneError as exc:
             raise YawtuneError(f"study {name!r}: its best trial is not a yawtune parameter set ({exc})") from None
         objective = cfg.get("objective")
-        return params, float(bt.values[0]), objective if objective in OBJECTIVE_UNITS else "rmse"
+        return (params, float(bt.values[0]), objective if objective in OBJECTIVE_UNITS else "rmse",
+                study.user_attrs.get(RESULT_ATTR) or {}, cfg.get("aggregate", "mean"))
     finally:
         close_storage(st)
 
@@ -83,11 +85,25 @@ def best_params(name: str, storage: str | None = None) -> FilterParams:
 
 def export_study(name: str, out, storage: str | None = None) -> tuple[Path, FilterParams]:
     """Write the best set of study ``name`` as a parameter TOML (``replay --params`` reads
-    it, atomically); returns (the path, the set)."""
-    params, value, objective = _best(name, storage)
+    it, atomically); returns (the path, the set). This is the tuned set even where
+    ``optimise`` recommended a thesis preset instead (the file's comment then says so, and
+    :func:`recommended_preset` names it)."""
+    params, value, objective, result, aggregate = _best(name, storage)
+    rec = result.get("recommendation") or {}
+    note = None
+    if rec.get("set") not in (None, "optimised"):
+        note = (f"note: yawtune optimise recommended the thesis preset {rec['set']} instead, because the tuned "
+                f"set does not beat it on the {rec.get('basis')} logs")
     path = write_params(params, out, study=name, objective=objective, value=value,
-                        storage=describe_storage(storage))
+                        storage=describe_storage(storage), aggregate=aggregate, note=note)
     return path, params
+
+
+def recommended_preset(name: str, storage: str | None = None) -> str | None:
+    """The thesis preset the last ``optimise`` run of study ``name`` recommended instead of
+    its tuned set (None: it recommended the tuned set, or said nothing)."""
+    rec = _best(name, storage)[3].get("recommendation") or {}
+    return None if rec.get("set") in (None, "optimised") else rec["set"]
 
 
 def show_study(name: str, storage: str | None = None, top: int = 10) -> StudyDetail:
@@ -120,6 +136,7 @@ def _show_study(name: str, storage: str | None, top: int) -> StudyDetail:
         if len(study.directions) > 1 and done:
             out["pareto_front"] = [{"trial": t.number, "values": list(t.values), "params": t.params}
                                    for t in sorted(study.best_trials, key=lambda t: t.values[0])]
+        out.update({k: v for k, v in (study.user_attrs.get(RESULT_ATTR) or {}).items() if v is not None})
         return StudyDetail.from_dict(out)
     finally:
         close_storage(st)

@@ -26,15 +26,19 @@ from .results import preset_starts, _summarise
 
 
 def _config_of(space: SearchSpace, filter_name: str, objective: str, second: str | None,
-               train: list[TuningLog], suite: SuiteDefinition | None) -> dict:
-    """What defines a study: resuming with anything else here is refused."""
+               train: list[TuningLog], suite: SuiteDefinition | None, aggregate: str = "mean") -> dict:
+    """What defines a study: resuming with anything else here is refused. ``aggregate`` is
+    stored only when it is not the mean (a study made before it existed is a mean study)."""
     data = hashlib.sha1("".join(tl.fingerprint() for tl in train).encode()).hexdigest()[:16]
-    return {"filter": filter_name, "objective": objective, "second_objective": second,
-            "space": space.to_json(), "train": [tl.label for tl in train], "train_data": data,
-            "suite": None if suite is None else suite.to_json()}
+    config = {"filter": filter_name, "objective": objective, "second_objective": second,
+              "space": space.to_json(), "train": [tl.label for tl in train], "train_data": data,
+              "suite": None if suite is None else suite.to_json()}
+    if aggregate != "mean":
+        config["aggregate"] = aggregate
+    return config
 
 
-_RESUME_KEYS = ("filter", "objective", "second_objective", "space", "train", "train_data")
+_RESUME_KEYS = ("filter", "objective", "second_objective", "aggregate", "space", "train", "train_data")
 _RESUME_WHAT = {"train": "training logs", "train_data": "training data (the logs changed under the same names: "
                                                       "other files, or another emulator version)"}
 
@@ -48,6 +52,11 @@ def _check_resume(study, config: dict) -> None:
         return
     for key in _RESUME_KEYS:
         if stored.get(key) != config.get(key):
+            if key == "aggregate":
+                raise YawtuneError(f"study {study.study_name!r} combines its logs by the "
+                                   f"{stored.get(key) or 'mean'}, this run by the {config.get(key) or 'mean'}; "
+                                   "resume it with the same {aggregate} or choose another {study_name} name",
+                                   param="study_name", also=("aggregate",))
             if key in _RESUME_WHAT:
                 what = f"other {_RESUME_WHAT[key]}"
             else:
@@ -84,7 +93,7 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
              seed: int | None = None, out: str | Path | None = None,
              suite: SuiteDefinition | None = None, console=None,
              build: Callable[[], list[TuningLog]] | None = None,
-             start_method: str | None = None) -> OptimiseResult:
+             start_method: str | None = None, aggregate: str = "mean", cv: int | None = None) -> OptimiseResult:
     """Create or resume a study and run it until it has ``trials`` finished trials.
 
     train, heldout  tuning logs (held-out logs are never seen by the study; they are
@@ -107,6 +116,19 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
                     :class:`TrainingSource`); needed only where workers are spawned
     start_method    'fork' or 'spawn' for the workers; default fork where the platform
                     has it (the workers then share the parent's prepared logs)
+    aggregate       how the per-log scores combine into a trial's value: mean (default),
+                    max, or cvar (the mean of the worst ⌈α·n⌉ logs, α = 0.5:
+                    :func:`~yawtune.filters.batch.aggregate_logs`)
+    cv              K: cross-validate first over K folds of whole training logs (leave one
+                    log out when K ≥ their number; :func:`~yawtune.tuning.cv.cross_validate`,
+                    each fold's study in memory, never in ``storage``); with variant switches
+                    searched, the configuration with the best cross-validated score is the
+                    one the study then tunes on all training logs
+
+    The set written to ``out`` is the *recommended* one: the study's best set, or the best
+    thesis preset when the tuned set does not beat it on the held-out logs or, with ``cv``,
+    on the cross-validated ones (the result's ``recommendation`` says which and why; the
+    tuned set stays in the study).
 
     Returns the :class:`OptimiseResult` (``to_json()`` is what ``yawtune optimise --json`` prints). Raises
     :class:`YawtuneError` for bad input before the study is touched.
@@ -114,36 +136,51 @@ def optimise(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, s
     with sigterm_as_interrupt():
         return _optimise(train, heldout, trials=trials, space=space, filter_name=filter_name, objective=objective,
                          second=second, storage=storage, study_name=study_name, workers=workers, sampler=sampler,
-                         seed=seed, out=out, suite=suite, console=console, build=build, start_method=start_method)
+                         seed=seed, out=out, suite=suite, console=console, build=build, start_method=start_method,
+                         aggregate=aggregate, cv=cv)
 
 
 def _optimise(train, heldout, *, trials, space, filter_name, objective, second, storage, study_name, workers,
-              sampler, seed, out, suite, console, build, start_method) -> OptimiseResult:
+              sampler, seed, out, suite, console, build, start_method, aggregate, cv) -> OptimiseResult:
+    from .cv import assign_folds, chosen_space, cross_validate
+
     space = space or parse_space()
+    cv_result = None
     try:
         objective, space = resolve_objective(objective, train, space)
         evaluator = _checked_evaluator(train, heldout, trials=trials, workers=workers, filter_name=filter_name,
-                                       objective=objective, second=second, sampler=sampler, seed=seed)
-        config = _config_of(space, filter_name, objective, second, train, suite)
+                                       objective=objective, second=second, sampler=sampler, seed=seed,
+                                       aggregate=aggregate)
+        if cv is not None:
+            assign_folds(train, cv, seed, param="cv")  # refused now, before anything runs
         study_name = study_name or default_study_name(suite, objective)
         out = _checked_out(None if out is None else str(out).replace("{study}", file_name(study_name)), storage)
         reporter = None if console is None else console if isinstance(console, Reporter) else Reporter(console)
         with stage(reporter, "compiling the filter"):  # numba: seconds on a first run, then cached
             _warm_up(evaluator, space, workers)
+        if cv is not None:
+            # in memory, in this process; the parallel kernel only where no worker is forked after it
+            cv_result = cross_validate(train, cv, space=space, objective=objective, filter_name=filter_name,
+                                       second=second, sampler=sampler, trials=trials, seed=seed,
+                                       aggregate=aggregate, threads=None if workers == 1 else 1,
+                                       progress=reporter, param="cv")
+            space = chosen_space(cv_result, space)
+        config = _config_of(space, filter_name, objective, second, train, suite, aggregate)
     except KeyboardInterrupt:
         raise Interrupted(NOTHING_STORED) from None
     with storage_errors(storage, "open"):
         done_before, best_before = _open_study(study_name, storage, evaluator.n_objectives, config, space)
 
     remaining = max(0, trials - done_before)
-    setup = OptimiseSetup(study_name, storage, space, filter_name, objective, second, sampler, seed, trials, build)
+    setup = OptimiseSetup(study_name, storage, space, filter_name, objective, second, sampler, seed, trials, build,
+                          aggregate)
     progress = _Progress(reporter, trials, done_before, best_before, objective, evaluator.n_objectives)
     t0 = time.perf_counter()
     interrupted = _run(setup, evaluator, remaining, workers, progress, start_method)
     elapsed = time.perf_counter() - t0
 
     with storage_errors(storage, "read"), stage(reporter, "scoring the best set and the presets"):
-        summary = _summary_of(study_name, storage, evaluator, train, heldout, space, suite, out)
+        summary = _summary_of(study_name, storage, evaluator, train, heldout, space, suite, out, cv_result)
     # this_run: finished by this command's workers (other processes on the study not counted)
     summary["trials"].update(target=trials, before=done_before, this_run=progress.completed)
     summary.update(elapsed_s=round(elapsed, 3), workers=workers, sampler=sampler, seed=seed,
@@ -154,13 +191,13 @@ def _optimise(train, heldout, *, trials, space, filter_name, objective, second, 
 
 def _checked_evaluator(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, workers: int,
                        filter_name: str, objective: str, second: str | None, sampler: str,
-                       seed: int | None) -> Evaluator:
+                       seed: int | None, aggregate: str = "mean") -> Evaluator:
     """The objective over ``train``, after refusing what cannot run (before the study is touched)."""
     if trials < 1:
         raise YawtuneError("give at least 1", param="trials", value=trials)
     if workers < 1:
         raise YawtuneError("give at least 1", param="workers", value=workers)
-    evaluator = Evaluator(train, filter_name, objective, second)
+    evaluator = Evaluator(train, filter_name, objective, second, aggregate)
     for tl in heldout:
         if tl.split == SPLIT_TRAIN or any(tl is t or tl.label == t.label for t in train):
             # its score would join the training mean and show a held-out gain on training data
@@ -277,12 +314,12 @@ def _fail_own_trials(setup: OptimiseSetup) -> None:
 
 
 def _summary_of(study_name: str, storage: str | None, evaluator: Evaluator, train, heldout, space, suite,
-                out) -> dict:
+                out, cv=None) -> dict:
     import optuna
 
     st = open_storage(storage)
     try:
         study = optuna.load_study(study_name=study_name, storage=st)
-        return _summarise(study, evaluator, train, heldout, space, suite, out, storage)
+        return _summarise(study, evaluator, train, heldout, space, suite, out, storage, cv)
     finally:
         close_storage(st)

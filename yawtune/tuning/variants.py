@@ -96,12 +96,14 @@ class Row:
     scores: dict[str, Spread] = field(default_factory=dict)
 
 
-def tune(evaluator, space: SearchSpace, trials: int, seed: int, name: str = "tuned") -> FilterParams:
+def tune(evaluator, space: SearchSpace, trials: int, seed: int | None, name: str = "tuned", *,
+         sampler: str = "tpe", on_trial: Callable | None = None) -> FilterParams:
     """The best set of an in-memory study of ``trials`` trials over ``space``, run by the one
     trial loop of ``yawtune optimise`` (:func:`~yawtune.tuning.batched.run_batched`: the
-    same seeded multivariate TPE, batches of K sets through the
-    :class:`~yawtune.filters.batch.BatchEvaluator` ``evaluator``), with the thesis presets
-    enqueued as its first trials (their values inside the searched ranges)."""
+    same seeded sampler, default multivariate TPE, batches of K sets through the
+    :class:`~yawtune.filters.batch.BatchEvaluator` ``evaluator``, whose ``aggregate``
+    combines the logs), with the thesis presets enqueued as its first trials (their values
+    inside the searched ranges). ``on_trial`` is called with each finished trial."""
     import optuna
 
     from .batched import run_batched
@@ -114,8 +116,8 @@ def tune(evaluator, space: SearchSpace, trials: int, seed: int, name: str = "tun
                                 directions=["minimize"] * evaluator.n_objectives)
     for start in preset_starts(space):
         study.enqueue_trial(start)
-    run_batched(name, storage, space, evaluator, make_sampler("tpe", seed, evaluator.n_objectives), trials,
-                seed=seed)
+    run_batched(name, storage, space, evaluator, make_sampler(sampler, seed, evaluator.n_objectives), trials,
+                seed=seed, on_trial=on_trial)
     best = best_trial(study)
     return space.params(best.params, name=name)
 
