@@ -15,8 +15,9 @@ tuning never saw (issue 20, item 3).
   (objective auto → rmse_abs, ``heading = absolute``): per row the mean ± sd over the four
   left-out trials (n = 4) and the group means, per sampler seed.
 
-One line of JSON per measured row goes to ``--out`` as it is measured (the tables are made
-from it by ``--table``), so a long run can be read while it goes on.
+One line of JSON per measured row goes to ``--out`` as it is measured, so a long run can
+be read while it goes on; ``--table A.jsonl B.jsonl`` prints the tables of docs/optimise.md
+from such files (several runs, e.g. with other trial counts, together).
 """
 
 from __future__ import annotations
@@ -104,30 +105,40 @@ def broad(args, emit) -> None:
                 emit(row)
 
 
-def table(path: Path) -> None:
-    """The markdown tables of docs/optimise.md from the JSON lines at ``path``."""
-    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+def table(*paths: Path) -> None:
+    """The markdown tables of docs/optimise.md from the JSON lines at ``paths``: per aggregate
+    and trial count, each split's (group's) mean over its held-out logs, then mean ± sd of
+    that over the sampler seeds (n seeds)."""
+    rows = [json.loads(line) for path in paths for line in path.read_text().splitlines() if line.strip()]
+
+    def over_seeds(sel, get) -> str:
+        m, sd, n = _spread([get(r) for r in sel])
+        return f"{m:.2f} ± {sd:.2f}" if n > 1 else f"{m:.2f}"
+
     emu = [r for r in rows if r["data"] == "emulated" and "aggregate" in r]
     if emu:
-        print("| aggregate | trials | held-out seeds | held-out scenarios | n seeds |")
+        print("| set / aggregate | trials | held-out seeds | held-out scenarios | n seeds |")
         print("|---|---|---|---|---|")
-        for r in [r for r in rows if r["data"] == "emulated" and "set" in r]:
-            print(f"| {r['set']} | – | {r['held-out seeds']:.3f} | {r['held-out scenarios']:.3f} | – |")
-        keys = list(dict.fromkeys((r["aggregate"], r["trials"]) for r in emu))
-        for a, t in keys:
+        for r in {r["set"]: r for r in rows if r["data"] == "emulated" and "set" in r}.values():
+            print(f"| {r['set']} | – | {r['held-out seeds']:.2f} | {r['held-out scenarios']:.2f} | – |")
+        for a, t in sorted({(r["aggregate"], r["trials"]) for r in emu}, key=lambda k: (k[1], k[0])):
             sel = [r for r in emu if (r["aggregate"], r["trials"]) == (a, t)]
-            s1, s2 = _spread([r["held-out seeds"] for r in sel]), _spread([r["held-out scenarios"] for r in sel])
-            print(f"| {a} | {t} | {s1[0]:.3f} ± {s1[1]:.3f} | {s2[0]:.3f} ± {s2[1]:.3f} | {s1[2]} |")
+            print(f"| {a} | {t} | {over_seeds(sel, lambda r: r['held-out seeds'])} | "
+                  f"{over_seeds(sel, lambda r: r['held-out scenarios'])} | {len(sel)} |")
         print()
     br = [r for r in rows if r["data"] == "broad"]
     if br:
         groups = list(br[0]["by_group"])
-        print("| aggregate | trials | seed | " + " | ".join(groups) + " | all (n = 4) |")
-        print("|---|---|---|" + "---|" * (len(groups) + 1))
-        for r in br:
-            cells = " | ".join(f"{r['by_group'][g][0]:.2f} ± {r['by_group'][g][1]:.2f}" for g in groups)
-            head = f"| {r['set']} | – | – |" if "set" in r else f"| {r['aggregate']} | {r['trials']} | {r['seed']} |"
-            print(f"{head} {cells} | {r['all'][0]:.2f} ± {r['all'][1]:.2f} |")
+        print("| set / aggregate | trials | " + " | ".join(groups) + " | all 4 trials | n seeds |")
+        print("|---|---|" + "---|" * (len(groups) + 2))
+        for r in {r["set"]: r for r in br if "set" in r}.values():
+            cells = " | ".join(f"{r['by_group'][g][0]:.2f}" for g in groups)
+            print(f"| {r['set']} | – | {cells} | {r['all'][0]:.2f} | – |")
+        tuned = [r for r in br if "aggregate" in r]
+        for a, t in sorted({(r["aggregate"], r["trials"]) for r in tuned}, key=lambda k: (k[1], k[0])):
+            sel = [r for r in tuned if (r["aggregate"], r["trials"]) == (a, t)]
+            cells = " | ".join(over_seeds(sel, lambda r, g=g: r["by_group"][g][0]) for g in groups)
+            print(f"| {a} | {t} | {cells} | {over_seeds(sel, lambda r: r['all'][0])} | {len(sel)} |")
 
 
 def main() -> None:
@@ -141,10 +152,11 @@ def main() -> None:
     ap.add_argument("--no-broad", action="store_true")
     ap.add_argument("--broad", type=Path, default=REPO.parent / "shared" / "data" / "broad")
     ap.add_argument("--out", type=Path, default=Path("bench_cv.jsonl"))
-    ap.add_argument("--table", action="store_true", help="print the tables of --out and stop")
+    ap.add_argument("--table", type=Path, nargs="*", default=None, metavar="JSONL",
+                    help="print the tables of these JSON-lines files (default --out) and stop")
     args = ap.parse_args()
-    if args.table:
-        table(args.out)
+    if args.table is not None:
+        table(*(args.table or [args.out]))
         return
     args.aggregates = args.aggregates.split(",")
     args.trials, args.seeds, args.broad_seeds = _ints(args.trials), _ints(args.seeds), _ints(args.broad_seeds)

@@ -147,3 +147,8 @@ def test_optimise_cv_fits_80_columns_and_says_the_verdict(run, tmp_path, monkeyp
     code, out, err = run("study", "export", "c", "--storage", "s.db", "--out", "tuned.toml")
     assert code == 0, err
     assert FilterParams.from_toml(tmp_path / "tuned.toml").th_gyro == tuning.best_params("c", "s.db").th_gyro
+    preset = FilterParams.from_toml(tmp_path / "reports" / "c.toml").name
+    assert ("optimise recommended the thesis preset" in out) == (preset != "optimised")
+    code, out, err = run("study", "show", "c", "--storage", "s.db")
+    assert code == 0, err
+    assert "cross-validated rmse: tuned" in " ".join(out.split()) and "recommended: the" in out

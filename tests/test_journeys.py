@@ -65,7 +65,16 @@ def _journey(run, tmp_path, train: list, *, storage: str, logs_args: list, objec
     assert code == 0, err
     exported = FilterParams.from_toml(tmp_path / "set.toml")
     written = FilterParams.from_toml(tmp_path / "optimise.toml")
-    assert exported.replace(name="x") == written.replace(name="x")
+    rec = s["recommendation"]  # (issue 20) the tuned set, or the preset it does not beat on unseen logs
+    if rec["set"] == "optimised":
+        assert exported.replace(name="x") == written.replace(name="x")
+    else:  # optimise wrote the preset; study export still writes the study's tuned set
+        assert written.name == rec["set"] and written.to_dict() == rec["params"]
+        assert "recommended the thesis preset" in (tmp_path / "set.toml").read_text()
+    # replaying what optimise wrote shows its row of the table
+    (written_row,) = [r for r in s["table"] if r["name"] == rec["set"]]
+    assert float(np.mean([_replayed(run, log, tmp_path / "optimise.toml", objective) for log in train])) == \
+        written_row["train"]
     assert exported.th_gyro == s["best"]["params"]["th_gyro"] and exported.mean_size == s["best"]["params"]["mean_size"]
     assert (exported.heading == "absolute") == (objective == "rmse_abs")
 

@@ -255,3 +255,24 @@ def test_a_study_with_another_aggregate_is_not_resumed(logs, tmp_path):
     assert tuning.show_study("m", storage).config["aggregate"] == "max"
     with pytest.raises(YawtuneError, match="by the max, this run by the mean"):
         tuning.optimise(train, [], trials=8, storage=storage, study_name="m", seed=1, out=None)
+
+
+def test_cv_chooses_the_configuration_the_study_then_tunes(logs, tmp_path):
+    """With variant switches searched, --cv cross-validates the thresholds alone and each
+    switch, and the study tunes the configuration with the best cross-validated mean."""
+    train, _ = logs
+    space = tuning.parse_space(["variants=guard"])
+    s = tuning.optimise(train, [], trials=6, space=space, storage=f"sqlite:///{tmp_path / 's.db'}",
+                        study_name="v", seed=1, out=None, cv=2)
+    cv = s.cross_validation
+    assert [c.label for c in cv.configurations] == ["tuned thresholds", "tuned + guard"]
+    best = min(cv.configurations, key=lambda c: c.tuned.mean)
+    assert cv.chosen == best.label and cv.verdict.tuned == best.tuned
+    assert ("guard" in s.space["search"]) == (cv.chosen == "tuned + guard")
+    # the library call with configurations (as variants.Configuration) gives the same numbers
+    from yawtune.tuning.variants import Configuration
+
+    again = cross_validate(train, 2, [Configuration("tuned thresholds"), Configuration("tuned + guard",
+                                                                                        variants=("guard",))],
+                           trials=6, seed=1)
+    assert [c.tuned for c in again.configurations] == [c.tuned for c in cv.configurations]

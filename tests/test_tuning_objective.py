@@ -274,3 +274,46 @@ def test_a_study_that_disagrees_with_the_canonical_score_writes_nothing(kinds, t
         tuning.optimise(kinds["emulated"], [], trials=4, storage=f"sqlite:///{tmp_path / 's.db'}", study_name="k",
                         seed=1, out=out)
     assert not out.exists()
+
+
+@pytest.mark.parametrize("pair", (("emulated", "foreign"), ("broad_like", "broad")))
+def test_cross_validated_scores_are_the_scores_of_replay(kinds, pair, run, tmp_path):
+    """optimise --cv's per-fold numbers (leave one log out: a fold is one log) are what
+    ``replay --params`` shows for the fold's tuned set and for each preset on that log, and
+    on a BROAD trial what ``benchmark broad --params`` shows."""
+    import json
+
+    from yawtune.filters.params import FilterParams
+    from yawtune.tuning import parse_space
+    from yawtune.tuning.cv import cross_validate
+    from yawtune.tuning.results import preset_sets
+
+    logs = [tl for kind in pair for tl in _logs(kinds, kind)]
+    cv = cross_validate(logs, 2, trials=6, seed=2)
+    objective = cv.objective
+    assert objective == ("rmse_abs" if pair[0] == "broad_like" else "rmse")
+    presets = {p.name: p for p in preset_sets(resolve_objective("auto", logs, parse_space())[1])}
+
+    def replayed(log: str, p: FilterParams) -> float:
+        path = tmp_path / f"{p.name}.toml"
+        path.write_text(p.to_toml())
+        code, out, err = run("replay", log, "-f", "thesis", "--params", path, "--json")
+        assert code == 0, err
+        return json.loads(out)["results"][0]["scores"][objective]
+
+    for f in cv.chosen_configuration.folds:
+        (log,) = f.heldout
+        tuned = FilterParams.from_dict(f.params)
+        assert f.tuned == replayed(log, tuned.replace(name="fold"))
+        for name, value in zip([p.name for p in cv.presets], f.presets, strict=True):
+            assert value == replayed(log, presets[name])
+        if log.endswith(".hdf5") and Path(log).name == BROAD_02.name:
+            d = tmp_path / "trial"
+            d.mkdir()
+            (d / Path(log).name).symlink_to(log)
+            (tmp_path / "fold.toml").write_text(tuned.replace(name="fold").to_toml())
+            code, out, err = run("benchmark", "broad", d, "--params", tmp_path / "fold.toml", "--json", "-f",
+                                 "thesis")
+            assert code == 0, err
+            (row,) = [t for t in json.loads(out)["trials"] if t["filter"] == "thesis[fold]"]
+            assert row["heading_rmse"] == pytest.approx(f.tuned, rel=1e-12)

@@ -94,6 +94,11 @@ def _render_study(s) -> None:
     _print_table(table)
     imp = s.importances
     say("importances: " + (", ".join(f"{k} {v:.2f}" for k, v in imp.items()) if isinstance(imp, dict) else imp))
+    for v in (s.heldout_verdict, s.cross_validation and s.cross_validation.verdict):
+        if v:
+            say(v.line)
+    if s.recommendation:
+        say(s.recommendation.reason)
 
 
 @study_app.command("export")
@@ -121,4 +126,10 @@ def study_export(
     path, params = export_study(name, out, storage)
     say(f"wrote {path}: th_gyro {params.th_gyro:.4g}, th_norm {params.th_norm:.4g}, "
         f"th_diff {params.th_diff:.4g}, mean_size {params.mean_size}")
+    from ..tuning import recommended_preset
+
+    preset = recommended_preset(name, storage)
+    if preset:
+        say(f"note: this is the study's tuned set; optimise recommended the thesis preset {preset} instead, "
+            "which the tuned set does not beat on logs it was not tuned on")
     say(f"use it: yawtune replay LOG --params {shlex.quote(str(path))}")

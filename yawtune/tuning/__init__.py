@@ -41,7 +41,11 @@ Decisions (SPEC §9 leaves them open; each is documented where it is made):
   at that moment. With several workers or machines the study may end up to
   (workers − 1) trials above N: running trials are finished, never discarded.
 - The objective is the plain mean over the training logs of the per-log score
-  (``drift`` as ``|drift|``); every log weighs the same whatever its length.
+  (``drift`` as ``|drift|``); every log weighs the same whatever its length. ``aggregate``
+  (``--aggregate``) can make it the worst log's score or the mean of the worst half.
+- ``cv`` (``--cv K``) cross-validates over K folds of whole logs first (``cv``:
+  :func:`cross_validate`) and the set written is the recommended one: the tuned set, or the
+  best preset where the tuned set does not beat it on held-out or cross-validated logs.
 - ``lag`` is measured, not assumed: the least-squares time shift τ (s) of the heading
   behind the reference during turns, τ = −Σ e·ω / Σ ω² pooled over the training logs
   (e the scored heading error, ω the reference's yaw rate); the objective is |τ|.
@@ -77,9 +81,24 @@ _PUBLIC = {
     "preset_starts": ".results", "write_params": ".results",
     "DEFAULT_OUT": ".study", "default_study_name": ".study", "optimise": ".study",
     "best_params": ".studies", "export_study": ".studies", "list_studies": ".studies", "show_study": ".studies",
+    "recommended_preset": ".studies",
+    "CrossValidation": ".records", "ConfigurationScores": ".records", "FoldScores": ".records",
+    "PresetScores": ".records", "Recommendation": ".records", "ScoreSpread": ".records", "Verdict": ".records",
+    "AGGREGATES": ".objective", "assign_folds": ".cv", "cross_validate": ".cv",
 }
 
 __all__ = [
+    "AGGREGATES",
+    "ConfigurationScores",
+    "CrossValidation",
+    "FoldScores",
+    "PresetScores",
+    "Recommendation",
+    "ScoreSpread",
+    "Verdict",
+    "assign_folds",
+    "cross_validate",
+    "recommended_preset",
     "BestTrial",
     "DEFAULT_OUT",
     "DEFAULT_RANGES",
