@@ -163,7 +163,8 @@ def test_golden(name):
 def test_80_column_output_fits_80_columns(name):
     """What a person at an 80-column terminal (or a pipe) sees: no line is wider."""
     text = (GOLDEN / name).read_text(encoding="utf-8")
-    wide = [line for line in text.splitlines() if len(line) > 80]
+    # (the "$ yawtune …" header is the command line the case ran, not its output)
+    wide = [line for line in text.splitlines() if len(line) > 80 and not line.startswith("$ yawtune ")]
     assert not wide, f"{name}: {len(wide)} line(s) over 80 columns, e.g. {wide[0]!r}"
 
 

@@ -223,6 +223,9 @@ def optimise(
         raise typer.Exit(130)
 
 
+_LOGS_COLUMN = 24  # characters of held-out log names a fold's row shows; longer: a legend above the table
+
+
 def _render_cv(cv) -> None:
     """A cross-validation (:class:`~yawtune.tuning.records.CrossValidation`): its chosen
     configuration fold by fold against the presets, mean and sd over the logs, the other
@@ -234,19 +237,27 @@ def _render_cv(cv) -> None:
     say(f"cross-validation, {cv.folds} folds of whole logs" + (" (leave one log out)" if loo else "")
         + f", {cv.trials} trials each, aggregate {cv.aggregate}; {cv.objective} [{cv.unit}] on each fold's "
         "held-out logs:")
+    names = {f.fold: ", ".join(PurePath(x).name for x in f.heldout) for f in chosen.folds}
+    # long file names (BROAD's are 30 characters) would fold in the column: listed above instead
+    legend = max(len(v) for v in names.values()) > _LOGS_COLUMN
+    if legend:
+        for fold, logs in names.items():
+            say(f"  fold {fold}: {logs}")
     table = Table()
     table.add_column("fold", justify="right", no_wrap=True)
-    table.add_column("held-out logs")
+    if not legend:
+        table.add_column("held-out logs")
     table.add_column("tuned", justify="right", no_wrap=True)
     for p in cv.presets:
         table.add_column(escape(p.name), justify="right", no_wrap=True)
     for f in chosen.folds:
-        logs = ", ".join(PurePath(x).name for x in f.heldout)
-        table.add_row(str(f.fold), escape(logs), _fmt(f.tuned), *[_fmt(v) for v in f.presets])
+        table.add_row(str(f.fold), *([] if legend else [escape(names[f.fold])]), _fmt(f.tuned),
+                      *[_fmt(v) for v in f.presets])
     n = chosen.tuned.n
-    table.add_row("", escape(f"mean over {n} logs"), _fmt(chosen.tuned.mean), *[_fmt(p.score.mean) for p in cv.presets],
-                  end_section=False)
-    table.add_row("", "sd", _fmt(chosen.tuned.sd), *[_fmt(p.score.sd) for p in cv.presets])
+    table.add_row(f"mean ({n} logs)" if legend else "", *([] if legend else [escape(f"mean over {n} logs")]),
+                  _fmt(chosen.tuned.mean), *[_fmt(p.score.mean) for p in cv.presets])
+    table.add_row("sd" if legend else "", *([] if legend else ["sd"]), _fmt(chosen.tuned.sd),
+                  *[_fmt(p.score.sd) for p in cv.presets])
     _print_table(table)
     if len(cv.configurations) > 1:
         say("configurations, cross-validated: " + "; ".join(
