@@ -3,6 +3,7 @@ tuning never saw (issue 20, item 3).
 
     python benchmarks/bench_cv.py [--aggregates mean,max,cvar] [--trials 50,150,300]
         [--seeds 0,1,2] [--broad-seeds 0] [--no-emulated] [--no-broad] [--out results.jsonl]
+    python benchmarks/bench_cv.py --configurations --trials 50 --broad-seeds 0 [--aggregates max]
 
 * Emulated: the thesis suite with the scenarios ``--holdout`` (default flight, quad_tools)
   held out entirely; for each aggregate, trial count and sampler seed one in-memory study
@@ -105,6 +106,28 @@ def broad(args, emit) -> None:
                 emit(row)
 
 
+def configurations(args, emit) -> None:
+    """BROAD leave one trial out for each configuration of :func:`yawtune.tuning.variants.configurations`
+    (thresholds alone, + each variant alone, + all): what ``optimise --cv 4 --param variants=…``
+    chooses between."""
+    from yawtune.tuning.cv import cross_validate
+    from yawtune.tuning.variants import broad_group
+    from yawtune.tuning.variants import configurations as rows
+
+    logs = tuning.file_logs(sorted(args.broad.glob("*.hdf5")), "train")
+    groups = [broad_group(tl) for tl in logs]
+    for seed in args.broad_seeds:
+        for trials in args.trials:
+            t0 = time.perf_counter()
+            cv = cross_validate(logs, len(logs), rows(), trials=trials, seed=seed, aggregate=args.aggregates[0])
+            for c in cv.configurations:
+                emit({"data": "configurations", "label": c.label, "trials": trials, "seed": seed,
+                      "aggregate": cv.aggregate, "chosen": c.label == cv.chosen,
+                      "by_group": {g: _spread([v for v, h in zip(c.per_log, groups, strict=True) if h == g])
+                                   for g in dict.fromkeys(groups)}, "all": _spread(c.per_log),
+                      "seconds": round(time.perf_counter() - t0, 1)})
+
+
 def table(*paths: Path) -> None:
     """The markdown tables of docs/optimise.md from the JSON lines at ``paths``: per aggregate
     and trial count, each split's (group's) mean over its held-out logs, then mean ± sd of
@@ -125,6 +148,16 @@ def table(*paths: Path) -> None:
             sel = [r for r in emu if (r["aggregate"], r["trials"]) == (a, t)]
             print(f"| {a} | {t} | {over_seeds(sel, lambda r: r['held-out seeds'])} | "
                   f"{over_seeds(sel, lambda r: r['held-out scenarios'])} | {len(sel)} |")
+        print()
+    conf = [r for r in rows if r["data"] == "configurations"]
+    if conf:
+        groups = list(conf[0]["by_group"])
+        print("| configuration | trials | seed | " + " | ".join(groups) + " | all 4 trials |")
+        print("|---|---|---|" + "---|" * (len(groups) + 1))
+        for r in conf:
+            cells = " | ".join(f"{r['by_group'][g][0]:.2f}" for g in groups)
+            star = " (chosen)" if r["chosen"] else ""
+            print(f"| {r['label']}{star} | {r['trials']} | {r['seed']} | {cells} | {r['all'][0]:.2f} |")
         print()
     br = [r for r in rows if r["data"] == "broad"]
     if br:
@@ -150,6 +183,8 @@ def main() -> None:
     ap.add_argument("--holdout", action="append", default=None)
     ap.add_argument("--no-emulated", action="store_true")
     ap.add_argument("--no-broad", action="store_true")
+    ap.add_argument("--configurations", action="store_true",
+                    help="BROAD only: cross-validate every variant configuration (the first aggregate)")
     ap.add_argument("--broad", type=Path, default=REPO.parent / "shared" / "data" / "broad")
     ap.add_argument("--out", type=Path, default=Path("bench_cv.jsonl"))
     ap.add_argument("--table", type=Path, nargs="*", default=None, metavar="JSONL",
@@ -170,6 +205,9 @@ def main() -> None:
             f.write(json.dumps(row) + "\n")
         print(json.dumps(row), flush=True)
 
+    if args.configurations:
+        configurations(args, emit)
+        return
     if not args.no_broad:
         if not args.broad.is_dir():
             sys.exit(f"no BROAD data at {args.broad}; give --broad DIR or --no-broad")

@@ -107,11 +107,15 @@ def test_a_30_trial_study_beats_tab4_on_the_training_logs(tmp_path):
     assert s["best"]["values"][0] == pytest.approx(best["train"], rel=1e-9)
     assert best["heldout"] is not None and best["gap"] == pytest.approx(best["heldout"] - best["train"])
     assert set(s["importances"]) == {"th_gyro", "th_norm", "th_diff", "mean_size"}
-    # the TOML is what replay --params reads, and it holds the best set
+    # the TOML is what replay --params reads, and it holds the recommended set: the best set, or
+    # (issue 20) the best preset where the best set does not beat it on the held-out log
+    verdict = s.heldout_verdict
+    assert s.recommendation.set == ("optimised" if verdict.tuned_wins else verdict.best_preset)
+    written = rows[s.recommendation.set]
     p = FilterParams.from_toml(out)
-    assert (p.th_gyro, p.th_norm, p.th_diff, p.mean_size) == tuple(best["params"][k] for k in
+    assert (p.th_gyro, p.th_norm, p.th_diff, p.mean_size) == tuple(written["params"][k] for k in
                                                                   ("th_gyro", "th_norm", "th_diff", "mean_size"))
-    assert tuning.Evaluator(train, "thesis", "rmse").values(p)[0] == pytest.approx(best["train"], rel=1e-9)
+    assert tuning.Evaluator(train, "thesis", "rmse").values(p)[0] == pytest.approx(written["train"], rel=1e-9)
 
 
 def test_resume_after_sigkill_loses_and_duplicates_no_trial(tmp_path, log_files):
