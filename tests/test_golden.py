@@ -17,7 +17,7 @@ Cases in :data:`IN_TMP` run in a fresh temporary directory that holds a copy of 
 that what they print (the storage URL, the rerun command) names only relative paths: the
 ``optimise`` case with one worker and ``--seed`` repeats exactly, and ``study show`` reads the
 study that the same ``optimise`` command line writes first. Their one clock-dependent line
-(``N trials in S s (R trials/s)``) is masked.
+(``N trials in S s (R trials/s)``) is masked in every case.
 
 Cases named ``*_80.*`` run at ``COLUMNS=80`` (the width rich uses for piped output too), the
 others at 100; every line of an 80-column case must fit 80 columns.
@@ -71,6 +71,11 @@ CASES: dict[str, list[str]] = {
     "benchmark_broad_7_80.txt": ["benchmark", "broad", "<synthetic BROAD: 7 trials>"],
     "benchmark_broad_39_80.txt": ["benchmark", "broad", "<synthetic BROAD: 39 trials>"],
     "benchmark_broad_7_wide_80.txt": ["benchmark", "broad", "<synthetic BROAD: 7 trials>", "--wide"],
+    # cross-validation (issue 20): one worker and a seed repeat the folds' studies and the study exactly
+    "optimise_cv_80.txt": ["optimise", "--suite", "thesis", "--scenario", "static", "--scenario", "rotations",
+                           "--duration", "10", "--train-seeds", "1,2", "--heldout-seeds", "101", "--trials", "8",
+                           "--seed", "1", "--cv", "4", "--storage", "s.db", "--study", "cv",
+                           "--out", "cv.toml", "--no-progress"],
 }
 # a seeded one-worker study: the same trials, values and table on every run
 _OPTIMISE = ["optimise", "small_de.csv", "--trials", "6", "--seed", "1", "--workers", "1", "--no-progress",
@@ -79,16 +84,18 @@ _OPTIMISE = ["optimise", "small_de.csv", "--trials", "6", "--seed", "1", "--work
 IN_TMP: dict[str, tuple[list[str], list[list[str]]]] = {
     "optimise_small_de_seed_80.txt": (["tests/data/small_de.csv", "tests/data/small_de.json"], []),
     "study_show_80.txt": (["tests/data/small_de.csv", "tests/data/small_de.json"], [_OPTIMISE]),
+    "optimise_cv_80.txt": ([], []),
 }
 CASES["optimise_small_de_seed_80.txt"] = _OPTIMISE
 CASES["study_show_80.txt"] = ["study", "show", "g", "--storage", "sqlite:///study.db"]
-CLOCK = re.compile(r"^(\d+ trials) in [\d.]+ s \([\d.]+ trials/s\)$", re.MULTILINE)
 #: cases whose output may be wider than their terminal (asked for with --wide)
 WIDE = {"replay_small_de_wide_80.txt", "benchmark_broad_7_wide_80.txt"}
 #: cases whose stderr is a progress report, which depends on how fast the machine is: it
 #: is checked to be only that, and left out of the golden file
 PROGRESS = {n: re.compile(r"BROAD trials: \d+/\d+ .*") for n in CASES if n.startswith("benchmark_broad_")}
 SYNTHETIC_BROAD = re.compile(r"<synthetic BROAD: (\d+) trials>")
+#: the one line of ``optimise`` that depends on how fast the machine is
+TIMING = re.compile(r"^\d+ trials in [\d.]+ s \([\d.]+ trials/s\)$", re.MULTILINE)
 _synthetic_dirs: dict[int, Path] = {}
 
 
@@ -121,7 +128,7 @@ def run_cli(args: list[str], columns: int = 100, cwd: Path = REPO) -> tuple[int,
 
 def normalise(text: str) -> str:
     text = text.replace(str(REPO) + os.sep, "<repo>/").replace(str(REPO), "<repo>")
-    text = CLOCK.sub(r"\1 in <seconds> s (<rate> trials/s)", text)
+    text = TIMING.sub("<N trials in T s>", text)
     return "\n".join(line.rstrip() for line in text.splitlines()) + "\n"
 
 
@@ -151,7 +158,11 @@ def render(name: str, args: list[str]) -> str:
     return normalise(text + f"--- exit {code}\n")
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
+#: cases that take more than a few seconds (the optimiser's cross-validation: 5 studies)
+SLOW = {"optimise_cv_80.txt"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(CASES)])
 def test_golden(name):
     got = render(name, CASES[name])
     path = GOLDEN / name
