@@ -502,12 +502,12 @@ def test_ctrl_c_in_a_command_says_so_in_one_line(run, monkeypatch):
 
 
 def test_ctrl_c_in_the_report_says_the_earlier_pdf_is_untouched(run, monkeypatch, tmp_path):
-    import yawtune.report.document
+    import yawtune.report.build
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(yawtune.report.document, "build_report", interrupted)
+    monkeypatch.setattr(yawtune.report.build, "build_report", interrupted)
     code, _, err = run("report", "--out", tmp_path / "r.pdf")
     assert (code, err.splitlines()[-1]) == (130, "yawtune: interrupted; the report was not written")
     (tmp_path / "r.pdf").write_bytes(b"%PDF-1.4 earlier")

@@ -13,8 +13,14 @@ from yawtune.errors import YawtuneError
 from yawtune.filters import run_filter
 from yawtune.filters.params import FilterParams
 from yawtune.replay import PreparedLog
-from yawtune.report import document as D
+from yawtune.report import build as B
+from yawtune.report import evaluation as E
 from yawtune.report import figures as F
+from yawtune.report import pages as P
+from yawtune.report.figures import tables as FT
+from yawtune.report.pages import broad as PB
+from yawtune.report.pages import cells as PC
+from yawtune.report.pages import summary as PS
 from yawtune.scoring import moving_mean
 
 pypdf = pytest.importorskip("pypdf")
@@ -40,10 +46,10 @@ def quick_pdf(tmp_path_factory):
 
 
 def test_variants_page_after_the_errata_before_the_optimisation():
-    titles = D.page_titles()
-    k = titles.index(D.VARIANTS_TITLE)
-    assert titles[k - 1] == D.ERRATA_TITLE and titles[k + 1] == D.OPT_TITLE
-    assert D.VARIANTS_TITLE.startswith("Variants beyond the thesis")
+    titles = P.page_titles()
+    k = titles.index(P.VARIANTS_TITLE)
+    assert titles[k - 1] == P.ERRATA_TITLE and titles[k + 1] == P.OPT_TITLE
+    assert P.VARIANTS_TITLE.startswith("Variants beyond the thesis")
 
 
 def _page_texts(pdf):
@@ -54,7 +60,7 @@ def _page_texts(pdf):
 def test_quick_pdf_page_titles_in_order(quick_pdf):
     out, figures, _ = quick_pdf
     texts, reader = _page_texts(out)
-    expected = D.page_titles(logs=["logs/static_magnet.csv"])
+    expected = P.page_titles(logs=["logs/static_magnet.csv"])
     # one page per title, in order (the text order inside a page is the drawing order,
     # so each page's text must contain its own title and no later one's)
     assert len(texts) == len(expected)
@@ -98,11 +104,11 @@ def test_verbose_prints_each_stage_once_with_its_seconds(quick_pdf):
 def test_one_run_per_parameter_values():
     """The evaluation cache is keyed by the values a filter runs with: the scenario's preset
     and the same preset asked for by name are one run, another preset is another."""
-    ev = D.Evaluation((1,), FilterParams.preset("tab4"))
+    ev = E.Evaluation((1,), FilterParams.preset("tab4"))
     ev._logs[("static", 1, None)] = PreparedLog(emulate("static", seed=1, duration=20.0))
     preset = ev.params("static", None).name
     by_default, by_name = ev.run("static", 1, "thesis"), ev.run("static", 1, "thesis", preset)
-    assert isinstance(by_default, D.FilterRun) and by_name is by_default
+    assert isinstance(by_default, E.FilterRun) and by_name is by_default
     other = ev.run("static", 1, "thesis", "tab3" if preset != "tab3" else "tab4")
     assert other is not by_default and len(ev._runs) == 2
     assert ev.run("static", 1, "gyro", "tab3") is ev.run("static", 1, "gyro")  # gyro takes no parameters
@@ -119,7 +125,7 @@ def test_leading_counts_what_stepping_counts():
             calls.append(x)
             return x < n
 
-        assert D.F._leading(items, holds) == min(n, 11)
+        assert FT._leading(items, holds) == min(n, 11)
         assert len(calls) <= 4  # bisection: ceil(log2(12)) checks, not one per item
 
 
@@ -128,7 +134,6 @@ def test_interrupted_report_leaves_the_earlier_pdf(tmp_path, monkeypatch):
     out.write_bytes(b"%PDF-1.4 the earlier good report")
     before = out.read_bytes()
     calls = {"n": 0}
-    real = F.table_page
 
     def boom(*a, **k):
         calls["n"] += 1
@@ -138,15 +143,16 @@ def test_interrupted_report_leaves_the_earlier_pdf(tmp_path, monkeypatch):
     params = tmp_path / "p.toml"
     params.write_text(FilterParams.preset("tab4").to_toml(), encoding="utf-8")
     with pytest.raises(KeyboardInterrupt):
-        D.build_report(out, params=params, quick=True)
-    assert calls["n"] == 1 and real is F.table_page
+        B.build_report(out, params=params, quick=True)
+    assert calls["n"] == 1
     assert out.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")) == []
 
 
 def test_interrupted_while_writing_pages(tmp_path, monkeypatch):
     """Killed in the middle of writing the PDF pages: the temporary file is removed and
-    the earlier report is untouched."""
+    the earlier report is untouched. Up to there, every stage told a fraction no lower
+    than the one before."""
     from matplotlib.backends import backend_pdf
 
     out = tmp_path / "evaluation.pdf"
@@ -161,21 +167,26 @@ def test_interrupted_while_writing_pages(tmp_path, monkeypatch):
         return real(self, *a, **k)
 
     monkeypatch.setattr(backend_pdf.PdfPages, "savefig", savefig)
+    told = []
     params = tmp_path / "p.toml"
     params.write_text(FilterParams.preset("tab4").to_toml(), encoding="utf-8")
     with pytest.raises(KeyboardInterrupt):
-        D.build_report(out, params=params, quick=True)
+        B.build_report(out, params=params, quick=True, progress=lambda st, f: told.append((st, f)))
+    fractions = [f for _, f in told]
+    assert fractions == sorted(fractions) and 0.85 < fractions[-1] < 1.0
+    assert list(dict.fromkeys(st for st, _ in told)) == ["optimisation", "summary table", "figures", "errata",
+                                                         "variants", "optimisation page", "writing"]
     assert out.read_bytes() == b"%PDF-1.4 good"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".evaluation")]
 
 
 def test_bad_options_are_one_line_errors(tmp_path):
     with pytest.raises(YawtuneError, match="^out = .*give a .pdf file name"):
-        D.build_report(tmp_path / "x.txt", quick=True)
+        B.build_report(tmp_path / "x.txt", quick=True)
     with pytest.raises(YawtuneError, match="^logs = .*no such file"):
-        D.build_report(tmp_path / "x.pdf", quick=True, logs=[tmp_path / "missing.csv"])
+        B.build_report(tmp_path / "x.pdf", quick=True, logs=[tmp_path / "missing.csv"])
     with pytest.raises(YawtuneError, match="either"):
-        D.build_report(tmp_path / "x.pdf", quick=True, study="s", params="p.toml")
+        B.build_report(tmp_path / "x.pdf", quick=True, study="s", params="p.toml")
 
 
 # ---- figure functions: the plotted data are the expected series ---------------------------
@@ -254,12 +265,12 @@ def test_summary_columns_include_every_registered_filter(monkeypatch):
     from yawtune.filters import FILTERS, FilterInfo
 
     monkeypatch.setitem(FILTERS, "peerx", FilterInfo("peerx", "a peer", False))
-    cols = [c[0] for c in D._columns(FilterParams.preset("tab4"))]
+    cols = [c[0] for c in PS.summary_columns(FilterParams.preset("tab4"))]
     peers = [n for n in FILTERS if n not in ("gyro", "concept1", "reject", "dcm", "thesis")]
     assert {"vqf", "fusion", "madgwick"} <= set(peers) and peers[-1] == "peerx"
     assert cols == ["gyro", "concept1", "reject", "dcm", "thesis tab3", "thesis tab4", "thesis tab5", "thesis tab6",
                     "optimised", *peers]
-    cols = [c[0] for c in D._columns(FilterParams.preset("tab4"), (101,))]
+    cols = [c[0] for c in PS.summary_columns(FilterParams.preset("tab4"), (101,))]
     assert cols[8:] == ["optimised train", "optimised held-out", *peers]
 
 
@@ -271,24 +282,24 @@ def test_cli_refuses_study_and_params_together(run, tmp_path):
 def test_short_optimisation():
     """No study given: the report runs a short seeded study itself (quick: 8 trials on
     training seed 101), held out on the report's seeds."""
-    opt = D.run_optimisation(study=None, params=None, seed=1, quick=True, heldout_seeds=(1,))
-    assert len(opt["history"]) == 8 and opt["train_seeds"] == (101,)
-    assert "short study run by this report: 8 trials" in opt["source"]
-    names = [r["name"] for r in opt["table"]]
+    opt = E.run_optimisation(study=None, params=None, seed=1, quick=True, heldout_seeds=(1,))
+    assert len(opt.history) == 8 and opt.train_seeds == (101,)
+    assert "short study run by this report: 8 trials" in opt.source
+    names = [r["name"] for r in opt.table]
     assert names == ["optimised", "tab3", "tab4", "tab5", "tab6"]
-    best = opt["table"][0]
+    best = opt.table[0]
     # the optimised set is the best on its training logs among the sets tried (the presets
     # are the study's first trials)
-    assert best["train"] <= min(r["train"] for r in opt["table"][1:]) + 1e-9
-    assert min(v for _, v in opt["history"]) == pytest.approx(best["train"], rel=1e-6)
-    assert opt["params"].name == "optimised" and isinstance(opt["importances"], (dict, str))
+    assert best["train"] <= min(r["train"] for r in opt.table[1:]) + 1e-9
+    assert min(v for _, v in opt.history) == pytest.approx(best["train"], rel=1e-6)
+    assert opt.params.name == "optimised" and isinstance(opt.importances, (dict, str))
 
 
 def test_every_reproduced_figure_has_its_function_and_title():
     for number, title in F.TITLES.items():
         fn = getattr(F, "abb" + number.replace("/", "_"))
         assert callable(fn) and title.startswith(f"Abb. {number} — ")
-    assert list(F.TITLES.values()) == D.FIGURE_TITLES
+    assert list(F.TITLES.values()) == P.FIGURE_TITLES
 
 
 def test_abb15_16_dcm_rest_and_shaded_magnet_and_screwdriver():
@@ -397,8 +408,8 @@ BROAD_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "br
 def test_broad_page_scores_every_trial_with_the_benchmark_metric():
     if not BROAD_DIR.is_dir():
         pytest.skip(f"BROAD trials not found at {BROAD_DIR} (the shared data lies beside the repository)")
-    opt = {"params": FilterParams.preset("tab5").replace(name="optimised"), "source": "tab5 as a stand-in"}
-    fig = D._broad_page(BROAD_DIR, opt)
+    opt = E.OptimisedSet(FilterParams.preset("tab5").replace(name="optimised"), "tab5 as a stand-in")
+    fig = PB.broad_page(BROAD_DIR, opt)
     table = fig.axes[0].tables[0]
     cells = {(r, c): cell.get_text().get_text() for (r, c), cell in table.get_celld().items()}
     header = [cells[0, c] for c in range(len({c for (_, c) in cells}))]
@@ -408,7 +419,7 @@ def test_broad_page_scores_every_trial_with_the_benchmark_metric():
     assert {"thesis[tab4]", "thesis[tab6]", "thesis[optimised]", "gyro", "vqf", "fusion", "madgwick"} <= set(rows)
     # the benchmark's anchors for VQF (vqf 2.1.2 defaults): 1.31 / 1.43 / 2.25 / 7.65 deg
     assert [float(x) for x in rows["vqf"][1:5]] == pytest.approx([1.31, 1.43, 2.25, 7.65], abs=0.011)
-    assert D.page_titles(logs=["a.csv"], broad=True)[-2:] == [D.BROAD_TITLE, "Log — a.csv"]
+    assert P.page_titles(logs=["a.csv"], broad=True)[-2:] == [P.BROAD_TITLE, "Log — a.csv"]
 
 
 def test_table_cells_fit_and_overflow_is_detected():
@@ -432,16 +443,16 @@ def test_table_cells_fit_and_overflow_is_detected():
 
 
 def test_summary_cells_mean_sd_to_the_means_precision():
-    assert D._ms(np.array([80.0, 104.52])) == "92±17"
-    assert D._ms(np.array([1.3, 1.5])) == "1.4±0.1"
-    assert D._ms(np.array([0.12, 0.14])) == "0.13±0.01"
-    assert D._ms(np.array([0.5])) == "0.50" and D._ms(np.array([])) == "n/a"
+    assert PC.cell_mean_sd(np.array([80.0, 104.52])) == "92±17"
+    assert PC.cell_mean_sd(np.array([1.3, 1.5])) == "1.4±0.1"
+    assert PC.cell_mean_sd(np.array([0.12, 0.14])) == "0.13±0.01"
+    assert PC.cell_mean_sd(np.array([0.5])) == "0.50" and PC.cell_mean_sd(np.array([])) == "n/a"
 
 
 def test_summary_page_fits_with_every_column(monkeypatch):
     """The summary table with all 15 columns and its widest numbers fits at ≥ 7 pt, the
     headers are the short ones the caption spells out, the best per row is marked."""
-    monkeypatch.setattr(D, "_peer_filters", lambda: ["vqf", "fusion", "madgwick"])
+    monkeypatch.setattr(PS, "peer_filters", lambda: ["vqf", "fusion", "madgwick"])
 
     class Ev:
         seeds = (1, 2, 3)
@@ -452,7 +463,7 @@ def test_summary_page_fits_with_every_column(monkeypatch):
             # worst case: three-digit means with two-digit spreads; the reject column the best
             return np.array([1.1, 1.3]) if name == "reject" else np.array([48.0, 506.0, 95.0])
 
-    fig = D._summary_page(Ev())
+    fig = PS.summary_page(Ev())
     table = fig.axes[0].tables[0]
     assert F.table_overflow(fig) == []
     assert table[1, 0].get_text().get_fontsize() >= F.MIN_TABLE_FONT
@@ -473,7 +484,7 @@ def test_a_study_stopped_by_ctrl_c_stops_the_report(monkeypatch):
     monkeypatch.setattr(tuning, "suite_logs", lambda suite: ([], []))
     monkeypatch.setattr(tuning, "optimise", lambda *a, **k: {"interrupted": True, "best": None, "table": []})
     with pytest.raises(KeyboardInterrupt):
-        D.run_optimisation(study=None, params=None, seed=1, quick=True, heldout_seeds=(1, 2))
+        E.run_optimisation(study=None, params=None, seed=1, quick=True, heldout_seeds=(1, 2))
 
 
 def test_a_long_caption_stays_on_the_page_and_under_its_table():
@@ -489,3 +500,20 @@ def test_a_long_caption_stays_on_the_page_and_under_its_table():
     (text,) = [t for t in fig.texts if t.get_text().startswith("02 = ")]
     text = text.get_window_extent()
     assert text.y1 < table.y0 and text.x1 <= fig.bbox.width
+
+
+def test_progress_never_goes_backwards():
+    """A stage that guesses a lower fraction than the last one told is held there (the
+    BROAD stage once told 0.78 after the optimisation page's 0.80); each stage's seconds
+    are kept in the order run."""
+    told = []
+    stages = B.ReportProgress(lambda stage, frac: told.append((stage, frac)))
+    for stage, frac in [("optimisation", 0.0), ("summary table", 0.25), ("summary table", 0.6),
+                        ("optimisation page", 0.8), ("BROAD", 0.78), ("BROAD", 0.83), ("writing", 0.85)]:
+        stages.step(stage, frac)
+    stages.step(None, 1.0)
+    fractions = [f for _, f in told]
+    assert fractions == sorted(fractions) and fractions[-1] == 0.85 and fractions[4] == 0.8
+    assert list(stages.seconds) == ["optimisation", "summary table", "optimisation page", "BROAD", "writing"]
+    assert stages.fraction == 1.0 and all(s >= 0.0 for s in stages.seconds.values())
+

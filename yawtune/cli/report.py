@@ -37,7 +37,7 @@ def report(
 
     Example: yawtune report --quick --out reports/evaluation.pdf
     """
-    from ..report.document import build_report
+    from ..report.build import build_report
     from ..tuning.progress import Reporter, stage
 
     if study is not None and params is not None:

@@ -76,7 +76,8 @@ _PUBLIC = {
     "best_trial": ".results", "finite": ".results", "importances": ".results", "preset_sets": ".results",
     "preset_starts": ".results", "write_params": ".results",
     "DEFAULT_OUT": ".study", "default_study_name": ".study", "optimise": ".study",
-    "best_params": ".studies", "export_study": ".studies", "list_studies": ".studies", "show_study": ".studies",
+    "best_params": ".studies", "export_study": ".studies", "list_studies": ".studies", "read_study": ".studies",
+    "show_study": ".studies", "opened_storage": ".storage",
 }
 
 __all__ = [
@@ -127,6 +128,8 @@ __all__ = [
     "list_studies",
     "make_sampler",
     "open_storage",
+    "opened_storage",
+    "read_study",
     "storage_file",
     "optimise",
     "parse_space",

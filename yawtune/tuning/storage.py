@@ -214,6 +214,17 @@ def close_storage(storage) -> None:
         engine.dispose()
 
 
+@contextlib.contextmanager
+def opened_storage(spec: str | None = None, *, create: bool = True):
+    """The storage :func:`open_storage` opens, closed (:func:`close_storage`) when the block
+    ends, however it ends."""
+    storage = open_storage(spec, create=create)
+    try:
+        yield storage
+    finally:
+        close_storage(storage)
+
+
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip() or type(exc).__name__
     first = text.splitlines()[0].strip()

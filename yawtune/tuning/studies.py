@@ -6,7 +6,7 @@ from pathlib import Path
 
 
 from ..errors import YawtuneError
-from .storage import describe_storage, open_storage, close_storage, storage_errors
+from .storage import describe_storage, opened_storage, storage_errors
 from .records import StudyDetail, StudySummary
 from ..filters.params import FilterParams
 from .results import best_trial, finite, importances, write_params
@@ -22,8 +22,7 @@ def _list_studies(storage: str | None) -> list[StudySummary]:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.ERROR)
-    st = open_storage(storage, create=False)
-    try:
+    with opened_storage(storage, create=False) as st:
         out = []
         for s in optuna.get_all_study_summaries(st, include_best_trial=True):
             cfg = s.user_attrs.get("yawtune", {})
@@ -35,8 +34,6 @@ def _list_studies(storage: str | None) -> list[StudySummary]:
                         "started": None if s.datetime_start is None else s.datetime_start.isoformat(timespec="seconds"),
                         "yawtune": bool(cfg)})
         return [StudySummary(**s) for s in finite(out)]
-    finally:
-        close_storage(st)
 
 
 def _load_study(name: str, st, storage: str | None):
@@ -54,24 +51,24 @@ def _best(name: str, storage: str | None) -> tuple[FilterParams, float, str]:
     """(best set, its train value, the objective) of a stored study."""
     import optuna
 
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    with opened_storage(storage, create=False) as st:
+        return _best_of(_load_study(name, st, storage), name)
+
+
+def _best_of(study, name: str) -> tuple[FilterParams, float, str]:
     from .objective import OBJECTIVE_UNITS  # numba: not for `yawtune study list`
 
-    optuna.logging.set_verbosity(optuna.logging.ERROR)
-    st = open_storage(storage, create=False)
+    bt = best_trial(study)
+    if bt is None:
+        raise YawtuneError(f"study {name!r} has no finished trial yet; give it trials with optimise")
+    cfg = study.user_attrs.get("yawtune", {})
     try:
-        study = _load_study(name, st, storage)
-        bt = best_trial(study)
-        if bt is None:
-            raise YawtuneError(f"study {name!r} has no finished trial yet; give it trials with optimise")
-        cfg = study.user_attrs.get("yawtune", {})
-        try:
-            params = FilterParams().replace(**cfg.get("space", {}).get("fixed", {}), **bt.params, name=name)
-        except YawtuneError as exc:
-            raise YawtuneError(f"study {name!r}: its best trial is not a yawtune parameter set ({exc})") from None
-        objective = cfg.get("objective")
-        return params, float(bt.values[0]), objective if objective in OBJECTIVE_UNITS else "rmse"
-    finally:
-        close_storage(st)
+        params = FilterParams().replace(**cfg.get("space", {}).get("fixed", {}), **bt.params, name=name)
+    except YawtuneError as exc:
+        raise YawtuneError(f"study {name!r}: its best trial is not a yawtune parameter set ({exc})") from None
+    objective = cfg.get("objective")
+    return params, float(bt.values[0]), objective if objective in OBJECTIVE_UNITS else "rmse"
 
 
 def best_params(name: str, storage: str | None = None) -> FilterParams:
@@ -98,28 +95,45 @@ def show_study(name: str, storage: str | None = None, top: int = 10) -> StudyDet
 
 def _show_study(name: str, storage: str | None, top: int) -> StudyDetail:
     import optuna
-    from optuna.trial import TrialState
 
     optuna.logging.set_verbosity(optuna.logging.ERROR)
-    st = open_storage(storage, create=False)
-    try:
+    with opened_storage(storage, create=False) as st:
+        return _detail_of(_load_study(name, st, storage), name, storage, top)
+
+
+def _detail_of(study, name: str, storage: str | None, top: int) -> StudyDetail:
+    from optuna.trial import TrialState
+
+    trials = study.get_trials(deepcopy=False)
+    counts: dict[str, int] = {}
+    for t in trials:
+        counts[t.state.name.lower()] = counts.get(t.state.name.lower(), 0) + 1
+    done = [t for t in trials if t.state == TrialState.COMPLETE]
+    done.sort(key=lambda t: (t.values[0], t.number))
+    cfg = study.user_attrs.get("yawtune", {})
+    bt = best_trial(study)
+    out = {"study": name, "storage": describe_storage(storage), "config": cfg,
+           "directions": [d.name.lower() for d in study.directions], "counts": counts,
+           "best": None if bt is None else {"trial": bt.number, "values": list(bt.values), "params": bt.params},
+           "top": [{"trial": t.number, "values": list(t.values), "params": t.params} for t in done[:top]],
+           "importances": importances(study)}
+    if len(study.directions) > 1 and done:
+        out["pareto_front"] = [{"trial": t.number, "values": list(t.values), "params": t.params}
+                               for t in sorted(study.best_trials, key=lambda t: t.values[0])]
+    return StudyDetail.from_dict(out)
+
+
+def read_study(name: str, storage: str | None = None, top: int = 10) -> tuple[StudyDetail, FilterParams | None,
+                                                                             list[tuple[int, float]]]:
+    """What the report shows of a stored study, from one opening of its storage: the
+    :func:`show_study` detail, the :func:`best_params` set (None without a finished trial)
+    and the history, (trial number, first objective) of every finished trial."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    with storage_errors(storage, "read"), opened_storage(storage, create=False) as st:
         study = _load_study(name, st, storage)
-        trials = study.get_trials(deepcopy=False)
-        counts: dict[str, int] = {}
-        for t in trials:
-            counts[t.state.name.lower()] = counts.get(t.state.name.lower(), 0) + 1
-        done = [t for t in trials if t.state == TrialState.COMPLETE]
-        done.sort(key=lambda t: (t.values[0], t.number))
-        cfg = study.user_attrs.get("yawtune", {})
-        bt = best_trial(study)
-        out = {"study": name, "storage": describe_storage(storage), "config": cfg,
-               "directions": [d.name.lower() for d in study.directions], "counts": counts,
-               "best": None if bt is None else {"trial": bt.number, "values": list(bt.values), "params": bt.params},
-               "top": [{"trial": t.number, "values": list(t.values), "params": t.params} for t in done[:top]],
-               "importances": importances(study)}
-        if len(study.directions) > 1 and done:
-            out["pareto_front"] = [{"trial": t.number, "values": list(t.values), "params": t.params}
-                                   for t in sorted(study.best_trials, key=lambda t: t.values[0])]
-        return StudyDetail.from_dict(out)
-    finally:
-        close_storage(st)
+        detail = _detail_of(study, name, storage, top)
+        best = None if detail.best is None else _best_of(study, name)[0]
+        history = [(t.number, t.values[0]) for t in study.get_trials(deepcopy=False) if t.values]
+        return detail, best, history

@@ -1,0 +1,165 @@
+"""The PDF evaluation report (SPEC §11, issue 8): ``build_report(out, …)``.
+
+Pages, in order: title; summary table; one page per reproduced thesis figure (Abb. 8,
+12/13, 15/16, 17/18 analogues, 30–35, 37–42, 44, 45/46); the two errata; the variants
+beyond the thesis (SPEC §10, tuned and held out); the optimisation; the BROAD section
+(only with ``broad``); a page per user log.
+
+Every number comes from emulated scenarios (seeds ``seed … seed+n−1``) replayed with
+the one filter implementation; a summary cell is the mean ± standard deviation of
+|drift| against the emulator's truth over those n seeds (SPEC §7: ``drift``, error at
+the end of the log minus the error at the first ready sample). The PDF is written to a
+temporary file next to ``out`` and renamed, so an interrupted run leaves an earlier
+report intact. Every figure is also written as PNG to ``reports/figures/``."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import YawtuneError
+from .evaluation import Evaluation, run_optimisation
+from .pages import SUMMARY_SCENARIOS
+from .pages.broad import broad_page
+from .pages.errata import errata_page
+from .pages.logs import log_page
+from .pages.optimisation import optimisation_page
+from .pages.summary import summary_page
+from .pages.thesis_figures import figure_pages
+from .pages.title import title_page
+from .pages.variants import variants_page
+from .pdf import use_report_settings, write_pages
+
+
+@dataclass
+class ReportResult:
+    """What :func:`build_report` wrote: the PDF, its PNGs, page titles, seconds spent."""
+
+    pdf: Path
+    figures: list[Path] = field(default_factory=list)
+    pages: list[str] = field(default_factory=list)
+    seeds: tuple[int, ...] = ()
+    elapsed_s: float = 0.0
+    notes: list[str] = field(default_factory=list)
+    #: wall seconds per stage, in the order run: optimisation, summary table, figures, errata,
+    #: variants, (BROAD), (user logs), writing
+    stage_seconds: dict[str, float] = field(default_factory=dict)
+
+
+class ReportProgress:
+    """The report's stages as they run: the wall seconds of each (``seconds``), and the
+    fraction of the whole told to ``progress(stage, fraction)``, never less than the one
+    told before it (a later stage that guesses lower is held at the last fraction)."""
+
+    def __init__(self, progress: Callable[[str, float], None] | None = None) -> None:
+        self.progress = progress
+        self.seconds: dict[str, float] = {}
+        self.fraction = 0.0
+        self._stage: str | None = None
+        self._since = time.perf_counter()
+
+    def step(self, stage: str | None, fraction: float) -> None:
+        """Stage ``stage`` (None: the end) is at ``fraction`` of the whole."""
+        if stage != self._stage:  # a new stage: the one before it ends now
+            now = time.perf_counter()
+            if self._stage is not None:
+                self.seconds[self._stage] = self.seconds.get(self._stage, 0.0) + now - self._since
+            self._stage, self._since = stage, now
+        self.fraction = max(self.fraction, fraction)
+        if self.progress and stage is not None:
+            self.progress(stage, self.fraction)
+
+
+def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | None = None,
+                 params: str | Path | None = None, logs=(), broad: str | Path | None = None, seed: int = 1,
+                 quick: bool = False, progress=None, storage: str | None = None) -> ReportResult:
+    """Write the evaluation PDF to ``out`` (atomically) and its figures as PNG to
+    ``<out dir>/figures/``.
+
+    study / params  the optimised set: a study name (in ``storage``, as ``optimise
+                    --storage``: default reports/yawtune.db) or a TOML file;
+                    neither: a short optimisation is run here (the title page says so)
+    logs            user log files: a replay page each
+    broad           BROAD data directory: adds the BROAD page (yawtune.benchmark); without
+                    it the page is left out and the title page says why
+    seed            first seed; the report uses seeds seed … seed+4 (quick: seed, seed+1)
+    progress        callable(stage: str, fraction: float) or None
+    """
+    use_report_settings()
+    t0 = time.perf_counter()
+    if study is not None and params is not None:
+        raise YawtuneError("give either {study} or {params}, not both", param="study", also=("params",))
+    from ..tuning.samplers import check_seed
+
+    check_seed(seed)  # it seeds the report's own study too
+    out = Path(out)
+    if out.suffix.lower() != ".pdf":
+        raise YawtuneError("give a .pdf file name", param="out", value=out)
+    if out.is_dir():
+        raise YawtuneError("is a directory; give a .pdf file name", param="out", value=out)
+    logs = [Path(p) for p in logs]
+    for p in logs:
+        if not p.is_file():
+            raise YawtuneError("no such file" if not p.exists() else "is not a regular file (the report reads each "
+                               "log twice, which a pipe cannot give): save it to a file", param="logs", value=p)
+    from ..fileio import check_outputs, check_writable
+
+    check_outputs({"out": out}, [*logs, params])
+    broad_note = "not included: no BROAD directory given (--broad DIR adds it)."
+    if broad is not None:
+        from ..benchmark import broad_trials
+
+        trials = broad_trials(broad)  # a missing or empty directory is a one-line error before the work
+        broad_note = f"{len(trials)} trials of {broad}, scored with the benchmark's metric (its own page)."
+    check_inputs(logs, trials if broad is not None else [])
+    fig_dir = out.parent / "figures"
+    check_writable(fig_dir / "00_title.png", param="out")  # the PNGs beside the PDF, before the work too
+    n_seeds = 2 if quick else 5
+    seeds = tuple(range(seed, seed + n_seeds))
+
+    stages = ReportProgress(progress)
+    step = stages.step
+    step("optimisation", 0.0)
+    opt = run_optimisation(study=study, params=params, seed=seed, quick=quick, heldout_seeds=seeds, storage=storage)
+    ev = Evaluation(seeds, opt.params, opt.train_seeds)
+    step("summary table", 0.25)
+    done = [0]
+
+    def tick():
+        done[0] += 1
+        step("summary table", 0.25 + 0.35 * done[0] / len(SUMMARY_SCENARIOS))
+
+    figs = [title_page(seeds, opt, broad_note, quick, logs), summary_page(ev, tick)]
+    step("figures", 0.6)
+    figs += figure_pages(ev, seed)
+    step("errata", 0.75)
+    figs.append(errata_page(ev, seed))
+    step("variants", 0.78)
+    figs.append(variants_page(seeds, seed, quick))
+    step("optimisation page", 0.8)
+    figs.append(optimisation_page(opt, ev))
+    if broad is not None:
+        step("BROAD", 0.8)
+        figs.append(broad_page(broad, opt, lambda k, n, _trial: step("BROAD", 0.8 + 0.05 * k / n)))
+    for p in logs:
+        step("user logs", 0.85)
+        figs.append(log_page(p))
+    step("writing", 0.85)
+    pngs, titles = write_pages(figs, out, fig_dir, lambda k: step("writing", 0.85 + 0.15 * k / len(figs)))
+    step(None, 1.0)
+    return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt.source],
+                        stages.seconds)
+
+
+def check_inputs(logs: list[Path], trials: list[Path]) -> None:
+    """Read every ``--logs`` file and ``--broad`` trial now: a bad one is refused before the
+    emulation (it was found only at its page, after ~15 s of work)."""
+    from ..benchmark import load_trial
+    from ..io import load_log
+
+    for p in logs:
+        load_log(p)
+    for p in trials:
+        load_trial(p)

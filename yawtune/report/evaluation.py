@@ -1,0 +1,171 @@
+"""The report's inputs and its one evaluation cache: the optimised set (a study read back, a
+TOML file, or a short study run here) and every emulated log and filter run, each made once."""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import YawtuneError
+from ..filters import FILTERS
+from ..filters.params import FilterParams
+
+PRESETS = ("tab3", "tab4", "tab5", "tab6")
+BASELINES = ("gyro", "concept1", "reject", "dcm")
+
+
+# ---- the optimised set (with pages/variants.py, the only places that use yawtune.tuning) --
+@dataclass(frozen=True)
+class OptimisedSet:
+    """The optimised parameter set and what the report shows of its study.
+
+    params       the set (named "optimised")
+    source       where it comes from, for the title page and the captions
+    history      [(trial number, first objective)] of the study's finished trials
+    pareto       [(v1, v2)] of a two-objective study, else None
+    importances  {parameter: importance} or the reason there are none
+    table        the short study's rows against the presets (tuning's result table), else []
+    train_seeds  the emulated seeds it was trained on, () where not known
+    objective    the study's first objective; train_value its best value on its training logs"""
+
+    params: FilterParams
+    source: str
+    history: list = field(default_factory=list)
+    pareto: list | None = None
+    importances: dict | str = ""
+    table: list = field(default_factory=list)
+    train_seeds: tuple[int, ...] = ()
+    objective: str = "rmse"
+    train_value: float | None = None
+
+
+def run_optimisation(*, study: str | None, params: str | Path | None, seed: int, quick: bool,
+                     heldout_seeds: tuple[int, ...], storage: str | None = None) -> OptimisedSet:
+    """The optimised set: study given → read that study back (in ``storage``, default
+    reports/yawtune.db; its storage opened once); params given → that TOML (no history);
+    neither → a short study here (TPE, seeded) on training seeds 101(,102) of every
+    scenario, held out: the report's seeds."""
+    from .. import tuning
+    from ..tuning.objective import OBJECTIVE_UNITS
+
+    if params is not None:
+        p = FilterParams.from_toml(params).replace(name="optimised")
+        return OptimisedSet(p, f"parameters from {params}", importances="no study (parameters given as a file)")
+    if study is not None:
+        shown, best_set, hist = tuning.read_study(study, storage)  # a typed StudyDetail
+        if shown.best is None:
+            raise YawtuneError("the study has no finished trial", param="study", value=study)
+        # the study's own set: its best values on top of its fixed settings (what optimise wrote)
+        p = best_set.replace(name="optimised")
+        pareto = [tuple(t.values[:2]) for t in shown.pareto_front] if shown.pareto_front else None
+        objective = shown.config.get("objective") or "objective"
+        best = (f"best trial #{shown.best.trial}, train {objective} {shown.best.values[0]:.6g}"
+                + (f" {OBJECTIVE_UNITS[objective]}" if objective in OBJECTIVE_UNITS else ""))
+        return OptimisedSet(p, f"study {study!r} in {shown.storage} ({best})", hist, pareto, shown.importances,
+                            objective=objective, train_value=shown.best.values[0])
+    trials = 8 if quick else 60
+    train_seeds = (101,) if quick else (101, 102)
+    suite = tuning.THESIS_SUITE.with_changes(train_seeds=train_seeds, heldout_seeds=heldout_seeds,
+                                             duration=30.0 if quick else 120.0)
+    train, held = tuning.suite_logs(suite)
+    with tempfile.TemporaryDirectory() as tmp:
+        storage = f"sqlite:///{Path(tmp) / 'report.db'}"
+        summary = tuning.optimise(train, held, trials=trials, storage=storage, study_name="report", seed=seed,
+                                  out=None, suite=suite)
+        if summary["interrupted"]:  # the study stops cleanly on Ctrl-C; the report stops with it
+            raise KeyboardInterrupt
+        hist = tuning.read_study("report", storage)[2]
+    p = FilterParams.from_dict(summary["best"]["params"]).replace(name="optimised")
+    return OptimisedSet(p, (f"a short study run by this report: {trials} trials (TPE, seed {seed}), objective rmse "
+                            f"vs truth, trained on seeds {', '.join(map(str, train_seeds))} of every scenario "
+                            f"({suite.duration:g} s each), held out: the report's seeds"),
+                        hist, None, summary.get("importances", ""), summary["table"], train_seeds)
+
+
+# ---- evaluation -----------------------------------------------------------------------------
+def peer_filters() -> list[str]:
+    """The registered filters beyond the baselines and the thesis filter (vqf, fusion, …)."""
+    return [n for n in FILTERS if n not in BASELINES and n != "thesis"]
+
+
+@dataclass(frozen=True)
+class RunKey:
+    """What one replay depends on: the emulated log (scenario, seed, duration in s or None for
+    the scenario's own) and the filter with the parameter values it runs with (None for a
+    filter without parameters). Parameter sets compare by value, not by name, so the scenario's
+    preset and the same preset asked for by name are one run."""
+
+    scenario: str
+    seed: int
+    filter: str
+    params: FilterParams | None
+    duration: float | None = None
+
+
+@dataclass(frozen=True)
+class FilterRun:
+    """One filter replayed on one emulated log: its outputs ({name: (n,) array}, yaw in deg)
+    and its scores against the emulator's truth (SPEC §7, ``drift`` in deg)."""
+
+    outputs: dict
+    scores: dict
+
+
+class Evaluation:
+    """The report's one evaluation cache: emulated logs per (scenario, seed, duration) and
+    filter runs per :class:`RunKey`, each computed once for all pages."""
+
+    def __init__(self, seeds: tuple[int, ...], optimised: FilterParams | None, train_seeds=()) -> None:
+        self.seeds = seeds
+        self.train_seeds = tuple(train_seeds)
+        self.optimised = optimised
+        self._logs: dict = {}
+        self._runs: dict[RunKey, FilterRun | None] = {}
+
+    def prepared(self, scenario: str, seed: int, duration: float | None = None):
+        from ..emulator import emulate
+        from ..replay import PreparedLog
+
+        key = (scenario, seed, duration)
+        if key not in self._logs:
+            self._logs[key] = PreparedLog(emulate(scenario, seed=seed, duration=duration))
+        return self._logs[key]
+
+    def params(self, scenario: str, which: str | None) -> FilterParams:
+        from ..emulator import get_scenario
+
+        if which in ("optimised", "optimised train"):
+            return self.optimised
+        return FilterParams.preset(which or get_scenario(scenario).preset)
+
+    def run(self, scenario: str, seed: int, name: str, which: str | None = None, duration=None) -> FilterRun | None:
+        """Outputs and scores of one filter/parameter set, or None where the filter cannot run."""
+        from ..filters import run_filter
+        from ..replay import score_run
+
+        p = self.params(scenario, which)
+        key = RunKey(scenario, seed, name, p if FILTERS[name].uses_params else None, duration)
+        if key not in self._runs:
+            pr = self.prepared(scenario, seed, duration)
+            try:
+                out = run_filter(name, pr, p)
+            except (YawtuneError, ImportError, ValueError):
+                self._runs[key] = None
+                return None
+            ref = pr.reference("truth")
+            scores = score_run(pr, name, key.params, out, ref)
+            self._runs[key] = FilterRun(out, scores)
+        return self._runs[key]
+
+    def drifts(self, scenario: str, name: str, which: str | None = None) -> np.ndarray:
+        """|drift| vs truth (deg) per report seed — per training seed for 'optimised train'."""
+        vals = []
+        for s in (self.train_seeds if which == "optimised train" else self.seeds):
+            r = self.run(scenario, s, name, which)
+            if r is None or r.scores.get("drift") is None:
+                return np.array([])
+            vals.append(abs(r.scores["drift"]))
+        return np.array(vals)

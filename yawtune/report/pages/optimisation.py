@@ -1,0 +1,40 @@
+"""The optimisation page: history, importances (Pareto front) over the train / held-out table."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import figures as F
+from ..evaluation import Evaluation, OptimisedSet
+from . import OPT_TITLE
+
+def optimisation_page(opt: OptimisedSet, ev: Evaluation):
+    """The study's history, importances (and Pareto front) over the table of the optimised
+    set and the presets, train / held-out."""
+    objective = opt.objective
+    header = ["parameter set", "th_gyro", "th_norm", "th_diff", "mean_size", f"train {objective} [deg]",
+              f"held-out {objective} [deg]"]
+    rows, bold = [], []
+    for r in opt.table:
+        p = r["params"]
+        rows.append([r["name"], f"{p['th_gyro']:.3g}", f"{p['th_norm']:.3g}", f"{p['th_diff']:.3g}",
+                     str(p["mean_size"]), "n/a" if r["train"] is None else f"{r['train']:.3f}",
+                     "n/a" if r["heldout"] is None else f"{r['heldout']:.3f}"])
+        bold.append(set())
+    if rows:
+        for c in (5, 6):
+            vals = [float(x[c]) if x[c] != "n/a" else np.inf for x in rows]
+            bold[int(np.argmin(vals))].add(c)
+    else:
+        p = opt.params
+        train = opt.train_value  # a given study: its own value on its own training logs
+        rows = [["optimised", f"{p.th_gyro:.3g}", f"{p.th_norm:.3g}", f"{p.th_diff:.3g}", str(p.mean_size),
+                 "n/a" if train is None else f"{train:.3f}", "n/a"]]
+        bold = [set()]
+    where = ("train: the study's training logs; held-out: not known for a given study or file"
+             if not opt.table else f"train: seeds the study was tuned on; held-out: the report's seeds "
+             f"{ev.seeds[0]}–{ev.seeds[-1]}, never seen")
+    return F.optimisation_figure(opt.history, opt.importances, opt.pareto, (
+        f"Source: {opt.source}. History: objective of every finished trial and the best so far. Table: "
+        f"{objective} against truth [deg], mean over the logs of each split ({where}); the best per column in "
+        f"bold."), table=(header, rows, bold), title=OPT_TITLE)
