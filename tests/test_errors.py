@@ -19,7 +19,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "yawtune"
 # Messages that still name a flag in the library: existing tests pin these library
 # messages word for word (tests/test_i8quatplay.py, tests/test_broad.py), so they stay.
 PINNED = {
-    "io/i8quatplay.py": {"--mapping", "--rate", "--fix-gaps", "--dialect"},
+    "io/i8quatplay/plan.py": {"--mapping"},
+    "io/i8quatplay/reader.py": {"--fix-gaps"},
     "io/__init__.py": {"--mapping", "--rate", "--fix-gaps"},
     "log.py": {"--fix-gaps"},
 }

@@ -1,4 +1,4 @@
-"""The I8QuatPlay importer and writer (SPEC §2.1, yawtune/io/i8quatplay.py).
+"""The I8QuatPlay importer and writer (SPEC §2.1, yawtune/io/i8quatplay/).
 
 Every test writes its input into ``tmp_path`` (or reads ``tests/data/``, see
 ``tests/data/make_data.py``) and checks that the file — and its directory — is

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from yawtune.errors import YawtuneError
-from yawtune.io import i8quatplay
+from yawtune.io.i8quatplay import reader as i8quatplay_reader
 from yawtune.io.i8quatplay import plan_read, read_i8quatplay, write_i8quatplay
 from yawtune.log import log_from_arrays
 
@@ -62,7 +62,7 @@ def _outcome(path: Path, **kw):
 
 
 def _checked_only(monkeypatch):
-    monkeypatch.setattr(i8quatplay, "_read_regular", lambda *a: None)
+    monkeypatch.setattr(i8quatplay_reader, "_read_regular", lambda *a: None)
 
 
 @pytest.mark.parametrize("case", list(CASES))
@@ -73,7 +73,7 @@ def test_both_paths_read_a_file_alike(case, fix_gaps, tmp_path, monkeypatch):
     path.write_bytes(text.encode("utf-8"))
     plan = plan_read(path)
     used = [c for c in plan.columns if c.how not in ("framing", "ignored")]
-    assert (i8quatplay._read_regular(path, plan, used) is not None) == fast
+    assert (i8quatplay_reader._read_regular(path, plan, used) is not None) == fast
     streamed = _outcome(path, fix_gaps=fix_gaps)
     _checked_only(monkeypatch)
     assert streamed == _outcome(path, fix_gaps=fix_gaps)
@@ -99,13 +99,13 @@ def test_the_log_holds_the_streamed_arrays_themselves(tmp_path, monkeypatch):
                                             mag_y=rng.normal(0.0, 0.01, n), mag_z=rng.normal(0.4, 0.01, n)),
                             tmp_path / "long.csv", "de")
     read = {}
-    stream = i8quatplay._read_regular
+    stream = i8quatplay_reader._read_regular
 
     def keep(*args):
         read.update(stream(*args))
         return read
 
-    monkeypatch.setattr(i8quatplay, "_read_regular", keep)
+    monkeypatch.setattr(i8quatplay_reader, "_read_regular", keep)
     log = read_i8quatplay(path)
     assert len(log) == n and sorted(read) == ["gyro_z", "mag_x", "mag_y", "mag_z", "t"]
     np.testing.assert_array_equal(read["t"], t)
