@@ -22,7 +22,7 @@ from yawtune.io.i8quatplay import read_i8quatplay, sidecar_path
 from yawtune.log import COLUMNS, MODE_FAILED, MODE_NOT_READY, MODE_PASSED
 from yawtune.tilt import tilt_compensated_heading, wrap
 from yawtune.emulator import SCENARIOS, emulate, list_scenarios, write_log
-from yawtune.emulator import scenarios as S
+from yawtune.emulator import builders as SB
 from yawtune.emulator.fields import MU0, PLIERS, WUERZBURG_2014, dipole_field, external_field
 from yawtune.emulator.sensors import LSM303DLHC_MAG, mag_reading
 from yawtune.emulator.vehicle import QUAD_TEST
@@ -183,7 +183,7 @@ def test_saturation_reads_minus_4096():
         np.zeros(1),
         np.zeros((1, 3)),
         WUERZBURG_2014,
-        magnets=[S.Magnet(moment=(0.04, 0.0, 0.0), path=lambda t: np.tile([-0.015, 0, 0], (len(t), 1)))],
+        magnets=[SB.Magnet(moment=(0.04, 0.0, 0.0), path=lambda t: np.tile([-0.015, 0, 0], (len(t), 1)))],
     )
     reading = mag_reading(WUERZBURG_2014.ned + b_mag, LSM303DLHC_MAG)
     assert reading[0, 0] == -4096 / 400
@@ -191,8 +191,8 @@ def test_saturation_reads_minus_4096():
 
 def tool_and_magnet(seed):
     rng = np.random.default_rng(seed)
-    tool = S._tool_visit(rng, PLIERS, 16.0, 17.2, distance=0.06)  # as quad_tools places the pliers
-    magnet = S._magnet_visit(rng, 21.0, 22.3)  # and the magnet at 5 cm
+    tool = SB._tool_visit(rng, PLIERS, 16.0, 17.2, distance=0.06)  # as quad_tools places the pliers
+    magnet = SB._magnet_visit(rng, 21.0, 22.3)  # and the magnet at 5 cm
     p = np.zeros((1, 3))
     bt = external_field(np.array([16.6]), p, WUERZBURG_2014, tools=[tool])[0]
     bm = external_field(np.array([21.6]), p, WUERZBURG_2014, magnets=[magnet])[0]
@@ -220,7 +220,7 @@ def test_magnet_changes_the_field_far_more_than_a_tool_and_a_tool_bends_it(seed)
 
 
 def test_tool_field_is_induced_by_the_earth_field():
-    tool = S.Tool(volume=PLIERS["volume"], chi_axial=30.0, chi_transverse=2.0, axis=(1, 0, 0), path=None)
+    tool = SB.Tool(volume=PLIERS["volume"], chi_axial=30.0, chi_transverse=2.0, axis=(1, 0, 0), path=None)
     assert np.allclose(tool.moment(2 * WUERZBURG_2014.ned), 2 * tool.moment(WUERZBURG_2014.ned))
     assert np.allclose(tool.moment(np.zeros(3)), 0.0)
     m = tool.moment(WUERZBURG_2014.ned)

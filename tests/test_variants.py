@@ -17,6 +17,7 @@ import pytest
 
 from yawtune.calibration import Calibration, fit_ellipsoid, hard_iron_minmax
 from yawtune.emulator import emulate
+from yawtune.emulator import builders as SB
 from yawtune.emulator import scenarios as S
 from yawtune.emulator.engine import _mag_tumble
 from yawtune.emulator.fields import SMALL_MAGNET_MOMENT, Keyframes, Magnet, far_point
@@ -37,24 +38,24 @@ def _build_turn_with_jolt(t, rng, psi0):
     """A slow turn (120° in 60 s, ≤ 3°/s: passes criterion 1) with a hand jolt of 5° in
     0.5 s in the middle: the test fails in the turn and the offset takes in the mean
     filter's lag."""
-    s = S._base(t, TEST_BOARD)
-    S._hand_yaw(s, t, Moves(((10.0, 60.0, 120.0), (35.0, 0.5, 5.0))))
+    s = SB._base(t, TEST_BOARD)
+    SB._hand_yaw(s, t, Moves(((10.0, 60.0, 120.0), (35.0, 0.5, 5.0))))
     return s
 
 
 def _build_long_not_ready(t, rng, psi0):
     """The strong-drift board (a wrong gyro bias, §5.2.2), undisturbed for 60 s, then a
     magnet brought to 6 cm every 3 s until 230 s: ~170 s in which the test keeps failing."""
-    s = S._build_strong_drift(t, rng, psi0)
+    s = SB.build_strong_drift(t, rng, psi0)
     for k, t0 in enumerate(np.arange(62.0, 230.0, 3.0)):
-        s.magnets.append(S._magnet_visit(rng, t0, t0 + 1.0, distance=0.06, label=f"magnet {k}"))
+        s.magnets.append(SB._magnet_visit(rng, t0, t0 + 1.0, distance=0.06, label=f"magnet {k}"))
     return s
 
 
 def _build_creeping(t, rng, psi0):
     """A magnet that creeps from 1.5 m to 9 cm in 100 s (20–120 s) and stays: every
     period's change is far below th_norm and th_diff."""
-    s = S._base(t, TEST_BOARD)
+    s = SB._base(t, TEST_BOARD)
     u = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
     path = Keyframes((20.0, 120.0), (far_point(40.0, 1.5, 0.02), far_point(40.0, 0.09, 0.02)))
     s.magnets.append(Magnet(moment=tuple(SMALL_MAGNET_MOMENT * u), path=path, label="creeping magnet"))
@@ -68,7 +69,7 @@ SOFT_VEHICLE = dataclasses.replace(QUAD_TEST, iron=VehicleIron(
 def _build_soft_iron(t, rng, psi0):
     """The quadrocopter turned through the compass by hand (§5.3.5) with a strong soft
     iron (±18 % on the horizontal axes, coupled): min/max cannot remove it."""
-    s = S._build_quad_calibration(t, rng, psi0)
+    s = SB.build_quad_calibration(t, rng, psi0)
     s.vehicle = SOFT_VEHICLE
     s.mag_calibration = "current"
     return s
