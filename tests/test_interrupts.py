@@ -1,4 +1,4 @@
-"""Ctrl-C and numba's compiler (yawtune/interrupts.py): an interrupt that comes while a
+"""Ctrl-C and numba's compiler (yawtune/signals.py): an interrupt that comes while a
 kernel compiles is raised when the compile has ended, never inside it."""
 
 import os
@@ -13,17 +13,17 @@ from numba import njit
 from numba.core import event
 from numba.core.compiler_lock import global_compiler_lock
 
-from yawtune import interrupts
+from yawtune import signals
 
 
 def test_outside_a_compile_the_interrupt_is_raised_at_once():
     with pytest.raises(KeyboardInterrupt):
-        interrupts.interrupt()
+        signals.interrupt()
 
 
 def test_inside_the_compiler_lock_ctrl_c_waits_for_its_release():
     reached = []
-    with interrupts.ctrl_c_after_compiles(), pytest.raises(KeyboardInterrupt):
+    with signals.ctrl_c_after_compiles(), pytest.raises(KeyboardInterrupt):
         with global_compiler_lock:
             with global_compiler_lock:  # nested holds: only the outermost release raises
                 os.kill(os.getpid(), signal.SIGINT)
@@ -57,7 +57,7 @@ def test_a_kernel_interrupted_while_it_compiles_is_compiled_whole():
         return s
 
     seen = {}
-    with interrupts.ctrl_c_after_compiles(), event.install_listener("numba:run_pass", _SigintDuringCompile()):
+    with signals.ctrl_c_after_compiles(), event.install_listener("numba:run_pass", _SigintDuringCompile()):
         try:
             heading_sum(np.arange(4.0))
         except KeyboardInterrupt:
@@ -70,7 +70,7 @@ def test_a_kernel_interrupted_while_it_compiles_is_compiled_whole():
 
 def test_the_previous_handler_is_back_after_the_block():
     before = signal.getsignal(signal.SIGINT)
-    with interrupts.ctrl_c_after_compiles():
+    with signals.ctrl_c_after_compiles():
         assert signal.getsignal(signal.SIGINT) is not before
     assert signal.getsignal(signal.SIGINT) is before
 
@@ -80,9 +80,9 @@ def test_a_caught_interrupt_that_passed_through_exec_keeps_the_exit_status(tmp_p
     # caught by the CLI, yet CPython would then exit by SIGINT (-2) instead of with 130.
     # Run with -m, as `python -m yawtune` is (a script file exits through another path)
     script = tmp_path / "interrupted.py"
-    script.write_text("import sys\nfrom yawtune import interrupts\n"
+    script.write_text("import sys\nfrom yawtune import signals\n"
                       "try:\n    exec('raise KeyboardInterrupt')\nexcept KeyboardInterrupt:\n    pass\n"
-                      "interrupts.handled()\nsys.exit(130)\n")
+                      "signals.handled()\nsys.exit(130)\n")
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
     done = subprocess.run([sys.executable, "-m", "interrupted"], cwd=tmp_path, env=env, capture_output=True, text=True,
                           timeout=120)

@@ -514,7 +514,7 @@ def test_11_interrupt_while_the_suite_is_emulated_says_nothing_was_stored(tmp_pa
 def test_11_interrupt_while_a_first_run_compiles_its_kernels(tmp_path):
     # an empty numba cache: the first second after the suite line is spent compiling, and
     # LLVM's callbacks into Python swallow an interrupt raised inside them (the signal was
-    # lost, or a traceback followed): yawtune.interrupts defers it to the compile's end
+    # lost, or a traceback followed): yawtune.signals defers it to the compile's end
     p = subprocess.Popen([sys.executable, "-m", "yawtune", "optimise", "-n", "5", "--storage", str(tmp_path / "s.db"),
                           "--no-progress", "--out", str(tmp_path / "b.toml")],
                          cwd=tmp_path, env=env(NUMBA_CACHE_DIR=str(tmp_path / "numba")), stdout=subprocess.PIPE,

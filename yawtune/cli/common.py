@@ -12,7 +12,7 @@ from rich import box
 from rich.console import Console
 from rich.table import Table
 
-from .. import __version__, interrupts
+from .. import __version__, signals
 from ..errors import InternalError, Interrupted, YawtuneError
 
 
@@ -247,7 +247,7 @@ def _caused_by_interrupt(exc: BaseException) -> bool:
 def main() -> None:
     """Console-script entry point."""
     try:
-        with interrupts.ctrl_c_after_compiles():  # never inside numba's compiler: see yawtune.interrupts
+        with signals.ctrl_c_after_compiles():  # never inside numba's compiler: see yawtune.signals
             app()
     except YawtuneError as exc:
         err_console.print(f"yawtune: error: {exc.render(flag_of)}", markup=False, highlight=False, soft_wrap=True)
@@ -266,4 +266,4 @@ def main() -> None:
             err_console.print("yawtune: interrupted", markup=False)
         raise
     finally:
-        interrupts.handled()  # the exit status above stands (CPython's exec() quirk: yawtune.interrupts)
+        signals.handled()  # the exit status above stands (CPython's exec() quirk: yawtune.signals)

@@ -226,7 +226,7 @@ def training_set(paths=None, *, manifest=None, suite: str | None = None, holdout
     reference of files without truth. ``announce`` is called with the suite before its
     logs are emulated (the CLI prints what is about to be built); ``progress`` reports the
     emulating and preparing of the logs (:mod:`.progress`)."""
-    from .runner import sigterm_as_interrupt
+    from ..signals import sigterm_as_interrupt
 
     try:
         with sigterm_as_interrupt():  # emulating the suite takes a while: Ctrl-C or kill may come now

@@ -15,7 +15,7 @@ from typing import Any
 from collections.abc import Callable
 
 from ..errors import YawtuneError
-from ..interrupts import interrupt
+from ..signals import StopRequest, handling_signals, ignoring_signals, worker_stop_request
 from .space import SearchSpace
 from .logs import TuningLog
 from .objective import Evaluator
@@ -105,73 +105,6 @@ def fail_orphaned_trials(study, owners: set[str] | None = None) -> int:
     return failed
 
 
-def _raise_interrupt(signum, _frame):
-    interrupt()  # KeyboardInterrupt, after the numba compile in progress if there is one
-
-
-@contextlib.contextmanager
-def sigterm_as_interrupt():
-    """SIGTERM (``kill``, a scheduler ending the job) handled like Ctrl-C inside the block:
-    the running trial is marked FAIL and the finished ones are kept. Only the main thread
-    can handle signals; elsewhere the block runs unchanged."""
-    with _handling_signals(_raise_interrupt, (signal.SIGTERM,)):
-        yield
-
-
-_STOP = {"requested": False}  # set by a signal; the trial loop stops after the running trial
-
-
-def _request_stop(signum, frame) -> None:
-    """The first SIGINT/SIGTERM asks the trial loop to stop after the running trial (a
-    trial is milliseconds long, and cutting one mid-commit leaves the database driver
-    complaining); a second one in the main process stops at once."""
-    if _STOP["requested"]:
-        interrupt()
-    _STOP["requested"] = True
-
-
-def _worker_signals() -> None:
-    """In a worker: a SIGINT or SIGTERM asks it to stop after its running trial, and
-    more of them change nothing (the parent kills a worker that takes longer than
-    ``_STOP_WITHIN`` s, and marks its trial FAIL)."""
-
-    # (never switched to SIG_IGN from here: a signal already pending would then raise
-    # "Signal 15 ignored due to race condition" in the middle of a database commit)
-    _STOP["requested"] = False
-    signal.signal(signal.SIGINT, _flag_stop)
-    signal.signal(signal.SIGTERM, _flag_stop)
-
-
-def _flag_stop(signum, frame) -> None:
-    """A signal only sets the stop flag: it never raises inside whatever is running."""
-    _STOP["requested"] = True
-
-
-@contextlib.contextmanager
-def stop_on_signals():
-    """Inside the block, SIGINT and SIGTERM ask the trial loop to stop after the running
-    trial (:func:`_request_stop`). Yields nothing; ``_STOP["requested"]`` says whether one came."""
-    _STOP["requested"] = False
-    with _handling_signals(_request_stop):
-        yield
-
-
-@contextlib.contextmanager
-def _handling_signals(handler, signals=(signal.SIGINT, signal.SIGTERM)):
-    """``signals`` go to ``handler`` inside the block (outside the main thread, where
-    Python cannot set handlers, they are left as they are)."""
-    try:
-        previous = {s: signal.signal(s, handler) for s in signals}
-    except ValueError:  # not the main thread
-        yield
-        return
-    try:
-        yield
-    finally:
-        for s, old in previous.items():
-            signal.signal(s, old)
-
-
 def batch_evaluator(evaluator: Evaluator, threads: int | None = None) -> BatchEvaluator:
     """The :class:`BatchEvaluator` of ``evaluator``'s logs and objective (bit-identical
     values), made once per thread count and kept on the evaluator, so that forked
@@ -184,10 +117,12 @@ def batch_evaluator(evaluator: Evaluator, threads: int | None = None) -> BatchEv
 
 
 def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials: int,
-                on_trial: Callable[[Any], None], parent_pid: int | None = None, workers: int = 1) -> bool:
+                on_trial: Callable[[Any], None], parent_pid: int | None = None, workers: int = 1,
+                stop: StopRequest | None = None) -> bool:
     """Run trials of the study in this process, in batches (:func:`.batched.run_batched`),
     until the study has ``setup.target`` finished trials (other workers or machines count
-    too), the parent process is gone, or a signal asked to stop (then returns True).
+    too), the parent process is gone, or a signal asked to stop through ``stop`` (then
+    returns True).
     ``n_trials`` is this worker's share; the study's total is what ends the loop.
     One worker computes a batch's sets on all cores; of several, each on one."""
     import optuna
@@ -196,9 +131,10 @@ def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials
     storage = open_storage(setup.storage)
     seed = None if setup.seed is None else setup.seed + index
     batch = batch_evaluator(evaluator, None if workers == 1 else 1)
+    stop = StopRequest() if stop is None else stop
 
     def should_stop() -> bool:
-        return _STOP["requested"] or (parent_pid is not None and os.getppid() != parent_pid)
+        return stop.requested or (parent_pid is not None and os.getppid() != parent_pid)
 
     try:
         with storage_errors(setup.storage, "open"):
@@ -209,12 +145,12 @@ def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials
                         workers=workers, seed=seed, owner=owner_tag(), on_trial=on_trial, should_stop=should_stop)
     finally:
         close_storage(storage)
-    return _STOP["requested"]
+    return stop.requested
 
 
 def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent_pid: int, workers: int = 1) -> None:
     """Entry point of a worker process: events go to the parent through ``events``."""
-    _worker_signals()
+    stop = worker_stop_request()
     try:
         evaluator = _INHERITED_EVALUATOR
         if evaluator is None:  # spawned: load the logs once, here
@@ -224,7 +160,7 @@ def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent
             events.put(("trial", index, trial.number, trial.state.name,
                         None if trial.values is None else list(trial.values)))
 
-        stopped = _run_trials(index, setup, evaluator, n_trials, on_trial, parent_pid, workers)
+        stopped = _run_trials(index, setup, evaluator, n_trials, on_trial, parent_pid, workers, stop)
         events.put(("interrupted" if stopped else "done", index, None, None, None))
     except KeyboardInterrupt:
         events.put(("interrupted", index, None, None, None))
@@ -249,7 +185,7 @@ def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, wor
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        with _ignoring_signals():  # a second Ctrl-C must not cut the ending short
+        with ignoring_signals():  # a second Ctrl-C must not cut the ending short
             if interrupted:
                 _stop(procs, events, progress)
             _join(procs, events, progress)
@@ -262,17 +198,6 @@ def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, wor
     if bad and not errors:
         errors.append(YawtuneError(f"a worker process exited with status {bad[0]}"))
     return errors, interrupted
-
-
-def _no_op(signum, frame) -> None:
-    pass
-
-
-@contextlib.contextmanager
-def _ignoring_signals():
-    # a Python no-op rather than SIG_IGN: see _worker_signals
-    with _handling_signals(_no_op):
-        yield
 
 
 def _stop(procs: list, events, progress: _Progress) -> None:
@@ -339,12 +264,12 @@ def _collect(events, procs: list, progress: _Progress, errors: list[YawtuneError
     each has reported its end, or all are gone. Returns whether one was interrupted."""
     interrupted = False
     finished = 0
-    _STOP["requested"] = False
-    # A signal here only sets the flag, checked between reads: raised as KeyboardInterrupt
+    stop = StopRequest()
+    # A signal here only sets the request, checked between reads: raised as KeyboardInterrupt
     # inside a queue read it could leave half a message in the pipe, and the next read
     # (the drain after the interrupt) would then fail instead of stopping cleanly.
-    with _handling_signals(_flag_stop):
-        while finished < len(procs) and not _STOP["requested"]:
+    with handling_signals(stop.flag):
+        while finished < len(procs) and not stop.requested:
             try:
                 kind, _index, a, b, c = events.get(timeout=0.1)
             except _queue.Empty:
@@ -360,7 +285,7 @@ def _collect(events, procs: list, progress: _Progress, errors: list[YawtuneError
                 errors.append(a)
             elif kind == "interrupted":
                 interrupted = True
-    return interrupted or _STOP["requested"]
+    return interrupted or stop.requested
 
 
 def _drain(events, progress: _Progress) -> None:

@@ -20,8 +20,8 @@ from .samplers import check_seed, make_sampler
 from .progress import Reporter, stage
 from .progress_bar import _Progress
 from .records import OptimiseResult
-from .runner import (OptimiseSetup, _run_trials, _run_workers, batch_evaluator, fail_orphaned_trials, owner_tag,
-                     sigterm_as_interrupt, stop_on_signals)
+from .runner import OptimiseSetup, _run_trials, _run_workers, batch_evaluator, fail_orphaned_trials, owner_tag
+from ..signals import sigterm_as_interrupt, stop_on_signals
 from .results import preset_starts, _summarise
 
 
@@ -241,9 +241,9 @@ def _run(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: in
     interrupted = False
     try:
         if remaining and workers == 1:
-            with stop_on_signals():
+            with stop_on_signals() as stop:
                 interrupted = _run_trials(0, setup, evaluator, remaining, lambda tr: progress.update(
-                    tr.state.name, None if tr.values is None else list(tr.values)))
+                    tr.state.name, None if tr.values is None else list(tr.values)), stop=stop)
         elif remaining:
             errors, interrupted = _run_workers(setup, evaluator, remaining, workers, progress, start_method)
     except KeyboardInterrupt:
