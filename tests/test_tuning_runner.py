@@ -42,8 +42,8 @@ class _Progress:
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_while_the_parent_reads_an_event_stops_after_the_read(sig):
-    first = ("trial", 0, 7, "COMPLETE", [1.25])
-    events = _Events([first, ("trial", 1, 8, "COMPLETE", [0.5]), ("done", 0, None, None, None)], sig)
+    first = runner.WorkerEvent("trial", 0, 7, "COMPLETE", [1.25])
+    events = _Events([first, runner.WorkerEvent("trial", 1, 8, "COMPLETE", [0.5]), runner.WorkerEvent("done", 0)], sig)
     progress = _Progress()
     errors = []
     before = signal.getsignal(sig)

@@ -11,6 +11,7 @@ from ..filters import FILTERS, run_filter
 # the batch evaluator's objectives, checks and score pass, so that both evaluators compute the
 # same numbers (OBJECTIVES and SECOND_OBJECTIVES are re-exported by yawtune.tuning)
 from ..filters.batch import OBJECTIVES, SECOND_OBJECTIVES, check_objectives, objective_of_pass  # noqa: F401
+from ..filters.batch import BatchEvaluator
 from ..scoring._pass import score_pass as _score_pass
 from ..filters.params import FilterParams
 from ..replay import score_run
@@ -95,10 +96,20 @@ class Evaluator:
         self.second = second
         self._empty = np.zeros(1)
         self._scratch = np.empty((2, 0))
+        self._batches: dict[int | None, BatchEvaluator] = {}
 
     @property
     def n_objectives(self) -> int:
         return 1 if self.second is None else 2
+
+    def batch(self, threads: int | None = None) -> BatchEvaluator:
+        """The :class:`~yawtune.filters.batch.BatchEvaluator` of these logs and objectives
+        (bit-identical values), made once per thread count and kept here, so that forked
+        workers inherit it ready (the suite's steps concatenated, the kernels loaded)."""
+        if threads not in self._batches:
+            self._batches[threads] = BatchEvaluator.from_logs(self.logs, self.filter, self.objective, self.second,
+                                                              threads=threads)
+        return self._batches[threads]
 
     def _work(self, n: int) -> np.ndarray:
         """The score pass's scratch (2, ≥ n), kept across logs and calls."""

@@ -11,7 +11,7 @@ import signal
 import socket
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 from collections.abc import Callable
 
 from ..errors import YawtuneError
@@ -46,7 +46,18 @@ class OptimiseSetup:
     build: Callable[[], list[TuningLog]] | None = None
 
 
-_INHERITED_EVALUATOR: Evaluator | None = None  # set in the parent right before forking
+class WorkerEvent(NamedTuple):
+    """What a worker process tells the parent through the events queue: ``kind`` is
+    "trial" (one finished: its ``trial`` number, ``state`` name and ``values``), "done",
+    "interrupted" or "error" (with the :class:`YawtuneError`, pickled whole so that the CLI
+    still sees its param)."""
+
+    kind: str
+    worker: int
+    trial: int | None = None
+    state: str | None = None
+    values: list[float] | None = None
+    error: YawtuneError | None = None
 
 
 _STOP_WITHIN = 2.5    # s: after an interrupt, how long workers get to end their trial before being killed
@@ -106,14 +117,8 @@ def fail_orphaned_trials(study, owners: set[str] | None = None) -> int:
 
 
 def batch_evaluator(evaluator: Evaluator, threads: int | None = None) -> BatchEvaluator:
-    """The :class:`BatchEvaluator` of ``evaluator``'s logs and objective (bit-identical
-    values), made once per thread count and kept on the evaluator, so that forked
-    workers inherit it ready (the suite's steps concatenated, the kernels loaded)."""
-    cache = evaluator.__dict__.setdefault("_batch", {})
-    if threads not in cache:
-        cache[threads] = BatchEvaluator.from_logs(evaluator.logs, evaluator.filter, evaluator.objective,
-                                                  evaluator.second, threads=threads)
-    return cache[threads]
+    """The :class:`BatchEvaluator` of ``evaluator`` (:meth:`Evaluator.batch`)."""
+    return evaluator.batch(threads)
 
 
 def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials: int,
@@ -148,27 +153,29 @@ def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials
     return stop.requested
 
 
-def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent_pid: int, workers: int = 1) -> None:
-    """Entry point of a worker process: events go to the parent through ``events``."""
+def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent_pid: int, workers: int = 1,
+                 evaluator: Evaluator | None = None) -> None:
+    """Entry point of a worker process: :class:`WorkerEvent` s go to the parent through
+    ``events``. A forked worker is given the parent's ``evaluator`` (inherited in memory,
+    never pickled); a spawned one builds its own from ``setup.build``."""
     stop = worker_stop_request()
     try:
-        evaluator = _INHERITED_EVALUATOR
         if evaluator is None:  # spawned: load the logs once, here
             evaluator = Evaluator(setup.build(), setup.filter, setup.objective, setup.second)
 
         def on_trial(trial):
-            events.put(("trial", index, trial.number, trial.state.name,
-                        None if trial.values is None else list(trial.values)))
+            events.put(WorkerEvent("trial", index, trial.number, trial.state.name,
+                                   None if trial.values is None else list(trial.values)))
 
         stopped = _run_trials(index, setup, evaluator, n_trials, on_trial, parent_pid, workers, stop)
-        events.put(("interrupted" if stopped else "done", index, None, None, None))
+        events.put(WorkerEvent("interrupted" if stopped else "done", index))
     except KeyboardInterrupt:
-        events.put(("interrupted", index, None, None, None))
+        events.put(WorkerEvent("interrupted", index))
     except YawtuneError as exc:
-        events.put(("error", index, exc, None, None))  # pickled whole: the CLI still sees its param
+        events.put(WorkerEvent("error", index, error=exc))  # pickled whole: the CLI still sees its param
     except Exception as exc:  # noqa: BLE001 - reported by the parent as one line
         failed = YawtuneError(f"worker {index} failed: {type(exc).__name__}: {_one_line(exc)}")
-        events.put(("error", index, failed, None, None))
+        events.put(WorkerEvent("error", index, error=failed))
 
 
 def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: int,
@@ -243,19 +250,19 @@ def _context(start_method: str | None, setup: OptimiseSetup):
 
 def _start_workers(ctx, setup: OptimiseSetup, evaluator: Evaluator, shares: list[int], events) -> list:
     """Start one process per non-empty share of the trials; forked ones inherit ``evaluator``."""
-    global _INHERITED_EVALUATOR
     procs = []
     workers = sum(1 for n in shares if n)
-    _INHERITED_EVALUATOR = evaluator
-    try:
-        for i, n in enumerate(shares):
-            if n == 0:
-                continue
-            p = ctx.Process(target=_worker_main, args=(i, setup, n, events, os.getpid(), workers), daemon=False)
-            p.start()
-            procs.append(p)
-    finally:
-        _INHERITED_EVALUATOR = None
+    # a forked child has the parent's memory: the evaluator (its prepared logs, the loaded
+    # kernels) goes as an argument that is never pickled; a spawned one would pickle it, so
+    # it builds its own (setup.build)
+    inherited = evaluator if ctx.get_start_method() == "fork" else None
+    for i, n in enumerate(shares):
+        if n == 0:
+            continue
+        p = ctx.Process(target=_worker_main, args=(i, setup, n, events, os.getpid(), workers, inherited),
+                        daemon=False)
+        p.start()
+        procs.append(p)
     return procs
 
 
@@ -271,19 +278,19 @@ def _collect(events, procs: list, progress: _Progress, errors: list[YawtuneError
     with handling_signals(stop.flag):
         while finished < len(procs) and not stop.requested:
             try:
-                kind, _index, a, b, c = events.get(timeout=0.1)
+                event: WorkerEvent = events.get(timeout=0.1)
             except _queue.Empty:
                 if not any(p.is_alive() for p in procs):
                     _drain(events, progress)
                     break
                 continue
-            if kind == "trial":
-                progress.update(b, c)
+            if event.kind == "trial":
+                progress.update(event.state, event.values)
                 continue
             finished += 1
-            if kind == "error":
-                errors.append(a)
-            elif kind == "interrupted":
+            if event.kind == "error":
+                errors.append(event.error)
+            elif event.kind == "interrupted":
                 interrupted = True
     return interrupted or stop.requested
 
@@ -292,9 +299,9 @@ def _drain(events, progress: _Progress) -> None:
     """The trials still queued by workers that are gone."""
     try:
         while True:
-            kind, _index, _a, b, c = events.get_nowait()
-            if kind == "trial":
-                progress.update(b, c)
+            event: WorkerEvent = events.get_nowait()
+            if event.kind == "trial":
+                progress.update(event.state, event.values)
     except _queue.Empty:
         pass
 
