@@ -49,4 +49,25 @@ def test_the_layers_contract_holds():
         pytest.skip("import-linter is not installed (it is in the test extra)")
     r = subprocess.run([exe], cwd=PACKAGE.parent, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "1 kept, 0 broken" in r.stdout
+    assert "4 kept, 0 broken" in r.stdout
+
+
+def _contract(name: str) -> dict:
+    import tomllib
+
+    config = tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text(encoding="utf-8"))
+    return next(c for c in config["tool"]["importlinter"]["contracts"] if c["name"] == name)
+
+
+def _modules(folder: Path, prefix: str) -> set[str]:
+    return {f"{prefix}.{p.stem}" for p in folder.iterdir()
+            if (p.suffix == ".py" and p.stem != "__init__") or (p / "__init__.py").is_file()}
+
+
+def test_the_contracts_name_every_module_they_are_about():
+    """The two forbidden contracts list their source modules one by one (import-linter has
+    no "all but"): a new module must be listed too, or it would escape the contract."""
+    emulator_door = set(_contract("the tuner reaches the emulator only through tuning.suite")["source_modules"])
+    assert emulator_door == _modules(PACKAGE / "tuning", "yawtune.tuning") - {"yawtune.tuning.suite"}
+    optuna_door = set(_contract("optuna only inside yawtune.tuning")["source_modules"])
+    assert optuna_door == _modules(PACKAGE, "yawtune") - {"yawtune.tuning", "yawtune.__main__"}
