@@ -11,7 +11,7 @@ import pytest
 
 from yawtune.calibration import Calibration, CalibrationResult, calibrate
 from yawtune.errors import YawtuneError
-from yawtune.records import Record, plain
+from yawtune.records import Record, finite_or_none, plain
 from yawtune.tilt import body_field
 from yawtune.tuning import OptimiseResult, StudyDetail
 
@@ -105,3 +105,14 @@ def test_calibration_result_refuses_the_ellipsoid_of_a_flat_log():
         res.choose("ellipsoid")
     assert str(info.value).startswith("flat.csv: ") and str(info.value).endswith(
         "; use method minmax for a log without full rotations")
+
+
+def test_finite_or_none_is_the_one_nan_to_none():
+    """records.finite_or_none: what every JSON writer (plain, tuning.finite, the benchmark's
+    rows, the manifest's numbers, the drift rate) turns a non-finite number into."""
+    from yawtune.tuning import finite
+
+    assert finite_or_none(1.5) == 1.5 and finite_or_none(np.float64(-2.0)) == -2.0
+    assert finite_or_none(math.nan) is None and finite_or_none(-math.inf) is None
+    nested = {"a": [1.0, math.nan, (math.inf, 2)], "b": "x"}
+    assert finite(nested) == plain(nested) == {"a": [1.0, None, [None, 2]], "b": "x"}

@@ -93,3 +93,23 @@ def test_bad_windows():
         parse_windows("0-120")
     with pytest.raises(YawtuneError, match="after START"):
         parse_windows("50:10")
+
+
+def test_not_ready_counts_agree_with_the_compiled_pass():
+    """The "not ready" share, counted in Python (scoring.not_ready_counts: the objective on
+    checkpoint logs, the detection scores) and in the compiled score pass, is one number."""
+    from yawtune.scoring import not_ready_counts
+    from yawtune.scoring._pass import score_pass
+
+    rng = np.random.default_rng(3)
+    ready = rng.random(500) > 0.3
+    ready[:40] = False  # not ready before the first ready sample does not count
+    heading = rng.normal(0.0, 1.0, 500)
+    ref = np.zeros(500)
+    empty = np.zeros(1)
+    stats = score_pass(heading, ready, ref, np.ones(500, bool), empty, False, False, np.empty((2, 500)), empty,
+                       False)
+    nnr, nst = not_ready_counts(ready)
+    assert (nnr, nst) == (int(stats[6]), int(stats[7]))
+    started = np.flatnonzero(ready)[0]
+    assert nst == 500 - started and nnr == int((~ready[started:]).sum())

@@ -38,6 +38,7 @@ from .geometry import heading_of_rotation, quat_conj, quat_mul, quat_normalise
 from .errors import YawtuneError
 from .filters import FILTERS, run_filter
 from .filters.params import FilterParams
+from .records import finite_or_none as _num  # JSON has no NaN: a score without samples is null
 
 GROUP_UNDISTURBED = "undisturbed"
 GROUP_DISTURBED = "magnetic disturbance"
@@ -55,11 +56,6 @@ def orientation_errors(q_est: np.ndarray, q_true: np.ndarray) -> tuple[np.ndarra
         inclination = 2.0 * np.arccos(np.clip(np.sqrt(w * w + z * z), 0.0, 1.0))
         total = 2.0 * np.arccos(np.clip(np.abs(w), 0.0, 1.0))
     return heading, np.degrees(inclination), np.degrees(total)
-
-
-def _num(v: float) -> float | None:
-    """JSON has no NaN: a score without samples is null."""
-    return v if math.isfinite(v) else None
 
 
 def _mean(values: list[float]) -> float:

@@ -21,13 +21,13 @@ e.g. ``flights.toml: log 3 (b.csv): split 'test': choose train or held-out``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .calibration import Calibration
 from .errors import YawtuneError, read_toml
 from .fileio import same_file
+from .records import finite_or_none
 
 SPLITS = ("train", "held-out")
 _KEYS = ("path", "split", "clean", "checkpoints", "calibration", "label")
@@ -81,8 +81,7 @@ class Manifest:
 def _number(v) -> float | None:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         return None
-    f = float(v)
-    return f if math.isfinite(f) else None
+    return finite_or_none(float(v))
 
 
 def _pairs(value, what: str, example: str) -> list[tuple[float, float]]:

@@ -17,13 +17,18 @@ import math
 from typing import Any, ClassVar
 
 
+def finite_or_none(value: float) -> float | None:
+    """``value``, or None where it is NaN or infinite: the one NaN→None (JSON has no NaN)."""
+    return value if math.isfinite(value) else None
+
+
 def plain(obj: Any) -> Any:
     """``obj`` as JSON-ready data: records through their ``to_json()``, tuples as lists,
     non-finite floats as None (JSON has no NaN)."""
     if isinstance(obj, Record):
         return obj.to_json()
     if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
+        return finite_or_none(obj)
     if isinstance(obj, dict):
         return {k: plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):

@@ -11,9 +11,13 @@ import numpy as np
 
 from ..errors import YawtuneError
 from ..filters import FILTERS
+from ..filters.params import PRESETS as _PRESET_SETS
 from ..filters.params import FilterParams
+from ..tuning.space import DEFAULT_RANGES
 
-PRESETS = ("tab3", "tab4", "tab5", "tab6")
+PRESETS = tuple(_PRESET_SETS)  # the thesis's sets, tab3 … tab6
+#: the parameters the thesis tunes (criteria 1–3 and the mean filter), as the tuner searches them by default
+THESIS_TUNED = tuple(DEFAULT_RANGES)
 BASELINES = ("gyro", "concept1", "reject", "dcm")
 
 

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import YawtuneError
+from ..records import finite_or_none
 from ..tilt import wrap
 
 REFERENCE_MEAN_SIZE = 100  # samples; the mean filter of the magnetic reference (§5.2.1)
@@ -291,7 +292,7 @@ def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref:
         yaw, ready_all, values, np.asarray(ref.mask, dtype=np.bool_), np.zeros(1), False, ref.north_aligned,
         np.empty((2, len(t))) if work is None else work, t, True)
     out["drift"] = float(drift)
-    out["drift_rate"] = float(slope) * 60.0 if math.isfinite(slope) else None
+    out["drift_rate"] = finite_or_none(float(slope) * 60.0)
     out["rmse"] = math.sqrt(s2 / n)
     out["max_abs"] = float(mx)
     out["rmse_abs"] = math.sqrt(s2_abs / n)
@@ -308,6 +309,15 @@ def disturbance_events(disturbed: np.ndarray) -> list[tuple[int, int]]:
     starts = np.flatnonzero(edges == 1)
     ends = np.flatnonzero(edges == -1) - 1
     return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def not_ready_counts(ready: np.ndarray) -> tuple[int, int]:
+    """(samples not ready after the first ready one, samples from the first ready one on)
+    of ``ready`` (n,) bool: the filter's "not ready" share is their ratio (the compiled
+    score pass counts the same two numbers in its loop)."""
+    ready = np.asarray(ready, bool)
+    started = np.maximum.accumulate(ready)
+    return int(((~ready) & started).sum()), int(started.sum())
 
 
 def detection_scores(t: np.ndarray, failed: np.ndarray, ready: np.ndarray, disturbed: np.ndarray,
@@ -329,15 +339,13 @@ def detection_scores(t: np.ndarray, failed: np.ndarray, ready: np.ndarray, distu
         window[a:min(n, b + lag_samples + 1)] = True
     hits = window[tests]
     detected = sum(bool(np.any((tests >= a) & (tests <= b + lag_samples))) for a, b in events)
-    ready = np.asarray(ready, bool)
-    started = np.maximum.accumulate(ready)
-    not_ready = (~ready) & started
+    n_not_ready, n_started = not_ready_counts(ready)
     dt = np.median(np.diff(t)) if n > 1 else 0.0
     return {
         "detections": int(len(tests)),
         "precision": float(hits.mean()) if len(tests) else None,
         "recall": float(detected / len(events)) if events else None,
         "events": len(events),
-        "not_ready": float(not_ready.sum() / max(1, started.sum())),
-        "time_not_ready": float(not_ready.sum() * dt),
+        "not_ready": n_not_ready / max(1, n_started),
+        "time_not_ready": float(n_not_ready * dt),
     }

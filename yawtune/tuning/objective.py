@@ -15,7 +15,7 @@ from ..filters.batch import BatchEvaluator
 from ..scoring._pass import score_pass as _score_pass
 from ..filters.params import FilterParams
 from ..replay import score_run
-from ..scoring import run_heading, score_heading
+from ..scoring import not_ready_counts, run_heading, score_heading
 from .logs import TuningLog
 
 
@@ -128,9 +128,8 @@ class Evaluator:
             if ref.values is None:  # checkpoints: a handful of points, the library's own function
                 s = score_heading(tl.prepared.t, heading, out["ready"], ref)
                 per_log[k] = _objective_of(s, self.objective)
-                ready = out["ready"]
-                started = np.maximum.accumulate(ready)
-                not_ready[k] = float(((~ready) & started).sum() / max(1, started.sum()))
+                nnr, nst = not_ready_counts(out["ready"])
+                not_ready[k] = nnr / max(1, nst)
                 continue
             use_rate = self.second == "lag"
             n, drift, s2, mx, ln, ld, nnr, nst, s2a, _ = _score_pass(heading, out["ready"], ref.values, ref.mask,

@@ -11,8 +11,9 @@ import numpy as np
 
 from ..errors import InternalError
 from ..fileio import write_atomic
+from ..records import plain
 from ..filters.params import PARAM_NAMES, PRESETS, FilterParams
-from .space import SearchSpace
+from .space import DEFAULT_RANGES, SearchSpace
 from .suite import SPLIT_TRAIN
 from .storage import describe_storage, _one_line
 
@@ -21,15 +22,15 @@ if TYPE_CHECKING:
 
 
 def _tunable(p: FilterParams) -> dict:
-    return {k: getattr(p, k) for k in ("th_gyro", "th_norm", "th_diff", "mean_size")}
+    return {k: getattr(p, k) for k in DEFAULT_RANGES}  # the four the thesis tunes
 
 
 def preset_sets(space: SearchSpace) -> list[FilterParams]:
     """tab3…tab6 with the study's fixed non-threshold settings (period, tilt, …)."""
-    keep = {"th_gyro", "th_norm", "th_diff", "mean_size"}
+    keep = set(DEFAULT_RANGES)
     settings = {k: v for k, v in dataclasses.asdict(space.base()).items()
                 if k not in keep and k != "name" and k in PARAM_NAMES}
-    return [PRESETS[n].replace(**settings, name=n) for n in ("tab3", "tab4", "tab5", "tab6")]
+    return [p.replace(**settings, name=n) for n, p in PRESETS.items()]
 
 
 def preset_starts(space: SearchSpace) -> list[dict]:
@@ -38,8 +39,7 @@ def preset_starts(space: SearchSpace) -> list[dict]:
     starts from the hand-tuned sets and never ends worse than the best of them on its
     training logs. Duplicates (presets that differ only in fixed parameters) are dropped."""
     starts: list[dict] = []
-    for name in ("tab3", "tab4", "tab5", "tab6"):
-        p = PRESETS[name]
+    for p in PRESETS.values():
         values = {}
         for r in space.ranges:
             v = r.start(getattr(p, r.name))
@@ -185,11 +185,6 @@ def write_params(params: FilterParams, path: str | Path, *, study: str, objectiv
     return write_atomic(path, head + params.to_toml(), param="out")
 
 def finite(obj):
-    """``obj`` with every non-finite float replaced by None (JSON has no NaN)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [finite(v) for v in obj]
-    return obj
+    """``obj`` with every non-finite float replaced by None (JSON has no NaN), tuples as
+    lists: :func:`yawtune.records.plain`."""
+    return plain(obj)

@@ -20,7 +20,7 @@ from .space import SearchSpace
 from .logs import TuningLog
 from .objective import Evaluator
 from ._optuna_rdb import fail_running_trial
-from .storage import open_storage, close_storage, _one_line, storage_errors
+from .storage import opened_storage, _one_line, storage_errors
 from .samplers import make_sampler
 from .progress_bar import _Progress
 from .batched import OWNER_ATTR, run_batched
@@ -133,23 +133,20 @@ def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.ERROR)
-    storage = open_storage(setup.storage)
     seed = None if setup.seed is None else setup.seed + index
-    batch = batch_evaluator(evaluator, None if workers == 1 else 1)
     stop = StopRequest() if stop is None else stop
 
     def should_stop() -> bool:
         return stop.requested or (parent_pid is not None and os.getppid() != parent_pid)
 
-    try:
+    with opened_storage(setup.storage) as storage:  # opened first: a bad storage fails before the batch is built
+        batch = batch_evaluator(evaluator, None if workers == 1 else 1)
         with storage_errors(setup.storage, "open"):
             optuna.load_study(study_name=setup.study_name, storage=storage)
         with storage_errors(setup.storage, "write to"):
             run_batched(setup.study_name, storage, setup.space, batch,
                         make_sampler(setup.sampler, seed, evaluator.n_objectives), setup.target,
                         workers=workers, seed=seed, owner=owner_tag(), on_trial=on_trial, should_stop=should_stop)
-    finally:
-        close_storage(storage)
     return stop.requested
 
 
@@ -200,7 +197,7 @@ def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, wor
                 # a worker that failed on the storage (a full disk) may have left its trial
                 # RUNNING; if the storage still refuses, the next run marks it (its process is gone)
                 with contextlib.suppress(YawtuneError):
-                    _fail_trials_of(setup, procs)
+                    fail_trials_of(setup, {owner_tag(p.pid) for p in procs})
     bad = [p.exitcode for p in procs if p.exitcode not in (0, None) and not interrupted]
     if bad and not errors:
         errors.append(YawtuneError(f"a worker process exited with status {bad[0]}"))
@@ -224,17 +221,14 @@ def _stop(procs: list, events, progress: _Progress) -> None:
             p.kill()
 
 
-def _fail_trials_of(setup: OptimiseSetup, procs: list) -> None:
-    """Trials left RUNNING by this run's ended workers (killed mid-trial) become FAIL."""
+def fail_trials_of(setup: OptimiseSetup, owners: set[str]) -> None:
+    """Trials of the study left RUNNING by the processes ``owners`` (:func:`owner_tag` s)
+    become FAIL: this process's, interrupted outside the objective (where optuna does not
+    mark it), or this run's ended workers', killed mid-trial."""
     import optuna
 
-    owners = {owner_tag(p.pid) for p in procs}
-    storage = open_storage(setup.storage)
-    try:
-        with storage_errors(setup.storage, "write to"):
-            fail_orphaned_trials(optuna.load_study(study_name=setup.study_name, storage=storage), owners)
-    finally:
-        close_storage(storage)
+    with opened_storage(setup.storage) as storage, storage_errors(setup.storage, "write to"):
+        fail_orphaned_trials(optuna.load_study(study_name=setup.study_name, storage=storage), owners)
 
 
 def _context(start_method: str | None, setup: OptimiseSetup):

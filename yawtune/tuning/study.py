@@ -15,12 +15,13 @@ from .space import SearchSpace, parse_space
 from .suite import SPLIT_TRAIN, SuiteDefinition
 from .logs import TuningLog
 from .objective import Evaluator, resolve_objective
-from .storage import open_storage, close_storage, storage_errors, storage_file
+from .storage import opened_storage, storage_errors, storage_file
 from .samplers import check_seed, make_sampler
 from .progress import Reporter, stage
 from .progress_bar import _Progress
 from .records import OptimiseResult
-from .runner import OptimiseSetup, _run_trials, _run_workers, batch_evaluator, fail_orphaned_trials, owner_tag
+from .runner import (OptimiseSetup, _run_trials, _run_workers, batch_evaluator, fail_orphaned_trials, fail_trials_of,
+                     owner_tag)
 from ..signals import sigterm_as_interrupt, stop_on_signals
 from .results import preset_starts, _summarise
 
@@ -205,8 +206,7 @@ def _open_study(study_name: str, storage: str | None, n_objectives: int, config:
     from optuna.trial import TrialState
 
     optuna.logging.set_verbosity(optuna.logging.ERROR)
-    st = open_storage(storage)
-    try:
+    with opened_storage(storage) as st:
         directions = ["minimize"] * n_objectives
         # create or load in one call: two runs started together on a new study both get it
         # (a load first and a create after raced: one of them failed)
@@ -227,8 +227,6 @@ def _open_study(study_name: str, storage: str | None, n_objectives: int, config:
             for values in preset_starts(space):
                 study.enqueue_trial(values, skip_if_exists=True)
         before = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-    finally:
-        close_storage(st)
     best_before = min((list(t.values) for t in before), key=lambda v: v[0]) if before else None
     return len(before), best_before
 
@@ -252,37 +250,21 @@ def _run(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: in
         progress.stop()
         if workers == 1:
             with contextlib.suppress(YawtuneError):  # if not, the next run marks it (its process is gone)
-                _fail_own_trials(setup)
+                fail_trials_of(setup, {owner_tag()})
         raise
     finally:
         progress.stop()
-    if interrupted and workers == 1:
-        _fail_own_trials(setup)
+    if interrupted and workers == 1:  # a trial left RUNNING outside the objective, where optuna does not mark it
+        fail_trials_of(setup, {owner_tag()})
     if errors:
         raise errors[0]
     return interrupted
-
-
-def _fail_own_trials(setup: OptimiseSetup) -> None:
-    """A trial this process left RUNNING (interrupted outside the objective, where optuna
-    does not mark it) becomes FAIL."""
-    import optuna
-
-    st = open_storage(setup.storage)
-    try:
-        with storage_errors(setup.storage, "write to"):
-            fail_orphaned_trials(optuna.load_study(study_name=setup.study_name, storage=st), {owner_tag()})
-    finally:
-        close_storage(st)
 
 
 def _summary_of(study_name: str, storage: str | None, evaluator: Evaluator, train, heldout, space, suite,
                 out) -> dict:
     import optuna
 
-    st = open_storage(storage)
-    try:
+    with opened_storage(storage) as st:
         study = optuna.load_study(study_name=study_name, storage=st)
         return _summarise(study, evaluator, train, heldout, space, suite, out, storage)
-    finally:
-        close_storage(st)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...tuning.space import DEFAULT_RANGES
+
 
 def cell_mean_sd(v: np.ndarray) -> str:
     """mean±sd (sample sd) of ``v`` (n,) for a table cell, both to the mean's precision: no
@@ -35,3 +37,9 @@ def thesis_number(sc) -> str:
             v = t[k]
             parts.append(fmt.format("–".join(map(str, v)) if isinstance(v, list) else v))
     return ", ".join(parts[:2]) if parts else "no number"
+
+
+def parameter_cell(name: str, value, digits: int = 3) -> str:
+    """A tuned parameter's value as a table prints it: a count (``mean_size``) as it is, a
+    threshold to ``digits`` significant digits."""
+    return str(value) if DEFAULT_RANGES[name].integer else f"{value:.{digits}g}"

@@ -5,30 +5,30 @@ from __future__ import annotations
 import numpy as np
 
 from .. import figures as F
-from ..evaluation import Evaluation, OptimisedSet
+from ..evaluation import THESIS_TUNED, Evaluation, OptimisedSet
 from . import OPT_TITLE
+from .cells import parameter_cell
 
 def optimisation_page(opt: OptimisedSet, ev: Evaluation):
     """The study's history, importances (and Pareto front) over the table of the optimised
     set and the presets, train / held-out."""
     objective = opt.objective
-    header = ["parameter set", "th_gyro", "th_norm", "th_diff", "mean_size", f"train {objective} [deg]",
-              f"held-out {objective} [deg]"]
+    header = ["parameter set", *THESIS_TUNED, f"train {objective} [deg]", f"held-out {objective} [deg]"]
     rows, bold = [], []
     for r in opt.table:
         p = r["params"]
-        rows.append([r["name"], f"{p['th_gyro']:.3g}", f"{p['th_norm']:.3g}", f"{p['th_diff']:.3g}",
-                     str(p["mean_size"]), "n/a" if r["train"] is None else f"{r['train']:.3f}",
+        rows.append([r["name"], *[parameter_cell(k, p[k]) for k in THESIS_TUNED],
+                     "n/a" if r["train"] is None else f"{r['train']:.3f}",
                      "n/a" if r["heldout"] is None else f"{r['heldout']:.3f}"])
         bold.append(set())
     if rows:
-        for c in (5, 6):
+        for c in (len(header) - 2, len(header) - 1):  # train, held-out
             vals = [float(x[c]) if x[c] != "n/a" else np.inf for x in rows]
             bold[int(np.argmin(vals))].add(c)
     else:
         p = opt.params
         train = opt.train_value  # a given study: its own value on its own training logs
-        rows = [["optimised", f"{p.th_gyro:.3g}", f"{p.th_norm:.3g}", f"{p.th_diff:.3g}", str(p.mean_size),
+        rows = [["optimised", *[parameter_cell(k, getattr(p, k)) for k in THESIS_TUNED],
                  "n/a" if train is None else f"{train:.3f}", "n/a"]]
         bold = [set()]
     where = ("train: the study's training logs; held-out: not known for a given study or file"

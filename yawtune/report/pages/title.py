@@ -5,10 +5,11 @@ from __future__ import annotations
 import datetime as _dt
 
 from ... import __version__
-from ...filters.params import FilterParams
+from ...filters.params import PARAMETERS, FilterParams
 from .. import figures as F
-from ..evaluation import PRESETS, OptimisedSet, peer_filters
+from ..evaluation import PRESETS, THESIS_TUNED, OptimisedSet, peer_filters
 from . import TITLE
+from .cells import parameter_cell
 
 def title_page(seeds, opt: OptimisedSet, broad_note: str, quick: bool, logs):
     now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
@@ -19,12 +20,12 @@ def title_page(seeds, opt: OptimisedSet, broad_note: str, quick: bool, logs):
         "Thesis: M. Bethge (2014), Optimierung einer magnetischen Orientierungskompensation durch "
         "Magnetfeldfehlererkennung (AQopter18).",
         f"Seeds: {', '.join(map(str, seeds))} (every emulated number is the mean ± sd over these, n = {len(seeds)}).",
-        "Parameter sets (th_gyro deg/period, th_norm G/period, th_diff deg/period, mean_size samples):",
+        f"Parameter sets ({', '.join(f'{k} {PARAMETERS[k].unit}' for k in THESIS_TUNED)}):",
     ]
     for name in PRESETS:
         q = FilterParams.preset(name)
-        lines.append(f"   {name}: {q.th_gyro:g}, {q.th_norm:g}, {q.th_diff:g}, {q.mean_size}")
-    lines.append(f"   optimised: {p.th_gyro:.4g}, {p.th_norm:.4g}, {p.th_diff:.4g}, {p.mean_size}")
+        lines.append(f"   {name}: {', '.join(f'{getattr(q, k):g}' for k in THESIS_TUNED)}")
+    lines.append(f"   optimised: {', '.join(parameter_cell(k, getattr(p, k), 4) for k in THESIS_TUNED)}")
     lines += [
         f"   optimised set from: {opt.source}.",
         "",
