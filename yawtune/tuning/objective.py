@@ -12,10 +12,11 @@ from ..filters import FILTERS, run_filter
 # same numbers (OBJECTIVES and SECOND_OBJECTIVES are re-exported by yawtune.tuning)
 from ..filters.batch import (AGGREGATES, CVAR_ALPHA, OBJECTIVES, SECOND_OBJECTIVES, aggregate_logs,  # noqa: F401
                              check_aggregate, check_objectives, objective_of_pass)
+from ..filters.batch import BatchEvaluator
 from ..scoring._pass import score_pass as _score_pass
 from ..filters.params import FilterParams
 from ..replay import score_run
-from ..scoring import run_heading, score_heading
+from ..scoring import not_ready_counts, run_heading, score_heading
 from .logs import TuningLog
 
 
@@ -103,10 +104,20 @@ class Evaluator:
         self.aggregate = aggregate
         self._empty = np.zeros(1)
         self._scratch = np.empty((2, 0))
+        self._batches: dict[int | None, BatchEvaluator] = {}
 
     @property
     def n_objectives(self) -> int:
         return 1 if self.second is None else 2
+
+    def batch(self, threads: int | None = None) -> BatchEvaluator:
+        """The :class:`~yawtune.filters.batch.BatchEvaluator` of these logs and objectives
+        (bit-identical values), made once per thread count and kept here, so that forked
+        workers inherit it ready (the suite's steps concatenated, the kernels loaded)."""
+        if threads not in self._batches:
+            self._batches[threads] = BatchEvaluator.from_logs(self.logs, self.filter, self.objective, self.second,
+                                                              threads=threads, aggregate=self.aggregate)
+        return self._batches[threads]
 
     def _work(self, n: int) -> np.ndarray:
         """The score pass's scratch (2, ≥ n), kept across logs and calls."""
@@ -125,9 +136,8 @@ class Evaluator:
             if ref.values is None:  # checkpoints: a handful of points, the library's own function
                 s = score_heading(tl.prepared.t, heading, out["ready"], ref)
                 per_log[k] = _objective_of(s, self.objective)
-                ready = out["ready"]
-                started = np.maximum.accumulate(ready)
-                not_ready[k] = float(((~ready) & started).sum() / max(1, started.sum()))
+                nnr, nst = not_ready_counts(out["ready"])
+                not_ready[k] = nnr / max(1, nst)
                 continue
             use_rate = self.second == "lag"
             n, drift, s2, mx, ln, ld, nnr, nst, s2a, _ = _score_pass(heading, out["ready"], ref.values, ref.mask,

@@ -11,16 +11,16 @@ import signal
 import socket
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 from collections.abc import Callable
 
 from ..errors import YawtuneError
-from ..interrupts import interrupt
+from ..signals import StopRequest, handling_signals, ignoring_signals, worker_stop_request
 from .space import SearchSpace
 from .logs import TuningLog
 from .objective import Evaluator
 from ._optuna_rdb import fail_running_trial
-from .storage import open_storage, close_storage, _one_line, storage_errors
+from .storage import opened_storage, _one_line, storage_errors
 from .samplers import make_sampler
 from .progress_bar import _Progress
 from .batched import OWNER_ATTR, run_batched
@@ -47,7 +47,18 @@ class OptimiseSetup:
     aggregate: str = "mean"
 
 
-_INHERITED_EVALUATOR: Evaluator | None = None  # set in the parent right before forking
+class WorkerEvent(NamedTuple):
+    """What a worker process tells the parent through the events queue: ``kind`` is
+    "trial" (one finished: its ``trial`` number, ``state`` name and ``values``), "done",
+    "interrupted" or "error" (with the :class:`YawtuneError`, pickled whole so that the CLI
+    still sees its param)."""
+
+    kind: str
+    worker: int
+    trial: int | None = None
+    state: str | None = None
+    values: list[float] | None = None
+    error: YawtuneError | None = None
 
 
 _STOP_WITHIN = 2.5    # s: after an interrupt, how long workers get to end their trial before being killed
@@ -106,135 +117,63 @@ def fail_orphaned_trials(study, owners: set[str] | None = None) -> int:
     return failed
 
 
-def _raise_interrupt(signum, _frame):
-    interrupt()  # KeyboardInterrupt, after the numba compile in progress if there is one
-
-
-@contextlib.contextmanager
-def sigterm_as_interrupt():
-    """SIGTERM (``kill``, a scheduler ending the job) handled like Ctrl-C inside the block:
-    the running trial is marked FAIL and the finished ones are kept. Only the main thread
-    can handle signals; elsewhere the block runs unchanged."""
-    with _handling_signals(_raise_interrupt, (signal.SIGTERM,)):
-        yield
-
-
-_STOP = {"requested": False}  # set by a signal; the trial loop stops after the running trial
-
-
-def _request_stop(signum, frame) -> None:
-    """The first SIGINT/SIGTERM asks the trial loop to stop after the running trial (a
-    trial is milliseconds long, and cutting one mid-commit leaves the database driver
-    complaining); a second one in the main process stops at once."""
-    if _STOP["requested"]:
-        interrupt()
-    _STOP["requested"] = True
-
-
-def _worker_signals() -> None:
-    """In a worker: a SIGINT or SIGTERM asks it to stop after its running trial, and
-    more of them change nothing (the parent kills a worker that takes longer than
-    ``_STOP_WITHIN`` s, and marks its trial FAIL)."""
-
-    # (never switched to SIG_IGN from here: a signal already pending would then raise
-    # "Signal 15 ignored due to race condition" in the middle of a database commit)
-    _STOP["requested"] = False
-    signal.signal(signal.SIGINT, _flag_stop)
-    signal.signal(signal.SIGTERM, _flag_stop)
-
-
-def _flag_stop(signum, frame) -> None:
-    """A signal only sets the stop flag: it never raises inside whatever is running."""
-    _STOP["requested"] = True
-
-
-@contextlib.contextmanager
-def stop_on_signals():
-    """Inside the block, SIGINT and SIGTERM ask the trial loop to stop after the running
-    trial (:func:`_request_stop`). Yields nothing; ``_STOP["requested"]`` says whether one came."""
-    _STOP["requested"] = False
-    with _handling_signals(_request_stop):
-        yield
-
-
-@contextlib.contextmanager
-def _handling_signals(handler, signals=(signal.SIGINT, signal.SIGTERM)):
-    """``signals`` go to ``handler`` inside the block (outside the main thread, where
-    Python cannot set handlers, they are left as they are)."""
-    try:
-        previous = {s: signal.signal(s, handler) for s in signals}
-    except ValueError:  # not the main thread
-        yield
-        return
-    try:
-        yield
-    finally:
-        for s, old in previous.items():
-            signal.signal(s, old)
-
-
 def batch_evaluator(evaluator: Evaluator, threads: int | None = None) -> BatchEvaluator:
-    """The :class:`BatchEvaluator` of ``evaluator``'s logs and objective (bit-identical
-    values), made once per thread count and kept on the evaluator, so that forked
-    workers inherit it ready (the suite's steps concatenated, the kernels loaded)."""
-    cache = evaluator.__dict__.setdefault("_batch", {})
-    if threads not in cache:
-        cache[threads] = BatchEvaluator.from_logs(evaluator.logs, evaluator.filter, evaluator.objective,
-                                                  evaluator.second, threads=threads,
-                                                  aggregate=evaluator.aggregate)
-    return cache[threads]
+    """The :class:`BatchEvaluator` of ``evaluator`` (:meth:`Evaluator.batch`)."""
+    return evaluator.batch(threads)
 
 
 def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials: int,
-                on_trial: Callable[[Any], None], parent_pid: int | None = None, workers: int = 1) -> bool:
+                on_trial: Callable[[Any], None], parent_pid: int | None = None, workers: int = 1,
+                stop: StopRequest | None = None) -> bool:
     """Run trials of the study in this process, in batches (:func:`.batched.run_batched`),
     until the study has ``setup.target`` finished trials (other workers or machines count
-    too), the parent process is gone, or a signal asked to stop (then returns True).
+    too), the parent process is gone, or a signal asked to stop through ``stop`` (then
+    returns True).
     ``n_trials`` is this worker's share; the study's total is what ends the loop.
     One worker computes a batch's sets on all cores; of several, each on one."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.ERROR)
-    storage = open_storage(setup.storage)
     seed = None if setup.seed is None else setup.seed + index
-    batch = batch_evaluator(evaluator, None if workers == 1 else 1)
+    stop = StopRequest() if stop is None else stop
 
     def should_stop() -> bool:
-        return _STOP["requested"] or (parent_pid is not None and os.getppid() != parent_pid)
+        return stop.requested or (parent_pid is not None and os.getppid() != parent_pid)
 
-    try:
+    with opened_storage(setup.storage) as storage:  # opened first: a bad storage fails before the batch is built
+        batch = batch_evaluator(evaluator, None if workers == 1 else 1)
         with storage_errors(setup.storage, "open"):
             optuna.load_study(study_name=setup.study_name, storage=storage)
         with storage_errors(setup.storage, "write to"):
             run_batched(setup.study_name, storage, setup.space, batch,
                         make_sampler(setup.sampler, seed, evaluator.n_objectives), setup.target,
                         workers=workers, seed=seed, owner=owner_tag(), on_trial=on_trial, should_stop=should_stop)
-    finally:
-        close_storage(storage)
-    return _STOP["requested"]
+    return stop.requested
 
 
-def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent_pid: int, workers: int = 1) -> None:
-    """Entry point of a worker process: events go to the parent through ``events``."""
-    _worker_signals()
+def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent_pid: int, workers: int = 1,
+                 evaluator: Evaluator | None = None) -> None:
+    """Entry point of a worker process: :class:`WorkerEvent` s go to the parent through
+    ``events``. A forked worker is given the parent's ``evaluator`` (inherited in memory,
+    never pickled); a spawned one builds its own from ``setup.build``."""
+    stop = worker_stop_request()
     try:
-        evaluator = _INHERITED_EVALUATOR
         if evaluator is None:  # spawned: load the logs once, here
             evaluator = Evaluator(setup.build(), setup.filter, setup.objective, setup.second, setup.aggregate)
 
         def on_trial(trial):
-            events.put(("trial", index, trial.number, trial.state.name,
-                        None if trial.values is None else list(trial.values)))
+            events.put(WorkerEvent("trial", index, trial.number, trial.state.name,
+                                   None if trial.values is None else list(trial.values)))
 
-        stopped = _run_trials(index, setup, evaluator, n_trials, on_trial, parent_pid, workers)
-        events.put(("interrupted" if stopped else "done", index, None, None, None))
+        stopped = _run_trials(index, setup, evaluator, n_trials, on_trial, parent_pid, workers, stop)
+        events.put(WorkerEvent("interrupted" if stopped else "done", index))
     except KeyboardInterrupt:
-        events.put(("interrupted", index, None, None, None))
+        events.put(WorkerEvent("interrupted", index))
     except YawtuneError as exc:
-        events.put(("error", index, exc, None, None))  # pickled whole: the CLI still sees its param
+        events.put(WorkerEvent("error", index, error=exc))  # pickled whole: the CLI still sees its param
     except Exception as exc:  # noqa: BLE001 - reported by the parent as one line
         failed = YawtuneError(f"worker {index} failed: {type(exc).__name__}: {_one_line(exc)}")
-        events.put(("error", index, failed, None, None))
+        events.put(WorkerEvent("error", index, error=failed))
 
 
 def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: int,
@@ -251,7 +190,7 @@ def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, wor
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        with _ignoring_signals():  # a second Ctrl-C must not cut the ending short
+        with ignoring_signals():  # a second Ctrl-C must not cut the ending short
             if interrupted:
                 _stop(procs, events, progress)
             _join(procs, events, progress)
@@ -259,22 +198,11 @@ def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, wor
                 # a worker that failed on the storage (a full disk) may have left its trial
                 # RUNNING; if the storage still refuses, the next run marks it (its process is gone)
                 with contextlib.suppress(YawtuneError):
-                    _fail_trials_of(setup, procs)
+                    fail_trials_of(setup, {owner_tag(p.pid) for p in procs})
     bad = [p.exitcode for p in procs if p.exitcode not in (0, None) and not interrupted]
     if bad and not errors:
         errors.append(YawtuneError(f"a worker process exited with status {bad[0]}"))
     return errors, interrupted
-
-
-def _no_op(signum, frame) -> None:
-    pass
-
-
-@contextlib.contextmanager
-def _ignoring_signals():
-    # a Python no-op rather than SIG_IGN: see _worker_signals
-    with _handling_signals(_no_op):
-        yield
 
 
 def _stop(procs: list, events, progress: _Progress) -> None:
@@ -294,17 +222,14 @@ def _stop(procs: list, events, progress: _Progress) -> None:
             p.kill()
 
 
-def _fail_trials_of(setup: OptimiseSetup, procs: list) -> None:
-    """Trials left RUNNING by this run's ended workers (killed mid-trial) become FAIL."""
+def fail_trials_of(setup: OptimiseSetup, owners: set[str]) -> None:
+    """Trials of the study left RUNNING by the processes ``owners`` (:func:`owner_tag` s)
+    become FAIL: this process's, interrupted outside the objective (where optuna does not
+    mark it), or this run's ended workers', killed mid-trial."""
     import optuna
 
-    owners = {owner_tag(p.pid) for p in procs}
-    storage = open_storage(setup.storage)
-    try:
-        with storage_errors(setup.storage, "write to"):
-            fail_orphaned_trials(optuna.load_study(study_name=setup.study_name, storage=storage), owners)
-    finally:
-        close_storage(storage)
+    with opened_storage(setup.storage) as storage, storage_errors(setup.storage, "write to"):
+        fail_orphaned_trials(optuna.load_study(study_name=setup.study_name, storage=storage), owners)
 
 
 def _context(start_method: str | None, setup: OptimiseSetup):
@@ -320,19 +245,19 @@ def _context(start_method: str | None, setup: OptimiseSetup):
 
 def _start_workers(ctx, setup: OptimiseSetup, evaluator: Evaluator, shares: list[int], events) -> list:
     """Start one process per non-empty share of the trials; forked ones inherit ``evaluator``."""
-    global _INHERITED_EVALUATOR
     procs = []
     workers = sum(1 for n in shares if n)
-    _INHERITED_EVALUATOR = evaluator
-    try:
-        for i, n in enumerate(shares):
-            if n == 0:
-                continue
-            p = ctx.Process(target=_worker_main, args=(i, setup, n, events, os.getpid(), workers), daemon=False)
-            p.start()
-            procs.append(p)
-    finally:
-        _INHERITED_EVALUATOR = None
+    # a forked child has the parent's memory: the evaluator (its prepared logs, the loaded
+    # kernels) goes as an argument that is never pickled; a spawned one would pickle it, so
+    # it builds its own (setup.build)
+    inherited = evaluator if ctx.get_start_method() == "fork" else None
+    for i, n in enumerate(shares):
+        if n == 0:
+            continue
+        p = ctx.Process(target=_worker_main, args=(i, setup, n, events, os.getpid(), workers, inherited),
+                        daemon=False)
+        p.start()
+        procs.append(p)
     return procs
 
 
@@ -341,37 +266,37 @@ def _collect(events, procs: list, progress: _Progress, errors: list[YawtuneError
     each has reported its end, or all are gone. Returns whether one was interrupted."""
     interrupted = False
     finished = 0
-    _STOP["requested"] = False
-    # A signal here only sets the flag, checked between reads: raised as KeyboardInterrupt
+    stop = StopRequest()
+    # A signal here only sets the request, checked between reads: raised as KeyboardInterrupt
     # inside a queue read it could leave half a message in the pipe, and the next read
     # (the drain after the interrupt) would then fail instead of stopping cleanly.
-    with _handling_signals(_flag_stop):
-        while finished < len(procs) and not _STOP["requested"]:
+    with handling_signals(stop.flag):
+        while finished < len(procs) and not stop.requested:
             try:
-                kind, _index, a, b, c = events.get(timeout=0.1)
+                event: WorkerEvent = events.get(timeout=0.1)
             except _queue.Empty:
                 if not any(p.is_alive() for p in procs):
                     _drain(events, progress)
                     break
                 continue
-            if kind == "trial":
-                progress.update(b, c)
+            if event.kind == "trial":
+                progress.update(event.state, event.values)
                 continue
             finished += 1
-            if kind == "error":
-                errors.append(a)
-            elif kind == "interrupted":
+            if event.kind == "error":
+                errors.append(event.error)
+            elif event.kind == "interrupted":
                 interrupted = True
-    return interrupted or _STOP["requested"]
+    return interrupted or stop.requested
 
 
 def _drain(events, progress: _Progress) -> None:
     """The trials still queued by workers that are gone."""
     try:
         while True:
-            kind, _index, _a, b, c = events.get_nowait()
-            if kind == "trial":
-                progress.update(b, c)
+            event: WorkerEvent = events.get_nowait()
+            if event.kind == "trial":
+                progress.update(event.state, event.values)
     except _queue.Empty:
         pass
 
