@@ -35,7 +35,7 @@ from ..filters.params import VARIANT_PARAMS, VARIANT_SWITCHES
 from .progress import Reporter, stage
 from .records import ConfigurationScores, CrossValidation, FoldScores, PresetScores, ScoreSpread, Verdict
 from .space import Choice, SearchSpace, parse_space
-from .variants import Configuration
+from .variants import BLEND_CONFIGURATIONS, Configuration
 
 
 def log_key(tl) -> str:
@@ -112,7 +112,21 @@ def candidate_configurations(space: SearchSpace) -> list[tuple[Configuration, Se
     rows += [(Configuration(f"tuned + {s}", variants=(s,)), restrict_variants(space, (s,))) for s in switches]
     if len(switches) > 1:
         rows.append((Configuration("tuned + " + ",".join(switches), variants=tuple(switches)), space))
+    if "blend" in switches:
+        # the blend's small spaces (τ alone), which the blend's full space (thresholds,
+        # mean_size, τ and the gate searched together) overfits on a handful of logs
+        rows += [(config, _with_fixed_of(config.space(), space)) for config in BLEND_CONFIGURATIONS]
     return rows
+
+
+def _with_fixed_of(sub: SearchSpace, space: SearchSpace) -> SearchSpace:
+    """``sub`` with the fixed settings of ``space`` that it neither searches nor fixes
+    itself (heading=absolute on north-aligned logs, tilt, timing, …)."""
+    own = set(sub.names) | {name for name, _ in sub.fixed}
+    for name, value in space.fixed:
+        if name not in own:
+            sub = sub.with_fixed(name, value)
+    return sub
 
 
 def verdict(basis: str, objective: str, tuned: Sequence[float | None],

@@ -66,18 +66,30 @@ TIME_CONSTANT = Configuration("tuned time_constant (open)", settings=(
     "mean_size=100"))
 TIME_CONSTANT_GATED = Configuration("tuned time_constant gated", settings=(
     "blend=time_constant", "gate=true", "tau_mag=1:200"))
+#: The blend gated by the field alone: the three thesis criteria off (1e9), the reference
+#: criterion (|B| and dip against a learned reference, VQF's magnetic disturbance test)
+#: holds the magnetometer out; τ its one searched parameter. At 286 Hz the thesis criteria
+#: per filter period fail on nearly every period of a moving sensor (the gated row above is
+#: then mostly the gyro), while a disturbing magnet changes |B| or the dip: this is the
+#: configuration that generalises on BROAD (docs/variants.md, "Time-constant blend").
+TIME_CONSTANT_FIELD = Configuration("tuned time_constant field-gated", settings=(
+    "blend=time_constant", "gate=true", "ref_criterion=true", "th_gyro=1e9", "th_norm=1e9", "th_diff=1e9",
+    "tau_mag=1:200"))
+#: the blend's configurations with one searched parameter (τ), in the order they are listed
+BLEND_CONFIGURATIONS = (TIME_CONSTANT, TIME_CONSTANT_FIELD)
 
 
 def configurations(variants: Sequence[str] | None = None) -> list[Configuration]:
     """tab4, tab6, tuned thresholds, tuned + each of ``variants`` alone (default: every
     switch of :data:`~yawtune.filters.params.VARIANT_SWITCHES`), tuned + all; with the
-    blend among them also :data:`TIME_CONSTANT` and :data:`TIME_CONSTANT_GATED`."""
+    blend among them also :data:`TIME_CONSTANT`, :data:`TIME_CONSTANT_GATED` and
+    :data:`TIME_CONSTANT_FIELD`."""
     names = list(VARIANT_SWITCHES) if variants is None else list(variants)
     rows = [Configuration("thesis tab4", "tab4"), Configuration("thesis tab6", "tab6"),
             Configuration("tuned thresholds")]
     rows += [Configuration(f"tuned + {v}", variants=(v,)) for v in names]
     if "blend" in names:
-        rows += [TIME_CONSTANT, TIME_CONSTANT_GATED]
+        rows += [TIME_CONSTANT, TIME_CONSTANT_GATED, TIME_CONSTANT_FIELD]
     # last: the report's variants page quotes the last row as "all variants"
     rows.append(Configuration("tuned + all variants", variants=tuple(VARIANT_SWITCHES)))
     return rows
