@@ -133,3 +133,18 @@ def sample_time(t: np.ndarray) -> float:
 
         raise YawtuneError("the 6D attitude needs at least two samples")
     return float(np.median(np.diff(t)))
+
+
+def sample_rate(t: np.ndarray) -> float:
+    """Hz: 1 / :func:`sample_time` of ``t`` (n,) s, to 9 significant digits — the rate the
+    timestamps mean. A 100 Hz log's median step, 0.009999999999999787 s as its float
+    timestamps subtract, is 100 Hz, not 100.00000000000213 Hz; a rate given to more
+    digits than that no clock of a log holds. A set in seconds is converted at this rate
+    (:meth:`yawtune.filters.params.FilterParams.for_times`), so at 100 Hz exactly as given."""
+    dt = sample_time(t)
+    if not dt > 0:
+        from .errors import YawtuneError
+
+        raise YawtuneError(f"the log's median sample step is {dt:g} s: its times do not increase, so it has no "
+                           "sample rate")
+    return float(f"{1.0 / dt:.9g}")

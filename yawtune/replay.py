@@ -143,14 +143,19 @@ class FilterRun:
     params: FilterParams | None
     outputs: dict[str, np.ndarray]
     scores: dict
+    #: the set as given when it was in seconds (``params`` is then the samples set it ran as)
+    given: FilterParams | None = None
 
     @property
     def label(self) -> str:
         return self.filter if self.params is None else f"{self.filter}[{self.params.name}]"
 
     def to_json(self) -> dict:
-        return {"filter": self.filter, "label": self.label,
-                "params": None if self.params is None else self.params.to_dict(), "scores": self.scores}
+        out = {"filter": self.filter, "label": self.label,
+               "params": None if self.params is None else self.params.to_dict(), "scores": self.scores}
+        if self.given is not None:  # the set in seconds as given; "params" is what it ran as
+            out["params_given"] = self.given.to_dict()
+        return out
 
 
 @dataclass
@@ -203,6 +208,7 @@ def score_run(prepared: PreparedLog, name: str, params: FilterParams | None, out
     scores = score_run_heading(prepared.t, outputs, reference, work)
     scores["reference"] = reference.kind
     if "failed" in outputs and log.has("truth_disturbed") and params is not None:
+        params = params.for_times(prepared.t)  # a set in seconds: the periods it ran in samples
         scores.update(detection_scores(prepared.t, outputs["failed"], outputs["ready"],
                                        log.array("truth_disturbed"), params.period,
                                        params.mean_size + params.period))
@@ -252,10 +258,14 @@ def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams
     result = ReplayResult(prepared.log, ref, notes=list(prepared.warnings))
     for name in names:
         sets = param_sets if FILTERS[name].uses_params else [param_sets[0]]
-        for p in sets:
+        for given in sets:
+            # a set in seconds, converted for this log's rate (run_filter would do the same):
+            # the run and its detection scores count the samples it ran with
+            p = given.for_times(prepared.t)
             outputs = run_filter(name, prepared, p, workspace=workspace)
             run_params = p if FILTERS[name].uses_params else None
-            run = FilterRun(name, run_params, outputs, score_run(prepared, name, run_params, outputs, ref, workspace))
+            run = FilterRun(name, run_params, outputs, score_run(prepared, name, run_params, outputs, ref, workspace),
+                            given=given if FILTERS[name].uses_params and given != p else None)
             result.runs.append(run)
             why = unscored_reason(prepared, run, ref)
             if why:

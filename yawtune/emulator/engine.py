@@ -229,7 +229,8 @@ def emulate(name: str, seed: int = 0, duration: float | None = None, *, params: 
                                f"scenario with yaw control ({name!r} has {control!r})")
         control = control_yaw
     key = {"filtered": "yaw", "unfiltered": "yaw_gyro"}.get(control or "")
-    chunk = params.period if (setup.dynamic and key) else n
+    # the firmware's period in samples (a set in seconds runs converted at 1/DT: Firmware)
+    chunk = fw.yaw_filter.params.period if (setup.dynamic and key) else n
     bias_z = float(calibration.gyro_bias[2])
     parts = []
     for i0 in range(0, n, chunk):
@@ -276,7 +277,7 @@ def emulate(name: str, seed: int = 0, duration: float | None = None, *, params: 
                          "note": "old = the calibration of §5.2 (test board, without the vehicle's iron)"},
         "firmware_params": params.to_dict(),
         "firmware": {"control_yaw": control, "preset": sc.preset, "sample_time": DT,
-                     "bias_samples": BIAS_SAMPLES, "filter_period_s": params.period * DT,
+                     "bias_samples": BIAS_SAMPLES, "filter_period_s": fw.yaw_filter.params.period * DT,
                      "output_decimals": OUTPUT_DECIMALS,
                      "filter_mode": {"0": "not ready", "1": "failed test", "2": "passed"}},
         "emulator": _emulator_meta(v, run, ideal),

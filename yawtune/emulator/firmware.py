@@ -117,7 +117,8 @@ class Firmware:
         self.calibration = calibration
         self.attitude = attitude
         self.dt = dt
-        self.yaw_filter = ThesisFilter(params, calibration)
+        # the firmware runs samples; a set in seconds is converted at its sample rate 1/dt
+        self.yaw_filter = ThesisFilter(params.at_rate(1.0 / dt), calibration)
         self._bias = np.asarray(calibration.gyro_bias, dtype=np.float64)
         self._k = dt / attitude.tau
         self._att_state = np.array(acc_tilt(acc_start), dtype=np.float64)

@@ -69,7 +69,8 @@ def _on_6d(prepared, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def run_filter(name: str, prepared, params: FilterParams, *, workspace=None) -> dict[str, np.ndarray]:
-    """Run filter ``name`` over a :class:`yawtune.replay.PreparedLog`. A
+    """Run filter ``name`` over a :class:`yawtune.replay.PreparedLog`; a ``params`` set in
+    seconds runs converted for the log's sample rate (:meth:`FilterParams.for_times`). A
     :class:`~yawtune.filters.thesis.Workspace` holds the thesis kernels' outputs (views,
     valid until its next use) for a caller that runs many; the other filters ignore it."""
     import numpy as np
@@ -79,6 +80,8 @@ def run_filter(name: str, prepared, params: FilterParams, *, workspace=None) -> 
 
     if name in PEERS:
         return run_peer(name, prepared)
+    # where a set meets a log's sensor steps: a set in seconds becomes the log's samples set
+    params = params.for_times(prepared.t)
     steps = prepared.steps(params.tilt)
     if name in VARIANTS:
         return _on_6d(prepared, filter_steps(steps, params, name, workspace=workspace))

@@ -213,6 +213,7 @@ class BatchEvaluator:
                       else np.zeros(int(self._bounds[-1])))
         self._steps: dict[str, tuple[np.ndarray, ...]] = {}
         self._fields: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._rates: list[float] | None = None  # the compiled logs' sample rates, for sets in seconds
 
     @classmethod
     def from_logs(cls, logs, filter_name: str, objective: str, second: str | None = None,
@@ -245,10 +246,39 @@ class BatchEvaluator:
             self._fields[tilt] = (_cat([a for a, _ in pairs]), _cat([b for _, b in pairs]))
         return self._fields[tilt]
 
+    def _at_log_rates(self, sets: list[FilterParams]) -> tuple[list[FilterParams], np.ndarray]:
+        """The samples sets the kernel runs, and (K, L_c) int64: which of them set k runs on
+        compiled log c. A set in samples is itself on every log; a set in seconds becomes one
+        samples set per distinct sample rate of the logs (:meth:`FilterParams.for_times`, the
+        conversion replay's ``run_filter`` makes too). The kernel runs each over every log
+        and only its own logs' statistics are kept: no cost when all logs share one rate."""
+        runs: list[FilterParams] = []
+        index: dict[FilterParams, int] = {}
+        which = np.empty((len(sets), len(self._compiled)), dtype=np.int64)
+        if any(p.timing != "samples" for p in sets) and self._rates is None:
+            from ..geometry import sample_rate  # the rate for_times takes: one definition
+
+            self._rates = [sample_rate(self.logs[i].t) if len(self.logs[i].t) > 1 else math.nan
+                           for i in self._compiled]
+        for k, p in enumerate(sets):
+            for c, i in enumerate(self._compiled):
+                q = p if p.timing == "samples" else (p.for_times(self.logs[i].t) if math.isnan(self._rates[c])
+                                                     else p.at_rate(self._rates[c]))
+                if q not in index:
+                    index[q] = len(runs)
+                    runs.append(q)
+                which[k, c] = index[q]
+        return runs, which
+
     def stats(self, sets: Sequence[FilterParams]) -> np.ndarray:
         """(K, L_c, 9) float64 per-log statistics (:data:`STAT_NAMES`) of the logs with a
-        continuous reference, in their order in ``logs``."""
+        continuous reference, in their order in ``logs``. Sets in seconds run converted for
+        each log's sample rate."""
         sets = list(sets)
+        if any(p.timing != "samples" for p in sets):
+            runs, which = self._at_log_rates(sets)
+            ran = self.stats(runs)
+            return ran[which, np.arange(len(self._compiled))[None, :]]
         out = np.empty((len(sets), len(self._compiled), _N_STATS))
         by_tilt: dict[str, list[int]] = {}
         for j, p in enumerate(sets):
@@ -302,7 +332,7 @@ class BatchEvaluator:
                 not_ready[i] = int(nnr) / max(1, int(nst))
             for i in self._checkpoint:
                 lg = self.logs[i]
-                out = filter_steps(lg.steps_for(p.tilt), p, self.filter)
+                out = filter_steps(lg.steps_for(p.tilt), p.for_times(lg.t), self.filter)
                 s = score_heading(lg.t, out["yaw"], out["ready"], lg.reference)
                 v = s.get(self.objective)
                 per_log[i] = math.nan if v is None else (abs(v) if self.objective == "drift" else float(v))

@@ -97,13 +97,21 @@ def _value(name: str, v) -> str:
 
 
 def c_header(params, sample_time_ms: int = FIRMWARE_SAMPLE_TIME_MS) -> str:
-    """The ``yaw_filter.h`` text of a :class:`~yawtune.filters.params.FilterParams`."""
+    """The ``yaw_filter.h`` text of a :class:`~yawtune.filters.params.FilterParams`. A set in
+    seconds (``timing = "seconds"``) is converted at the header's sample rate
+    (1000 / ``sample_time_ms`` Hz), so the firmware's header is always in samples and per
+    period; a comment says so."""
+    given = params
+    params = params.at_rate(1000.0 / sample_time_ms)
     d = params.to_dict()
     width = max(len(m) for m, _, _ in MACROS.values()) + 1
     name = params.name.replace("*/", "* /")  # a set's name must not end the C comment
     lines = ["/* yaw_filter.h: thresholds of the magnetic yaw-drift filter (Konzept II),",
-             f" * parameter set \"{name}\", written by yawtune. */",
-             "#ifndef YAW_FILTER_H", "#define YAW_FILTER_H", ""]
+             f" * parameter set \"{name}\", written by yawtune. */"]
+    if given.timing == "seconds":
+        lines.append(f"/* The set was given in seconds (timing = \"seconds\"): written here converted at SAMPLE_TIME "
+                     f"{sample_time_ms} ms ({1000.0 / sample_time_ms:g} Hz), in samples and per filter period. */")
+    lines += ["#ifndef YAW_FILTER_H", "#define YAW_FILTER_H", ""]
     for name, (macro, _, comment) in MACROS.items():
         lines.append(f"#define {macro:<{width}} {_value(name, d[name]):<12} /* {comment} */")
     period_ms = int(d["period"]) * sample_time_ms

@@ -1,7 +1,10 @@
 """Parameters of the Konzept II filter (thesis §3.3, §4.2), with the thesis presets.
 
 Units follow the firmware: every threshold is "per filter period", i.e. a change
-accumulated between two runs of ``correct_yaw``.
+accumulated between two runs of ``correct_yaw``, and ``mean_size``/``period`` count samples
+— at the log's own rate. With ``timing = "seconds"`` (issue 20 item 4) they are given in
+seconds and per second instead, and :meth:`FilterParams.at_rate` converts such a set for a
+log's sample rate into the samples set the kernels run (see :data:`TIMING_RULES`).
 """
 
 from __future__ import annotations
@@ -19,6 +22,10 @@ TILT_MODES = ("corrected", "thesis", "off")
 HEADING_MODES = ("relative", "absolute")
 TRUST_WEIGHTS = ("gyro", "mag")
 SUM_DB_MODES = ("absolute", "signed")
+TIMINGS = ("samples", "seconds")
+#: The sample rate at which a set in samples means what the thesis means: the firmware's
+#: SAMPLE_TIME 10 ms (SPEC §2.1). Switching a set's timing keeps its meaning at this rate.
+FIRMWARE_RATE_HZ = 100.0
 
 
 @dataclass(frozen=True)
@@ -62,6 +69,36 @@ class FilterParams:
     trust_weight gyro|mag       Glg. 18 scales α (gyro, the default) or, as §4.2.2 says,
                                 the magnetometer's weight 1 − α by the trust
     sum_db       absolute|signed criterion 2 on Σ|ΔB| (default) or |ΣΔB| (signed changes)
+    timing       samples|seconds the units above (samples, the default: the thesis's, at the
+                                log's own rate) or seconds and per second, converted for
+                                each log's rate by :meth:`at_rate` (table: :data:`TIMING_RULES`)
+
+    With ``timing = "seconds"`` (P = the period in samples at the log's rate R Hz, rounding
+    half up; a count that rounds to 0 is an error naming the parameter and the rate):
+
+    ============ ================ ================ ==================================
+    parameter    samples          seconds          converted to samples at R Hz
+    ============ ================ ================ ==================================
+    mean_size    samples          s                round(v·R)
+    period       samples          s                P = round(v·R)
+    th_gyro      deg/period       deg/s            v·P/R (per period)
+    th_norm      G/period         G/s              v·P/R
+    th_diff      deg/period       deg/s            v·P/R
+    bias_gain    -/period         1/s              v·P/R (1/s: the inverse time constant)
+    bias_max     deg/period       deg/s            v·P/R
+    guard_rate   deg/period       deg/s            v·P/R
+    ref_gain     -/period         1/s              v·P/R
+    ref_timeout  periods          s                round(v·R/P) (0 stays 0: never)
+    alpha_max    -                -                unchanged: a weight per correction, and
+    trust_step   -/passed test    -/passed test    a correction runs once per period, whose
+                                                   duration is now fixed in seconds
+    th_ref_norm  G                G                unchanged: no time in it
+    th_ref_dip   deg              deg              unchanged
+    ============ ================ ================ ==================================
+
+    ``v·P/R`` is computed as ``(v·P)/R``: the thesis presets written in seconds (tab4:
+    th_gyro 5 deg/s, th_norm 1 G/s, th_diff 2 deg/s, mean_size 1 s, period 0.1 s) give at
+    exactly 100 Hz the presets themselves, bit for bit (3 G/s·10/100 is 0.3; 3·(10/100) is not).
     """
 
     th_gyro: float = 0.5
@@ -89,12 +126,15 @@ class FilterParams:
     mean_reset: bool = False
     trust_weight: str = "gyro"
     sum_db: str = "absolute"
+    # the units of the counts and thresholds (issue 20 item 4); "samples" is the thesis filter
+    timing: str = "samples"
     # Not a filter parameter but part of a set's identity in tables and TOML.
     name: str = field(default="custom", compare=False)
 
     def __post_init__(self) -> None:
         # the ranges are the catalogue's (PARAMETERS), so `yawtune params` shows what is checked
-        for spec in PARAMETERS.values():
+        specs = PARAMETERS if self.timing != "seconds" else SECONDS_PARAMETERS
+        for spec in specs.values():
             spec.check(getattr(self, spec.name))
 
     @property
@@ -116,12 +156,87 @@ class FilterParams:
             raise YawtuneError(
                 f"unknown parameter {sorted(unknown)[0]!r}: the parameters are {', '.join(PARAM_NAMES)}"
             )
-        return dataclasses.replace(self, **{k: _coerce(k, v) for k, v in changes.items()})
+        base = self
+        if "timing" in changes:  # a switch of the units keeps the set's meaning at the firmware's 100 Hz
+            timing = _coerce("timing", changes.pop("timing"))
+            PARAMETERS["timing"].check(timing)
+            if timing != self.timing:
+                base = self.at_rate(FIRMWARE_RATE_HZ) if timing == "samples" else self.in_seconds()
+        if not changes:
+            return base
+        return dataclasses.replace(base, **{k: _coerce(k, v, base.timing) for k, v in changes.items()})
+
+    # -- timing (issue 20 item 4) -------------------------------------------------------
+    def at_rate(self, rate_hz: float) -> FilterParams:
+        """The samples set the kernels run on a log sampled at ``rate_hz`` Hz: a set with
+        ``timing = "seconds"`` converted by the rules of :data:`TIMING_RULES` (see the class
+        docstring); a samples set is returned as it is (the thesis's meaning, per sample and
+        per period at the log's own rate, whatever the rate)."""
+        if self.timing == "samples":
+            return self
+        rate = float(rate_hz)
+        if not (math.isfinite(rate) and rate > 0):
+            raise YawtuneError(f"a set in seconds needs the log's sample rate, a finite number > 0 Hz, got {rate_hz!r}")
+        changes: dict[str, Any] = {"timing": "samples"}
+        for name in ("mean_size", "period"):
+            changes[name] = _count(name, getattr(self, name) * rate, getattr(self, name), "s", rate, "samples")
+        period = changes["period"]
+        for name, rule in TIMING_RULES.items():
+            if rule == "per_second":
+                changes[name] = getattr(self, name) * period / rate
+        for name, value in changes.items():  # in range per period / in samples, or said so with the rate
+            spec = PARAMETERS[name]
+            if not spec.choices and not spec.ok(value):
+                raise YawtuneError(f"parameter {name} = {getattr(self, name):g} {SECONDS_PARAMETERS[name].unit} is "
+                                   f"{value:.6g} {spec.unit} at {rate:.6g} Hz (period {period} samples): it must be "
+                                   f"{spec.must}")
+        if self.ref_timeout == 0:
+            changes["ref_timeout"] = 0
+        else:
+            changes["ref_timeout"] = _count("ref_timeout", self.ref_timeout * rate / period, self.ref_timeout, "s",
+                                            rate, f"filter periods of {period} samples")
+        try:
+            return dataclasses.replace(self, **changes)
+        except YawtuneError as exc:
+            raise YawtuneError(f"{exc} (converted from seconds at {rate:.6g} Hz)") from None
+
+    def in_seconds(self, rate_hz: float = FIRMWARE_RATE_HZ) -> FilterParams:
+        """This set with ``timing = "seconds"``, meaning at ``rate_hz`` what it means there in
+        samples (the inverse of :meth:`at_rate`, values rounded to 12 significant digits as a
+        person writes them): ``PRESETS["tab4"].in_seconds()`` has th_gyro 5 deg/s, mean_size
+        1 s, period 0.1 s, and its :meth:`at_rate` (100) is tab4 again, bit for bit."""
+        if self.timing == "seconds":
+            return self
+        rate = float(rate_hz)
+        period = self.period
+        changes: dict[str, Any] = {"timing": "seconds", "mean_size": _written(self.mean_size / rate),
+                                   "period": _written(period / rate),
+                                   "ref_timeout": _written(self.ref_timeout * period / rate)}
+        for name, rule in TIMING_RULES.items():
+            if rule == "per_second":
+                changes[name] = _written(getattr(self, name) * rate / period)
+        return dataclasses.replace(self, **changes)
+
+    def for_times(self, t) -> FilterParams:
+        """The set the kernels run on a log with sample times ``t`` (n,) s: a seconds set
+        :meth:`at_rate` the log's rate (:func:`yawtune.geometry.sample_rate`, the median step
+        of ``t``); a samples set as it is. Where a set meets a log's sensor steps
+        (``filters.run_filter``, ``filters.batch.BatchEvaluator``) it goes through here."""
+        if self.timing == "samples":
+            return self
+        from ..geometry import sample_rate
+
+        if len(t) < 2:
+            raise YawtuneError("a set in seconds needs the log's sample rate, and a log of fewer than two samples has "
+                               "none: use a set in samples (timing = \"samples\")")
+        return self.at_rate(sample_rate(t))
 
     def with_settings(self, settings: list[str]) -> FilterParams:
         """Apply ``name=value`` strings (the CLI's ``--set``)."""
         changes: dict[str, Any] = {}
         out = self
+        # timing first: the values given beside it are in its units, wherever it stands
+        settings = sorted(settings, key=lambda item: item.partition("=")[0].strip() != "timing")
         for item in settings:
             name, sep, value = item.partition("=")
             if not sep or not name.strip():
@@ -136,9 +251,19 @@ class FilterParams:
             return self
         return dataclasses.replace(out, name=f"{self.name}+set" if "name" not in changes else out.name)
 
+    def require_samples(self) -> None:
+        """A YawtuneError when this set is in seconds: the kernels count samples, and a set
+        in seconds means nothing without a log's rate (convert it with :meth:`for_times`)."""
+        if self.timing != "samples":
+            raise YawtuneError(f"parameter set {self.name!r} is in seconds (timing = \"seconds\"): convert it for the "
+                               "log's sample rate first, with params.for_times(t) or params.at_rate(rate_hz)")
+
     # -- TOML -------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        """Every field; ``timing`` only when it is "seconds", so that a samples set (every
+        set before issue 20) reads and writes as before, in JSON, TOML and sidecars."""
+        return {f.name: getattr(self, f.name) for f in fields(self)
+                if not (f.name == "timing" and self.timing == "samples")}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, source: str = "parameters") -> FilterParams:
@@ -154,9 +279,17 @@ class FilterParams:
         """The set as the ``[filter]`` table that :meth:`from_toml` reads; ``annotated``: each
         parameter with a comment line (unit, valid values, meaning, thesis section), for
         editing by hand."""
-        lines = ["# yawtune filter parameters (thresholds are per filter period)", "[filter]"]
-        for k, v in self.to_dict().items():
-            spec = PARAMETERS.get(k)
+        seconds = self.timing == "seconds"
+        head = ("# yawtune filter parameters (timing = \"seconds\": mean_size and period in s, thresholds per "
+                "second; converted for each log's sample rate)" if seconds else
+                "# yawtune filter parameters (thresholds are per filter period)")
+        lines = [head, "[filter]"]
+        specs = SECONDS_PARAMETERS if seconds else PARAMETERS
+        items = self.to_dict()
+        if annotated and "timing" not in items:  # shown for editing, where it can be switched
+            items = {**{k: v for k, v in items.items() if k != "name"}, "timing": self.timing, "name": self.name}
+        for k, v in items.items():
+            spec = specs.get(k)
             if annotated and spec is not None:
                 lines.append(f"# {k} [{spec.unit}; {spec.valid}]: {spec.meaning}; {spec.source}")
             if isinstance(v, bool):
@@ -313,11 +446,63 @@ PARAMETERS: dict[str, ParamSpec] = {p.name: p for p in (
               choices=TRUST_WEIGHTS),
     ParamSpec("sum_db", "choice", " | ".join(SUM_DB_MODES), "criterion 2 sums absolute (SPEC decision) or "
               "signed changes of |B|", "§4.2.2", choices=SUM_DB_MODES),
+    ParamSpec("timing", "choice", " | ".join(TIMINGS), "units of mean_size, period and the thresholds: samples and "
+              "per period at the log's own rate (the thesis), or seconds and per second, converted for each log's "
+              "sample rate", "yawtune", choices=TIMINGS),
 )}
 assert tuple(PARAMETERS) == PARAM_NAMES, "every FilterParams field has its entry in PARAMETERS"
+
+#: How each parameter with a time in its unit is converted from ``timing = "seconds"`` at a
+#: log's rate (the table in :class:`FilterParams`'s docstring): "samples" a duration in s
+#: → a count of samples, "per_second" a per-second value → per period (v·P/R), "periods"
+#: a duration in s → a count of filter periods. Every other parameter is the same in both.
+TIMING_RULES: dict[str, str] = {
+    "th_gyro": "per_second", "th_norm": "per_second", "th_diff": "per_second",
+    "mean_size": "samples", "period": "samples",
+    "bias_gain": "per_second", "bias_max": "per_second", "guard_rate": "per_second", "ref_gain": "per_second",
+    "ref_timeout": "periods",
+}
+_POSITIVE = dict(low=0.0, high=math.inf, open_low=True, open_high=True)
+_NON_NEGATIVE = dict(low=0.0, high=math.inf, open_high=True)
+#: The catalogue of a set with ``timing = "seconds"``: the entries of :data:`PARAMETERS`
+#: whose unit has a time in it, in seconds, with their own valid ranges (a count that rounds
+#: to 0 samples, or a gain above 1 per period, is refused by :meth:`FilterParams.at_rate`,
+#: naming the rate); every other entry is the same.
+_IN_SECONDS: dict[str, dict[str, Any]] = {
+    "th_gyro": dict(unit="deg/s"), "th_norm": dict(unit="G/s"), "th_diff": dict(unit="deg/s"),
+    "mean_size": dict(unit="s", valid="> 0 … 1000", **_POSITIVE | {"high": 1000.0, "open_high": False},
+                      must="a number of seconds > 0 and at most 1000"),
+    "period": dict(unit="s", valid="> 0 … 1000", **_POSITIVE | {"high": 1000.0, "open_high": False},
+                   must="a number of seconds > 0 and at most 1000"),
+    "bias_gain": dict(unit="1/s", valid="> 0", **_POSITIVE, must="a finite number > 0 (1/s)"),
+    "bias_max": dict(unit="deg/s", must="a finite number ≥ 0 (deg/s)"),
+    "guard_rate": dict(unit="deg/s", must="a finite number ≥ 0 (deg/s)"),
+    "ref_gain": dict(unit="1/s", valid=">= 0", **_NON_NEGATIVE, must="a finite number ≥ 0 (1/s)"),
+    "ref_timeout": dict(unit="s", valid="0 … 1000000", low=0.0, high=1e6,
+                        must="a number of seconds from 0 (never) to 1000000"),
+}
+SECONDS_PARAMETERS: dict[str, ParamSpec] = PARAMETERS | {
+    name: dataclasses.replace(PARAMETERS[name], **kw) for name, kw in _IN_SECONDS.items()}
+
+
+def _count(name: str, exact: float, given: float, unit: str, rate: float, of: str) -> int:
+    """``exact`` (a count, e.g. seconds·rate) rounded half up; 0 is an error naming ``name``
+    and the rate (a period of no samples has no meaning), as is a count beyond the range."""
+    n = math.floor(exact + 0.5)
+    if n < 1:
+        raise YawtuneError(f"parameter {name} = {given:g} {unit} is {exact:.3g} {of} at {rate:.6g} Hz, which rounds "
+                           f"to 0: give at least {given * 0.5 / exact:.3g} {unit} for this rate")
+    return int(n)
+
+
+def _written(x: float) -> float:
+    """``x`` to 12 significant digits: the decimal a person would write (0.1, not 0.1000000000000000055)."""
+    return float(f"{x:.12g}")
+
+
 _INT_PARAMS = {"mean_size", "period", "ref_timeout"}
 _BOOL_PARAMS = {"hold", "bias_estimation", "lag_align", "guard", "ref_criterion", "mean_reset"}
-_STR_PARAMS = {"tilt", "heading", "name", "trust_weight", "sum_db"}
+_STR_PARAMS = {"tilt", "heading", "name", "trust_weight", "sum_db", "timing"}
 
 # The variants' switches (SPEC §10) and their "off" value (the plain filter of SPEC §3).
 VARIANT_SWITCHES: dict[str, Any] = {
@@ -364,13 +549,15 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, numbers.Real) and not _is_bool(value)
 
 
-def _coerce(name: str, value: Any) -> Any:
+def _coerce(name: str, value: Any, timing: str = "samples") -> Any:
     """``value`` (a string from ``--set``/``--param``, or a TOML or Optuna value) as the type of
     parameter ``name``. A TOML ``true`` is no number and a ``1`` no boolean: each is refused,
     as are an integer parameter beyond what it holds (``inf``, ``1e999``) and a string that
-    only Python reads as a number (``1_0``)."""
+    only Python reads as a number (``1_0``). The counts (mean_size, period, ref_timeout) are
+    integers with ``timing = "samples"`` only; in seconds they are numbers."""
+    integer = name in _INT_PARAMS and timing != "seconds"
     kind = ("a string" if name in _STR_PARAMS else "true or false" if name in _BOOL_PARAMS
-            else "an integer" if name in _INT_PARAMS else "a number")
+            else "an integer" if integer else "a number")
     given = ("true" if value else "false") if _is_bool(value) else repr(value)  # as TOML writes it
     bad = YawtuneError(f"parameter {name} = {given} is not a valid value: give {kind}")
     if name in _STR_PARAMS:
@@ -390,7 +577,7 @@ def _coerce(name: str, value: Any) -> Any:
             raise bad from None
     elif not _is_number(value):
         raise bad
-    if name in _INT_PARAMS:
+    if integer:
         f = float(value)
         if not math.isfinite(f):
             raise YawtuneError(f"parameter {name} = {given} is out of range: it must be {PARAMETERS[name].must}")

@@ -665,6 +665,7 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
     updated in place for chunked use. With a ``workspace`` the outputs are views of its
     buffers (see :class:`Workspace`): the same values, without fresh pages.
     """
+    params.require_samples()  # a set in seconds is converted where it meets a log (FilterParams.for_times)
     n = len(steps)
     st, ring = new_filter_state(params) if state is None else state
     norm, vertical = field_arrays(steps, params)
@@ -784,6 +785,7 @@ class ThesisFilter:
                  variant: str = "thesis") -> None:
         if variant not in VARIANTS:
             raise ValueError(f"unknown variant {variant!r}")
+        params.require_samples()
         self.params = params
         self.calibration = calibration or Calibration()
         self.variant = variant
