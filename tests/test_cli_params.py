@@ -20,7 +20,7 @@ def test_params_lists_every_field_of_filter_params(run):
     listed = [line.split()[0] for line in out.splitlines() if line and not line.startswith((" ", "─"))]
     assert [n for n in listed if n in fields] == fields
     row = next(line for line in out.splitlines() if line.startswith("th_norm "))
-    assert row.split()[:3] == ["th_norm", "G/period", "0.1"]
+    assert row.split()[:4] == ["th_norm", "G/period", "G/s", "0.1"]  # the unit in samples, then in seconds
     assert "criterion 2" in out and "§4.2.2" in out
     assert max(len(line) for line in out.splitlines()) <= 80
 
@@ -32,9 +32,11 @@ def test_params_json_has_unit_default_range_meaning_section(run):
     assert obj["set"] == "tab6"
     by = {r["name"]: r for r in obj["parameters"]}
     assert list(by) == list(PARAMETERS)
-    assert by["th_diff"] == {"name": "th_diff", "unit": "deg/period", "default": 0.2, "valid": "> 0 (1e9: off)",
+    assert by["th_diff"] == {"name": "th_diff", "unit": "deg/period", "unit_seconds": "deg/s", "default": 0.2,
+                             "default_seconds": 2.0, "valid": "> 0 (1e9: off)", "valid_seconds": "> 0 (1e9: off)",
                              "meaning": PARAMETERS["th_diff"].meaning, "section": "§3.3, §4.2.2, Tab. 3",
                              "value": 0.85}
+    assert obj["timing"] == "samples"
 
 
 def test_params_preset_out_round_trips_through_replay_params(run, tmp_path):

@@ -50,7 +50,7 @@ def params_show(
                                f"see yawtune params {ctx.invoked_subcommand} --help")
         return
     from ..fileio import check_outputs, write_atomic
-    from ..filters.params import PARAMETERS, PRESET_SOURCES, FilterParams
+    from ..filters.params import PARAMETERS, PRESET_SOURCES, SECONDS_PARAMETERS, FilterParams
 
     if preset and params:
         raise YawtuneError("give either --preset or --params, not both")
@@ -59,10 +59,16 @@ def params_show(
     if out is not None:
         write_atomic(out, (chosen or FilterParams(name="defaults")).to_toml(annotated=True), param="out")
     default = FilterParams()
-    rows = [{"name": k, "unit": spec.unit, "default": getattr(default, k), "valid": spec.valid,
-             "meaning": spec.meaning, "section": spec.section}
+    # both timings' units: "unit" is the default (samples) one, "unit_seconds" that of a set in
+    # seconds; a chosen set's values are in its own timing (and its valid ranges are that timing's)
+    in_seconds = default.in_seconds()  # the defaults as a set in seconds (their 100 Hz meaning)
+    rows = [{"name": k, "unit": spec.unit, "unit_seconds": SECONDS_PARAMETERS[k].unit, "default": getattr(default, k),
+             "default_seconds": getattr(in_seconds, k), "valid": spec.valid,
+             "valid_seconds": SECONDS_PARAMETERS[k].valid, "meaning": spec.meaning,
+             "section": spec.section}
             | ({} if chosen is None else {"value": getattr(chosen, k)}) for k, spec in PARAMETERS.items()]
-    obj = {"set": None if chosen is None else chosen.name, "parameters": rows,
+    obj = {"set": None if chosen is None else chosen.name,
+           "timing": None if chosen is None else chosen.timing, "parameters": rows,
            "presets": [{"name": k, "source": v} for k, v in PRESET_SOURCES.items()]}
     if out is not None:
         obj["written"] = str(out)
@@ -83,9 +89,18 @@ def _render_params(obj: dict, source: str | None) -> None:
 
     rows = obj["parameters"]
     chosen = obj["set"]
-    heads = ["name", "unit", "default"] + ([chosen] if chosen else []) + ["valid"]
-    cells = [[r["name"], r["unit"], _value_text(r["default"])] + ([_value_text(r["value"])] if chosen else [])
-             + [r["valid"]] for r in rows]
+    seconds = obj.get("timing") == "seconds"
+    # the listing: the unit of the default (samples) timing, then, where it differs, that of
+    # timing = seconds; a set: the unit of its own timing (80 columns hold one more column only)
+    if chosen:
+        heads = ["name", "unit", "default", chosen, "valid"]
+        cells = [[r["name"], r["unit_seconds"] if seconds else r["unit"],
+                  _value_text(r["default_seconds"] if seconds else r["default"]),
+                  _value_text(r["value"]), r["valid_seconds"] if seconds else r["valid"]] for r in rows]
+    else:
+        heads = ["name", "unit", "in seconds", "default", "valid"]
+        cells = [[r["name"], r["unit"], r["unit_seconds"] if r["unit_seconds"] != r["unit"] else "",
+                  _value_text(r["default"]), r["valid"]] for r in rows]
     widths = [max(cell_len(x) for x in col) for col in zip(heads, *cells, strict=True)]
 
     def line(parts: list[str]) -> str:
@@ -102,7 +117,11 @@ def _render_params(obj: dict, source: str | None) -> None:
     console.file.flush()
     if chosen and source:
         say(f"{chosen}: {source}")
-    say("per period: accumulated over one filter period (`period` samples); (yawtune): not in the thesis. "
+    if seconds:
+        say(f"{chosen} is in seconds (timing = seconds, and so are the defaults beside it): converted for each "
+            "log's sample rate, period and mean_size rounded to samples, the thresholds per period.")
+    say("per period: accumulated over one filter period (`period` samples); in seconds: with timing = seconds "
+        "(converted for each log's rate; at 100 Hz the same filter); (yawtune): not in the thesis. "
         "Presets: " + ", ".join(p["name"] for p in obj["presets"]) + " (--preset NAME). "
         "For the firmware: yawtune params export FILE.")
     if obj.get("written"):
