@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import InternalError
 from ..fileio import write_atomic
-from ..filters.params import PARAM_NAMES, PRESETS, FilterParams
+from ..filters.params import FIRMWARE_RATE_HZ, PARAM_NAMES, PRESETS, FilterParams
 from .space import SearchSpace
 from .suite import SPLIT_TRAIN
 from .storage import describe_storage, _one_line
@@ -25,9 +25,11 @@ def _tunable(p: FilterParams) -> dict:
 
 
 def preset_sets(space: SearchSpace) -> list[FilterParams]:
-    """tab3…tab6 with the study's fixed non-threshold settings (period, tilt, …)."""
+    """tab3…tab6 with the study's fixed non-threshold settings (period, tilt, …). The presets
+    stay in samples (their 100 Hz meaning) in a space in seconds: its settings are taken
+    at 100 Hz."""
     keep = {"th_gyro", "th_norm", "th_diff", "mean_size"}
-    settings = {k: v for k, v in dataclasses.asdict(space.base()).items()
+    settings = {k: v for k, v in dataclasses.asdict(space.base().at_rate(FIRMWARE_RATE_HZ)).items()
                 if k not in keep and k != "name" and k in PARAM_NAMES}
     return [PRESETS[n].replace(**settings, name=n) for n in ("tab3", "tab4", "tab5", "tab6")]
 
@@ -38,8 +40,9 @@ def preset_starts(space: SearchSpace) -> list[dict]:
     starts from the hand-tuned sets and never ends worse than the best of them on its
     training logs. Duplicates (presets that differ only in fixed parameters) are dropped."""
     starts: list[dict] = []
+    seconds = space.base().timing == "seconds"
     for name in ("tab3", "tab4", "tab5", "tab6"):
-        p = PRESETS[name]
+        p = PRESETS[name].in_seconds() if seconds else PRESETS[name]  # a space in seconds starts from them in s
         values = {}
         for r in space.ranges:
             v = r.start(getattr(p, r.name))

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import YawtuneError
-from ..filters.params import (PARAM_NAMES, PARAMETERS, VARIANT_ON, VARIANT_PARAMS, VARIANT_SWITCHES, FilterParams,
-                              parse_number)
+from ..filters.params import (FIRMWARE_RATE_HZ, PARAM_NAMES, PARAMETERS, TIMING_RULES, VARIANT_ON, VARIANT_PARAMS,
+                              VARIANT_SWITCHES, FilterParams, parse_number)
 
 
 #: Default ranges. Wide on purpose: each spans the thesis's four presets (0.1 … 1.5) by
@@ -117,6 +117,28 @@ _SEARCHABLE.update({n: (r.log, r.integer) for n, r in VARIANT_RANGES.items()})
 UNITS = {name: PARAMETERS[name].unit for name in _SEARCHABLE}
 
 
+def in_seconds(r: Range, period: int = 10) -> Range:
+    """The range ``r`` of a samples space as the range of a space in seconds (``timing=seconds``,
+    issue 20 item 4): its bounds converted at the firmware's 100 Hz with the default
+    period of ``period`` samples (:data:`~yawtune.filters.params.TIMING_RULES`; counts
+    become floats on the same scale). So at 100 Hz the seconds space spans the same filters."""
+    rule = TIMING_RULES.get(r.name)
+    if rule is None:
+        return r
+    rate = FIRMWARE_RATE_HZ
+    factor = {"per_second": rate / period, "samples": 1 / rate, "periods": period / rate}[rule]
+    return Range(r.name, float(f"{r.low * factor:.12g}"), float(f"{r.high * factor:.12g}"), log=r.log, integer=False)
+
+
+def _timing_of(items: list[str]) -> str:
+    """The ``timing=…`` of the ``--param`` items ("samples" when none is given)."""
+    for item in items:
+        name, _, value = item.partition("=")
+        if name.strip() == "timing" and value.strip() == "seconds":
+            return "seconds"
+    return "samples"
+
+
 @dataclass(frozen=True)
 class SearchSpace:
     """Searched ranges and fixed settings. ``fixed`` is a tuple of (name, value) pairs
@@ -163,30 +185,42 @@ def parse_space(items: list[str] | None = None, period: int | None = None) -> Se
     searches those switches as categorical parameters (off or on) together with their own
     parameters over :data:`VARIANT_RANGES`; ``SWITCH=off|on`` values (e.g.
     ``trust_weight=gyro|mag``, ``guard=false|true``) search one switch alone; ``guard=true``
-    fixes it. By default no variant is searched (the plain filter of SPEC §3)."""
-    ranges: dict[str, Range | Choice] = dict(DEFAULT_RANGES)
+    fixes it. By default no variant is searched (the plain filter of SPEC §3).
+
+    ``timing=seconds`` (issue 20 item 4) tunes a set in seconds: mean_size and period in s,
+    the thresholds (and the variants' per-period parameters) per second, every range given
+    in those units; the default ranges are the samples ranges at 100 Hz converted
+    (:func:`in_seconds`), so at 100 Hz the space spans the same filters, and each log's
+    set is converted for its own rate where it meets the log."""
+    items = list(items or [])
+    # timing=seconds: every time-bearing range (default or given) is in seconds and per second
+    timing = _timing_of(items)
+    convert = in_seconds if timing == "seconds" else (lambda r: r)
+    ranges: dict[str, Range | Choice] = {n: convert(r) for n, r in DEFAULT_RANGES.items()}
     fixed: dict[str, Any] = {}
     seen: set[str] = set()
-    items = list(items or [])
     for item in [i for i in items if i.partition("=")[0].strip() == "variants"]:
         items.remove(item)
         for name in _variant_names(item):
             ranges[name] = Choice(name, (VARIANT_SWITCHES[name], VARIANT_ON[name]))
             for own in VARIANT_PARAMS.get(name, ()):
-                ranges[own] = VARIANT_RANGES[own]
+                ranges[own] = convert(VARIANT_RANGES[own])
     for item in items:
         name, value = _split_item(item, seen)
         if "|" in value:
             ranges[name] = _parse_choice(item, name, value)
         elif ":" in value:
-            ranges[name] = _parse_range(item, name, value)
+            ranges[name] = _parse_range(item, name, value, timing)
         else:
             ranges.pop(name, None)
-            fixed[name] = _coerce(item, name, value)
+            fixed[name] = _coerce(item, name, value, timing=timing)
     if period is not None:
         if "period" in seen:
             raise YawtuneError("give the period either with {period} or with {items} period=…, not both",
                                param="period", also=("items",))
+        if timing == "seconds":
+            raise YawtuneError("{period} counts samples; with {items} timing=seconds give the period in seconds, "
+                               "e.g. {items} period=0.1", param="period", also=("items",))
         fixed["period"] = _coerce(period, "period", period, param="period", shown=str(period))
     if not ranges:
         raise YawtuneError("{items} fixed every parameter: nothing is left to search", param="items")
@@ -241,12 +275,14 @@ def _split_item(item: str, seen: set[str]) -> tuple[str, str]:
     return name, value
 
 
-def _parse_range(item: str, name: str, value: str) -> Range:
-    """The searched range of ``name=LOW:HIGH``, checked against what the parameter accepts."""
+def _parse_range(item: str, name: str, value: str, timing: str = "samples") -> Range:
+    """The searched range of ``name=LOW:HIGH``, checked against what the parameter accepts
+    (with ``timing`` seconds: in seconds and per second, the counts as floats)."""
     if name not in _SEARCHABLE:
         raise _item_error(item, f"{name} cannot be searched; fix it with {name}=VALUE")
     lo_s, _, hi_s = value.partition(":")
     log, integer = _SEARCHABLE[name]
+    integer = integer and timing == "samples"
     try:
         lo, hi = parse_number(lo_s), parse_number(hi_s)
     except ValueError:
@@ -258,15 +294,15 @@ def _parse_range(item: str, name: str, value: str) -> Range:
     if not lo < hi:
         raise _item_error(item, "empty range; LOW must be below HIGH")
     for bound in (lo, hi):
-        _coerce(item, name, bound)
+        _coerce(item, name, bound, timing=timing)
     if log and lo <= 0:
         raise _item_error(item, f"{name} is searched on a log scale; LOW must be > 0")
     return Range(name, lo, hi, log=log, integer=integer)
 
 
-def _coerce(item, name: str, value, *, param: str = "items", shown: str | None = None):
-    """``value`` as :class:`FilterParams` takes it for ``name``; its refusal names the item."""
+def _coerce(item, name: str, value, *, param: str = "items", shown: str | None = None, timing: str = "samples"):
+    """``value`` as :class:`FilterParams` (of ``timing``) takes it for ``name``; its refusal names the item."""
     try:
-        return getattr(FilterParams().replace(**{name: value}), name)
+        return getattr(FilterParams().replace(timing=timing).replace(**{name: value}), name)
     except YawtuneError as exc:
         raise YawtuneError(str(exc), param=param, value=repr(item) if shown is None else shown) from None

@@ -47,6 +47,9 @@ class Configuration:
     label: str
     preset: str | None = None
     variants: tuple[str, ...] = ()
+    #: ``--param`` items of the row, e.g. ("timing=seconds",): the search space's, and for a
+    #: preset the settings it is given (a preset in seconds: its 100 Hz meaning in s)
+    items: tuple[str, ...] = ()
 
     @property
     def tuned(self) -> bool:
@@ -54,7 +57,11 @@ class Configuration:
 
     def space(self, items: Sequence[str] = ()) -> SearchSpace:
         extra = [f"variants={','.join(self.variants)}"] if self.variants else []
-        return parse_space(list(items) + extra)
+        return parse_space(list(items) + list(self.items) + extra)
+
+    def settings(self) -> dict[str, str]:
+        """The ``name=value`` items as settings of a preset row."""
+        return dict(tuple(part.strip() for part in item.partition("=")[::2]) for item in self.items)
 
 
 def configurations(variants: Sequence[str] | None = None) -> list[Configuration]:
@@ -94,6 +101,8 @@ class Row:
     config: Configuration
     params: list[FilterParams]
     scores: dict[str, Spread] = field(default_factory=dict)
+    #: BROAD: the held-out score of each fold, by its left-out trial's label
+    heldout: dict[str, float] = field(default_factory=dict)
 
 
 def tune(evaluator, space: SearchSpace, trials: int, seed: int, name: str = "tuned") -> FilterParams:
@@ -193,10 +202,10 @@ def compare_broad(trials, *, n_trials: int = 150, seed: int = 0,
                 p = tune(BatchEvaluator.from_logs(train, "thesis", objective), space, n_trials, seed + k)
             else:
                 objective = resolve_objective("auto", train)[0]
-                p = _preset(c.preset, {"heading": "absolute"} if objective == "rmse_abs" else None)
+                p = _preset(c.preset, c.settings() | ({"heading": "absolute"} if objective == "rmse_abs" else {}))
             params.append(p)
             held[left.label] = heldout_scores(p, [left], objective)[0]
-        row = Row(c, params)
+        row = Row(c, params, heldout=held)
         for g in dict.fromkeys(broad_group(t) for t in trials):
             row.scores[g] = Spread.of([held[t.label] for t in trials if broad_group(t) == g])
         row.scores["all"] = Spread.of(list(held.values()))
