@@ -208,7 +208,7 @@ def score_run(prepared: PreparedLog, name: str, params: FilterParams | None, out
     scores = score_run_heading(prepared.t, outputs, reference, work)
     scores["reference"] = reference.kind
     if "failed" in outputs and log.has("truth_disturbed") and params is not None:
-        params = params.for_times(prepared.t)  # a set in seconds: the periods it ran in samples
+        params = params.for_times(prepared.t, log.source)  # a set in seconds: the periods it ran in samples
         scores.update(detection_scores(prepared.t, outputs["failed"], outputs["ready"],
                                        log.array("truth_disturbed"), params.period,
                                        params.mean_size + params.period))
@@ -261,7 +261,7 @@ def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams
         for given in sets:
             # a set in seconds, converted for this log's rate (run_filter would do the same):
             # the run and its detection scores count the samples it ran with
-            p = given.for_times(prepared.t)
+            p = given.for_times(prepared.t, prepared.log.source)
             outputs = run_filter(name, prepared, p, workspace=workspace)
             run_params = p if FILTERS[name].uses_params else None
             run = FilterRun(name, run_params, outputs, score_run(prepared, name, run_params, outputs, ref, workspace),

@@ -81,7 +81,8 @@ def run_filter(name: str, prepared, params: FilterParams, *, workspace=None) -> 
     if name in PEERS:
         return run_peer(name, prepared)
     # where a set meets a log's sensor steps: a set in seconds becomes the log's samples set
-    params = params.for_times(prepared.t)
+    if params.timing != "samples":
+        params = params.for_times(prepared.t, getattr(getattr(prepared, "log", None), "source", None))
     steps = prepared.steps(params.tilt)
     if name in VARIANTS:
         return _on_6d(prepared, filter_steps(steps, params, name, workspace=workspace))

@@ -217,19 +217,24 @@ class FilterParams:
                 changes[name] = _written(getattr(self, name) * rate / period)
         return dataclasses.replace(self, **changes)
 
-    def for_times(self, t) -> FilterParams:
+    def for_times(self, t, source: str | None = None) -> FilterParams:
         """The set the kernels run on a log with sample times ``t`` (n,) s: a seconds set
         :meth:`at_rate` the log's rate (:func:`yawtune.geometry.sample_rate`, the median step
         of ``t``); a samples set as it is. Where a set meets a log's sensor steps
-        (``filters.run_filter``, ``filters.batch.BatchEvaluator``) it goes through here."""
+        (``filters.run_filter``, ``filters.batch.BatchEvaluator``) it goes through here.
+        ``source`` (the log's name) leads a refusal's message."""
         if self.timing == "samples":
             return self
         from ..geometry import sample_rate
 
+        lead = "" if source is None else f"{source}: "
         if len(t) < 2:
-            raise YawtuneError("a set in seconds needs the log's sample rate, and a log of fewer than two samples has "
-                               "none: use a set in samples (timing = \"samples\")")
-        return self.at_rate(sample_rate(t))
+            raise YawtuneError(f"{lead}a set in seconds needs the log's sample rate, and a log of fewer than two "
+                               "samples has none: use a set in samples (timing = \"samples\")")
+        try:
+            return self.at_rate(sample_rate(t))
+        except YawtuneError as exc:
+            raise YawtuneError(f"{lead}{exc}") from None
 
     def with_settings(self, settings: list[str]) -> FilterParams:
         """Apply ``name=value`` strings (the CLI's ``--set``)."""
