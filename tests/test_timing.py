@@ -15,7 +15,8 @@ import pytest
 
 from yawtune import load_log, replay
 from yawtune.errors import YawtuneError
-from yawtune.filters.params import PARAMETERS, PRESETS, SECONDS_PARAMETERS, TIMING_RULES, FilterParams
+from yawtune.filters.params import PARAMETERS, PRESETS, SECONDS_PARAMETERS, FilterParams
+from yawtune.filters.timing import TIMING_RULES
 from yawtune.geometry import sample_rate
 from yawtune.log import Log
 

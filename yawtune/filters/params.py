@@ -4,7 +4,7 @@ Units follow the firmware: every threshold is "per filter period", i.e. a change
 accumulated between two runs of ``correct_yaw``, and ``mean_size``/``period`` count samples
 — at the log's own rate. With ``timing = "seconds"`` (issue 20 item 4) they are given in
 seconds and per second instead, and :meth:`FilterParams.at_rate` converts such a set for a
-log's sample rate into the samples set the kernels run (see :data:`TIMING_RULES`).
+log's sample rate into the samples set the kernels run (see :data:`~yawtune.filters.timing.TIMING_RULES`).
 """
 
 from __future__ import annotations
@@ -17,15 +17,12 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import YawtuneError, read_toml
+from .timing import FIRMWARE_RATE_HZ, IN_SECONDS, TIMINGS, changes_at_rate, changes_in_seconds
 
 TILT_MODES = ("corrected", "thesis", "off")
 HEADING_MODES = ("relative", "absolute")
 TRUST_WEIGHTS = ("gyro", "mag")
 SUM_DB_MODES = ("absolute", "signed")
-TIMINGS = ("samples", "seconds")
-#: The sample rate at which a set in samples means what the thesis means: the firmware's
-#: SAMPLE_TIME 10 ms (SPEC §2.1). Switching a set's timing keeps its meaning at this rate.
-FIRMWARE_RATE_HZ = 100.0
 
 
 @dataclass(frozen=True)
@@ -71,34 +68,8 @@ class FilterParams:
     sum_db       absolute|signed criterion 2 on Σ|ΔB| (default) or |ΣΔB| (signed changes)
     timing       samples|seconds the units above (samples, the default: the thesis's, at the
                                 log's own rate) or seconds and per second, converted for
-                                each log's rate by :meth:`at_rate` (table: :data:`TIMING_RULES`)
-
-    With ``timing = "seconds"`` (P = the period in samples at the log's rate R Hz, rounding
-    half up; a count that rounds to 0 is an error naming the parameter and the rate):
-
-    ============ ================ ================ ==================================
-    parameter    samples          seconds          converted to samples at R Hz
-    ============ ================ ================ ==================================
-    mean_size    samples          s                round(v·R)
-    period       samples          s                P = round(v·R)
-    th_gyro      deg/period       deg/s            v·P/R (per period)
-    th_norm      G/period         G/s              v·P/R
-    th_diff      deg/period       deg/s            v·P/R
-    bias_gain    -/period         1/s              v·P/R (1/s: the inverse time constant)
-    bias_max     deg/period       deg/s            v·P/R
-    guard_rate   deg/period       deg/s            v·P/R
-    ref_gain     -/period         1/s              v·P/R
-    ref_timeout  periods          s                round(v·R/P) (0 stays 0: never)
-    alpha_max    -                -                unchanged: a weight per correction, and
-    trust_step   -/passed test    -/passed test    a correction runs once per period, whose
-                                                   duration is now fixed in seconds
-    th_ref_norm  G                G                unchanged: no time in it
-    th_ref_dip   deg              deg              unchanged
-    ============ ================ ================ ==================================
-
-    ``v·P/R`` is computed as ``(v·P)/R``: the thesis presets written in seconds (tab4:
-    th_gyro 5 deg/s, th_norm 1 G/s, th_diff 2 deg/s, mean_size 1 s, period 0.1 s) give at
-    exactly 100 Hz the presets themselves, bit for bit (3 G/s·10/100 is 0.3; 3·(10/100) is not).
+                                each log's rate by :meth:`at_rate` (the table of units and
+                                conversions: :mod:`yawtune.filters.timing`)
     """
 
     th_gyro: float = 0.5
@@ -169,36 +140,17 @@ class FilterParams:
     # -- timing (issue 20 item 4) -------------------------------------------------------
     def at_rate(self, rate_hz: float) -> FilterParams:
         """The samples set the kernels run on a log sampled at ``rate_hz`` Hz: a set with
-        ``timing = "seconds"`` converted by the rules of :data:`TIMING_RULES` (see the class
-        docstring); a samples set is returned as it is (the thesis's meaning, per sample and
-        per period at the log's own rate, whatever the rate)."""
+        ``timing = "seconds"`` converted by :data:`~yawtune.filters.timing.TIMING_RULES`; a
+        samples set as it is (the thesis's meaning, per sample and per period at the log's
+        own rate, whatever the rate). A count that rounds to 0 samples, or a value out of
+        its range once converted, is a YawtuneError naming the parameter and the rate."""
         if self.timing == "samples":
             return self
-        rate = float(rate_hz)
-        if not (math.isfinite(rate) and rate > 0):
-            raise YawtuneError(f"a set in seconds needs the log's sample rate, a finite number > 0 Hz, got {rate_hz!r}")
-        changes: dict[str, Any] = {"timing": "samples"}
-        for name in ("mean_size", "period"):
-            changes[name] = _count(name, getattr(self, name) * rate, getattr(self, name), "s", rate, "samples")
-        period = changes["period"]
-        for name, rule in TIMING_RULES.items():
-            if rule == "per_second":
-                changes[name] = getattr(self, name) * period / rate
-        for name, value in changes.items():  # in range per period / in samples, or said so with the rate
-            spec = PARAMETERS[name]
-            if not spec.choices and not spec.ok(value):
-                raise YawtuneError(f"parameter {name} = {getattr(self, name):g} {SECONDS_PARAMETERS[name].unit} is "
-                                   f"{value:.6g} {spec.unit} at {rate:.6g} Hz (period {period} samples): it must be "
-                                   f"{spec.must}")
-        if self.ref_timeout == 0:
-            changes["ref_timeout"] = 0
-        else:
-            changes["ref_timeout"] = _count("ref_timeout", self.ref_timeout * rate / period, self.ref_timeout, "s",
-                                            rate, f"filter periods of {period} samples")
+        changes = changes_at_rate(self, float(rate_hz), PARAMETERS, SECONDS_PARAMETERS)
         try:
             return dataclasses.replace(self, **changes)
         except YawtuneError as exc:
-            raise YawtuneError(f"{exc} (converted from seconds at {rate:.6g} Hz)") from None
+            raise YawtuneError(f"{exc} (converted from seconds at {float(rate_hz):.6g} Hz)") from None
 
     def in_seconds(self, rate_hz: float = FIRMWARE_RATE_HZ) -> FilterParams:
         """This set with ``timing = "seconds"``, meaning at ``rate_hz`` what it means there in
@@ -207,15 +159,7 @@ class FilterParams:
         1 s, period 0.1 s, and its :meth:`at_rate` (100) is tab4 again, bit for bit."""
         if self.timing == "seconds":
             return self
-        rate = float(rate_hz)
-        period = self.period
-        changes: dict[str, Any] = {"timing": "seconds", "mean_size": _written(self.mean_size / rate),
-                                   "period": _written(period / rate),
-                                   "ref_timeout": _written(self.ref_timeout * period / rate)}
-        for name, rule in TIMING_RULES.items():
-            if rule == "per_second":
-                changes[name] = _written(getattr(self, name) * rate / period)
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, **changes_in_seconds(self, float(rate_hz)))
 
     def for_times(self, t, source: str | None = None) -> FilterParams:
         """The set the kernels run on a log with sample times ``t`` (n,) s: a seconds set
@@ -457,52 +401,13 @@ PARAMETERS: dict[str, ParamSpec] = {p.name: p for p in (
 )}
 assert tuple(PARAMETERS) == PARAM_NAMES, "every FilterParams field has its entry in PARAMETERS"
 
-#: How each parameter with a time in its unit is converted from ``timing = "seconds"`` at a
-#: log's rate (the table in :class:`FilterParams`'s docstring): "samples" a duration in s
-#: → a count of samples, "per_second" a per-second value → per period (v·P/R), "periods"
-#: a duration in s → a count of filter periods. Every other parameter is the same in both.
-TIMING_RULES: dict[str, str] = {
-    "th_gyro": "per_second", "th_norm": "per_second", "th_diff": "per_second",
-    "mean_size": "samples", "period": "samples",
-    "bias_gain": "per_second", "bias_max": "per_second", "guard_rate": "per_second", "ref_gain": "per_second",
-    "ref_timeout": "periods",
-}
-_POSITIVE = dict(low=0.0, high=math.inf, open_low=True, open_high=True)
-_NON_NEGATIVE = dict(low=0.0, high=math.inf, open_high=True)
-#: The catalogue of a set with ``timing = "seconds"``: the entries of :data:`PARAMETERS`
-#: whose unit has a time in it, in seconds, with their own valid ranges (a count that rounds
-#: to 0 samples, or a gain above 1 per period, is refused by :meth:`FilterParams.at_rate`,
-#: naming the rate); every other entry is the same.
-_IN_SECONDS: dict[str, dict[str, Any]] = {
-    "th_gyro": dict(unit="deg/s"), "th_norm": dict(unit="G/s"), "th_diff": dict(unit="deg/s"),
-    "mean_size": dict(unit="s", valid="> 0 … 1000", **_POSITIVE | {"high": 1000.0, "open_high": False},
-                      must="a number of seconds > 0 and at most 1000"),
-    "period": dict(unit="s", valid="> 0 … 1000", **_POSITIVE | {"high": 1000.0, "open_high": False},
-                   must="a number of seconds > 0 and at most 1000"),
-    "bias_gain": dict(unit="1/s", valid="> 0", **_POSITIVE, must="a finite number > 0 (1/s)"),
-    "bias_max": dict(unit="deg/s", must="a finite number ≥ 0 (deg/s)"),
-    "guard_rate": dict(unit="deg/s", must="a finite number ≥ 0 (deg/s)"),
-    "ref_gain": dict(unit="1/s", valid=">= 0", **_NON_NEGATIVE, must="a finite number ≥ 0 (1/s)"),
-    "ref_timeout": dict(unit="s", valid="0 … 1000000", low=0.0, high=1e6,
-                        must="a number of seconds from 0 (never) to 1000000"),
-}
+
+#: The catalogue of a set with ``timing = "seconds"``: the entries whose unit has a time in
+#: it in seconds, with their own valid ranges (:data:`~yawtune.filters.timing.IN_SECONDS`).
 SECONDS_PARAMETERS: dict[str, ParamSpec] = PARAMETERS | {
-    name: dataclasses.replace(PARAMETERS[name], **kw) for name, kw in _IN_SECONDS.items()}
+    name: dataclasses.replace(PARAMETERS[name], **kw) for name, kw in IN_SECONDS.items()}
 
 
-def _count(name: str, exact: float, given: float, unit: str, rate: float, of: str) -> int:
-    """``exact`` (a count, e.g. seconds·rate) rounded half up; 0 is an error naming ``name``
-    and the rate (a period of no samples has no meaning), as is a count beyond the range."""
-    n = math.floor(exact + 0.5)
-    if n < 1:
-        raise YawtuneError(f"parameter {name} = {given:g} {unit} is {exact:.3g} {of} at {rate:.6g} Hz, which rounds "
-                           f"to 0: give at least {given * 0.5 / exact:.3g} {unit} for this rate")
-    return int(n)
-
-
-def _written(x: float) -> float:
-    """``x`` to 12 significant digits: the decimal a person would write (0.1, not 0.1000000000000000055)."""
-    return float(f"{x:.12g}")
 
 
 _INT_PARAMS = {"mean_size", "period", "ref_timeout"}

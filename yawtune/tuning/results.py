@@ -11,7 +11,8 @@ import numpy as np
 
 from ..errors import InternalError
 from ..fileio import write_atomic
-from ..filters.params import FIRMWARE_RATE_HZ, PARAM_NAMES, PRESETS, FilterParams
+from ..filters.params import PARAM_NAMES, PRESETS, FilterParams
+from ..filters.timing import FIRMWARE_RATE_HZ
 from .space import SearchSpace
 from .suite import SPLIT_TRAIN
 from .storage import describe_storage, _one_line

@@ -7,8 +7,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import YawtuneError
-from ..filters.params import (FIRMWARE_RATE_HZ, PARAM_NAMES, PARAMETERS, TIMING_RULES, VARIANT_ON, VARIANT_PARAMS,
-                              VARIANT_SWITCHES, FilterParams, parse_number)
+from ..filters.params import (PARAM_NAMES, PARAMETERS, VARIANT_ON, VARIANT_PARAMS, VARIANT_SWITCHES, FilterParams,
+                              parse_number)
+from ..filters.timing import FIRMWARE_RATE_HZ, TIMING_RULES
 
 
 #: Default ranges. Wide on purpose: each spans the thesis's four presets (0.1 … 1.5) by
@@ -120,7 +121,7 @@ UNITS = {name: PARAMETERS[name].unit for name in _SEARCHABLE}
 def in_seconds(r: Range, period: int = 10) -> Range:
     """The range ``r`` of a samples space as the range of a space in seconds (``timing=seconds``,
     issue 20 item 4): its bounds converted at the firmware's 100 Hz with the default
-    period of ``period`` samples (:data:`~yawtune.filters.params.TIMING_RULES`; counts
+    period of ``period`` samples (:data:`~yawtune.filters.timing.TIMING_RULES`; counts
     become floats on the same scale). So at 100 Hz the seconds space spans the same filters."""
     rule = TIMING_RULES.get(r.name)
     if rule is None:
