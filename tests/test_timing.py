@@ -301,6 +301,7 @@ def test_optimise_tunes_in_seconds_and_writes_a_seconds_set(run, tmp_path, monke
     code, out, err = run("optimise", "r200.csv", "--param", "timing=seconds", "--trials", "10", "--seed", "1",
                          "--storage", "s.db", "--study", "sec", "--out", "best.toml")
     assert code == 0, err
+    assert "optimised (s)" in out and "a set marked (s): per second" in out
     best = FilterParams.from_toml(tmp_path / "best.toml")
     assert best.timing == "seconds" and best.period == 0.1
     assert isinstance(best.mean_size, float) and 0.01 <= best.mean_size <= 3.0

@@ -238,14 +238,17 @@ def _render_optimise(s) -> None:
     say(f"study {s.study}: {n.finished} finished trials ({n.this_run} this run"
         + (f", {n.failed} failed" if n.failed else "")
         + ")")
-    say("the sets (thresholds per filter period):")
+    seconds = any(r.params.get("timing") == "seconds" for r in s.table)  # tuned with --param timing=seconds
+    say("the sets (thresholds per filter period" + ("; a set marked (s): per second, mean_size in s" if seconds
+                                                     else "") + "):")
     sets = Table()
     sets.add_column("set", no_wrap=True)
     for c, u in (("th_gyro", "deg"), ("th_norm", "G"), ("th_diff", "deg"), ("mean_size", "samples")):
         sets.add_column(escape(f"{c}\n[{u}]"), justify="right", no_wrap=True)
     for r in s.table:
         p = r.params
-        sets.add_row(*[escape(c) for c in (r.name, f"{p['th_gyro']:.4g}", f"{p['th_norm']:.4g}",
+        name = r.name + (" (s)" if p.get("timing") == "seconds" else "")
+        sets.add_row(*[escape(c) for c in (name, f"{p['th_gyro']:.4g}", f"{p['th_norm']:.4g}",
                                            f"{p['th_diff']:.4g}", str(p["mean_size"]))])
     _print_table(sets)
     say(f"{obj} [{unit}], mean over the logs (gap = held-out − train):")

@@ -22,7 +22,9 @@ if TYPE_CHECKING:
 
 
 def _tunable(p: FilterParams) -> dict:
-    return {k: getattr(p, k) for k in ("th_gyro", "th_norm", "th_diff", "mean_size")}
+    # a set in seconds says so (a samples set's entry is as before)
+    return ({k: getattr(p, k) for k in ("th_gyro", "th_norm", "th_diff", "mean_size")}
+            | ({"timing": p.timing} if p.timing != "samples" else {}))
 
 
 def preset_sets(space: SearchSpace) -> list[FilterParams]:
