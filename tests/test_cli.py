@@ -342,7 +342,9 @@ def test_replay_json_is_one_object_with_the_documented_keys(run):
     # every FilterParams field: the thesis's, then the variants' (SPEC §10) at their plain defaults
     from yawtune.filters.params import PARAMETERS, FilterParams
 
-    variants = {k: getattr(FilterParams(), k) for k in list(PARAMETERS)[list(PARAMETERS).index("hold") + 1:]}
+    # (timing is in a set's dict only when it is "seconds": a samples set's JSON is as before)
+    variants = {k: getattr(FilterParams(), k) for k in list(PARAMETERS)[list(PARAMETERS).index("hold") + 1:]
+                if k != "timing"}
     assert by["thesis"]["params"] == {"th_gyro": 0.5, "th_norm": 0.1, "th_diff": 0.2, "mean_size": 100,
                                       "period": 10, "alpha_max": 0.1, "trust_step": 0.2, "tilt": "corrected",
                                       "heading": "relative", "hold": False, **variants, "name": "tab4"}
