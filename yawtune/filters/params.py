@@ -4,7 +4,8 @@ Units follow the firmware: every threshold is "per filter period", i.e. a change
 accumulated between two runs of ``correct_yaw``, and ``mean_size``/``period`` count samples
 — at the log's own rate. With ``timing = "seconds"`` (issue 20 item 4) they are given in
 seconds and per second instead, and :meth:`FilterParams.at_rate` converts such a set for a
-log's sample rate into the samples set the kernels run (see :data:`~yawtune.filters.timing.TIMING_RULES`).
+log's sample rate into the samples set the kernels run (the rules and their table:
+:mod:`yawtune.filters.timing`).
 """
 
 from __future__ import annotations
@@ -406,9 +407,6 @@ assert tuple(PARAMETERS) == PARAM_NAMES, "every FilterParams field has its entry
 #: it in seconds, with their own valid ranges (:data:`~yawtune.filters.timing.IN_SECONDS`).
 SECONDS_PARAMETERS: dict[str, ParamSpec] = PARAMETERS | {
     name: dataclasses.replace(PARAMETERS[name], **kw) for name, kw in IN_SECONDS.items()}
-
-
-
 
 _INT_PARAMS = {"mean_size", "period", "ref_timeout"}
 _BOOL_PARAMS = {"hold", "bias_estimation", "lag_align", "guard", "ref_criterion", "mean_reset"}
