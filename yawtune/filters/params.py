@@ -1,7 +1,11 @@
 """Parameters of the Konzept II filter (thesis §3.3, §4.2), with the thesis presets.
 
 Units follow the firmware: every threshold is "per filter period", i.e. a change
-accumulated between two runs of ``correct_yaw``.
+accumulated between two runs of ``correct_yaw``, and ``mean_size``/``period`` count samples
+— at the log's own rate. With ``timing = "seconds"`` (issue 20 item 4) they are given in
+seconds and per second instead, and :meth:`FilterParams.at_rate` converts such a set for a
+log's sample rate into the samples set the kernels run (the rules and their table:
+:mod:`yawtune.filters.timing`).
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import YawtuneError, read_toml
+from .timing import FIRMWARE_RATE_HZ, IN_SECONDS, TIMINGS, changes_at_rate, changes_in_seconds
 
 TILT_MODES = ("corrected", "thesis", "off")
 HEADING_MODES = ("relative", "absolute")
@@ -69,6 +74,10 @@ class FilterParams:
     tau_mag      s              time_constant: the time constant τ of the magnetometer's pull
     gate         bool           time_constant: the plausibility test gates the pull (w = 1 only
                                 while the latest test passed; else w = 1 always)
+    timing       samples|seconds the units above (samples, the default: the thesis's, at the
+                                log's own rate) or seconds and per second, converted for
+                                each log's rate by :meth:`at_rate` (the table of units and
+                                conversions: :mod:`yawtune.filters.timing`)
     """
 
     th_gyro: float = 0.5
@@ -99,12 +108,15 @@ class FilterParams:
     blend: str = "thesis"
     tau_mag: float = 20.0
     gate: bool = False
+    # the units of the counts and thresholds (issue 20 item 4); "samples" is the thesis filter
+    timing: str = "samples"
     # Not a filter parameter but part of a set's identity in tables and TOML.
     name: str = field(default="custom", compare=False)
 
     def __post_init__(self) -> None:
         # the ranges are the catalogue's (PARAMETERS), so `yawtune params` shows what is checked
-        for spec in PARAMETERS.values():
+        specs = PARAMETERS if self.timing != "seconds" else SECONDS_PARAMETERS
+        for spec in specs.values():
             spec.check(getattr(self, spec.name))
 
     @property
@@ -126,12 +138,65 @@ class FilterParams:
             raise YawtuneError(
                 f"unknown parameter {sorted(unknown)[0]!r}: the parameters are {', '.join(PARAM_NAMES)}"
             )
-        return dataclasses.replace(self, **{k: _coerce(k, v) for k, v in changes.items()})
+        base = self
+        if "timing" in changes:  # a switch of the units keeps the set's meaning at the firmware's 100 Hz
+            timing = _coerce("timing", changes.pop("timing"))
+            PARAMETERS["timing"].check(timing)
+            if timing != self.timing:
+                base = self.at_rate(FIRMWARE_RATE_HZ) if timing == "samples" else self.in_seconds()
+        if not changes:
+            return base
+        return dataclasses.replace(base, **{k: _coerce(k, v, base.timing) for k, v in changes.items()})
+
+    # -- timing (issue 20 item 4) -------------------------------------------------------
+    def at_rate(self, rate_hz: float) -> FilterParams:
+        """The samples set the kernels run on a log sampled at ``rate_hz`` Hz: a set with
+        ``timing = "seconds"`` converted by :data:`~yawtune.filters.timing.TIMING_RULES`; a
+        samples set as it is (the thesis's meaning, per sample and per period at the log's
+        own rate, whatever the rate). A count that rounds to 0 samples, or a value out of
+        its range once converted, is a YawtuneError naming the parameter and the rate."""
+        if self.timing == "samples":
+            return self
+        changes = changes_at_rate(self, float(rate_hz), PARAMETERS, SECONDS_PARAMETERS)
+        try:
+            return dataclasses.replace(self, **changes)
+        except YawtuneError as exc:
+            raise YawtuneError(f"{exc} (converted from seconds at {float(rate_hz):.6g} Hz)") from None
+
+    def in_seconds(self, rate_hz: float = FIRMWARE_RATE_HZ) -> FilterParams:
+        """This set with ``timing = "seconds"``, meaning at ``rate_hz`` what it means there in
+        samples (the inverse of :meth:`at_rate`, values rounded to 12 significant digits as a
+        person writes them): ``PRESETS["tab4"].in_seconds()`` has th_gyro 5 deg/s, mean_size
+        1 s, period 0.1 s, and its :meth:`at_rate` (100) is tab4 again, bit for bit."""
+        if self.timing == "seconds":
+            return self
+        return dataclasses.replace(self, **changes_in_seconds(self, float(rate_hz)))
+
+    def for_times(self, t, source: str | None = None) -> FilterParams:
+        """The set the kernels run on a log with sample times ``t`` (n,) s: a seconds set
+        :meth:`at_rate` the log's rate (:func:`yawtune.geometry.sample_rate`, the median step
+        of ``t``); a samples set as it is. Where a set meets a log's sensor steps
+        (``filters.run_filter``, ``filters.batch.BatchEvaluator``) it goes through here.
+        ``source`` (the log's name) leads a refusal's message."""
+        if self.timing == "samples":
+            return self
+        from ..geometry import sample_rate
+
+        lead = "" if source is None else f"{source}: "
+        if len(t) < 2:
+            raise YawtuneError(f"{lead}a set in seconds needs the log's sample rate, and a log of fewer than two "
+                               "samples has none: use a set in samples (timing = \"samples\")")
+        try:
+            return self.at_rate(sample_rate(t))
+        except YawtuneError as exc:
+            raise YawtuneError(f"{lead}{exc}") from None
 
     def with_settings(self, settings: list[str]) -> FilterParams:
         """Apply ``name=value`` strings (the CLI's ``--set``)."""
         changes: dict[str, Any] = {}
         out = self
+        # timing first: the values given beside it are in its units, wherever it stands
+        settings = sorted(settings, key=lambda item: item.partition("=")[0].strip() != "timing")
         for item in settings:
             name, sep, value = item.partition("=")
             if not sep or not name.strip():
@@ -146,9 +211,19 @@ class FilterParams:
             return self
         return dataclasses.replace(out, name=f"{self.name}+set" if "name" not in changes else out.name)
 
+    def require_samples(self) -> None:
+        """A YawtuneError when this set is in seconds: the kernels count samples, and a set
+        in seconds means nothing without a log's rate (convert it with :meth:`for_times`)."""
+        if self.timing != "samples":
+            raise YawtuneError(f"parameter set {self.name!r} is in seconds (timing = \"seconds\"): convert it for the "
+                               "log's sample rate first, with params.for_times(t) or params.at_rate(rate_hz)")
+
     # -- TOML -------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        """Every field; ``timing`` only when it is "seconds", so that a samples set (every
+        set before issue 20) reads and writes as before, in JSON, TOML and sidecars."""
+        return {f.name: getattr(self, f.name) for f in fields(self)
+                if not (f.name == "timing" and self.timing == "samples")}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, source: str = "parameters") -> FilterParams:
@@ -164,9 +239,17 @@ class FilterParams:
         """The set as the ``[filter]`` table that :meth:`from_toml` reads; ``annotated``: each
         parameter with a comment line (unit, valid values, meaning, thesis section), for
         editing by hand."""
-        lines = ["# yawtune filter parameters (thresholds are per filter period)", "[filter]"]
-        for k, v in self.to_dict().items():
-            spec = PARAMETERS.get(k)
+        seconds = self.timing == "seconds"
+        head = ("# yawtune filter parameters (timing = \"seconds\": mean_size and period in s, thresholds per "
+                "second; converted for each log's sample rate)" if seconds else
+                "# yawtune filter parameters (thresholds are per filter period)")
+        lines = [head, "[filter]"]
+        specs = SECONDS_PARAMETERS if seconds else PARAMETERS
+        items = self.to_dict()
+        if annotated and "timing" not in items:  # shown for editing, where it can be switched
+            items = {**{k: v for k, v in items.items() if k != "name"}, "timing": self.timing, "name": self.name}
+        for k, v in items.items():
+            spec = specs.get(k)
             if annotated and spec is not None:
                 lines.append(f"# {k} [{spec.unit}; {spec.valid}]: {spec.meaning}; {spec.source}")
             if isinstance(v, bool):
@@ -331,11 +414,21 @@ PARAMETERS: dict[str, ParamSpec] = {p.name: p for p in (
               high=math.inf, open_low=True, open_high=True, must="a finite number > 0 (seconds)"),
     ParamSpec("gate", "bool", "true | false", "blend=time_constant: the magnetometer pulls only while the "
               "latest plausibility test passed (ignored with blend=thesis)", "§4.2.2 (yawtune variant, issue 20)"),
+    ParamSpec("timing", "choice", " | ".join(TIMINGS), "units of mean_size, period and the thresholds: samples and "
+              "per period at the log's own rate (the thesis), or seconds and per second, converted for each log's "
+              "sample rate", "yawtune", choices=TIMINGS),
 )}
 assert tuple(PARAMETERS) == PARAM_NAMES, "every FilterParams field has its entry in PARAMETERS"
+
+
+#: The catalogue of a set with ``timing = "seconds"``: the entries whose unit has a time in
+#: it in seconds, with their own valid ranges (:data:`~yawtune.filters.timing.IN_SECONDS`).
+SECONDS_PARAMETERS: dict[str, ParamSpec] = PARAMETERS | {
+    name: dataclasses.replace(PARAMETERS[name], **kw) for name, kw in IN_SECONDS.items()}
+
 _INT_PARAMS = {"mean_size", "period", "ref_timeout"}
 _BOOL_PARAMS = {"hold", "bias_estimation", "lag_align", "guard", "ref_criterion", "mean_reset", "gate"}
-_STR_PARAMS = {"tilt", "heading", "name", "trust_weight", "sum_db", "blend"}
+_STR_PARAMS = {"tilt", "heading", "name", "trust_weight", "sum_db", "blend", "timing"}
 
 # The variants' switches (SPEC §10) and their "off" value (the plain filter of SPEC §3).
 VARIANT_SWITCHES: dict[str, Any] = {
@@ -383,13 +476,15 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, numbers.Real) and not _is_bool(value)
 
 
-def _coerce(name: str, value: Any) -> Any:
+def _coerce(name: str, value: Any, timing: str = "samples") -> Any:
     """``value`` (a string from ``--set``/``--param``, or a TOML or Optuna value) as the type of
     parameter ``name``. A TOML ``true`` is no number and a ``1`` no boolean: each is refused,
     as are an integer parameter beyond what it holds (``inf``, ``1e999``) and a string that
-    only Python reads as a number (``1_0``)."""
+    only Python reads as a number (``1_0``). The counts (mean_size, period, ref_timeout) are
+    integers with ``timing = "samples"`` only; in seconds they are numbers."""
+    integer = name in _INT_PARAMS and timing != "seconds"
     kind = ("a string" if name in _STR_PARAMS else "true or false" if name in _BOOL_PARAMS
-            else "an integer" if name in _INT_PARAMS else "a number")
+            else "an integer" if integer else "a number")
     given = ("true" if value else "false") if _is_bool(value) else repr(value)  # as TOML writes it
     bad = YawtuneError(f"parameter {name} = {given} is not a valid value: give {kind}")
     if name in _STR_PARAMS:
@@ -409,7 +504,7 @@ def _coerce(name: str, value: Any) -> Any:
             raise bad from None
     elif not _is_number(value):
         raise bad
-    if name in _INT_PARAMS:
+    if integer:
         f = float(value)
         if not math.isfinite(f):
             raise YawtuneError(f"parameter {name} = {given} is out of range: it must be {PARAMETERS[name].must}")

@@ -13,6 +13,7 @@ from ..errors import InternalError
 from ..fileio import write_atomic
 from ..records import plain
 from ..filters.params import PARAM_NAMES, PRESETS, FilterParams
+from ..filters.timing import FIRMWARE_RATE_HZ
 from .space import DEFAULT_RANGES, SearchSpace
 from .suite import SPLIT_TRAIN
 from .storage import describe_storage, _one_line
@@ -22,13 +23,16 @@ if TYPE_CHECKING:
 
 
 def _tunable(p: FilterParams) -> dict:
-    return {k: getattr(p, k) for k in DEFAULT_RANGES}  # the four the thesis tunes
+    # the four the thesis tunes; a set in seconds says so (a samples set's entry is as before)
+    return ({k: getattr(p, k) for k in DEFAULT_RANGES} | ({"timing": p.timing} if p.timing != "samples" else {}))
 
 
 def preset_sets(space: SearchSpace) -> list[FilterParams]:
-    """tab3…tab6 with the study's fixed non-threshold settings (period, tilt, …)."""
+    """tab3…tab6 with the study's fixed non-threshold settings (period, tilt, …). The presets
+    stay in samples (their 100 Hz meaning) in a space in seconds: its settings are taken
+    at 100 Hz."""
     keep = set(DEFAULT_RANGES)
-    settings = {k: v for k, v in dataclasses.asdict(space.base()).items()
+    settings = {k: v for k, v in dataclasses.asdict(space.base().at_rate(FIRMWARE_RATE_HZ)).items()
                 if k not in keep and k != "name" and k in PARAM_NAMES}
     return [p.replace(**settings, name=n) for n, p in PRESETS.items()]
 
@@ -39,7 +43,9 @@ def preset_starts(space: SearchSpace) -> list[dict]:
     starts from the hand-tuned sets and never ends worse than the best of them on its
     training logs. Duplicates (presets that differ only in fixed parameters) are dropped."""
     starts: list[dict] = []
-    for p in PRESETS.values():
+    seconds = space.base().timing == "seconds"
+    for preset in PRESETS.values():
+        p = preset.in_seconds() if seconds else preset  # a space in seconds starts from them in s
         values = {}
         for r in space.ranges:
             v = r.start(getattr(p, r.name))

@@ -47,7 +47,9 @@ class Configuration:
     label: str
     preset: str | None = None
     variants: tuple[str, ...] = ()
-    settings: tuple[str, ...] = ()  # ``--param`` items of its space (ranges or fixed values)
+    #: ``--param`` items of the row, e.g. ("timing=seconds",): the search space's, and for a
+    #: preset the settings it is given (a preset in seconds: its 100 Hz meaning in s)
+    items: tuple[str, ...] = ()
 
     @property
     def tuned(self) -> bool:
@@ -55,16 +57,20 @@ class Configuration:
 
     def space(self, items: Sequence[str] = ()) -> SearchSpace:
         extra = [f"variants={','.join(self.variants)}"] if self.variants else []
-        return parse_space(list(items) + list(self.settings) + extra)
+        return parse_space(list(items) + list(self.items) + extra)
+
+    def settings(self) -> dict[str, str]:
+        """The ``name=value`` items as settings of a preset row."""
+        return dict(tuple(part.strip() for part in item.partition("=")[::2]) for item in self.items)
 
 
 #: The time-constant blend (issue 20 item 5) as two configurations: open, with τ its one
 #: searched parameter (the test is not read: the thresholds stay tab4's), and gated by the
 #: plausibility test, τ searched with the thresholds and mean_size.
-TIME_CONSTANT = Configuration("tuned time_constant (open)", settings=(
+TIME_CONSTANT = Configuration("tuned time_constant (open)", items=(
     "blend=time_constant", "gate=false", "tau_mag=1:200", "th_gyro=0.5", "th_norm=0.1", "th_diff=0.2",
     "mean_size=100"))
-TIME_CONSTANT_GATED = Configuration("tuned time_constant gated", settings=(
+TIME_CONSTANT_GATED = Configuration("tuned time_constant gated", items=(
     "blend=time_constant", "gate=true", "tau_mag=1:200"))
 #: The blend gated by the field alone: the three thesis criteria off (1e9), the reference
 #: criterion (|B| and dip against a learned reference, VQF's magnetic disturbance test)
@@ -72,7 +78,7 @@ TIME_CONSTANT_GATED = Configuration("tuned time_constant gated", settings=(
 #: per filter period fail on nearly every period of a moving sensor (the gated row above is
 #: then mostly the gyro), while a disturbing magnet changes |B| or the dip: this is the
 #: configuration that generalises on BROAD (docs/variants.md, "Time-constant blend").
-TIME_CONSTANT_FIELD = Configuration("tuned time_constant field-gated", settings=(
+TIME_CONSTANT_FIELD = Configuration("tuned time_constant field-gated", items=(
     "blend=time_constant", "gate=true", "ref_criterion=true", "th_gyro=1e9", "th_norm=1e9", "th_diff=1e9",
     "tau_mag=1:200"))
 #: the blend's configurations with one searched parameter (τ), in the order they are listed
@@ -121,6 +127,8 @@ class Row:
     config: Configuration
     params: list[FilterParams]
     scores: dict[str, Spread] = field(default_factory=dict)
+    #: BROAD: the held-out score of each fold, by its left-out trial's label
+    heldout: dict[str, float] = field(default_factory=dict)
 
 
 def tune(evaluator, space: SearchSpace, trials: int, seed: int | None, name: str = "tuned", *,
@@ -222,10 +230,10 @@ def compare_broad(trials, *, n_trials: int = 150, seed: int = 0,
                 p = tune(BatchEvaluator.from_logs(train, "thesis", objective), space, n_trials, seed + k)
             else:
                 objective = resolve_objective("auto", train)[0]
-                p = _preset(c.preset, {"heading": "absolute"} if objective == "rmse_abs" else None)
+                p = _preset(c.preset, c.settings() | ({"heading": "absolute"} if objective == "rmse_abs" else {}))
             params.append(p)
             held[left.label] = heldout_scores(p, [left], objective)[0]
-        row = Row(c, params)
+        row = Row(c, params, heldout=held)
         for g in dict.fromkeys(broad_group(t) for t in trials):
             row.scores[g] = Spread.of([held[t.label] for t in trials if broad_group(t) == g])
         row.scores["all"] = Spread.of(list(held.values()))

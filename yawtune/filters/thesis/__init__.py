@@ -257,6 +257,7 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
     ``sample_time`` s: the log's, for ``blend=time_constant`` (default: the steps' own,
     ``steps.sample_time``; a chunked caller gives the whole log's).
     """
+    params.require_samples()  # a set in seconds is converted where it meets a log (FilterParams.for_times)
     n = len(steps)
     st, ring = new_filter_state(params) if state is None else state
     norm, vertical = field_arrays(steps, params)
@@ -378,6 +379,7 @@ class ThesisFilter:
                  variant: str = "thesis", sample_time: float | None = None) -> None:
         if variant not in VARIANTS:
             raise ValueError(f"unknown variant {variant!r}")
+        params.require_samples()
         self.params = params
         self.calibration = calibration or Calibration()
         self.variant = variant
