@@ -51,7 +51,8 @@ def _summary(best: bool, second: bool = False) -> dict:
         if second:
             d["pareto_front"] = [{"trial": 0, "values": [1.25, 0.1], "params": {"th_gyro": 0.4}}]
         d.update(importances="needs at least 4 finished trials, the study has 1", params_file="best.toml")
-    d.update(elapsed_s=0.5, workers=1, sampler="tpe", seed=None, trials_per_s=2.0, interrupted=False)
+    d.update(elapsed_s=0.5, workers=1, sampler="tpe", seed=None, trials_per_s=2.0, interrupted=False,
+             aggregate="mean")
     return d
 
 

@@ -186,7 +186,7 @@ def cross_validate(logs, folds: int, configurations: Sequence[Configuration] | N
     else:
         pairs = [(c, c.space(items)) for c in configurations if c.tuned]
         if not pairs:
-            raise YawtuneError("give at least one tuned configuration", param="configurations")
+            raise YawtuneError("cross_validate: give at least one tuned configuration (a preset is scored anyway)")
     resolved = []
     for c, sp in pairs:
         obj, sp = resolve_objective(objective, logs, sp)
