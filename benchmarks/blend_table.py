@@ -53,10 +53,18 @@ def blend(tau: float, gate: bool = False, thresholds: FilterParams = TAB4) -> Fi
                               name=f"tc{tau:g}{'+gate' if gate else ''}")
 
 
+def field_gated(tau: float, thresholds: FilterParams = TAB4) -> FilterParams:
+    """The blend gated by the field alone: the reference criterion on, the thesis criteria off
+    (``tuning.variants.TIME_CONSTANT_FIELD`` with τ fixed)."""
+    return thresholds.replace(blend="time_constant", tau_mag=tau, gate=True, ref_criterion=True, th_gyro=1e9,
+                              th_norm=1e9, th_diff=1e9, name=f"tc{tau:g}+field")
+
+
 def broad_rows() -> list[tuple[str, FilterParams | str]]:
     rows: list[tuple[str, FilterParams | str]] = [("thesis tab4", TAB4), ("thesis tab6", TAB6)]
     rows += [(f"open τ={tau:g} s", blend(tau)) for tau in TAUS]
     rows += [(f"gated (tab4) τ={tau:g} s", blend(tau, True)) for tau in TAUS]
+    rows += [(f"field-gated τ={tau:g} s", field_gated(tau)) for tau in TAUS]
     rows += [("open τ=20 s + bias_est.", blend(20.0).replace(bias_estimation=True)),
              ("gated τ=20 s + bias_est.", blend(20.0, True).replace(bias_estimation=True))]
     rows += [("gyro", "gyro"), ("VQF", "vqf")]
@@ -104,6 +112,7 @@ def emulated_rows() -> list[tuple[str, FilterParams | str]]:
         rows.append((f"open τ={tau:g} s", blend(tau)))
         rows.append((f"gated tab4 τ={tau:g} s", blend(tau, True)))
         rows.append((f"gated tab6 τ={tau:g} s", blend(tau, True, TAB6)))
+        rows.append((f"field-gated τ={tau:g} s", field_gated(tau)))
     rows.append(("open τ=20 s + bias_est.", blend(20.0).replace(bias_estimation=True)))
     rows.append(("gated tab6 τ=20 + bias_est.", blend(20.0, True, TAB6).replace(bias_estimation=True)))
     return rows
@@ -137,12 +146,12 @@ def emulated_table(seeds: list[int]) -> str:
 def loto_table(directory: Path, n_trials: int, seeds: list[int]) -> str:
     """BROAD leave one trial out: tab4, tab6, the tuned open and gated blends (see the module doc)."""
     from yawtune.tuning import file_logs
-    from yawtune.tuning.variants import (TIME_CONSTANT, TIME_CONSTANT_GATED, Configuration, compare_broad,
-                                         heldout_scores)
+    from yawtune.tuning.variants import (TIME_CONSTANT, TIME_CONSTANT_FIELD, TIME_CONSTANT_GATED, Configuration,
+                                         compare_broad, heldout_scores)
 
     trials = file_logs([str(p) for p in broad_trials(directory)], "train")
     configs = [Configuration("thesis tab4", "tab4"), Configuration("thesis tab6", "tab6"), TIME_CONSTANT,
-               TIME_CONSTANT_GATED]
+               TIME_CONSTANT_GATED, TIME_CONSTANT_FIELD]
     lines = [f"BROAD leave one trial out ({n_trials} TPE trials per fold): held-out heading RMSE deg, group mean ± sd "
              "(n trials); per fold the tuned τ s"]
     for seed in seeds:

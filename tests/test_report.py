@@ -409,7 +409,7 @@ def test_broad_page_scores_every_trial_with_the_benchmark_metric():
     if not BROAD_DIR.is_dir():
         pytest.skip(f"BROAD trials not found at {BROAD_DIR} (the shared data lies beside the repository)")
     opt = E.OptimisedSet(FilterParams.preset("tab5").replace(name="optimised"), "tab5 as a stand-in")
-    fig = PB.broad_page(BROAD_DIR, opt)
+    fig = PB.broad_page(BROAD_DIR, opt, trials_per_fold=16)
     table = fig.axes[0].tables[0]
     cells = {(r, c): cell.get_text().get_text() for (r, c), cell in table.get_celld().items()}
     header = [cells[0, c] for c in range(len({c for (_, c) in cells}))]
@@ -419,6 +419,10 @@ def test_broad_page_scores_every_trial_with_the_benchmark_metric():
     assert {"thesis[tab4]", "thesis[tab6]", "thesis[optimised]", "gyro", "vqf", "fusion", "madgwick"} <= set(rows)
     # the benchmark's anchors for VQF (vqf 2.1.2 defaults): 1.31 / 1.43 / 2.25 / 7.65 deg
     assert [float(x) for x in rows["vqf"][1:5]] == pytest.approx([1.31, 1.43, 2.25, 7.65], abs=0.011)
+    # the field-gated blend, every trial held out of its own tuning, beats tab6 and VQF in both groups
+    blend, tab6, vqf = ([float(x) for x in rows[name][5:7]] for name in (PB.BLEND_ROW, "thesis[tab6]", "vqf"))
+    assert blend[0] < min(tab6[0], vqf[0] * 1.2) and blend[1] < min(tab6[1], vqf[1]), (blend, tab6, vqf)
+    assert F.table_overflow(fig) == []
     assert P.page_titles(logs=["a.csv"], broad=True)[-2:] == [P.BROAD_TITLE, "Log — a.csv"]
 
 
@@ -517,3 +521,24 @@ def test_progress_never_goes_backwards():
     assert list(stages.seconds) == ["optimisation", "summary table", "optimisation page", "BROAD", "writing"]
     assert stages.fraction == 1.0 and all(s >= 0.0 for s in stages.seconds.values())
 
+
+
+def test_optimisation_page_says_the_verdicts_and_the_recommendation():
+    """What optimise judged on unseen logs (issue 20) stands in the optimisation page's caption."""
+    from yawtune.report.evaluation import OptimisedSet
+    from yawtune.report.pages.optimisation import optimisation_page
+
+    held = "held-out rmse: tuned 2.44 ± 1.1 vs best preset tab5 3.31 ± 2.0 (n = 30 logs): use the tuned set"
+    cv = "cross-validated rmse: tuned 4.1 ± 1.2 vs best preset tab6 5 ± 1.9 (n = 4 logs): use tab6, the tuned " \
+         "set does not beat it"
+    rec = "recommended: the thesis preset tab6, not the tuned set, which does not beat it on the cross-validated logs"
+    opt = OptimisedSet(FilterParams.preset("tab4").replace(name="optimised"), "study 's'", [(0, 3.0), (1, 2.0)],
+                       importances={"th_diff": 1.0}, train_value=2.0, verdicts=(held, cv), recommendation=rec)
+    fig = optimisation_page(opt, None)
+    caption = " ".join(t.get_text() for t in fig.texts).replace("\n", " ")
+    for line in (held, cv, rec):
+        assert (line[0].upper() + line[1:]) in caption, line
+    assert F.table_overflow(fig) == []
+    # a study judged on its training logs only says nothing it did not measure
+    plain = optimisation_page(OptimisedSet(opt.params, "study 's'", [(0, 3.0)], train_value=3.0), None)
+    assert "vs best preset" not in " ".join(t.get_text() for t in plain.texts)

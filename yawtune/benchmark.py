@@ -20,7 +20,7 @@ orientation; the peers and ``dcm`` give their own full orientation (quaternion).
 registered filter that gives neither a quaternion nor roll/pitch has its Euler yaw put on
 the 6D tilt.
 
->>> result = benchmark_broad("../shared/data/broad")
+>>> result = benchmark_broad("data/broad")
 >>> result.to_json()["groups"]
 """
 

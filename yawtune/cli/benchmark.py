@@ -44,7 +44,7 @@ def benchmark_broad_cmd(
 ) -> None:
     """Heading, inclination and total RMSE per trial and group (BROAD metric, movement phase).
 
-    Example: yawtune benchmark broad ../shared/data/broad -f vqf -f thesis
+    Example: yawtune benchmark broad data/broad -f vqf -f thesis
     """
     from ..benchmark import benchmark_broad, broad_trials, select_rows
     from ..tuning.progress import Reporter, stage

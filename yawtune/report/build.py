@@ -142,7 +142,8 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     figs.append(optimisation_page(opt, ev))
     if broad is not None:
         step("BROAD", 0.8)
-        figs.append(broad_page(broad, opt, lambda k, n, _trial: step("BROAD", 0.8 + 0.05 * k / n)))
+        figs.append(broad_page(broad, opt, lambda k, n, _trial: step("BROAD", 0.8 + 0.04 * k / n),
+                               trials_per_fold=16 if quick else 60, seed=seed))
     for p in logs:
         step("user logs", 0.85)
         figs.append(log_page(p))

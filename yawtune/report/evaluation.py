@@ -33,7 +33,10 @@ class OptimisedSet:
     importances  {parameter: importance} or the reason there are none
     table        the short study's rows against the presets (tuning's result table), else []
     train_seeds  the emulated seeds it was trained on, () where not known
-    objective    the study's first objective; train_value its best value on its training logs"""
+    objective    the study's first objective; train_value its best value on its training logs
+    verdicts     the lines optimise printed of the tuned set against the best preset on logs it
+                 was not tuned on (held-out, cross-validated), () where none were judged
+    recommendation  the line saying which set optimise recommended and why ("" where unknown)"""
 
     params: FilterParams
     source: str
@@ -44,6 +47,8 @@ class OptimisedSet:
     train_seeds: tuple[int, ...] = ()
     objective: str = "rmse"
     train_value: float | None = None
+    verdicts: tuple[str, ...] = ()
+    recommendation: str = ""
 
 
 def run_optimisation(*, study: str | None, params: str | Path | None, seed: int, quick: bool,
@@ -68,8 +73,12 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
         objective = shown.config.get("objective") or "objective"
         best = (f"best trial #{shown.best.trial}, train {objective} {shown.best.values[0]:.6g}"
                 + (f" {OBJECTIVE_UNITS[objective]}" if objective in OBJECTIVE_UNITS else ""))
+        verdicts = tuple(v.line for v in (shown.heldout_verdict,
+                                          None if shown.cross_validation is None else shown.cross_validation.verdict)
+                         if v is not None)
         return OptimisedSet(p, f"study {study!r} in {shown.storage} ({best})", hist, pareto, shown.importances,
-                            objective=objective, train_value=shown.best.values[0])
+                            objective=objective, train_value=shown.best.values[0], verdicts=verdicts,
+                            recommendation="" if shown.recommendation is None else shown.recommendation.reason)
     trials = 8 if quick else 60
     train_seeds = (101,) if quick else (101, 102)
     suite = tuning.THESIS_SUITE.with_changes(train_seeds=train_seeds, heldout_seeds=heldout_seeds,
@@ -86,7 +95,9 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
     return OptimisedSet(p, (f"a short study run by this report: {trials} trials (TPE, seed {seed}), objective rmse "
                             f"vs truth, trained on seeds {', '.join(map(str, train_seeds))} of every scenario "
                             f"({suite.duration:g} s each), held out: the report's seeds"),
-                        hist, None, summary.get("importances", ""), summary["table"], train_seeds)
+                        hist, None, summary.get("importances", ""), summary["table"], train_seeds,
+                        verdicts=tuple(v.line for v in (summary.get("heldout_verdict"),) if v is not None),
+                        recommendation=summary["recommendation"].reason if summary.get("recommendation") else "")
 
 
 # ---- evaluation -----------------------------------------------------------------------------

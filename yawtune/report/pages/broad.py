@@ -8,11 +8,18 @@ from .. import figures as F
 from ..evaluation import OptimisedSet
 from . import BROAD_TITLE
 
-def broad_page(directory, opt: OptimisedSet, progress=None):
+#: the report's row of the time-constant blend on BROAD: tuned leave one trial out
+BLEND_ROW = "blend, held out"
+
+
+def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: int = 60, seed: int = 0):
     """The BROAD trials scored with the benchmark's own metric (yawtune.benchmark): one
     row per filter, the thesis filter with tab4, tab6 and the report's optimised set,
-    one column per trial and the group means; the best per column in bold."""
-    from ...benchmark import benchmark_broad
+    one column per trial and the group means; the best per column in bold. With two
+    trials or more, a row of the field-gated time-constant blend tuned leave one trial out
+    (``trials_per_fold`` TPE trials on the other trials; each trial's number held out),
+    scored by the same canonical function as the benchmark's rows."""
+    from ...benchmark import benchmark_broad, broad_trials
 
     res = benchmark_broad(directory, params=opt.params, progress=progress)
     trials = list(dict.fromkeys(t.trial for t in res.trials))
@@ -24,6 +31,17 @@ def broad_page(directory, opt: OptimisedSet, progress=None):
     header = ["filter"] + [tr.split("_", 1)[0] for tr in trials] + [f"mean\n{g.split()[0]}" for g in groups]
     rows = [[name] + [f"{by[tr, name].heading_rmse:.2f}" for tr in trials]
             + [f"{gby[g, name].heading_rmse:.2f}" for g in groups] for name in rows_names]
+    blend_note = ""
+    paths = broad_trials(directory)
+    if len(paths) >= 2:
+        held = _blend_held_out(paths, trials_per_fold, seed)
+        group_of = {tr: by[tr, rows_names[0]].group for tr in trials}
+        means = [np.mean([held[tr] for tr in trials if group_of[tr] == g]) for g in groups]
+        rows.append([BLEND_ROW] + [f"{held[tr]:.2f}" for tr in trials] + [f"{m:.2f}" for m in means])
+        blend_note = (f" {BLEND_ROW}: blend = time_constant gated by the field alone (the reference criterion on "
+                      f"|B| and dip; the thesis criteria off), τ_mag and mean_size tuned on the other trials "
+                      f"(leave one trial out, {trials_per_fold} TPE trials per fold, seed {seed}, objective "
+                      "rmse_abs), so each trial's number is one the tuning never saw.")
     bold = [set() for _ in rows]
     for c in range(1, len(header)):
         vals = [float(r[c]) if r[c] != "nan" else np.inf for r in rows]
@@ -36,5 +54,16 @@ def broad_page(directory, opt: OptimisedSet, progress=None):
            "scored with their own full orientation. dcm (the Pololu sketch: 50 Hz loop, first-order DCM update, "
            "Kp_ROLLPITCH 0.02, no disturbance rejection) loses its tilt in BROAD's fast turns, and its compass "
            "heading is tilt-compensated with that tilt. thesis[optimised] is the "
-           f"report's optimised set ({opt.source}), tuned on emulated logs, not on BROAD. Trials: {legend}.")
+           f"report's optimised set ({opt.source}), tuned on emulated logs, not on BROAD.{blend_note} "
+           f"Trials: {legend}.")
     return F.table_page(BROAD_TITLE, header, rows, bold, cap, fontsize=10)
+
+
+def _blend_held_out(paths, trials_per_fold: int, seed: int) -> dict[str, float]:
+    """{trial stem: held-out heading RMSE} of the field-gated blend, leave one trial out."""
+    from ...tuning import file_logs
+    from ...tuning.variants import TIME_CONSTANT_FIELD, compare_broad
+
+    logs = file_logs([str(p) for p in paths], "train")
+    (row,) = compare_broad(logs, n_trials=trials_per_fold, seed=seed, configs=[TIME_CONSTANT_FIELD])
+    return {p.stem: row.heldout[t.label] for p, t in zip(paths, logs, strict=True)}

@@ -37,4 +37,12 @@ def optimisation_page(opt: OptimisedSet, ev: Evaluation):
     return F.optimisation_figure(opt.history, opt.importances, opt.pareto, (
         f"Source: {opt.source}. History: objective of every finished trial and the best so far. Table: "
         f"{objective} against truth [deg], mean over the logs of each split ({where}); the best per column in "
-        f"bold."), table=(header, rows, bold), title=OPT_TITLE)
+        f"bold.{_judged(opt)}"), table=(header, rows, bold), title=OPT_TITLE)
+
+
+def _judged(opt: OptimisedSet) -> str:
+    """The verdicts of optimise (held-out, cross-validated) and its recommendation, as sentences."""
+    lines = [v[0].upper() + v[1:] for v in opt.verdicts]
+    if opt.recommendation:
+        lines.append(opt.recommendation[0].upper() + opt.recommendation[1:])
+    return "".join(f" {line.rstrip('.')}." for line in lines)
