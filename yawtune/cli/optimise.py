@@ -286,6 +286,24 @@ def _rerun_command(study: str, trials: int, argv: list[str] | None = None) -> li
     return ["yawtune", *kept, "--study", study, "--trials", str(trials)]
 
 
+def _variants_of_best(s) -> str:
+    """The variant switches (SPEC §10) of the best set, each with its own parameters, e.g.
+    "blend=time_constant (tau_mag 8.58 s, gate true), ref_criterion": what the table of the
+    four thesis parameters does not show."""
+    from ..filters.params import PARAMETERS, VARIANT_PARAMS, FilterParams
+
+    p = FilterParams.from_dict(s.best.params)  # the whole set, the study's fixed settings in it
+    parts = []
+    for name in p.variants_on:
+        value = getattr(p, name)
+        head = name if isinstance(value, bool) else f"{name}={value}"
+        own = [f"{k} {getattr(p, k):.4g}{'' if PARAMETERS[k].unit in ('–', 'bool') else ' ' + PARAMETERS[k].unit}"
+               if isinstance(getattr(p, k), float) else f"{k} {str(getattr(p, k)).lower()}"
+               for k in VARIANT_PARAMS.get(name, ())]
+        parts.append(head + (f" ({', '.join(own)})" if own else ""))
+    return "; ".join(parts)
+
+
 def _print_suite(suite) -> None:
     say(suite.describe())
 
@@ -311,6 +329,10 @@ def _render_optimise(s) -> None:
         sets.add_row(*[escape(c) for c in (name, f"{p['th_gyro']:.4g}", f"{p['th_norm']:.4g}",
                                            f"{p['th_diff']:.4g}", str(p["mean_size"]))])
     _print_table(sets)
+    if s.best is not None:
+        variants = _variants_of_best(s)
+        if variants:
+            say(f"the optimised set also switches on: {variants}")
     say(f"{obj} [{unit}], mean over the logs (gap = held-out − train):")
     scores = Table()
     scores.add_column("set", no_wrap=True)

@@ -148,14 +148,18 @@ def _replay_cell(key: str, value, digits: int) -> str:
 
 def _render_replay(result, out, plot, wide: bool = False) -> None:
     """The replay table: the compact default fits 80 columns (filter, drift, rmse, max_abs,
-    detections, not ready); ``wide`` adds drift_rate, rmse_abs, precision, recall and the
-    largest difference to the logged onboard heading."""
+    detections, not ready; rmse_abs against a north-aligned truth); ``wide`` adds
+    drift_rate, rmse_abs, precision, recall and the largest difference to the logged
+    onboard heading."""
     log = result.log
     say(f"{log.source} — {len(log)} samples, {log.duration:.1f} s, reference: {result.reference.label}")
     scored = [set(r.scores) for r in result.runs]
     columns = []
+    # against a north-aligned truth (BROAD) the error with no offset removed is the benchmark's
+    # heading RMSE and what optimise minimises there (objective auto): in the compact table too
+    north = getattr(result.reference, "north_aligned", False)
     for key, header, unit, digits, compact in _REPLAY_COLUMNS:
-        if not (compact or wide):
+        if not (compact or wide or (key == "rmse_abs" and north)):
             continue
         if key in _DETECTION and not any("precision" in s for s in scored):
             continue
