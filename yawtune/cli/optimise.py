@@ -363,6 +363,10 @@ def _render_optimise(s) -> None:
         say(s.heldout_verdict.line)
     if s.cross_validation:
         _render_cv(s.cross_validation)
+        if len(s.cross_validation.configurations) > 1:
+            # the search line at the top is the space asked for; the study ran the chosen part of it
+            say(f"the study tuned the chosen configuration ({s.cross_validation.chosen}): "
+                + ", ".join(s.space.get("search", {})) + " searched")
     imp = s.importances
     if isinstance(imp, dict):
         say("importances: " + ", ".join(f"{k} {v:.2f}" for k, v in imp.items()))
