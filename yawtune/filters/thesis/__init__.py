@@ -82,7 +82,7 @@ class SensorSteps:
     norm        G    |B_i| of the calibrated field (the signed ΣΔB and the reference criterion)
     vertical    G    its down component in the level frame (the dip of the reference criterion)
     sample_time s    the log's sample time, the median step of its times (the time-constant
-                     blend's dt); None where unknown
+                     blend's dt), from the times on first use (:meth:`log_sample_time`); None where unknown
 
     ``norm`` and ``vertical`` are computed on first use by :meth:`fields` where the steps
     come from :func:`sensor_steps` (the plain filter never reads them); None in hand-made
@@ -96,6 +96,15 @@ class SensorSteps:
     vertical: np.ndarray | None = None
     sample_time: float | None = None
     source: tuple | None = field(default=None, repr=False, compare=False)
+    # the times (n,) s they were made from: sample_time from them on first use (a median per
+    # call would cost the emulator's firmware, which makes steps every filter period, a third)
+    times: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    def log_sample_time(self) -> float | None:
+        """:attr:`sample_time`, taken from :attr:`times` on first use."""
+        if self.sample_time is None and self.times is not None:
+            self.sample_time = log_sample_time(self.times)
+        return self.sample_time
 
     def fields(self) -> tuple[np.ndarray | None, np.ndarray | None]:
         """(norm, vertical), computed from the sensor inputs on first use."""
@@ -237,7 +246,7 @@ def sensor_steps(t, gyro, mag, roll, pitch, bias, calibration: Calibration, tilt
                    calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt], state,
                    out.d_norm, out.mag_heading, out.d_yaw_gyro)
     out.source = (mag3, roll, pitch, calibration, tilt)
-    out.sample_time = log_sample_time(t)
+    out.times = t
     return out
 
 
@@ -267,7 +276,9 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
     out["passed"] = take("passed", n, np.bool_)
     out["failed"] = take("failed", n, np.int8)
     guard = take("guard_trips", n if params.variants_on else 0, np.int32)  # the variants kernel writes it
-    opts = variant_options(params, steps.sample_time if sample_time is None else sample_time)
+    if sample_time is None and params.blend != "thesis":  # only the blend reads dt
+        sample_time = steps.log_sample_time()
+    opts = variant_options(params, sample_time)
     kernel = _filter_kernel_variants if params.variants_on else _filter_kernel
     kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro, norm, vertical,
                    float(params.th_gyro), float(params.th_norm), float(params.th_diff),
