@@ -486,7 +486,10 @@ def test_a_study_stopped_by_ctrl_c_stops_the_report(monkeypatch):
     from yawtune import tuning
 
     monkeypatch.setattr(tuning, "suite_logs", lambda suite: ([], []))
-    monkeypatch.setattr(tuning, "optimise", lambda *a, **k: {"interrupted": True, "best": None, "table": []})
+    from types import SimpleNamespace
+
+    # what optimise returns when its study was stopped (an OptimiseResult, read by attribute)
+    monkeypatch.setattr(tuning, "optimise", lambda *a, **k: SimpleNamespace(interrupted=True, best=None, table=[]))
     with pytest.raises(KeyboardInterrupt):
         E.run_optimisation(study=None, params=None, seed=1, quick=True, heldout_seeds=(1, 2))
 

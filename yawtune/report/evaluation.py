@@ -31,7 +31,7 @@ class OptimisedSet:
     history      [(trial number, first objective)] of the study's finished trials
     pareto       [(v1, v2)] of a two-objective study, else None
     importances  {parameter: importance} or the reason there are none
-    table        the short study's rows against the presets (tuning's result table), else []
+    table        the short study's rows against the presets (tuning's typed ResultRow), else []
     train_seeds  the emulated seeds it was trained on, () where not known
     objective    the study's first objective; train_value its best value on its training logs
     verdicts     the lines optimise printed of the tuned set against the best preset on logs it
@@ -88,16 +88,16 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
         storage = f"sqlite:///{Path(tmp) / 'report.db'}"
         summary = tuning.optimise(train, held, trials=trials, storage=storage, study_name="report", seed=seed,
                                   out=None, suite=suite)
-        if summary["interrupted"]:  # the study stops cleanly on Ctrl-C; the report stops with it
+        if summary.interrupted:  # the study stops cleanly on Ctrl-C; the report stops with it
             raise KeyboardInterrupt
         hist = tuning.read_study("report", storage)[2]
-    p = FilterParams.from_dict(summary["best"]["params"]).replace(name="optimised")
+    p = FilterParams.from_dict(summary.best.params).replace(name="optimised")
     return OptimisedSet(p, (f"a short study run by this report: {trials} trials (TPE, seed {seed}), objective rmse "
                             f"vs truth, trained on seeds {', '.join(map(str, train_seeds))} of every scenario "
                             f"({suite.duration:g} s each), held out: the report's seeds"),
-                        hist, None, summary.get("importances", ""), summary["table"], train_seeds,
-                        verdicts=tuple(v.line for v in (summary.get("heldout_verdict"),) if v is not None),
-                        recommendation=summary["recommendation"].reason if summary.get("recommendation") else "")
+                        hist, None, summary.importances or "", summary.table, train_seeds,
+                        verdicts=tuple(v.line for v in (summary.heldout_verdict,) if v is not None),
+                        recommendation="" if summary.recommendation is None else summary.recommendation.reason)
 
 
 # ---- evaluation -----------------------------------------------------------------------------

@@ -16,10 +16,9 @@ def optimisation_page(opt: OptimisedSet, ev: Evaluation):
     header = ["parameter set", *THESIS_TUNED, f"train {objective} [deg]", f"held-out {objective} [deg]"]
     rows, bold = [], []
     for r in opt.table:
-        p = r["params"]
-        rows.append([r["name"], *[parameter_cell(k, p[k]) for k in THESIS_TUNED],
-                     "n/a" if r["train"] is None else f"{r['train']:.3f}",
-                     "n/a" if r["heldout"] is None else f"{r['heldout']:.3f}"])
+        rows.append([r.name, *[parameter_cell(k, r.params[k]) for k in THESIS_TUNED],
+                     "n/a" if r.train is None else f"{r.train:.3f}",
+                     "n/a" if r.heldout is None else f"{r.heldout:.3f}"])
         bold.append(set())
     if rows:
         for c in (len(header) - 2, len(header) - 1):  # train, held-out
