@@ -2,7 +2,7 @@
 section "Time-constant blend".
 
     python benchmarks/blend_table.py [--broad DIR] [--seeds 1,2,3,4,5] [--skip-broad] [--skip-emulated]
-                                     [--loto TRIALS]
+                                     [--loto TRIALS] [--emulated-heldout TRIALS]
 
 1. **BROAD** (the four shared trials, default ``../shared/data/broad``): heading RMSE deg
    with the benchmark's own metric (``rmse_abs`` of :func:`yawtune.scoring.score_run_heading`
@@ -167,6 +167,27 @@ def loto_table(directory: Path, n_trials: int, seeds: list[int]) -> str:
     return "\n".join(lines)
 
 
+def emulated_heldout_table(n_trials: int, seeds: list[int]) -> str:
+    """Tuned on the emulated suite's training split (seeds 1–3, flight and quad_tools held out),
+    scored on the held-out seeds and scenarios: the presets, the tuned thresholds and the tuned
+    field-gated blend (:func:`yawtune.tuning.variants.compare_emulated`, the one tuning loop)."""
+    from yawtune import tuning
+    from yawtune.tuning.variants import TIME_CONSTANT_FIELD, Configuration, compare_emulated
+
+    suite = tuning.THESIS_SUITE.with_changes(train_seeds=(1, 2, 3), heldout_seeds=(101, 102),
+                                             holdout=["flight", "quad_tools"])
+    train, held = tuning.suite_logs(suite)
+    configs = [Configuration("thesis tab5", "tab5"), Configuration("thesis tab6", "tab6"),
+               Configuration("tuned thresholds"), TIME_CONSTANT_FIELD]
+    lines = [f"Emulated, tuned on {len(train)} training logs ({n_trials} TPE trials), scored held out: "
+             "per-log heading RMSE deg, mean ± sd (n)"]
+    for seed in seeds:
+        lines.append(f"optimiser seed {seed}")
+        for r in compare_emulated(train, held, trials=n_trials, seed=seed, configs=configs):
+            lines.append(f"  {r.config.label:<34s}" + "  ".join(f"{k}: {v}" for k, v in r.scores.items()))
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--broad", type=Path, default=REPO.parent / "shared" / "data" / "broad")
@@ -175,6 +196,8 @@ def main() -> None:
     ap.add_argument("--skip-emulated", action="store_true")
     ap.add_argument("--loto", type=int, default=0, metavar="TRIALS")
     ap.add_argument("--loto-seeds", default="0,1,2")
+    ap.add_argument("--emulated-heldout", type=int, default=0, metavar="TRIALS",
+                    help="also tune on the emulated suite and score held-out seeds and scenarios")
     a = ap.parse_args()
     t0 = time.perf_counter()
     if not a.skip_broad:
@@ -188,6 +211,9 @@ def main() -> None:
     if a.loto and a.broad.is_dir():
         print()
         print(loto_table(a.broad, a.loto, [int(s) for s in a.loto_seeds.split(",") if s.strip()]))
+    if a.emulated_heldout:
+        print()
+        print(emulated_heldout_table(a.emulated_heldout, [int(s) for s in a.loto_seeds.split(",") if s.strip()]))
     print(f"\n({time.perf_counter() - t0:.0f} s)")
 
 
