@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..errors import YawtuneError
-from ..scoring import Reference, score_heading
+from ..scoring import Reference, not_ready_counts, score_heading
 from ..scoring._pass import pairwise_sum, score_pass  # noqa: F401 - the batch kernel's pass
 from .params import FilterParams
 from .thesis import (_S2_SIZE, OPT_BLEND_TC, OPT_DT_TAU, OPT_TAU_MAG, VARIANTS, SensorSteps, _filter_kernel_yaw,
@@ -86,6 +86,23 @@ def aggregate_logs(per_log, aggregate: str = "mean") -> float:
         return float(np.max(per_log))
     worst = math.ceil(CVAR_ALPHA * per_log.size)
     return float(np.mean(np.sort(per_log)[per_log.size - worst:]))
+
+
+def objective_of_scores(scores, objective: str) -> float:
+    """One log's objective value from its scores (:func:`~yawtune.scoring.score_heading`'s):
+    |drift| for ``drift``, NaN where the log has none."""
+    v = scores.get(objective)
+    if v is None:
+        return math.nan
+    return abs(v) if objective == "drift" else float(v)
+
+
+def checkpoint_log(t, heading, ready, reference: Reference, objective: str) -> tuple[float, float]:
+    """(objective value, not-ready fraction) of a log scored at checkpoints (a handful of
+    points: the library's own scoring, not the compiled pass), for both evaluators.
+    t, heading, ready (n,) s, deg, bool."""
+    nnr, nst = not_ready_counts(ready)
+    return objective_of_scores(score_heading(t, heading, ready, reference), objective), nnr / max(1, nst)
 
 
 def objective_of_pass(objective: str, n: int, drift: float, sum_e2: float, max_abs: float,
@@ -383,12 +400,8 @@ class BatchEvaluator:
             for i in self._checkpoint:
                 lg = self.logs[i]
                 out = filter_steps(lg.steps_for(p.tilt), p.for_times(lg.t), self.filter)
-                s = score_heading(lg.t, out["yaw"], out["ready"], lg.reference)
-                v = s.get(self.objective)
-                per_log[i] = math.nan if v is None else (abs(v) if self.objective == "drift" else float(v))
-                ready = out["ready"]
-                started = np.maximum.accumulate(ready)
-                not_ready[i] = float(((~ready) & started).sum() / max(1, started.sum()))
+                per_log[i], not_ready[i] = checkpoint_log(lg.t, out["yaw"], out["ready"], lg.reference,
+                                                          self.objective)
             values[j, 0] = aggregate_logs(per_log, self.aggregate)
             if self.second == "not_ready":
                 values[j, 1] = float(np.mean(not_ready))

@@ -12,11 +12,11 @@ from ..filters import FILTERS, run_filter
 # same numbers (OBJECTIVES and SECOND_OBJECTIVES are re-exported by yawtune.tuning)
 from ..filters.batch import (AGGREGATES, CVAR_ALPHA, OBJECTIVES, SECOND_OBJECTIVES, aggregate_logs,  # noqa: F401
                              check_aggregate, check_objectives, objective_of_pass)
-from ..filters.batch import BatchEvaluator
+from ..filters.batch import BatchEvaluator, checkpoint_log, objective_of_scores
 from ..scoring._pass import score_pass as _score_pass
 from ..filters.params import FilterParams
 from ..replay import score_run
-from ..scoring import not_ready_counts, run_heading, score_heading
+from ..scoring import run_heading
 from .logs import TuningLog
 
 
@@ -134,10 +134,7 @@ class Evaluator:
             ref = tl.reference
             heading = run_heading(out, ref)
             if ref.values is None:  # checkpoints: a handful of points, the library's own function
-                s = score_heading(tl.prepared.t, heading, out["ready"], ref)
-                per_log[k] = _objective_of(s, self.objective)
-                nnr, nst = not_ready_counts(out["ready"])
-                not_ready[k] = nnr / max(1, nst)
+                per_log[k], not_ready[k] = checkpoint_log(tl.prepared.t, heading, out["ready"], ref, self.objective)
                 continue
             use_rate = self.second == "lag"
             n, drift, s2, mx, ln, ld, nnr, nst, s2a, _ = _score_pass(heading, out["ready"], ref.values, ref.mask,
@@ -156,13 +153,6 @@ class Evaluator:
         return first, (abs(lag_num / lag_den) if lag_den > 0 else math.nan)
 
 
-def _objective_of(scores: dict, objective: str) -> float:
-    v = scores.get(objective)
-    if v is None:
-        return math.nan
-    return abs(v) if objective == "drift" else float(v)
-
-
 def score_sets(sets: list[FilterParams], logs: list[TuningLog], filter_name: str, objective: str,
                second: str | None = None) -> list[dict]:
     """Score parameter sets with the library's :func:`yawtune.replay.score_run` (the
@@ -174,7 +164,7 @@ def score_sets(sets: list[FilterParams], logs: list[TuningLog], filter_name: str
         for tl in logs:
             outputs = run_filter(filter_name, tl.prepared, p)
             s = score_run(tl.prepared, filter_name, p, outputs, tl.reference)
-            per_log.append({"log": tl.label, "split": tl.split, objective: _objective_of(s, objective),
+            per_log.append({"log": tl.label, "split": tl.split, objective: objective_of_scores(s, objective),
                             **({"rmse": s.get("rmse")} if objective != "rmse" else {})})
         by_split: dict[str, float] = {}
         for split in dict.fromkeys(r["split"] for r in per_log):
