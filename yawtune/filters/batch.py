@@ -88,6 +88,26 @@ def aggregate_logs(per_log, aggregate: str = "mean") -> float:
     return float(np.mean(np.sort(per_log)[per_log.size - worst:]))
 
 
+def check_continuous(logs, objective: str, second: str | None, labels: Sequence[str] | None = None) -> None:
+    """``rmse_abs`` and the second objective ``lag`` need a continuous reference: the first of
+    ``logs`` (with ``.reference`` and ``.rate``) scored at checkpoints only is refused, by its
+    label where ``labels`` are given."""
+    def name(k: int) -> str:
+        return labels[k] if labels is not None else "a log"
+
+    if objective == "rmse_abs":
+        at_checkpoints = [k for k, lg in enumerate(logs) if lg.reference.values is None]
+        if at_checkpoints:
+            raise YawtuneError(f"{{objective}} rmse_abs compares absolute headings and needs a continuous "
+                               f"reference; {name(at_checkpoints[0])} is scored at checkpoints only: use rmse",
+                               param="objective")
+    if second == "lag":
+        no_rate = [k for k, lg in enumerate(logs) if lg.rate is None]
+        if no_rate:
+            raise YawtuneError(f"{{second}} lag needs a continuous reference; {name(no_rate[0])} is scored at "
+                               "checkpoints only", param="second")
+
+
 def objective_of_scores(scores, objective: str) -> float:
     """One log's objective value from its scores (:func:`~yawtune.scoring.score_heading`'s):
     |drift| for ``drift``, NaN where the log has none."""
@@ -248,12 +268,7 @@ class BatchEvaluator:
                                value=repr(filter_name))
         check_objectives(objective, second)
         check_aggregate(aggregate)
-        if objective == "rmse_abs" and any(lg.reference.values is None for lg in logs):
-            raise YawtuneError("{objective} rmse_abs compares absolute headings and needs a continuous reference; "
-                               "a log is scored at checkpoints only: use rmse", param="objective")
-        if second == "lag" and any(lg.rate is None for lg in logs):
-            raise YawtuneError("{second} lag needs a continuous reference; a log is scored at checkpoints only",
-                               param="second")
+        check_continuous(logs, objective, second)
         self.logs = list(logs)
         self.filter = filter_name
         self.variant = VARIANTS[filter_name]

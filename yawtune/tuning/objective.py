@@ -12,7 +12,7 @@ from ..filters import FILTERS, run_filter
 # same numbers (OBJECTIVES and SECOND_OBJECTIVES are re-exported by yawtune.tuning)
 from ..filters.batch import (AGGREGATES, CVAR_ALPHA, OBJECTIVES, SECOND_OBJECTIVES, aggregate_logs,  # noqa: F401
                              check_aggregate, check_objectives, objective_of_pass)
-from ..filters.batch import BatchEvaluator, checkpoint_log, objective_of_scores
+from ..filters.batch import BatchEvaluator, check_continuous, checkpoint_log, objective_of_scores
 from ..scoring._pass import score_pass as _score_pass
 from ..filters.params import FilterParams
 from ..replay import score_run
@@ -83,20 +83,10 @@ class Evaluator:
                                value=repr(filter_name))
         check_objectives(objective, second)
         check_aggregate(aggregate)
-        if objective == "rmse_abs":
-            at_checkpoints = [tl.label for tl in logs if tl.reference.values is None]
-            if at_checkpoints:
-                raise YawtuneError(f"{{objective}} rmse_abs compares absolute headings and needs a continuous "
-                                   f"reference; {at_checkpoints[0]} is scored at checkpoints only: use rmse",
-                                   param="objective")
-        if second == "lag":
-            no_rate = [tl.label for tl in logs if tl.rate is None]
-            if no_rate:
-                raise YawtuneError(f"{{second}} lag needs a continuous reference; {no_rate[0]} is scored "
-                                   "at checkpoints only", param="second")
-            if sum(float(np.sum(tl.rate[tl.reference.mask] ** 2)) for tl in logs) == 0.0:
-                raise YawtuneError("{second} lag needs training logs with turns: the reference "
-                                   "heading never changes", param="second")
+        check_continuous(logs, objective, second, [tl.label for tl in logs])
+        if second == "lag" and sum(float(np.sum(tl.rate[tl.reference.mask] ** 2)) for tl in logs) == 0.0:
+            raise YawtuneError("{second} lag needs training logs with turns: the reference "
+                               "heading never changes", param="second")
         self.logs = logs
         self.filter = filter_name
         self.objective = objective
