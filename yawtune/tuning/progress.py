@@ -97,13 +97,15 @@ class Stage:
                                         extra=(self.describe() if self.describe else ""))
         self._bar.start()
 
-    def _stop(self) -> None:
+    def _stop(self, failed: bool = False) -> None:
         if self._bar is not None:
             self._bar.update(self._task, completed=self.completed,
                              extra=(self.describe() if self.describe else ""))
             self._bar.stop()
             self._bar = None
-        else:
+        elif not (failed and self.lines == 0):
+            # a stage that ends in an error before its first line says nothing: the error is
+            # the one line (a slow start would otherwise put "0/100 in 1.2 s" before it)
             self._show(final=True)
 
 
@@ -143,8 +145,10 @@ def stage(progress: Reporter | None, label: str, total: int | None = None, *, ke
     s._start(keep)
     try:
         yield s
-    finally:
-        s._stop()
+    except BaseException:
+        s._stop(failed=True)
+        raise
+    s._stop()
 
 
 def start(progress: Reporter | None, label: str, total: int | None = None, *, keep: bool = False,
