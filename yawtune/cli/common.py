@@ -267,3 +267,22 @@ def main() -> None:
         raise
     finally:
         signals.handled()  # the exit status above stands (CPython's exec() quirk: yawtune.signals)
+
+
+def variants_text(p) -> str:
+    """The variant switches (SPEC §10) a :class:`~yawtune.filters.params.FilterParams` sets,
+    each with its own parameters, e.g. "blend=time_constant (tau_mag 8.582 s, gate true)":
+    what a line of the four thesis parameters does not show ("" for the plain filter)."""
+    from ..filters.params import PARAMETERS, VARIANT_PARAMS
+
+    parts = []
+    for name in p.variants_on:
+        value = getattr(p, name)
+        own = []
+        for k in VARIANT_PARAMS.get(name, ()):
+            v = getattr(p, k)
+            unit = PARAMETERS[k].unit
+            own.append(f"{k} {v:.4g}{'' if unit in ('–', 'bool') else ' ' + unit}" if isinstance(v, float)
+                       else f"{k} {str(v).lower()}")
+        parts.append((name if isinstance(value, bool) else f"{name}={value}") + (f" ({', '.join(own)})" if own else ""))
+    return "; ".join(parts)

@@ -10,7 +10,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from .common import _check_outputs, _fmt, _print_table, app, emit, err_console, fail, say, say_command
+from .common import _check_outputs, _fmt, _print_table, app, emit, err_console, fail, say, say_command, variants_text
 
 
 def _seeds(text: str | None, option: str) -> list[int] | None:
@@ -286,24 +286,6 @@ def _rerun_command(study: str, trials: int, argv: list[str] | None = None) -> li
     return ["yawtune", *kept, "--study", study, "--trials", str(trials)]
 
 
-def _variants_of_best(s) -> str:
-    """The variant switches (SPEC §10) of the best set, each with its own parameters, e.g.
-    "blend=time_constant (tau_mag 8.58 s, gate true), ref_criterion": what the table of the
-    four thesis parameters does not show."""
-    from ..filters.params import PARAMETERS, VARIANT_PARAMS, FilterParams
-
-    p = FilterParams.from_dict(s.best.params)  # the whole set, the study's fixed settings in it
-    parts = []
-    for name in p.variants_on:
-        value = getattr(p, name)
-        head = name if isinstance(value, bool) else f"{name}={value}"
-        own = [f"{k} {getattr(p, k):.4g}{'' if PARAMETERS[k].unit in ('–', 'bool') else ' ' + PARAMETERS[k].unit}"
-               if isinstance(getattr(p, k), float) else f"{k} {str(getattr(p, k)).lower()}"
-               for k in VARIANT_PARAMS.get(name, ())]
-        parts.append(head + (f" ({', '.join(own)})" if own else ""))
-    return "; ".join(parts)
-
-
 def _print_suite(suite) -> None:
     say(suite.describe())
 
@@ -330,7 +312,9 @@ def _render_optimise(s) -> None:
                                            f"{p['th_diff']:.4g}", str(p["mean_size"]))])
     _print_table(sets)
     if s.best is not None:
-        variants = _variants_of_best(s)
+        from ..filters.params import FilterParams
+
+        variants = variants_text(FilterParams.from_dict(s.best.params))  # the whole set, fixed settings in it
         if variants:
             say(f"the optimised set also switches on: {variants}")
     say(f"{obj} [{unit}], mean over the logs (gap = held-out − train):")

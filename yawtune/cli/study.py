@@ -9,7 +9,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from .common import _print_table, app, emit, say
+from .common import _print_table, app, emit, say, variants_text
 
 
 study_app = typer.Typer(help="Read optimisation studies back (list, show, export the best set).",
@@ -124,8 +124,9 @@ def study_export(
     out = out if out is not None else Path("reports") / f"{file_name(name)}.toml"
     _check_outputs({"out": out}, [], more={"storage": storage_file(storage)})
     path, params = export_study(name, out, storage)
+    variants = variants_text(params)
     say(f"wrote {path}: th_gyro {params.th_gyro:.4g}, th_norm {params.th_norm:.4g}, "
-        f"th_diff {params.th_diff:.4g}, mean_size {params.mean_size}")
+        f"th_diff {params.th_diff:.4g}, mean_size {params.mean_size}" + (f"; {variants}" if variants else ""))
     from ..tuning import recommended_preset
 
     preset = recommended_preset(name, storage)
