@@ -6,6 +6,9 @@ Each figure is the wall time of a fresh process, started the way a shell starts 
 installed ``yawtune`` script beside this interpreter), output to /dev/null:
 
 - ``import typer``: ``python -c "import typer"``, the floor of any typer program;
+- ``import typer, pydantic``: the floor of a typer program that parses an option. Typer
+  (0.29) validates every option value, even the flags of a TAB, with a pydantic
+  ``TypeAdapter``, so completion and every command pay for pydantic; ``--help`` does not;
 - ``yawtune --help``, ``yawtune params``, ``yawtune scenarios``;
 - completion: one TAB, the program run with ``_YAWTUNE_COMPLETE=complete_bash`` (what the
   script ``yawtune --install-completion bash`` installs does on every TAB);
@@ -41,6 +44,7 @@ def _cases() -> dict[str, tuple[list[str], dict[str, str]]]:
     tab = {"_YAWTUNE_COMPLETE": "complete_bash", "COMP_WORDS": "yawtune rep", "COMP_CWORD": "1"}
     return {
         "import typer": ([sys.executable, "-c", "import typer"], {}),
+        "import typer, pydantic": ([sys.executable, "-c", "import typer, pydantic; pydantic.TypeAdapter(bool)"], {}),
         "yawtune --help": ([*y, "--help"], {}),
         "completion (one TAB)": (y, tab),
         "yawtune params": ([*y, "params"], {}),
@@ -71,13 +75,14 @@ def main() -> None:
           f"(start-up time, median (min…max))")
     for name, ts in times.items():
         print(f"  {name:34s} {statistics.median(ts) * 1e3:7.0f} ms ({min(ts) * 1e3:.0f}…{max(ts) * 1e3:.0f})")
-    typer_ms = times["import typer"]
-    for name in ("yawtune --help", "completion (one TAB)"):
-        per_round = [a / b for a, b in zip(times[name], typer_ms, strict=True)]
-        ratio = statistics.median(times[name]) / statistics.median(typer_ms)
-        label = "yawtune --help" if name == "yawtune --help" else "completion"
-        print(f"ratio {label} / import typer: {ratio:.1f}x (per round {min(per_round):.1f}…{max(per_round):.1f}x; "
-              f"target ≤ 3x)")
+    for name, label, floor, target in (
+            ("yawtune --help", "yawtune --help", "import typer", " target ≤ 3x;"),
+            ("completion (one TAB)", "completion", "import typer", ""),
+            ("completion (one TAB)", "completion", "import typer, pydantic", "")):
+        per_round = [a / b for a, b in zip(times[name], times[floor], strict=True)]
+        ratio = statistics.median(times[name]) / statistics.median(times[floor])
+        print(f"ratio {label} / {floor}: {ratio:.1f}x ({target} per round "
+              f"{min(per_round):.1f}…{max(per_round):.1f}x)")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
@@ -24,6 +23,10 @@ KERNEL_DIRS = (PACKAGE, PACKAGE / "filters", PACKAGE / "emulator", PACKAGE / "tu
 def _can_write_in(directory: Path) -> bool:
     """Whether a file can be created in ``directory`` (made if missing), as numba's
     locators check it."""
+    if directory.is_dir() and os.access(directory, os.W_OK | os.X_OK):
+        return True  # access() also refuses a read-only file system
+    import tempfile  # here, not at the top: every start-up runs this check, and access() settles most
+
     try:
         directory.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=directory):
@@ -44,6 +47,8 @@ def _user_cache_dir() -> Path | None:
 
 def fallback_dir() -> Path:
     """The temporary cache directory yawtune uses when numba has none (one per user)."""
+    import tempfile
+
     uid = os.getuid() if hasattr(os, "getuid") else os.environ.get("USERNAME", "user")
     return Path(tempfile.gettempdir()) / f"yawtune-numba-cache-{uid}"
 

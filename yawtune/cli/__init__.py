@@ -5,8 +5,6 @@ function; the work is done in the library modules. Bad input raises
 :class:`~yawtune.errors.YawtuneError`, shown as one line on stderr with exit status 2.
 """
 
-from __future__ import annotations
-
 from .common import FLAGS, app, console, err_console, flag_of, main
 
 # ---- commands: each parses, calls the library, renders ------------------------------------

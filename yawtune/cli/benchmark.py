@@ -1,7 +1,5 @@
 """``yawtune benchmark broad``: score filters on BROAD with its own metric (issue 9)."""
 
-from __future__ import annotations
-
 import math
 from pathlib import Path
 from typing import Annotated
@@ -10,7 +8,6 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from ..benchmark import GROUP_DISTURBED, GROUP_UNDISTURBED
 from .common import _fmt, _listing, _print_table, app, console, err_console, print_json, say
 
 
@@ -83,6 +80,8 @@ def _trial_number_and_words(trial: str, group: str) -> tuple[str, str]:
     (``02``, ``slow rotation B``). The group word goes (the table is the group's), and the
     rest is words, so that a narrow terminal wraps it between words instead of cutting one.
     A name without a leading number is kept whole."""
+    from ..benchmark import GROUP_DISTURBED, GROUP_UNDISTURBED  # numpy: not for --help
+
     number, sep, rest = trial.partition("_")
     if not sep or not number.isdigit():
         return trial, ""

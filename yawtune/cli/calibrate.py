@@ -1,7 +1,5 @@
 """``yawtune calibrate``: magnetometer hard/soft iron and gyro bias from a rotation log."""
 
-from __future__ import annotations
-
 from pathlib import Path
 from typing import Annotated
 

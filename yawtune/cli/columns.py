@@ -1,7 +1,5 @@
 """``yawtune columns``: how each column of a file would be read."""
 
-from __future__ import annotations
-
 from typing import Annotated
 
 import typer

@@ -1,7 +1,5 @@
 """The Typer app, its two consoles, the helpers the commands share (errors, JSON, text, tables) and main()."""
 
-from __future__ import annotations
-
 import sys
 from collections.abc import Callable
 from pathlib import Path

@@ -1,7 +1,5 @@
 """``yawtune emulate``: write an emulated experiment of the thesis as an I8QuatPlay CSV."""
 
-from __future__ import annotations
-
 from pathlib import Path
 from typing import Annotated
 

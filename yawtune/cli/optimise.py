@@ -1,7 +1,5 @@
 """``yawtune optimise``: tune the filter with Optuna (SPEC §9; the work is in yawtune.tuning)."""
 
-from __future__ import annotations
-
 import sys
 from pathlib import Path
 from typing import Annotated

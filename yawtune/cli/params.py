@@ -1,7 +1,5 @@
 """``yawtune params`` and ``params export``: the parameter catalogue, presets, firmware #defines (issues 12, 9)."""
 
-from __future__ import annotations
-
 import sys
 from pathlib import Path
 from typing import Annotated

@@ -1,7 +1,5 @@
 """``yawtune replay``: re-run filters over a log and score the heading drift."""
 
-from __future__ import annotations
-
 from pathlib import Path
 from typing import Annotated
 

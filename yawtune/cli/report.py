@@ -1,7 +1,5 @@
 """``yawtune report``: write the PDF evaluation report (issue 8)."""
 
-from __future__ import annotations
-
 from pathlib import Path
 from typing import Annotated
 

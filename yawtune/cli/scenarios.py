@@ -1,7 +1,5 @@
 """``yawtune scenarios``: the emulated experiments of the thesis, listed or one in full."""
 
-from __future__ import annotations
-
 from typing import Annotated
 
 import typer

@@ -1,7 +1,5 @@
 """``yawtune study list|show|export``: read optimisation studies back."""
 
-from __future__ import annotations
-
 from pathlib import Path
 from typing import Annotated
 
