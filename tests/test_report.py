@@ -3,6 +3,8 @@ atomic writing (an interrupted run leaves the earlier PDF intact), the CLI."""
 
 from __future__ import annotations
 
+import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -94,8 +96,8 @@ def test_verbose_prints_each_stage_once_with_its_seconds(quick_pdf):
     import re
 
     stages = re.findall(r"^([a-zA-Z ]+): (\d+\.\d) s$", err, flags=re.M)
-    assert [name for name, _ in stages] == ["optimisation", "summary table", "figures", "errata", "variants",
-                                            "optimisation page", "user logs", "writing"]
+    assert [name for name, _ in stages] == ["emulating", "optimisation", "summary table", "figures", "errata",
+                                            "variants", "optimisation page", "user logs", "writing"]
     assert all(float(sec) >= 0.0 for _, sec in stages) and float(dict(stages)["writing"]) > 0.0
     assert len(figures) == 23
     assert not list(figures[0].parent.glob("*.tmp"))
@@ -105,7 +107,7 @@ def test_one_run_per_parameter_values():
     """The evaluation cache is keyed by the values a filter runs with: the scenario's preset
     and the same preset asked for by name are one run, another preset is another."""
     ev = E.Evaluation((1,), FilterParams.preset("tab4"))
-    ev._logs[("static", 1, None)] = PreparedLog(emulate("static", seed=1, duration=20.0))
+    ev._logs[("static", 1, None, "scenario")] = PreparedLog(emulate("static", seed=1, duration=20.0))
     preset = ev.params("static", None).name
     by_default, by_name = ev.run("static", 1, "thesis"), ev.run("static", 1, "thesis", preset)
     assert isinstance(by_default, E.FilterRun) and by_name is by_default
@@ -114,6 +116,44 @@ def test_one_run_per_parameter_values():
     assert ev.run("static", 1, "gyro", "tab3") is ev.run("static", 1, "gyro")  # gyro takes no parameters
     np.testing.assert_array_equal(by_default.outputs["yaw"],
                                   run_filter("thesis", ev.prepared("static", 1), FilterParams.preset(preset))["yaw"])
+
+
+def test_scores_from_the_forked_process_are_the_scores_made_here():
+    """The peers' summary cells scored in a forked process (``start_scoring``) are the
+    scores this process makes of the same runs; a page that asks a run scored there for its
+    outputs gets them (run here)."""
+    from yawtune.emulator.many import EmulationSpec
+
+    ev, here = E.Evaluation((1, 2), None), E.Evaluation((1, 2), None)
+    specs = [EmulationSpec(sc, s, 15.0) for sc in ("static_magnet", "rotations") for s in (1, 2)]
+    ev.emulate_all(specs)
+    here._logs = dict(ev._logs)
+    jobs = [(sp.scenario, sp.seed, name) for sp in specs for name in ("vqf", "madgwick", "gyro")]
+    with ev.start_scoring([(sc, s, n, 15.0) for sc, s, n in jobs]) as call:
+        assert call.proc is not None  # really another process, on this 2-core machine
+        ev.take_scores(call)
+    for sc, s, name in jobs:
+        theirs = ev.run(sc, s, name, duration=15.0, outputs=False)
+        assert theirs is not None and theirs.outputs is None
+        ours = here.run(sc, s, name, duration=15.0)
+        assert theirs.scores == ours.scores, (sc, s, name)
+        assert theirs.scores["drift"] is not None
+    full = ev.run("rotations", 2, "vqf", duration=15.0)
+    np.testing.assert_array_equal(full.outputs["yaw"], here.run("rotations", 2, "vqf", duration=15.0).outputs["yaw"])
+
+
+def test_a_forked_call_gives_its_value_or_one_line():
+    from yawtune.report.forked import ForkedCall
+
+    with ForkedCall("adding", sum, [1, 2, 3]) as call:
+        assert call.result() == 6
+    with ForkedCall("reading it", int, "x7") as call, pytest.raises(YawtuneError, match=r"^reading it: ValueError"):
+        call.result()
+    with ForkedCall("dying", os._exit, 3) as call, pytest.raises(YawtuneError, match=r"dying: .*ended \(status 3"):
+        call.result()
+    call = ForkedCall("sleeping", time.sleep, 30)
+    call.stop()  # an interrupt here: the child is ended, not waited for
+    assert call.proc.exitcode is not None
 
 
 def test_leading_counts_what_stepping_counts():
@@ -174,8 +214,8 @@ def test_interrupted_while_writing_pages(tmp_path, monkeypatch):
         B.build_report(out, params=params, quick=True, progress=lambda st, f: told.append((st, f)))
     fractions = [f for _, f in told]
     assert fractions == sorted(fractions) and 0.85 < fractions[-1] < 1.0
-    assert list(dict.fromkeys(st for st, _ in told)) == ["optimisation", "summary table", "figures", "errata",
-                                                         "variants", "optimisation page", "writing"]
+    assert list(dict.fromkeys(st for st, _ in told)) == ["emulating", "optimisation", "summary table", "figures",
+                                                         "errata", "variants", "optimisation page", "writing"]
     assert out.read_bytes() == b"%PDF-1.4 good"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".evaluation")]
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import YawtuneError
-from .evaluation import Evaluation, run_optimisation
+from .evaluation import STUDY_TRAIN_SEEDS, Evaluation, peer_filters, run_optimisation
 from .pages import SUMMARY_SCENARIOS
 from .pages.broad import broad_page
 from .pages.errata import errata_page
@@ -121,10 +121,20 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
 
     stages = ReportProgress(progress)
     step = stages.step
-    step("optimisation", 0.0)
-    opt = run_optimisation(study=study, params=params, seed=seed, quick=quick, heldout_seeds=seeds, storage=storage)
-    ev = Evaluation(seeds, opt.params, opt.train_seeds)
-    step("summary table", 0.25)
+    ev = Evaluation(seeds, None)
+    specs = report_specs(seeds, quick, short_study=study is None and params is None)
+    step("emulating", 0.0)
+    ev.emulate_all(specs, lambda k: step("emulating", 0.2 * k / len(specs)))
+    # the peers' summary cells (a third of its filter time: imufusion runs in Python per
+    # sample) are scored by a forked process while this one runs the study
+    with ev.start_scoring([(sc, s, name) for name in peer_filters() for sc in SUMMARY_SCENARIOS
+                           for s in seeds]) as peers:
+        step("optimisation", 0.2)
+        opt = run_optimisation(study=study, params=params, seed=seed, quick=quick, heldout_seeds=seeds,
+                               storage=storage, logs=ev)
+        ev.optimised, ev.train_seeds = opt.params, tuple(opt.train_seeds)
+        step("summary table", 0.25)
+        ev.take_scores(peers)
     done = [0]
 
     def tick():
@@ -137,7 +147,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     step("errata", 0.75)
     figs.append(errata_page(ev, seed))
     step("variants", 0.78)
-    figs.append(variants_page(seeds, seed, quick))
+    figs.append(variants_page(ev, seed, quick))
     step("optimisation page", 0.8)
     figs.append(optimisation_page(opt, ev))
     if broad is not None:
@@ -152,6 +162,23 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     step(None, 1.0)
     return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt.source],
                         stages.seconds)
+
+
+def report_specs(seeds: tuple[int, ...], quick: bool, short_study: bool) -> list:
+    """Every emulated log the report's pages and studies use (:class:`EmulationSpec` s), so
+    that they are emulated side by side before the first page: the summary's scenarios on
+    the report's seeds, the suite's on the training seeds of the report's study and of the
+    variants page (the summary's 'optimised train' column too, for a study run here), and
+    the flight under unfiltered yaw control for the flight page."""
+    from ..emulator.many import EmulationSpec
+    from ..tuning import THESIS_SUITE
+
+    train = STUDY_TRAIN_SEEDS[quick]
+    specs = [EmulationSpec(sc, s) for s in seeds for sc in SUMMARY_SCENARIOS]
+    specs += [EmulationSpec(sc, s) for s in train for sc in (SUMMARY_SCENARIOS if short_study
+                                                              else THESIS_SUITE.scenarios)]
+    specs += [EmulationSpec("flight", s, control_yaw="unfiltered") for s in seeds]
+    return specs
 
 
 def check_inputs(logs: list[Path], trials: list[Path]) -> None:

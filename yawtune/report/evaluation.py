@@ -51,12 +51,19 @@ class OptimisedSet:
     recommendation: str = ""
 
 
+#: the training seeds of the report's own short study (quick, default)
+STUDY_TRAIN_SEEDS = {True: (101,), False: (101, 102)}
+
+
 def run_optimisation(*, study: str | None, params: str | Path | None, seed: int, quick: bool,
-                     heldout_seeds: tuple[int, ...], storage: str | None = None) -> OptimisedSet:
+                     heldout_seeds: tuple[int, ...], storage: str | None = None,
+                     logs: Evaluation | None = None) -> OptimisedSet:
     """The optimised set: study given → read that study back (in ``storage``, default
     reports/yawtune.db; its storage opened once); params given → that TOML (no history);
     neither → a short study here (TPE, seeded) on training seeds 101(,102) of every
-    scenario, held out: the report's seeds."""
+    scenario at its own duration, held out: the report's seeds. ``logs``: the report's
+    cache, whose emulated logs the short study trains and is held out on (else it emulates
+    its own)."""
     from .. import tuning
     from ..tuning.objective import OBJECTIVE_UNITS
 
@@ -80,10 +87,9 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
                             objective=objective, train_value=shown.best.values[0], verdicts=verdicts,
                             recommendation="" if shown.recommendation is None else shown.recommendation.reason)
     trials = 8 if quick else 60
-    train_seeds = (101,) if quick else (101, 102)
-    suite = tuning.THESIS_SUITE.with_changes(train_seeds=train_seeds, heldout_seeds=heldout_seeds,
-                                             duration=30.0 if quick else 120.0)
-    train, held = tuning.suite_logs(suite)
+    train_seeds = STUDY_TRAIN_SEEDS[quick]
+    suite = tuning.THESIS_SUITE.with_changes(train_seeds=train_seeds, heldout_seeds=heldout_seeds)
+    train, held = tuning.suite_logs(suite) if logs is None else logs.suite_logs(suite)
     with tempfile.TemporaryDirectory() as tmp:
         storage = f"sqlite:///{Path(tmp) / 'report.db'}"
         summary = tuning.optimise(train, held, trials=trials, storage=storage, study_name="report", seed=seed,
@@ -94,7 +100,7 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
     p = FilterParams.from_dict(summary.best.params).replace(name="optimised")
     return OptimisedSet(p, (f"a short study run by this report: {trials} trials (TPE, seed {seed}), objective rmse "
                             f"vs truth, trained on seeds {', '.join(map(str, train_seeds))} of every scenario "
-                            f"({suite.duration:g} s each), held out: the report's seeds"),
+                            f"(each at its own duration), held out: the report's seeds"),
                         hist, None, summary.importances or "", summary.table, train_seeds,
                         verdicts=tuple(v.line for v in (summary.heldout_verdict,) if v is not None),
                         recommendation="" if summary.recommendation is None else summary.recommendation.reason)
@@ -122,16 +128,21 @@ class RunKey:
 
 @dataclass(frozen=True)
 class FilterRun:
-    """One filter replayed on one emulated log: its outputs ({name: (n,) array}, yaw in deg)
-    and its scores against the emulator's truth (SPEC §7, ``drift`` in deg)."""
+    """One filter replayed on one emulated log: its outputs ({name: (n,) array}, yaw in deg;
+    None for a run scored in another process) and its scores against the emulator's truth
+    (SPEC §7, ``drift`` in deg)."""
 
-    outputs: dict
+    outputs: dict | None
     scores: dict
 
 
 class Evaluation:
-    """The report's one evaluation cache: emulated logs per (scenario, seed, duration) and
-    filter runs per :class:`RunKey`, each computed once for all pages."""
+    """The report's one evaluation cache: emulated logs per :class:`EmulationSpec` (the
+    summary's, the figures', the report's study and the variants page's: one emulation
+    each) and filter runs per :class:`RunKey`, each computed once for all pages.
+
+    ``optimised`` and ``train_seeds`` may be set after the logs are emulated: the report's
+    own study trains on logs of this cache."""
 
     def __init__(self, seeds: tuple[int, ...], optimised: FilterParams | None, train_seeds=()) -> None:
         self.seeds = seeds
@@ -139,15 +150,45 @@ class Evaluation:
         self.optimised = optimised
         self._logs: dict = {}
         self._runs: dict[RunKey, FilterRun | None] = {}
+        self._scoring: list[tuple] = []
 
-    def prepared(self, scenario: str, seed: int, duration: float | None = None):
-        from ..emulator import emulate
+    def emulate_all(self, specs, on_log=None) -> None:
+        """Emulate the logs of ``specs`` (:class:`~yawtune.emulator.many.EmulationSpec`) not yet
+        cached, side by side on every core (:func:`~yawtune.emulator.many.emulate_many`)."""
+        from ..emulator.many import emulate_many
         from ..replay import PreparedLog
 
-        key = (scenario, seed, duration)
-        if key not in self._logs:
-            self._logs[key] = PreparedLog(emulate(scenario, seed=seed, duration=duration))
-        return self._logs[key]
+        missing = list(dict.fromkeys(sp for sp in specs if self._key(sp) not in self._logs))
+        for sp, log in zip(missing, emulate_many(missing, on_log=on_log), strict=True):
+            self._logs[self._key(sp)] = PreparedLog(log)
+
+    @staticmethod
+    def _key(spec) -> tuple:
+        return spec.scenario, spec.seed, spec.duration, spec.control_yaw
+
+    def prepared(self, scenario: str, seed: int, duration: float | None = None, control_yaw: str = "scenario"):
+        from ..emulator.many import EmulationSpec
+
+        spec = EmulationSpec(scenario, seed, duration, control_yaw)
+        if self._key(spec) not in self._logs:
+            self.emulate_all([spec])
+        return self._logs[self._key(spec)]
+
+    def suite_logs(self, suite):
+        """(train, held-out) tuning logs of ``suite`` (as :func:`yawtune.tuning.suite_logs`),
+        made of this cache's logs: a log the summary also shows is emulated once."""
+        from ..emulator.many import EmulationSpec
+        from ..tuning import tuning_log
+        from ..tuning.suite import SPLIT_TRAIN
+
+        suite.check()
+        members = suite.members()
+        self.emulate_all([EmulationSpec(sc, seed, suite.duration) for sc, seed, _split in members])
+        train, held = [], []
+        for sc, seed, split in members:
+            tl = tuning_log(self.prepared(sc, seed, suite.duration), f"{sc}#{seed}", split)
+            (train if split == SPLIT_TRAIN else held).append(tl)
+        return train, held
 
     def params(self, scenario: str, which: str | None) -> FilterParams:
         from ..emulator import get_scenario
@@ -156,30 +197,64 @@ class Evaluation:
             return self.optimised
         return FilterParams.preset(which or get_scenario(scenario).preset)
 
-    def run(self, scenario: str, seed: int, name: str, which: str | None = None, duration=None) -> FilterRun | None:
-        """Outputs and scores of one filter/parameter set, or None where the filter cannot run."""
-        from ..filters import run_filter
-        from ..replay import score_run
+    def run(self, scenario: str, seed: int, name: str, which: str | None = None, duration=None,
+            outputs: bool = True) -> FilterRun | None:
+        """Outputs and scores of one filter/parameter set, or None where the filter cannot run.
+        ``outputs=False``: the scores are enough (a run scored in a forked process by
+        :meth:`start_scoring` has no outputs here; asked for them, it is run here)."""
+        key = self._run_key(scenario, seed, name, which, duration)
+        run = self._runs.get(key, False)
+        if run is False or (outputs and run is not None and run.outputs is None):
+            from ..filters import run_filter
+            from ..replay import score_run
 
-        p = self.params(scenario, which)
-        key = RunKey(scenario, seed, name, p if FILTERS[name].uses_params else None, duration)
-        if key not in self._runs:
             pr = self.prepared(scenario, seed, duration)
             try:
-                out = run_filter(name, pr, p)
+                out = run_filter(name, pr, self.params(scenario, which))
             except (YawtuneError, ImportError, ValueError):
                 self._runs[key] = None
                 return None
             ref = pr.reference("truth")
             scores = score_run(pr, name, key.params, out, ref)
-            self._runs[key] = FilterRun(out, scores)
-        return self._runs[key]
+            self._runs[key] = run = FilterRun(out, scores)
+        return run
+
+    def _run_key(self, scenario: str, seed: int, name: str, which: str | None, duration=None) -> RunKey:
+        p = self.params(scenario, which)
+        return RunKey(scenario, seed, name, p if FILTERS[name].uses_params else None, duration)
+
+    def start_scoring(self, jobs: list[tuple]):
+        """Score the runs ``jobs`` [(scenario, seed, filter[, duration])] of filters that take the
+        scenario's preset or none (the peers) in a forked process, while this one goes on
+        (their outputs stay there: the summary needs only their scores). Returns a
+        :class:`~yawtune.report.forked.ForkedCall`; :meth:`take_scores` puts its scores here."""
+        from .forked import ForkedCall
+
+        jobs = [(*j, None)[:4] for j in jobs]
+        jobs = [j for j in jobs if self._run_key(j[0], j[1], j[2], None, j[3]) not in self._runs]
+        self._scoring = jobs
+        return ForkedCall("scoring the peer filters", self._scores_of, jobs)
+
+    def _scores_of(self, jobs: list[tuple]) -> list[dict | None]:
+        scores = []
+        for scenario, seed, name, duration in jobs:
+            r = self.run(scenario, seed, name, duration=duration, outputs=False)
+            scores.append(None if r is None else r.scores)
+            self._runs.clear()  # in the child: only the scores go back, the outputs need not stay
+        return scores
+
+    def take_scores(self, call) -> None:
+        """The scores of :meth:`start_scoring`'s runs, once they are done."""
+        for job, scores in zip(self._scoring, call.result(), strict=True):
+            key = self._run_key(job[0], job[1], job[2], None, job[3])
+            self._runs[key] = None if scores is None else FilterRun(None, scores)
+        self._scoring = []
 
     def drifts(self, scenario: str, name: str, which: str | None = None) -> np.ndarray:
         """|drift| vs truth (deg) per report seed — per training seed for 'optimised train'."""
         vals = []
         for s in (self.train_seeds if which == "optimised train" else self.seeds):
-            r = self.run(scenario, s, name, which)
+            r = self.run(scenario, s, name, which, outputs=False)
             if r is None or r.scores.get("drift") is None:
                 return np.array([])
             vals.append(abs(r.scores["drift"]))

@@ -49,13 +49,20 @@ class TuningLog:
                 "duration_s": float(self.prepared.t[-1] - self.prepared.t[0]), "reference": self.reference.label}
 
 
-def tuning_log(log: Log, label: str, split: str, *, clean=None, checkpoints=None, calibration=None) -> TuningLog:
+def tuning_log(log: Log | PreparedLog, label: str, split: str, *, clean=None, checkpoints=None,
+               calibration=None) -> TuningLog:
     """Prepare ``log`` for tuning with its best reference: truth where the log has it,
     else checkpoints, else the magnetic heading restricted to ``clean`` windows. A log
     with none of these is refused: scoring against the whole-log magnetic heading
     rewards a filter for copying the magnetometer (SPEC §7). ``calibration`` (a
-    :class:`~yawtune.calibration.Calibration`) replaces the log's own."""
-    prepared = PreparedLog(log, calibration)
+    :class:`~yawtune.calibration.Calibration`) replaces the log's own. A
+    :class:`~yawtune.replay.PreparedLog` is used as it is (its sensor steps, already
+    computed for a replay, are shared), unless ``calibration`` asks for another."""
+    if isinstance(log, PreparedLog):
+        prepared = log if calibration is None else PreparedLog(log.log, calibration, log.attitude)
+        log = prepared.log
+    else:
+        prepared = PreparedLog(log, calibration)
     if log.has("truth_yaw") and checkpoints:
         raise YawtuneError(f"{label}: the log has ground truth, which optimise scores against, so the "
                            "{checkpoints} TIME:HEADING would be ignored; leave them out (they are for logs "

@@ -32,24 +32,26 @@ def text_page(title: str, lines: list[str], *, mono: bool = False, fontsize: flo
 MIN_TABLE_FONT = 7.0  # pt: the smallest table font the report prints
 
 
-def _cell_overflow(fig, table) -> list[tuple[int, int, float]]:
-    """Cells whose text is wider or taller than the cell: [(row, col, excess px)] (drawn first)."""
+def _overflowing_cells(fig, table):
+    """Yield the cells whose text is wider or taller than the cell: (row, col, excess px).
+
+    Nothing is drawn: a cell's width is its column's share of the axes and its height is the
+    one :func:`fill_table` set, and a text's extent does not depend on where it stands, so
+    measuring the texts alone gives what a drawn page shows (a full draw per check took
+    0.3–0.5 s of a table page's fitting)."""
     renderer = fig.canvas.get_renderer()
-    fig.draw_without_rendering()
-    bad = []
     for (r, c), cell in table.get_celld().items():
         box = cell.get_window_extent(renderer)
         text = cell.get_text().get_window_extent(renderer)
         pad = 2.0  # px kept free on either side, so neighbouring cells never touch
         excess = max(text.width + 2 * pad - box.width, text.height - box.height)
         if excess > 0:
-            bad.append((r, c, float(excess)))
-    return bad
+            yield r, c, float(excess)
 
 
 def table_overflow(fig) -> list[tuple[int, int, float]]:
     """The cells of a :func:`table_page` whose text does not fit: [(row, col, excess px)]."""
-    return [x for ax in fig.axes for tab in ax.tables for x in _cell_overflow(fig, tab)]
+    return [x for ax in fig.axes for tab in ax.tables for x in _overflowing_cells(fig, tab)]
 
 
 MAX_TABLE_FONT = 12.0  # pt: a short table grows to this, not beyond
@@ -92,11 +94,11 @@ def fill_table(fig, ax, header: list[str], rows: list[list[str]], bold: list[set
             cell.set_facecolor("#d9f0d3")
     def fits(size: float) -> bool:
         layout(size)
-        return not _cell_overflow(fig, tab)
+        return next(_overflowing_cells(fig, tab), None) is None  # the first cell that overflows settles it
 
-    # Each check draws the whole figure (a table page: 0.3–0.5 s), so the 0.25 pt steps are
-    # searched by bisection: a larger font never fits where a smaller one does not, so the
-    # size found is the one stepping would find, in about 5 checks instead of up to 20.
+    # Each check lays out every cell's text at a new size, so the 0.25 pt steps are searched
+    # by bisection: a larger font never fits where a smaller one does not, so the size found
+    # is the one stepping would find, in about 5 checks instead of up to 20.
     if not fits(fontsize):
         # the largest of fontsize − 0.25, − 0.5, … that fits; MIN_TABLE_FONT where none does
         smaller = list(dict.fromkeys(max(MIN_TABLE_FONT, fontsize - 0.25 * k)

@@ -179,9 +179,7 @@ def flight_counterfactual(ev: Evaluation):
     """|error| (deg) of the thesis filter at 245 s and its failed tests in flight (10–230 s),
     per seed, with the scenario's filtered yaw control and with the unfiltered yaw held
     instead (:func:`yawtune.emulator.emulate` ``control_yaw='unfiltered'``)."""
-    from ...emulator import emulate
     from ...filters import run_filter
-    from ...replay import PreparedLog
 
     out = {"scenario": ([], []), "unfiltered": ([], [])}
     p = ev.params("flight", None)
@@ -190,7 +188,7 @@ def flight_counterfactual(ev: Evaluation):
             if control == "scenario":  # the run the flight page and the summary table already made
                 pr, o = ev.prepared("flight", s), ev.run("flight", s, "thesis").outputs
             else:
-                pr = PreparedLog(emulate("flight", seed=s, control_yaw=control))
+                pr = ev.prepared("flight", s, control_yaw=control)  # emulated with the others, up front
                 o = run_filter("thesis", pr, p)
             k = int(np.searchsorted(pr.t, 245.0)) - 1
             tr = pr.log.array("truth_yaw")

@@ -10,22 +10,25 @@ from . import VARIANTS_TITLE
 VARIANTS_HOLDOUT = ("flight", "quad_tools")
 
 
-def variants_page(seeds: tuple[int, ...], seed: int, quick: bool):
+def variants_page(ev, seed: int, quick: bool):
     """The variants of SPEC §10 (yawtune.tuning.variants): each row tuned on the training
     seeds of the suite without the held-out scenarios, scored on the report's seeds (held-out
-    seeds) and on the held-out scenarios (all seeds)."""
+    seeds) and on the held-out scenarios (all seeds); the logs are the report's (``ev``, an
+    :class:`~yawtune.report.evaluation.Evaluation`), each scenario at its own duration."""
     import textwrap
 
     from ... import tuning
     from ...tuning.suite import SPLIT_HELDOUT_SCENARIOS, SPLIT_HELDOUT_SEEDS
     from ...tuning.variants import compare_emulated
 
+    from ..evaluation import STUDY_TRAIN_SEEDS
+
+    seeds = ev.seeds
     trials = 8 if quick else 40
-    train_seeds = (101,) if quick else (101, 102)
-    duration = 30.0 if quick else 120.0
+    train_seeds = STUDY_TRAIN_SEEDS[quick]
     suite = tuning.THESIS_SUITE.with_changes(train_seeds=train_seeds, heldout_seeds=seeds,
-                                             holdout=list(VARIANTS_HOLDOUT), duration=duration)
-    train, held = tuning.suite_logs(suite)
+                                             holdout=list(VARIANTS_HOLDOUT))
+    train, held = ev.suite_logs(suite)
     rows = compare_emulated(train, held, trials=trials, seed=seed)
     cols = ["train", SPLIT_HELDOUT_SEEDS, SPLIT_HELDOUT_SCENARIOS]
     # headers and the list of switches over two lines or more: narrower columns, a larger font
@@ -44,8 +47,8 @@ def variants_page(seeds: tuple[int, ...], seed: int, quick: bool):
     return F.table_page(VARIANTS_TITLE, header, table, bold, (
         f"Heading rmse against truth per log [deg], mean ± std over the logs (n). Tuned rows: a TPE study of "
         f"{trials} trials each (seed {seed}, thesis presets enqueued first) on seeds "
-        f"{', '.join(map(str, train_seeds))} of every scenario but {', '.join(VARIANTS_HOLDOUT)} ({duration:g} s "
-        f"each); '+ NAME' searches that variant's switch (categorical) and its own parameters with the thresholds, "
+        f"{', '.join(map(str, train_seeds))} of every scenario but {', '.join(VARIANTS_HOLDOUT)} (each at its own "
+        f"duration); '+ NAME' searches that variant's switch (categorical) and its own parameters with the thresholds, "
         f"'+ all variants' every switch. Held-out seeds: the report's seeds {seeds[0]}–{seeds[-1]} of the training "
         f"scenarios; held-out scenarios: {', '.join(VARIANTS_HOLDOUT)} on all those seeds. On the held-out "
         f"scenarios all variants together score {allv:.2f}° against {best_preset:.2f}° for the better thesis "

@@ -1,0 +1,131 @@
+"""Many emulated logs at once: one forked process per core, each emulating its share.
+
+A log is a pure function of its :class:`EmulationSpec` (the same seed gives the same log, bit
+for bit, in any process), so the logs a report or a tuning suite needs can be emulated side
+by side and handed back: a 300 s log takes about 0.15 s to emulate and 5 MB to send, so
+the pipe costs a few per cent of the work it saves.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import queue as _queue
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from ..errors import YawtuneError
+from ..signals import ignoring_signals, worker_stop_request
+
+
+@dataclass(frozen=True)
+class EmulationSpec:
+    """What one emulated log depends on: the arguments of
+    :func:`~yawtune.emulator.engine.emulate` (duration in s, None for the scenario's own)."""
+
+    scenario: str
+    seed: int
+    duration: float | None = None
+    control_yaw: str | None = "scenario"
+
+    def expected_seconds(self) -> float:
+        """The log's length in s (what its emulation's time grows with)."""
+        from .scenarios import get_scenario
+
+        return self.duration if self.duration is not None else get_scenario(self.scenario).duration
+
+    def emulate(self):
+        from .engine import emulate
+
+        return emulate(self.scenario, seed=self.seed, duration=self.duration, control_yaw=self.control_yaw)
+
+
+def default_processes() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def emulate_many(specs: Sequence[EmulationSpec], *, processes: int | None = None,
+                 on_log: Callable[[int], None] | None = None) -> list:
+    """The logs of ``specs``, in their order, emulated by up to ``processes`` forked
+    processes (default: one per core; serially in this process where there is one core,
+    one spec, or no fork). ``on_log(k)`` is told after each log (k of len(specs) done).
+
+    The longest logs are dealt out first, each to the process with the least work so far, so
+    that the processes end together. An error in a worker is raised here as it was raised
+    there; Ctrl-C or SIGTERM ends the workers and raises ``KeyboardInterrupt`` here."""
+    specs = list(specs)
+    processes = default_processes() if processes is None else processes
+    processes = max(1, min(processes, len(specs)))
+    if processes == 1 or "fork" not in multiprocessing.get_all_start_methods():
+        logs = []
+        for k, spec in enumerate(specs):
+            logs.append(spec.emulate())
+            if on_log:
+                on_log(k + 1)
+        return logs
+    shares: list[list[int]] = [[] for _ in range(processes)]
+    load = [0.0] * processes
+    for i in sorted(range(len(specs)), key=lambda i: -specs[i].expected_seconds()):
+        w = load.index(min(load))
+        shares[w].append(i)
+        load[w] += specs[i].expected_seconds()
+    ctx = multiprocessing.get_context("fork")
+    results = ctx.Queue()
+    procs = [ctx.Process(target=_worker, args=([specs[i] for i in share], share, results), daemon=True)
+             for share in shares]
+    logs: list = [None] * len(specs)
+    try:
+        for p in procs:
+            p.start()
+        _collect(results, procs, logs, on_log)
+    finally:
+        with ignoring_signals():  # a second Ctrl-C must not leave a worker behind
+            for p in procs:
+                if p.is_alive():
+                    p.kill()
+            for p in procs:
+                p.join(timeout=5)
+            results.close()
+    return logs
+
+
+def _worker(specs: list[EmulationSpec], indices: list[int], results) -> None:
+    # a signal only sets a request nobody reads: the parent ends the workers on Ctrl-C, and a
+    # KeyboardInterrupt here would print a traceback from a process nobody waits for
+    worker_stop_request()
+    for i, spec in zip(indices, specs, strict=True):
+        try:
+            results.put((i, spec.emulate(), None))
+        except Exception as exc:  # noqa: BLE001 - raised again in the parent
+            with contextlib.suppress(Exception):
+                results.put((i, None, exc))
+                return
+            results.put((i, None, YawtuneError(f"emulating {spec.scenario} seed {spec.seed} failed: "
+                                               f"{type(exc).__name__}: {exc}")))
+            return
+
+
+def _collect(results, procs: list, logs: list, on_log) -> None:
+    done = 0
+    while done < len(logs):
+        try:
+            i, log, error = results.get(timeout=0.1)
+        except _queue.Empty:
+            # a worker gone with an error status has logs it never sent (a worker that sent
+            # all its logs exits 0); all gone and nothing left to read: some were lost too
+            status = next((p.exitcode for p in procs if p.exitcode), None)
+            if status is not None or (not any(p.is_alive() for p in procs) and results.empty()):
+                raise YawtuneError(f"an emulation process ended (status {status or 0}) before its logs were "
+                                   "done (out of memory?)") from None
+            continue
+        if error is not None:
+            raise error
+        logs[i] = log
+        done += 1
+        if on_log:
+            on_log(done)
