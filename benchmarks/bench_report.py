@@ -32,7 +32,7 @@ def _yawtune() -> list[str]:
     return [sys.executable, "-m", "yawtune"]
 
 
-def _once(args: list[str], env: dict[str, str]) -> tuple[float, float, dict[str, float]]:
+def _once(args: list[str], env: dict[str, str]) -> tuple[float, float, dict[str, tuple[float, float]]]:
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -43,7 +43,8 @@ def _once(args: list[str], env: dict[str, str]) -> tuple[float, float, dict[str,
     if res.returncode != 0:
         sys.exit(f"yawtune report failed: {res.stderr.strip().splitlines()[-1:]}")
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    stages = {m[0]: float(m[1]) for m in re.findall(r"^([a-zA-Z ]+): (\d+\.\d) s$", res.stderr, flags=re.M)}
+    stages = {m[0]: (float(m[1]), float(m[2]))
+              for m in re.findall(r"^([a-zA-Z ]+): (\d+\.\d) s \(CPU (\d+\.\d) s\)$", res.stderr, flags=re.M)}
     return wall, cpu, stages
 
 
@@ -75,9 +76,9 @@ def main() -> None:
             wall, cpu, stages = _once(args_of[name], env)
             figures[name][0].append(wall)
             figures[name][1].append(cpu)
-            shown = ", ".join(f"{s} {v:.1f}" for s, v in stages.items())
+            shown = ", ".join(f"{s} {v:.1f} ({c:.1f})" for s, (v, c) in stages.items())
             print(f"  run {k + 1} {name:8s} load {load:.2f}: wall {wall:.1f} s, CPU {cpu:.1f} s"
-                  + (f"; stages [s]: {shown}" if shown else ""))
+                  + (f"; stages, wall (CPU) [s]: {shown}" if shown else ""))
     for name, (walls, cpus) in figures.items():
         print(f"{name}: wall {_spread(walls)}, CPU user+sys {_spread(cpus)}")
     if a.baseline is not None:

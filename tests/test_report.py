@@ -95,7 +95,7 @@ def test_verbose_prints_each_stage_once_with_its_seconds(quick_pdf):
     _, figures, err = quick_pdf
     import re
 
-    stages = re.findall(r"^([a-zA-Z ]+): (\d+\.\d) s$", err, flags=re.M)
+    stages = re.findall(r"^([a-zA-Z ]+): (\d+\.\d) s \(CPU \d+\.\d s\)$", err, flags=re.M)
     assert [name for name, _ in stages] == ["emulating", "optimisation", "summary table", "figures", "errata",
                                             "variants", "optimisation page", "user logs", "writing"]
     assert all(float(sec) >= 0.0 for _, sec in stages) and float(dict(stages)["writing"]) > 0.0

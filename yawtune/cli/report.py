@@ -58,7 +58,8 @@ def report(
             raise Interrupted(f"interrupted; the report was not written{earlier}") from None
     if verbose:
         for name, seconds in result.stage_seconds.items():
-            say(f"{name}: {seconds:.1f} s", err=True)
+            cpu = result.stage_cpu_seconds.get(name)
+            say(f"{name}: {seconds:.1f} s" + ("" if cpu is None else f" (CPU {cpu:.1f} s)"), err=True)
     say(f"wrote {result.pdf} ({len(result.pages)} pages, {len(result.figures)} PNGs in "
         f"{result.figures[0].parent if result.figures else '-'}) in {result.elapsed_s:.1f} s; seeds "
         f"{result.seeds[0]}–{result.seeds[-1]}")

@@ -29,7 +29,8 @@ from .pages.optimisation import optimisation_page
 from .pages.summary import summary_page
 from .pages.thesis_figures import figure_pages
 from .pages.title import title_page
-from .pages.variants import variants_page
+from .pages.variants import variant_rows, variants_page
+from .forked import ForkedCall
 from .pdf import use_report_settings, write_pages
 
 
@@ -43,9 +44,13 @@ class ReportResult:
     seeds: tuple[int, ...] = ()
     elapsed_s: float = 0.0
     notes: list[str] = field(default_factory=list)
-    #: wall seconds per stage, in the order run: optimisation, summary table, figures, errata,
-    #: variants, (BROAD), (user logs), writing
+    #: wall seconds per stage, in the order run: emulating, optimisation, summary table,
+    #: figures, errata, variants, optimisation page, (BROAD), (user logs), writing
     stage_seconds: dict[str, float] = field(default_factory=dict)
+    #: CPU seconds (user + system) per stage, of this process and of the processes it forked
+    #: for the stage (the emulation's, the peers', the PNGs'): more than the wall seconds
+    #: where both cores worked
+    stage_cpu_seconds: dict[str, float] = field(default_factory=dict)
 
 
 class ReportProgress:
@@ -56,20 +61,31 @@ class ReportProgress:
     def __init__(self, progress: Callable[[str, float], None] | None = None) -> None:
         self.progress = progress
         self.seconds: dict[str, float] = {}
+        self.cpu_seconds: dict[str, float] = {}
         self.fraction = 0.0
         self._stage: str | None = None
         self._since = time.perf_counter()
+        self._cpu_since = _cpu_seconds()
 
     def step(self, stage: str | None, fraction: float) -> None:
         """Stage ``stage`` (None: the end) is at ``fraction`` of the whole."""
         if stage != self._stage:  # a new stage: the one before it ends now
-            now = time.perf_counter()
+            now, cpu = time.perf_counter(), _cpu_seconds()
             if self._stage is not None:
                 self.seconds[self._stage] = self.seconds.get(self._stage, 0.0) + now - self._since
-            self._stage, self._since = stage, now
+                self.cpu_seconds[self._stage] = self.cpu_seconds.get(self._stage, 0.0) + cpu - self._cpu_since
+            self._stage, self._since, self._cpu_since = stage, now, cpu
         self.fraction = max(self.fraction, fraction)
         if self.progress and stage is not None:
             self.progress(stage, self.fraction)
+
+
+def _cpu_seconds() -> float:
+    """User + system seconds of this process and of its children that have ended."""
+    import resource
+
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | None = None,
@@ -125,29 +141,32 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     specs = report_specs(seeds, quick, short_study=study is None and params is None)
     step("emulating", 0.0)
     ev.emulate_all(specs, lambda k: step("emulating", 0.2 * k / len(specs)))
-    # the peers' summary cells (a third of its filter time: imufusion runs in Python per
-    # sample) are scored by a forked process while this one runs the study
-    with ev.start_scoring([(sc, s, name) for name in peer_filters() for sc in SUMMARY_SCENARIOS
-                           for s in seeds]) as peers:
+    # Two forked processes work beside this one on what needs only the emulated logs: the
+    # peers' summary cells (imufusion runs in Python per sample: a third of the summary's
+    # filter time) and the variants page's studies; this one runs the report's study, the
+    # other summary cells and the figures meanwhile.
+    with (ev.start_scoring([(sc, s, name) for name in peer_filters() for sc in SUMMARY_SCENARIOS
+                            for s in seeds]) as peers,
+          ForkedCall("the variants page's studies", variant_rows, ev, seed, quick) as variants):
         step("optimisation", 0.2)
         opt = run_optimisation(study=study, params=params, seed=seed, quick=quick, heldout_seeds=seeds,
                                storage=storage, logs=ev)
         ev.optimised, ev.train_seeds = opt.params, tuple(opt.train_seeds)
         step("summary table", 0.25)
         ev.take_scores(peers)
-    done = [0]
+        done = [0]
 
-    def tick():
-        done[0] += 1
-        step("summary table", 0.25 + 0.35 * done[0] / len(SUMMARY_SCENARIOS))
+        def tick():
+            done[0] += 1
+            step("summary table", 0.25 + 0.35 * done[0] / len(SUMMARY_SCENARIOS))
 
-    figs = [title_page(seeds, opt, broad_note, quick, logs), summary_page(ev, tick)]
-    step("figures", 0.6)
-    figs += figure_pages(ev, seed)
-    step("errata", 0.75)
-    figs.append(errata_page(ev, seed))
-    step("variants", 0.78)
-    figs.append(variants_page(ev, seed, quick))
+        figs = [title_page(seeds, opt, broad_note, quick, logs), summary_page(ev, tick)]
+        step("figures", 0.6)
+        figs += figure_pages(ev, seed)
+        step("errata", 0.75)
+        figs.append(errata_page(ev, seed))
+        step("variants", 0.78)
+        figs.append(variants_page(variants.result(), seeds, seed, quick))
     step("optimisation page", 0.8)
     figs.append(optimisation_page(opt, ev))
     if broad is not None:
@@ -161,7 +180,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     pngs, titles = write_pages(figs, out, fig_dir, lambda k: step("writing", 0.85 + 0.15 * k / len(figs)))
     step(None, 1.0)
     return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt.source],
-                        stages.seconds)
+                        stages.seconds, stages.cpu_seconds)
 
 
 def report_specs(seeds: tuple[int, ...], quick: bool, short_study: bool) -> list:

@@ -10,26 +10,36 @@ from . import VARIANTS_TITLE
 VARIANTS_HOLDOUT = ("flight", "quad_tools")
 
 
-def variants_page(ev, seed: int, quick: bool):
+def variant_rows(ev, seed: int, quick: bool) -> list:
     """The variants of SPEC §10 (yawtune.tuning.variants): each row tuned on the training
     seeds of the suite without the held-out scenarios, scored on the report's seeds (held-out
     seeds) and on the held-out scenarios (all seeds); the logs are the report's (``ev``, an
-    :class:`~yawtune.report.evaluation.Evaluation`), each scenario at its own duration."""
-    import textwrap
-
+    :class:`~yawtune.report.evaluation.Evaluation`), each scenario at its own duration.
+    Returns :func:`~yawtune.tuning.variants.compare_emulated`'s rows (picklable: the report
+    runs this in a forked process beside its own study)."""
     from ... import tuning
-    from ...tuning.suite import SPLIT_HELDOUT_SCENARIOS, SPLIT_HELDOUT_SEEDS
     from ...tuning.variants import compare_emulated
-
     from ..evaluation import STUDY_TRAIN_SEEDS
 
-    seeds = ev.seeds
-    trials = 8 if quick else 40
-    train_seeds = STUDY_TRAIN_SEEDS[quick]
-    suite = tuning.THESIS_SUITE.with_changes(train_seeds=train_seeds, heldout_seeds=seeds,
+    suite = tuning.THESIS_SUITE.with_changes(train_seeds=STUDY_TRAIN_SEEDS[quick], heldout_seeds=ev.seeds,
                                              holdout=list(VARIANTS_HOLDOUT))
     train, held = ev.suite_logs(suite)
-    rows = compare_emulated(train, held, trials=trials, seed=seed)
+    return compare_emulated(train, held, trials=variant_trials(quick), seed=seed)
+
+
+def variant_trials(quick: bool) -> int:
+    return 8 if quick else 40
+
+
+def variants_page(rows: list, seeds: tuple[int, ...], seed: int, quick: bool):
+    """The page of :func:`variant_rows`' rows."""
+    import textwrap
+
+    from ...tuning.suite import SPLIT_HELDOUT_SCENARIOS, SPLIT_HELDOUT_SEEDS
+    from ..evaluation import STUDY_TRAIN_SEEDS
+
+    trials = variant_trials(quick)
+    train_seeds = STUDY_TRAIN_SEEDS[quick]
     cols = ["train", SPLIT_HELDOUT_SEEDS, SPLIT_HELDOUT_SCENARIOS]
     # headers and the list of switches over two lines or more: narrower columns, a larger font
     header = ["configuration", "switched on\n(tuned)", *[f"{c}\nrmse [deg]" for c in cols]]
