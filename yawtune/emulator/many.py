@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from ..errors import YawtuneError
-from ..signals import ignoring_signals, worker_stop_request
+from ..signals import StopRequest, handling_signals, ignoring_signals, worker_stop_request
 
 
 @dataclass(frozen=True)
@@ -79,10 +79,17 @@ def emulate_many(specs: Sequence[EmulationSpec], *, processes: int | None = None
     procs = [ctx.Process(target=_worker, args=([specs[i] for i in share], share, results), daemon=True)
              for share in shares]
     logs: list = [None] * len(specs)
+    stop = StopRequest()
     try:
-        for p in procs:
-            p.start()
-        _collect(results, procs, logs, on_log)
+        # A signal here only sets the request, checked between reads: raised inside a fork
+        # (in an at-fork handler of logging) it left logging's lock held, and the next log
+        # line of the study hung; raised inside a read it could cut a message in half.
+        with handling_signals(stop.flag):
+            for p in procs:
+                p.start()
+            _collect(results, procs, logs, on_log, stop)
+        if stop.requested:
+            raise KeyboardInterrupt
     finally:
         with ignoring_signals():  # a second Ctrl-C must not leave a worker behind
             for p in procs:
@@ -110,9 +117,9 @@ def _worker(specs: list[EmulationSpec], indices: list[int], results) -> None:
             return
 
 
-def _collect(results, procs: list, logs: list, on_log) -> None:
+def _collect(results, procs: list, logs: list, on_log, stop: StopRequest) -> None:
     done = 0
-    while done < len(logs):
+    while done < len(logs) and not stop.requested:
         try:
             i, log, error = results.get(timeout=0.1)
         except _queue.Empty:

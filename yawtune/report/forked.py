@@ -27,11 +27,20 @@ class ForkedCall:
         self.what, self.fn, self.args = what, fn, args
         self.proc = self.pipe = None
         if can_fork():
+            from ..signals import StopRequest, handling_signals
+
             ctx = multiprocessing.get_context("fork")
             self.pipe, child = ctx.Pipe(duplex=False)
             self.proc = ctx.Process(target=_child, args=(fn, args, child), daemon=True)
-            self.proc.start()
+            stop = StopRequest()
+            # a Ctrl-C raised inside the fork (in logging's at-fork handler) would leave
+            # logging's lock held and the next log line hanging: it waits until the fork is done
+            with handling_signals(stop.flag):
+                self.proc.start()
             child.close()
+            if stop.requested:
+                self.stop()
+                raise KeyboardInterrupt
 
     def result(self):
         if self.proc is None:

@@ -13,7 +13,7 @@ from ..log import Log
 from ..replay import PreparedLog
 from ..scoring import Reference
 from .progress import Reporter, stage
-from .suite import SPLIT_HELDOUT, SPLIT_TRAIN, SuiteDefinition, emulated_log, get_suite
+from .suite import SPLIT_HELDOUT, SPLIT_TRAIN, SuiteDefinition, emulated_logs, get_suite
 
 
 @dataclass
@@ -108,11 +108,10 @@ def suite_logs(suite: SuiteDefinition, progress: Reporter | None = None) -> tupl
     train, held = [], []
     members = list(suite.members())
     with stage(progress, "emulating the suite", len(members)) as bar:
-        for scenario, seed, split in members:
-            log = emulated_log(scenario, seed, suite.duration)
+        logs = emulated_logs([(scenario, seed, suite.duration) for scenario, seed, _split in members], bar.update)
+        for (scenario, seed, split), log in zip(members, logs, strict=True):
             tl = tuning_log(log, f"{scenario}#{seed}", split)
             (train if split == SPLIT_TRAIN else held).append(tl)
-            bar.advance()
     return train, held
 
 

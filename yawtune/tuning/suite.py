@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -123,7 +122,9 @@ def get_suite(name: str) -> SuiteDefinition:
         raise YawtuneError(f"unknown suite {name!r}: choose {', '.join(SUITES)}") from None
 
 
-@functools.cache
+_EMULATED: dict[tuple, Log] = {}
+
+
 def emulated_log(scenario: str, seed: int, duration: float | None) -> Log:
     """The emulated log of one scenario and seed, built once per process (cached).
 
@@ -131,12 +132,29 @@ def emulated_log(scenario: str, seed: int, duration: float | None) -> Log:
     reproducible from its definition, needs no files, and the default suite's logs
     take a fraction of a second each; worker processes inherit them from the parent
     (fork) or emulate them once at start (spawn)."""
+    return emulated_logs([(scenario, seed, duration)])[0]
+
+
+def emulated_logs(members, on_log=None) -> list[Log]:
+    """The emulated logs of ``members`` [(scenario, seed, duration)], in their order: those
+    not built yet in this process are emulated side by side on every core
+    (:func:`~yawtune.emulator.many.emulate_many`) and cached. ``on_log(k)`` after each of
+    the k logs built (a cached one counts at once)."""
     try:
-        from ..emulator import emulate
+        from ..emulator.many import EmulationSpec, emulate_many
         from ..emulator.scenarios import SCENARIOS
     except ImportError as exc:
         raise YawtuneError(f"the emulator is not available ({exc}); give log files instead of {{suite}}",
                            param="suite") from None
-    if scenario not in SCENARIOS:
-        raise YawtuneError(f"unknown scenario {scenario!r}: the emulator has {', '.join(SCENARIOS)}")
-    return emulate(scenario, seed=seed, duration=duration)
+    keys = [(sc, int(seed), None if duration is None else float(duration)) for sc, seed, duration in members]
+    for sc, _seed, _duration in keys:
+        if sc not in SCENARIOS:
+            raise YawtuneError(f"unknown scenario {sc!r}: the emulator has {', '.join(SCENARIOS)}")
+    missing = list(dict.fromkeys(k for k in keys if k not in _EMULATED))
+    cached = len(keys) - len(missing)
+    if on_log and cached:
+        on_log(cached)
+    built = emulate_many([EmulationSpec(*k) for k in missing],
+                         on_log=None if on_log is None else (lambda k: on_log(cached + k)))
+    _EMULATED.update(zip(missing, built, strict=True))
+    return [_EMULATED[k] for k in keys]
