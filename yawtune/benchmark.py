@@ -238,7 +238,8 @@ def unscored_reason(log, q_true: np.ndarray) -> str | None:
 
 
 def score_trial(path: str | Path, rows: list[str], params: FilterParams | None = None,
-                calibration=None, workspace=None, warnings: list[str] | None = None) -> list[TrialScore]:
+                calibration=None, workspace=None, warnings: list[str] | None = None,
+                prepared=None) -> list[TrialScore]:
     """Every row's RMSEs on one trial. ``calibration`` (a :class:`~yawtune.calibration.Calibration`,
     e.g. an ellipsoid fit with hard and soft iron) replaces the trial's own (none: identity)
     for every row: the thesis kernel (6D path), dcm and the peers.
@@ -246,13 +247,18 @@ def score_trial(path: str | Path, rows: list[str], params: FilterParams | None =
     The heading RMSE is the ``rmse_abs`` of :func:`yawtune.scoring.score_run_heading`
     against the trial's north-aligned truth — the number ``replay`` shows for the same
     trial and set, and the one ``optimise`` minimises on BROAD trials (SPEC §7, one
-    heading error per reference kind)."""
+    heading error per reference kind).
+
+    ``prepared``: the trial already loaded (:func:`load_trial`) as a
+    :class:`~yawtune.replay.PreparedLog` with ``calibration`` (the report loads each trial once
+    for all its rows and its held-out blend)."""
     from .replay import PreparedLog
     from .scoring import score_run_heading
 
     path = Path(path)
-    log = load_trial(path)
-    prepared = PreparedLog(log, calibration)
+    if prepared is None:
+        prepared = PreparedLog(load_trial(path), calibration)
+    log = prepared.log
     if prepared.sixd is None:
         raise YawtuneError(f"{path}: no accelerometer for the 6D attitude; the benchmark scores full orientations")
     reference = prepared.reference("truth")
@@ -276,13 +282,15 @@ def score_trial(path: str | Path, rows: list[str], params: FilterParams | None =
 
 
 def benchmark_broad(directory: str | Path, filters: list[str] | None = None, params: FilterParams | None = None,
-                    progress: Callable[[int, int, str], None] | None = None, calibration=None) -> BenchmarkResult:
+                    progress: Callable[[int, int, str], None] | None = None, calibration=None,
+                    prepared: dict | None = None) -> BenchmarkResult:
     """Score every trial of a BROAD directory.
 
     filters   row names (see :func:`select_rows`); default all rows
     params    an extra thesis parameter set (row ``thesis[<name>]``)
     calibration  a Calibration for every trial and row (hard + soft iron, e.g. an ellipsoid fit)
     progress  called as progress(done, total, trial) after each trial
+    prepared  {trial path: PreparedLog} of trials already loaded (with ``calibration``)
     """
     from .filters.thesis import Workspace
 
@@ -291,7 +299,8 @@ def benchmark_broad(directory: str | Path, filters: list[str] | None = None, par
     result = BenchmarkResult()
     workspace = Workspace()  # each row's outputs are scored before the next row runs
     for k, path in enumerate(trials):
-        result.trials.extend(score_trial(path, rows, params, calibration, workspace, result.warnings))
+        result.trials.extend(score_trial(path, rows, params, calibration, workspace, result.warnings,
+                                         None if prepared is None else prepared.get(path)))
         if progress is not None:
             progress(k + 1, len(trials), path.stem)
     groups = list(dict.fromkeys(t.group for t in result.trials))

@@ -129,7 +129,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
 
         trials = broad_trials(broad)  # a missing or empty directory is a one-line error before the work
         broad_note = f"{len(trials)} trials of {broad}, scored with the benchmark's metric (its own page)."
-    check_inputs(logs, trials if broad is not None else [])
+    broad_prepared = check_inputs(logs, trials if broad is not None else [])
     fig_dir = out.parent / "figures"
     check_writable(fig_dir / "00_title.png", param="out")  # the PNGs beside the PDF, before the work too
     n_seeds = 2 if quick else 5
@@ -172,7 +172,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     if broad is not None:
         step("BROAD", 0.8)
         figs.append(broad_page(broad, opt, lambda k, n, _trial: step("BROAD", 0.8 + 0.04 * k / n),
-                               trials_per_fold=16 if quick else 60, seed=seed))
+                               trials_per_fold=16 if quick else 60, seed=seed, prepared=broad_prepared))
     for p in logs:
         step("user logs", 0.85)
         figs.append(log_page(p))
@@ -200,13 +200,14 @@ def report_specs(seeds: tuple[int, ...], quick: bool, short_study: bool) -> list
     return specs
 
 
-def check_inputs(logs: list[Path], trials: list[Path]) -> None:
+def check_inputs(logs: list[Path], trials: list[Path]) -> dict:
     """Read every ``--logs`` file and ``--broad`` trial now: a bad one is refused before the
-    emulation (it was found only at its page, after ~15 s of work)."""
+    emulation (it was found only at its page, after ~15 s of work). Returns {trial path:
+    PreparedLog}: the BROAD page scores these, so a trial is loaded once."""
     from ..benchmark import load_trial
     from ..io import load_log
+    from ..replay import PreparedLog
 
     for p in logs:
         load_log(p)
-    for p in trials:
-        load_trial(p)
+    return {p: PreparedLog(load_trial(p)) for p in trials}

@@ -12,16 +12,22 @@ from . import BROAD_TITLE
 BLEND_ROW = "blend, held out"
 
 
-def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: int = 60, seed: int = 0):
+def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: int = 60, seed: int = 0,
+               prepared: dict | None = None):
     """The BROAD trials scored with the benchmark's own metric (yawtune.benchmark): one
     row per filter, the thesis filter with tab4, tab6 and the report's optimised set,
     one column per trial and the group means; the best per column in bold. With two
     trials or more, a row of the field-gated time-constant blend tuned leave one trial out
     (``trials_per_fold`` TPE trials on the other trials; each trial's number held out),
-    scored by the same canonical function as the benchmark's rows."""
-    from ...benchmark import benchmark_broad, broad_trials
+    scored by the same canonical function as the benchmark's rows. ``prepared``: {trial path:
+    PreparedLog} of the trials as the report loaded them (each loaded once for every row and
+    the blend), else each is loaded here."""
+    from ...benchmark import benchmark_broad, broad_trials, load_trial
+    from ...replay import PreparedLog
 
-    res = benchmark_broad(directory, params=opt.params, progress=progress)
+    if prepared is None:
+        prepared = {p: PreparedLog(load_trial(p)) for p in broad_trials(directory)}
+    res = benchmark_broad(directory, params=opt.params, progress=progress, prepared=prepared)
     trials = list(dict.fromkeys(t.trial for t in res.trials))
     groups = res.group_names
     rows_names = list(dict.fromkeys(t.filter for t in res.trials))
@@ -34,7 +40,7 @@ def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: 
     blend_note = ""
     paths = broad_trials(directory)
     if len(paths) >= 2:
-        held = _blend_held_out(paths, trials_per_fold, seed)
+        held = _blend_held_out(paths, prepared, trials_per_fold, seed)
         group_of = {tr: by[tr, rows_names[0]].group for tr in trials}
         means = [np.mean([held[tr] for tr in trials if group_of[tr] == g]) for g in groups]
         rows.append([BLEND_ROW] + [f"{held[tr]:.2f}" for tr in trials] + [f"{m:.2f}" for m in means])
@@ -59,11 +65,11 @@ def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: 
     return F.table_page(BROAD_TITLE, header, rows, bold, cap, fontsize=10)
 
 
-def _blend_held_out(paths, trials_per_fold: int, seed: int) -> dict[str, float]:
+def _blend_held_out(paths, prepared: dict, trials_per_fold: int, seed: int) -> dict[str, float]:
     """{trial stem: held-out heading RMSE} of the field-gated blend, leave one trial out."""
-    from ...tuning import file_logs
+    from ...tuning import tuning_log
     from ...tuning.variants import TIME_CONSTANT_FIELD, compare_broad
 
-    logs = file_logs([str(p) for p in paths], "train")
+    logs = [tuning_log(prepared[p], str(p), "train") for p in paths]
     (row,) = compare_broad(logs, n_trials=trials_per_fold, seed=seed, configs=[TIME_CONSTANT_FIELD])
     return {p.stem: row.heldout[t.label] for p, t in zip(paths, logs, strict=True)}
