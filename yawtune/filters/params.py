@@ -11,6 +11,7 @@ log's sample rate into the samples set the kernels run (the rules and their tabl
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 from dataclasses import dataclass, field, fields
@@ -119,9 +120,10 @@ class FilterParams:
         for spec in specs.values():
             spec.check(getattr(self, spec.name))
 
-    @property
+    @functools.cached_property
     def variants_on(self) -> tuple[str, ...]:
-        """The names of the variants (SPEC §10) this set switches on, in :data:`VARIANT_SWITCHES` order."""
+        """The names of the variants (SPEC §10) this set switches on, in :data:`VARIANT_SWITCHES` order
+        (worked out once per set: the emulator's firmware asks on every filter period)."""
         return tuple(name for name, off in VARIANT_SWITCHES.items() if getattr(self, name) != off)
 
     # -- construction -----------------------------------------------------------------

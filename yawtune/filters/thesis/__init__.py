@@ -252,7 +252,8 @@ def sensor_steps(t, gyro, mag, roll, pitch, bias, calibration: Calibration, tilt
 
 def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesis",
                  state: tuple[np.ndarray, np.ndarray] | None = None, *,
-                 workspace: Workspace | None = None, sample_time: float | None = None) -> FilterOutputs:
+                 workspace: Workspace | None = None, sample_time: float | None = None,
+                 options: np.ndarray | None = None) -> FilterOutputs:
     """Stage 2: mean filter, status and correct_yaw over ``steps``.
 
     Returns a dict of (n,) arrays: ``yaw`` deg (continuous, not wrapped), ``yaw_gyro``
@@ -264,7 +265,9 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
     updated in place for chunked use. With a ``workspace`` the outputs are views of its
     buffers (see :class:`Workspace`): the same values, without fresh pages.
     ``sample_time`` s: the log's, for ``blend=time_constant`` (default: the steps' own,
-    ``steps.sample_time``; a chunked caller gives the whole log's).
+    ``steps.sample_time``; a chunked caller gives the whole log's). ``options``: the
+    :func:`variant_options` of ``params`` at that sample time, for a chunked caller that
+    works them out once (read only).
     """
     params.require_samples()  # a set in seconds is converted where it meets a log (FilterParams.for_times)
     n = len(steps)
@@ -276,15 +279,16 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
     out["passed"] = take("passed", n, np.bool_)
     out["failed"] = take("failed", n, np.int8)
     guard = take("guard_trips", n if params.variants_on else 0, np.int32)  # the variants kernel writes it
-    if sample_time is None and params.blend != "thesis":  # only the blend reads dt
-        sample_time = steps.log_sample_time()
-    opts = variant_options(params, sample_time)
+    if options is None:
+        if sample_time is None and params.blend != "thesis":  # only the blend reads dt
+            sample_time = steps.log_sample_time()
+        options = variant_options(params, sample_time)
     kernel = _filter_kernel_variants if params.variants_on else _filter_kernel
     kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro, norm, vertical,
                    float(params.th_gyro), float(params.th_norm), float(params.th_diff),
                    int(params.mean_size), int(params.period), float(params.alpha_max),
                    float(params.trust_step), params.heading == "absolute", bool(params.hold),
-                   VARIANTS[variant], opts, st, ring,
+                   VARIANTS[variant], options, st, ring,
                    out["yaw"], out["yaw_gyro"], out["mag_angle"], out["offset"], out["alpha"],
                    out["trust"], out["ready"], out["passed"], out["failed"], guard)
     if params.guard:
@@ -409,6 +413,7 @@ class ThesisFilter:
         self.sample_time = self._given_sample_time
         self._sensor_state = new_sensor_state()
         self._filter_state = new_filter_state(self.params)
+        self._options, self._options_dt = None, None
 
     def update(self, t, gyro, mag, roll=None, pitch=None) -> FilterOutputs:
         """Process one chunk: t (n,) s, gyro (n, 3) deg/s, mag (n, 3) G, roll/pitch (n,) deg."""
@@ -428,4 +433,7 @@ class ThesisFilter:
         # a first chunk of one sample has no sample time yet; the blend does not pull
         # before the first correction, so dt/τ is not read there (any positive value)
         dt = self.sample_time if self.sample_time is not None else 1.0
-        return filter_steps(steps, self.params, self.variant, self._filter_state, sample_time=dt)
+        if self._options is None or self._options_dt != dt:  # once per log: the firmware calls per period
+            self._options, self._options_dt = variant_options(self.params, dt), dt
+        return filter_steps(steps, self.params, self.variant, self._filter_state, sample_time=dt,
+                            options=self._options)
