@@ -17,6 +17,7 @@ aliases.py  header aliases, firmware names, header units
 mapping.py  TOML mapping files (Mapping, load_mapping)
 plan.py     sniffing and the column plan (ColumnPlan, ReadPlan, plan_read)
 reader.py   read_i8quatplay: the fast regular path and the checked one, gap filling
+_numbers.py the one-pass parser of a plain export's numbers (the fast path's first try)
 sidecar.py  read_sidecar, check_log_output
 writer.py   write_i8quatplay, check_dialect
 """

@@ -51,7 +51,8 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     skip = {c.index for c in plan.columns if c.how in ("framing", "ignored")}
     first_row = "header" if plan.header_line else "first row"
     columns = _read_regular(path, plan, used)
-    if columns is not None:
+    regular = columns is not None  # the columns are rows of one array of the reader's own
+    if regular:
         spare = np.zeros(0, dtype=bool)  # every row had the header's number of fields
     else:
         common = dict(sep=plan.delimiter, decimal=plan.decimal, header=None, names=list(range(nfields + 1)),
@@ -74,7 +75,8 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     for c in used:
         values = columns[c.name][:n]
         if values.dtype.kind == "f" and c.scale != 1.0:
-            values = values * c.scale
+            # in place on the reader's array: the columns stay one buffer (the filter's (n, 3) views)
+            values = np.multiply(values, c.scale, out=values) if regular else values * c.scale
         if c.canonical and np.isnan(values).any() and fix_gaps:
             values, note = _fill_gaps(values, max_gap, c.source, path, plan.first_data_line)
             gaps.append(note)
@@ -104,21 +106,34 @@ _NA_TEXTS = sorted({"", "#N/A", "#N/A N/A", "#NA", "-1.#IND", "-1.#QNAN", "-NaN"
 
 def _read_regular(path: Path, plan: ReadPlan, used: list[ColumnPlan]) -> dict[str, np.ndarray] | None:
     """The body of a regular file, the usual case: every row has the header's number of
-    fields and every used cell is a number or empty. pyarrow's CSV reader streams it block
-    by block into one float64 row per column of one array (sized from the first block),
-    so a long log is never held as text or as a table beside its arrays (pandas' reader
-    peaks at about 2.7 × the arrays: benchmarks/bench_import.py), and three adjacent
-    columns (gyro_x … gyro_z) are one (n, 3) array for the filter without a copy.
-    Both parsers round correctly, so every value is the one ``repr()`` wrote. None:
+    fields and every used cell is a number or empty. A plain export (``_numbers``: the
+    writer's layout, a sensor's few digits per cell) is parsed in one pass over its bytes,
+    block by block, into one float64 row per column of one exactly sized array; any other
+    regular file is streamed by pyarrow's CSV reader into such an array (sized from its
+    first block). So a long log is never held as text or as a table beside its arrays
+    (pandas' reader peaks at about 2.7 × the arrays: benchmarks/bench_import.py), and three
+    adjacent columns (gyro_x … gyro_z) are one (n, 3) array for the filter without a copy.
+    All parsers round correctly, so every value is the one ``repr()`` wrote. None:
     anything else (a trailing delimiter, a short row, a text cell, a lone CR as line
     break), which the checked path reads and names."""
-    names = [str(i) for i in range(len(plan.columns))]
-    wanted = [str(c.index) for c in used]
-    block = 1 << 20
     try:
         offset = _body_offset(path, plan.first_data_line)
         if offset is None:
             return None
+        # the plain layout of an export, parsed in one pass (faster than Arrow and pandas)
+        from ._numbers import read_numbers
+
+        col_of_field = np.full(len(plan.columns), -1, dtype=np.int64)
+        col_of_field[[c.index for c in used]] = np.arange(len(used))
+        table = read_numbers(path, offset, col_of_field, len(used), plan.delimiter, plan.decimal)
+        if table is not None:
+            return {c.name: table[i] for i, c in enumerate(used)}
+    except OSError:
+        return None
+    names = [str(i) for i in range(len(plan.columns))]
+    wanted = [str(c.index) for c in used]
+    block = 1 << 20
+    try:
         body = path.stat().st_size - offset
         n = 0
         with pa.OSFile(str(path)) as fh:
