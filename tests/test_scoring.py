@@ -113,3 +113,33 @@ def test_not_ready_counts_agree_with_the_compiled_pass():
     assert (nnr, nst) == (int(stats[6]), int(stats[7]))
     started = np.flatnonzero(ready)[0]
     assert nst == 500 - started and nnr == int((~ready[started:]).sum())
+
+
+def test_not_ready_counts_and_the_first_scored_sample_at_the_edges():
+    # counted from the first ready sample without a mask per run: a log never ready, ready
+    # from the start, ready only at the end, and no samples at all
+    from yawtune.scoring import not_ready_counts
+
+    assert not_ready_counts(np.zeros(5, bool)) == (0, 0)
+    assert not_ready_counts(np.zeros(0, bool)) == (0, 0)
+    assert not_ready_counts(np.array([True, False, True])) == (1, 3)
+    assert not_ready_counts(np.array([False, False, True])) == (0, 1)
+    t = np.arange(6) * 0.01
+    ref = make_reference(t, kind="truth", truth_yaw=np.zeros(6))
+    assert score_heading(t, np.zeros(6), np.zeros(6, bool), ref)["scored_samples"] == 0
+    assert score_heading(t, np.zeros(6), np.r_[np.zeros(5, bool), True], ref)["scored_samples"] == 1
+    ref.mask[4:] = False  # ready only where the reference scores nothing
+    assert score_heading(t, np.zeros(6), np.r_[np.zeros(4, bool), True, True], ref)["scored_samples"] == 0
+    assert score_heading(t, np.arange(6.0), None, ref)["scored_samples"] == 4
+
+
+def test_detection_scores_take_the_sample_step_of_a_caller_that_knows_it():
+    n = 300
+    t = np.arange(n) * 0.01
+    failed = np.zeros(n, np.int8)
+    ready = np.r_[np.zeros(50, bool), np.ones(n - 50, bool)]
+    ready[100:120] = False
+    disturbed = np.zeros(n)
+    alone = detection_scores(t, failed, ready, disturbed, period=10, lag_samples=20)
+    given = detection_scores(t, failed, ready, disturbed, period=10, lag_samples=20, step=float(np.median(np.diff(t))))
+    assert alone == given and alone["time_not_ready"] == 20 * np.median(np.diff(t))

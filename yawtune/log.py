@@ -7,6 +7,7 @@ angles deg, rates deg/s, acceleration g, magnetic field gauss (1 G = 100 µT).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -101,6 +102,11 @@ class Log:
         # ground truth may have gaps (optical dropouts): scoring leaves them out
         for col in [c for c in df.columns if c in COLUMNS and not c.startswith("truth_")]:
             values = df[col].to_numpy(dtype=np.float64)
+            # a NaN or an infinity makes the sum so (no array of flags for a long log's every
+            # column); a finite sum proves every cell finite, an overflow is looked at closely
+            with np.errstate(over="ignore", invalid="ignore"):
+                if math.isfinite(np.add.reduce(values)):
+                    continue
             bad = ~np.isfinite(values)
             if bad.any():
                 rows = np.flatnonzero(bad)
@@ -140,6 +146,8 @@ class Log:
             if col not in df.columns:
                 continue
             values = df[col].to_numpy(dtype=np.float64)
+            if values.size == 0 or -bound <= values.min() and values.max() <= bound:
+                continue  # within bounds, without a long log's |values| (a NaN gets the close look)
             bad = np.abs(values) > bound
             if bad.any():
                 rows = np.flatnonzero(bad)

@@ -80,6 +80,11 @@ class PreparedLog:
         return len(self.t)
 
     @functools.cached_property
+    def step(self) -> float:
+        """The median sample step (s) of ``t``: every run's detection scores need it."""
+        return float(np.median(np.diff(self.t))) if len(self.t) > 1 else 0.0
+
+    @functools.cached_property
     def acc(self) -> np.ndarray | None:
         """(n, 3) g, or None without an accelerometer: made on first use (the 6D path, the
         peers), as a log with roll/pitch columns replays without it."""
@@ -211,7 +216,7 @@ def score_run(prepared: PreparedLog, name: str, params: FilterParams | None, out
         params = params.for_times(prepared.t, log.source)  # a set in seconds: the periods it ran in samples
         scores.update(detection_scores(prepared.t, outputs["failed"], outputs["ready"],
                                        log.array("truth_disturbed"), params.period,
-                                       params.mean_size + params.period))
+                                       params.mean_size + params.period, prepared.step))
     if "guard_trips" in outputs:  # the worst-case guard (SPEC §10): how often it bounded a correction
         trips = outputs["guard_trips"]
         scores["guard_trips"] = int(trips[-1]) if len(trips) else 0

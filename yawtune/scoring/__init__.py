@@ -266,14 +266,16 @@ def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref:
     for a caller that scores many runs (else a fresh one)."""
     t = np.asarray(t, dtype=np.float64)
     yaw = np.asarray(yaw, dtype=np.float64)
-    start_ok = np.ones(len(t), dtype=bool) if ready is None else np.maximum.accumulate(np.asarray(ready, bool))
-    scored = ref.mask & start_ok
+    # the first ready sample (a bool argmax stops at the first True), without a mask per run
+    ready = None if ready is None else np.asarray(ready, bool)
+    first = int(np.argmax(ready)) if ready is not None and ready.size else 0
+    never_ready = ready is not None and not (ready.size and ready[first])
     out: dict = {name: None for name in SCORE_NAMES}
-    if not scored.any():
+    if never_ready or not np.asarray(ref.mask, bool)[first:].any():  # nothing is scored
         out["scored_samples"] = 0
         return out
     if ref.kind == "checkpoint":
-        i0 = int(np.argmax(scored))  # the first scored sample
+        i0 = first + int(np.argmax(np.asarray(ref.mask, bool)[first:]))  # the first scored sample
         tk = np.array([c[0] for c in ref.checkpoints])
         hk = np.array([c[1] for c in ref.checkpoints])
         yk = np.interp(tk, t, yaw)
@@ -316,12 +318,15 @@ def not_ready_counts(ready: np.ndarray) -> tuple[int, int]:
     of ``ready`` (n,) bool: the filter's "not ready" share is their ratio (the compiled
     score pass counts the same two numbers in its loop)."""
     ready = np.asarray(ready, bool)
-    started = np.maximum.accumulate(ready)
-    return int(((~ready) & started).sum()), int(started.sum())
+    first = int(np.argmax(ready)) if ready.size else 0  # (a bool argmax stops at the first True)
+    if not ready.size or not ready[first]:
+        return 0, 0
+    started = len(ready) - first
+    return started - int(np.count_nonzero(ready[first:])), started
 
 
 def detection_scores(t: np.ndarray, failed: np.ndarray, ready: np.ndarray, disturbed: np.ndarray,
-                     period: int, lag_samples: int) -> dict:
+                     period: int, lag_samples: int, step: float | None = None) -> dict:
     """Precision and recall of the filter's failed tests against disturbance intervals.
 
     A failed test (a period whose test ran and failed, ``failed`` > 0 at its last
@@ -329,7 +334,8 @@ def detection_scores(t: np.ndarray, failed: np.ndarray, ready: np.ndarray, distu
     within ``lag_samples`` after it (the mean filter holds a disturbance that long).
     Recall is per interval: detected when at least one failed test falls there.
     ``not_ready`` is the fraction of samples, from the first ready one, in which the
-    filter was not ready (gyro only)."""
+    filter was not ready (gyro only). ``step`` s: the median sample step of ``t``, for a
+    caller that scores many runs of one log (else computed here)."""
     n = len(t)
     ends = np.arange(period - 1, n, period)
     tests = ends[np.asarray(failed)[ends] > 0]
@@ -340,7 +346,7 @@ def detection_scores(t: np.ndarray, failed: np.ndarray, ready: np.ndarray, distu
     hits = window[tests]
     detected = sum(bool(np.any((tests >= a) & (tests <= b + lag_samples))) for a, b in events)
     n_not_ready, n_started = not_ready_counts(ready)
-    dt = np.median(np.diff(t)) if n > 1 else 0.0
+    dt = (np.median(np.diff(t)) if step is None else step) if n > 1 else 0.0
     return {
         "detections": int(len(tests)),
         "precision": float(hits.mean()) if len(tests) else None,
