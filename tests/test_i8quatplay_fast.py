@@ -156,17 +156,27 @@ def test_the_one_pass_parser_rounds_every_number_as_arrow_and_python(dialect, tm
 
 @pytest.mark.parametrize("block", [64, 100, 4096])
 def test_lines_cut_by_the_blocks_and_a_short_estimate_read_alike(block, tmp_path, monkeypatch):
-    # a line cut at a block's end moves to the next block; a first block of short lines
+    # a line cut at a block's end moves to the next block; a first block of long lines
     # underestimates the rows (the table grows); the table's spare room is closed up
-    lines = [f"{i / 100:.2f};{i % 7};0,{i}" for i in range(40)] + [f"{i / 100:.2f};-{i}e-3;123456,{i}"
-                                                                     for i in range(40, 400)]
+    lines = [f"{i / 100:.2f};-{i}e-3;123456.{i}000000000" for i in range(200)] + [f"{i / 100:.2f};{i % 7};0.{i % 10}"
+                                                                                for i in range(200, 3000)]
     path = tmp_path / "log.csv"
     path.write_text("t;gyro_z;mag_x\n" + "\n".join(lines).replace(".", ",") + "\n")
     monkeypatch.setattr(_numbers, "BLOCK", block)
+    statuses = []
+    parse = _numbers._parse_block
+
+    def spy(*args):
+        result = parse(*args)
+        statuses.append(result[0])
+        return result
+
+    monkeypatch.setattr(_numbers, "_parse_block", spy)
     parsed = _parsed_in_one_pass(path)
-    assert parsed is not None and len(parsed["t"]) == 400
+    assert parsed is not None and len(parsed["t"]) == len(lines)
+    assert _numbers._FULL in statuses
     table = np.column_stack(list(parsed.values()))
-    want = np.array([[float(c.replace(",", ".")) for c in line.replace(".", ",").split(";")] for line in lines])
+    want = np.array([[float(c) for c in line.split(";")] for line in lines])
     assert table.tobytes() == want.tobytes()
     assert _as_one_buffer(list(parsed.values()))
     monkeypatch.setattr(_numbers, "BLOCK", 16)  # a line longer than a block: the other paths read it

@@ -207,7 +207,7 @@ def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, deli
     slow = np.empty((_SLOW_CAP, 4), dtype=np.int64)
     delim, dec = ord(delimiter), ord(decimal)
     table = None
-    have = row = 0
+    have = row = done = 0  # done: the body's bytes parsed in earlier blocks
     final = False
     with open(path, "rb", buffering=0) as fh:
         fh.seek(offset)
@@ -238,11 +238,14 @@ def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, deli
                 row += parsed
                 if status == _OK:
                     break
-                grown = np.empty((k, int(table.shape[1] * 1.25) + 1024))  # the estimate was short
+                # the estimate was short: the lines so far give a new one (the old and the new
+                # table are held together once, so the new one should be the last)
+                grown = np.empty((k, max(int(body * row / (done + pos) * 1.05), row) + 1024))
                 grown[:, :row] = table[:, :row]
                 table = grown
             view[:have - end] = buf[end:have]  # the cut line moves to the front
             have -= end
+            done += end
     if table is None or row == 0:
         return None
     if row < table.shape[1]:
