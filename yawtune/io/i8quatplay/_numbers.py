@@ -19,8 +19,10 @@ its text. An export's cells (a sensor's few digits) all take the fast path; a fi
 read by Arrow instead.
 
 Why it is fast: the digits are read 8 at a time as one little-endian word (SWAR, as in
-fast_float), so a cell costs no branch per digit; pandas' and Arrow's parsers take about
-twice as long for a 1 M-row export (benchmarks/bench_import.py).
+fast_float), so a cell costs no branch per digit. For the 1 M-row exports of
+benchmarks/bench_import.py (21 columns, 144 MB) it took 0.68–0.77 s where pandas' C
+parser took 1.07–1.16 s and Arrow's on one thread 1.25–1.27 s (medians of 7 alternating
+runs in one process, 2 shared cores at load 3).
 """
 
 from __future__ import annotations
