@@ -27,9 +27,10 @@ def report(
     broad: Annotated[Path | None, typer.Option("--broad", metavar="DIR", help="BROAD data directory.")] = None,
     seed: Annotated[int, typer.Option("--seed", metavar="N",
                                       help="First emulator seed (the report uses 5, --quick 2).")] = 1,
-    quick: Annotated[bool, typer.Option("--quick", help="Fewer seeds and a shorter study (< 30 s).")] = False,
+    quick: Annotated[bool, typer.Option("--quick",
+                                        help="Fewer seeds and a shorter study (about 30 s on 2 cores).")] = False,
     verbose: Annotated[bool, typer.Option("--verbose", "-v",
-                                          help="Print the seconds of each stage on stderr at the end.")] = False,
+                                          help="Print each stage's wall and CPU seconds on stderr.")] = False,
 ) -> None:
     """Write the PDF evaluation report: thesis figures, summary table, errata, optimisation.
 
