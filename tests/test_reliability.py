@@ -1206,6 +1206,20 @@ def test_19_5_png_set_moves_the_figures_after_the_file_and_keeps_the_old_set_on_
     assert (figs / "00_old.png").read_bytes() == b"new 0"
 
 
+def test_19_5_an_interrupted_first_set_leaves_no_empty_figures_directory(tmp_path):
+    from yawtune.fileio import png_set
+
+    figs = tmp_path / "reports" / "figures"
+    (tmp_path / "reports").mkdir()
+    with pytest.raises(KeyboardInterrupt), png_set(figs) as staging:
+        (staging / "00_title.png").write_bytes(b"new 0")
+        raise KeyboardInterrupt  # Ctrl-C while the first report there was written
+    assert list((tmp_path / "reports").iterdir()) == []  # as it was: the set made figures/, and took it back
+    with png_set(figs) as staging:
+        (staging / "00_title.png").write_bytes(b"new 0")
+    assert [p.name for p in figs.iterdir()] == ["00_title.png"]
+
+
 def test_19_5_temporaries_of_a_killed_writer_are_removed_by_the_next_write(tmp_path):
     from yawtune.fileio import png_set, write_atomic
 

@@ -147,6 +147,7 @@ def png_set(directory: str | Path) -> Iterator[Path]:
     import shutil
 
     directory = Path(directory)
+    made = not directory.exists()
     try:
         directory.mkdir(parents=True, exist_ok=True)
         with contextlib.suppress(OSError):
@@ -158,6 +159,7 @@ def png_set(directory: str | Path) -> Iterator[Path]:
         staging.mkdir()
     except OSError as exc:
         raise _cannot_write(directory, exc, "out") from None
+    done = False
     try:
         yield staging
         names = {p.name for p in staging.iterdir()}
@@ -166,10 +168,14 @@ def png_set(directory: str | Path) -> Iterator[Path]:
         for old in directory.iterdir():
             if _REPORT_PNG.match(old.name) and old.name not in names:
                 old.unlink()
+        done = True
     except OSError as exc:
         raise _cannot_write(directory, exc, "out") from None
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+        if made and not done:  # a directory this set made is not left behind, empty, by an interrupt
+            with contextlib.suppress(OSError):
+                directory.rmdir()
 
 
 def _refused(path: Path, reason: str, param: str | None) -> YawtuneError:
