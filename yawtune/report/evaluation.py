@@ -175,20 +175,16 @@ class Evaluation:
         return self._logs[self._key(spec)]
 
     def suite_logs(self, suite):
-        """(train, held-out) tuning logs of ``suite`` (as :func:`yawtune.tuning.suite_logs`),
-        made of this cache's logs: a log the summary also shows is emulated once."""
+        """(train, held-out) tuning logs of ``suite`` (:func:`yawtune.tuning.suite_logs`), made
+        of this cache's logs: a log the summary also shows is emulated once."""
         from ..emulator.many import EmulationSpec
-        from ..tuning import tuning_log
-        from ..tuning.suite import SPLIT_TRAIN
+        from ..tuning import suite_logs
 
-        suite.check()
-        members = suite.members()
-        self.emulate_all([EmulationSpec(sc, seed, suite.duration) for sc, seed, _split in members])
-        train, held = [], []
-        for sc, seed, split in members:
-            tl = tuning_log(self.prepared(sc, seed, suite.duration), f"{sc}#{seed}", split)
-            (train if split == SPLIT_TRAIN else held).append(tl)
-        return train, held
+        def emulated(keys: list[tuple]) -> list:
+            self.emulate_all([EmulationSpec(*k) for k in keys])
+            return [self.prepared(*k) for k in keys]
+
+        return suite_logs(suite, emulated=emulated)
 
     def params(self, scenario: str, which: str | None) -> FilterParams:
         from ..emulator import get_scenario

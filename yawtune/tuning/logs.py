@@ -101,14 +101,19 @@ def reference_rate(t: np.ndarray, values: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.gradient(unwrapped, t))
 
 
-def suite_logs(suite: SuiteDefinition, progress: Reporter | None = None) -> tuple[list[TuningLog], list[TuningLog]]:
+def suite_logs(suite: SuiteDefinition, progress: Reporter | None = None, *,
+               emulated: Callable[[list[tuple]], list] | None = None) -> tuple[list[TuningLog], list[TuningLog]]:
     """(train, held-out) tuning logs of an emulated suite; ``progress`` reports the stage
-    (emulating and preparing take seconds for the thesis suite)."""
+    (emulating and preparing take seconds for the thesis suite). ``emulated``: where the
+    logs come from, called with the [(scenario, seed, duration)] of the suite's members and
+    returning a Log or PreparedLog each (default: :func:`~yawtune.tuning.suite.emulated_logs`,
+    this process's cache; the report gives its own, which its pages share)."""
     suite.check()
     train, held = [], []
     members = list(suite.members())
+    keys = [(scenario, seed, suite.duration) for scenario, seed, _split in members]
     with stage(progress, "emulating the suite", len(members)) as bar:
-        logs = emulated_logs([(scenario, seed, suite.duration) for scenario, seed, _split in members], bar.update)
+        logs = emulated_logs(keys, bar.update) if emulated is None else emulated(keys)
         for (scenario, seed, split), log in zip(members, logs, strict=True):
             tl = tuning_log(log, f"{scenario}#{seed}", split)
             (train if split == SPLIT_TRAIN else held).append(tl)
