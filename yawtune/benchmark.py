@@ -226,6 +226,15 @@ def load_trial(path: str | Path):
     return log
 
 
+def prepare_trials(paths, calibration=None) -> dict:
+    """{trial path: PreparedLog} of the trials ``paths``, each loaded by :func:`load_trial`
+    (refused there, one line) — what :func:`benchmark_broad` takes as ``prepared``, so that a
+    caller that scores the trials more than once loads each once."""
+    from .replay import PreparedLog
+
+    return {Path(p): PreparedLog(load_trial(p), calibration) for p in paths}
+
+
 def unscored_reason(log, q_true: np.ndarray) -> str | None:
     """Why no sample of a trial can be scored (None: some can): the benchmark scores the
     movement phase where the optical truth is there."""

@@ -204,10 +204,9 @@ def check_inputs(logs: list[Path], trials: list[Path]) -> dict:
     """Read every ``--logs`` file and ``--broad`` trial now: a bad one is refused before the
     emulation (it was found only at its page, after ~15 s of work). Returns {trial path:
     PreparedLog}: the BROAD page scores these, so a trial is loaded once."""
-    from ..benchmark import load_trial
+    from ..benchmark import prepare_trials
     from ..io import load_log
-    from ..replay import PreparedLog
 
     for p in logs:
         load_log(p)
-    return {p: PreparedLog(load_trial(p)) for p in trials}
+    return prepare_trials(trials)

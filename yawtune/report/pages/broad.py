@@ -22,11 +22,11 @@ def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: 
     scored by the same canonical function as the benchmark's rows. ``prepared``: {trial path:
     PreparedLog} of the trials as the report loaded them (each loaded once for every row and
     the blend), else each is loaded here."""
-    from ...benchmark import benchmark_broad, broad_trials, load_trial
-    from ...replay import PreparedLog
+    from ...benchmark import benchmark_broad, broad_trials, prepare_trials
 
+    paths = broad_trials(directory)
     if prepared is None:
-        prepared = {p: PreparedLog(load_trial(p)) for p in broad_trials(directory)}
+        prepared = prepare_trials(paths)
     res = benchmark_broad(directory, params=opt.params, progress=progress, prepared=prepared)
     trials = list(dict.fromkeys(t.trial for t in res.trials))
     groups = res.group_names
@@ -38,7 +38,6 @@ def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: 
     rows = [[name] + [f"{by[tr, name].heading_rmse:.2f}" for tr in trials]
             + [f"{gby[g, name].heading_rmse:.2f}" for g in groups] for name in rows_names]
     blend_note = ""
-    paths = broad_trials(directory)
     if len(paths) >= 2:
         held = _blend_held_out(paths, prepared, trials_per_fold, seed)
         group_of = {tr: by[tr, rows_names[0]].group for tr in trials}
