@@ -271,11 +271,12 @@ def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref:
     first = int(np.argmax(ready)) if ready is not None and ready.size else 0
     never_ready = ready is not None and not (ready.size and ready[first])
     out: dict = {name: None for name in SCORE_NAMES}
-    if never_ready or not np.asarray(ref.mask, bool)[first:].any():  # nothing is scored
+    mask_from_first = np.asarray(ref.mask, bool)[first:]
+    if never_ready or not mask_from_first.any():  # nothing is scored
         out["scored_samples"] = 0
         return out
     if ref.kind == "checkpoint":
-        i0 = first + int(np.argmax(np.asarray(ref.mask, bool)[first:]))  # the first scored sample
+        i0 = first + int(np.argmax(mask_from_first))  # the first scored sample
         tk = np.array([c[0] for c in ref.checkpoints])
         hk = np.array([c[1] for c in ref.checkpoints])
         yk = np.interp(tk, t, yaw)
