@@ -464,6 +464,13 @@ def test_broad_page_scores_every_trial_with_the_benchmark_metric():
     assert blend[0] < min(tab6[0], vqf[0] * 1.2) and blend[1] < min(tab6[1], vqf[1]), (blend, tab6, vqf)
     assert F.table_overflow(fig) == []
     assert P.page_titles(logs=["a.csv"], broad=True)[-2:] == [P.BROAD_TITLE, "Log — a.csv"]
+    # a set given to the report may have been tuned on these trials: the caption claims no
+    # emulated-only tuning for it, only for the report's own study (its training seeds known)
+    caption = " ".join(t.get_text() for t in fig.texts)
+    assert "tuned on emulated logs" not in caption
+    own = E.OptimisedSet(opt.params, "a short study run by this report", train_seeds=(101,))
+    assert "tuned on emulated logs, not on BROAD" in " ".join(
+        t.get_text() for t in PB.broad_page(BROAD_DIR, own, trials_per_fold=16).texts)
 
 
 def test_table_cells_fit_and_overflow_is_detected():

@@ -51,6 +51,9 @@ def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: 
     for c in range(1, len(header)):
         vals = [float(r[c]) if r[c] != "nan" else np.inf for r in rows]
         bold[int(np.argmin(vals))].add(c)
+    # only the report's own study is known to have seen no BROAD trial; a study or a file
+    # given to it may have been tuned on these very trials
+    tuned_on = ", tuned on emulated logs, not on BROAD" if opt.train_seeds else ""
     legend = "; ".join(f"{tr.split('_', 1)[0]} = {tr} ({by[tr, rows_names[0]].group})" for tr in trials)
     cap = (f"Heading RMSE [deg] per trial of {directory} and per group (mean of its trials). Metric of the "
            "benchmark: q_err = q_est ⊗ q_true⁻¹ in the earth frame, heading error 2·atan(|z/w|), movement samples "
@@ -59,7 +62,7 @@ def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: 
            "scored with their own full orientation. dcm (the Pololu sketch: 50 Hz loop, first-order DCM update, "
            "Kp_ROLLPITCH 0.02, no disturbance rejection) loses its tilt in BROAD's fast turns, and its compass "
            "heading is tilt-compensated with that tilt. thesis[optimised] is the "
-           f"report's optimised set ({opt.source}), tuned on emulated logs, not on BROAD.{blend_note} "
+           f"report's optimised set ({opt.source}){tuned_on}.{blend_note} "
            f"Trials: {legend}.")
     return F.table_page(BROAD_TITLE, header, rows, bold, cap, fontsize=10)
 
