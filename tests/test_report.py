@@ -466,11 +466,12 @@ def test_broad_page_scores_every_trial_with_the_benchmark_metric():
     assert P.page_titles(logs=["a.csv"], broad=True)[-2:] == [P.BROAD_TITLE, "Log — a.csv"]
     # a set given to the report may have been tuned on these trials: the caption claims no
     # emulated-only tuning for it, only for the report's own study (its training seeds known)
-    caption = " ".join(t.get_text() for t in fig.texts)
-    assert "tuned on emulated logs" not in caption
+    def words(page) -> str:  # the caption is wrapped where its line is full: the words, one space apart
+        return " ".join(" ".join(t.get_text() for t in page.texts).split())
+
+    assert "tuned on emulated logs" not in words(fig)
     own = E.OptimisedSet(opt.params, "a short study run by this report", train_seeds=(101,))
-    assert "tuned on emulated logs, not on BROAD" in " ".join(
-        t.get_text() for t in PB.broad_page(BROAD_DIR, own, trials_per_fold=16).texts)
+    assert "tuned on emulated logs, not on BROAD" in words(PB.broad_page(BROAD_DIR, own, trials_per_fold=16))
 
 
 def test_table_cells_fit_and_overflow_is_detected():
