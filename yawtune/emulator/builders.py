@@ -70,7 +70,7 @@ def _smooth_noise(n: int, dt: float, sigma: float, tau: float, rng) -> np.ndarra
     """(n,) smooth random wobble of RMS ``sigma``: white noise through two first-order
     lags of time constant ``tau`` (so its derivative exists — a wobbling vehicle, not a
     jittering one), started 5τ early so it is stationary from the first sample."""
-    from scipy.signal import lfilter  # scipy loads with the first emulation, not the listing
+    from ._iir import lfilter  # numba loads with the first emulation, not the listing
 
     a = math.exp(-dt / tau)
     burn = int(5 * tau / dt)

@@ -298,7 +298,7 @@ def motor_fields(spec: MotorSpec, t, lag, throttle, noise_sigma_axes, rng: np.ra
     phase of motor m integrated from its (jittering) speed — sampling it at the
     magnetometer instants aliases it into the band the firmware sees.
     """
-    from scipy.signal import lfilter  # scipy loads with the first emulation, not the listing
+    from ._iir import lfilter  # numba loads with the first emulation, not the listing
 
     t = np.asarray(t, dtype=np.float64)
     n = t.shape[0]

@@ -133,7 +133,7 @@ def gyro_error(spec: GyroSpec, n: int, dt: float, temperature, vibration, rng: n
     generated at the ODR with density ``noise_density``, low-pass filtered at ``cutoff``
     (unity DC gain, so its low-frequency level is the datasheet's) and decimated.
     """
-    from scipy.signal import lfilter  # scipy loads with the first emulation, not the listing
+    from ._iir import lfilter  # numba loads with the first emulation, not the listing
 
     ratio = spec.odr * dt
     k = int(round(ratio))
@@ -143,14 +143,14 @@ def gyro_error(spec: GyroSpec, n: int, dt: float, temperature, vibration, rng: n
     # white noise of one-sided density d at rate odr: σ² = d²·odr/2
     white = rng.standard_normal((fine, 3)) * (spec.noise_density * math.sqrt(spec.odr / 2.0))
     a = math.exp(-2.0 * math.pi * spec.cutoff / spec.odr)
-    noise = lfilter([1.0 - a], [1.0, -a], white, axis=0)[k - 1::k][:n]
+    noise = lfilter([1.0 - a], [1.0, -a], white)[k - 1::k][:n]
     err = noise
     err += rng.standard_normal(3) * spec.turn_on_bias
     err += np.asarray(temperature)[:, None] * np.asarray(spec.temp_coeff)[None, :]
     g = math.exp(-dt / spec.bias_tau)
     gm0 = rng.standard_normal(3) * spec.bias_instability
     drive = rng.standard_normal((n, 3)) * spec.bias_instability * math.sqrt(1.0 - g * g)
-    gm = lfilter([1.0], [1.0, -g], drive, axis=0, zi=(g * gm0)[None, :])[0]
+    gm = lfilter([1.0], [1.0, -g], drive, zi=(g * gm0)[None, :])
     err += gm
     err += np.cumsum(rng.standard_normal((n, 3)), axis=0) * (spec.rate_random_walk * math.sqrt(dt))
     vib = np.asarray(vibration, dtype=np.float64)[:, None]

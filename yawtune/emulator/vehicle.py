@@ -75,14 +75,14 @@ class Moves:
 
 def ou_process(n: int, dt: float, sigma: float, tau: float, rng: np.random.Generator) -> np.ndarray:
     """(n,) stationary Ornstein–Uhlenbeck process of RMS ``sigma`` and time constant ``tau``."""
-    from scipy.signal import lfilter  # scipy loads with the first emulation, not the listing
+    from ._iir import lfilter  # numba loads with the first emulation, not the listing
 
     if sigma == 0.0 or n == 0:
         return np.zeros(n)
     a = math.exp(-dt / tau)
     x0 = rng.standard_normal() * sigma
     drive = rng.standard_normal(n) * sigma * math.sqrt(1.0 - a * a)
-    return lfilter([1.0], [1.0, -a], drive, zi=[a * x0])[0]
+    return lfilter([1.0], [1.0, -a], drive, zi=[a * x0])
 
 
 # ---- vehicles ----------------------------------------------------------------------------
