@@ -31,9 +31,7 @@ def test_logs_come_back_in_order_bit_for_bit(processes):
     assert logs[2].meta["firmware"]["control_yaw"] == "unfiltered"
 
 
-def test_the_longest_logs_are_dealt_out_first():
-    # 6 + 4 + 5 + 3 + 7 s over two processes: 7, 5 | 6, 4, 3 would be the greedy deal;
-    # whatever the deal, every log comes back once
+def test_every_log_comes_back_once_whoever_emulated_it():
     logs = emulate_many(SPECS, processes=2)
     assert [len(x.data) for x in logs] == [600, 400, 500, 300, 700]
 
@@ -45,8 +43,10 @@ def test_an_error_in_a_worker_is_raised_here_as_it_was_raised_there():
 
 
 def test_a_worker_that_dies_is_one_line_not_a_hang(monkeypatch):
+    parent = os.getpid()
+
     def die(self):
-        if self.scenario == "rotations":
+        if os.getpid() != parent:
             os._exit(3)
         return emulate(self.scenario, seed=self.seed, duration=self.duration)
 

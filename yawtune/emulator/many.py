@@ -1,4 +1,5 @@
-"""Many emulated logs at once: one forked process per core, each emulating its share.
+"""Many emulated logs at once: one process per core (this one and forked ones), each
+emulating its share.
 
 A log is a pure function of its :class:`EmulationSpec` (the same seed gives the same log, bit
 for bit, in any process), so the logs a report or a tuning suite needs can be emulated side
@@ -51,13 +52,13 @@ def default_processes() -> int:
 
 def emulate_many(specs: Sequence[EmulationSpec], *, processes: int | None = None,
                  on_log: Callable[[int], None] | None = None) -> list:
-    """The logs of ``specs``, in their order, emulated by up to ``processes`` forked
-    processes (default: one per core; serially in this process where there is one core,
-    one spec, or no fork). ``on_log(k)`` is told after each log (k of len(specs) done).
+    """The logs of ``specs``, in their order, emulated by up to ``processes`` processes:
+    this one and ``processes − 1`` forked ones (default: one per core; all in this process
+    where there is one core, one spec, or no fork). ``on_log(k)`` is told after each log
+    (k of len(specs) done).
 
-    The longest logs are dealt out first, each to the process with the least work so far, so
-    that the processes end together. An error in a worker is raised here as it was raised
-    there; Ctrl-C or SIGTERM ends the workers and raises ``KeyboardInterrupt`` here."""
+    An error in a worker is raised here as it was raised there; Ctrl-C or SIGTERM ends the
+    workers and raises ``KeyboardInterrupt`` here."""
     specs = list(specs)
     processes = default_processes() if processes is None else processes
     processes = max(1, min(processes, len(specs)))
@@ -68,26 +69,38 @@ def emulate_many(specs: Sequence[EmulationSpec], *, processes: int | None = None
             if on_log:
                 on_log(k + 1)
         return logs
-    shares: list[list[int]] = [[] for _ in range(processes)]
-    load = [0.0] * processes
-    for i in sorted(range(len(specs)), key=lambda i: -specs[i].expected_seconds()):
-        w = load.index(min(load))
-        shares[w].append(i)
-        load[w] += specs[i].expected_seconds()
+    _load_kernels(specs)
     ctx = multiprocessing.get_context("fork")
     results = ctx.Queue()
-    procs = [ctx.Process(target=_worker, args=([specs[i] for i in share], share, results), daemon=True)
-             for share in shares]
+    # Each process takes the next log from one list, longest first, so that they end
+    # together whatever the logs cost. This one takes its part too: it would only wait
+    # otherwise, and its logs need no pickling through the pipe.
+    order = sorted(range(len(specs)), key=lambda i: -specs[i].expected_seconds())
+    taken = ctx.Value("l", 0)
+    procs = [ctx.Process(target=_worker, args=(specs, order, taken, results), daemon=True)
+             for _ in range(processes - 1)]
     logs: list = [None] * len(specs)
+    done = [0]
+
+    def got(i: int, log) -> None:
+        logs[i] = log
+        done[0] += 1
+        if on_log:
+            on_log(done[0])
+
     stop = StopRequest()
     try:
-        # A signal here only sets the request, checked between reads: raised inside a fork
-        # (in an at-fork handler of logging) it left logging's lock held, and the next log
-        # line of the study hung; raised inside a read it could cut a message in half.
+        # A signal here only sets the request, checked between logs and reads: raised inside
+        # a fork (in an at-fork handler of logging) it left logging's lock held, and the next
+        # log line of the study hung; raised inside a read it could cut a message in half.
         with handling_signals(stop.flag):
             for p in procs:
                 p.start()
-            _collect(results, procs, logs, on_log, stop)
+            while not stop.requested and (i := _take(order, taken)) is not None:
+                got(i, specs[i].emulate())
+                _collect(results, procs, got, stop, wait=False)
+            while done[0] < len(specs) and not stop.requested:
+                _collect(results, procs, got, stop, wait=True)
         if stop.requested:
             raise KeyboardInterrupt
     finally:
@@ -101,11 +114,29 @@ def emulate_many(specs: Sequence[EmulationSpec], *, processes: int | None = None
     return logs
 
 
-def _worker(specs: list[EmulationSpec], indices: list[int], results) -> None:
+def _load_kernels(specs: list[EmulationSpec]) -> None:
+    # One second of each kind of log, here, before the fork: the first emulation in a
+    # process sets up numba (its typing tables, the kernels from its cache: about 1 s), and
+    # forked processes inherit what this one has loaded instead of each loading it again.
+    for scenario, control_yaw in dict.fromkeys((sp.scenario, sp.control_yaw) for sp in specs):
+        with contextlib.suppress(Exception):  # a bad spec fails where its own log is emulated
+            EmulationSpec(scenario, 0, 1.0, control_yaw).emulate()
+
+
+def _take(order: list[int], taken) -> int | None:
+    """The next spec's index in ``order`` (None: all taken)."""
+    with taken.get_lock():
+        k = taken.value
+        taken.value = k + 1
+    return order[k] if k < len(order) else None
+
+
+def _worker(specs: list[EmulationSpec], order: list[int], taken, results) -> None:
     # a signal only sets a request nobody reads: the parent ends the workers on Ctrl-C, and a
     # KeyboardInterrupt here would print a traceback from a process nobody waits for
     worker_stop_request()
-    for i, spec in zip(indices, specs, strict=True):
+    while (i := _take(order, taken)) is not None:
+        spec = specs[i]
         try:
             results.put((i, spec.emulate(), None))
         except Exception as exc:  # noqa: BLE001 - raised again in the parent
@@ -117,12 +148,15 @@ def _worker(specs: list[EmulationSpec], indices: list[int], results) -> None:
             return
 
 
-def _collect(results, procs: list, logs: list, on_log, stop: StopRequest) -> None:
-    done = 0
-    while done < len(logs) and not stop.requested:
+def _collect(results, procs: list, got: Callable, stop: StopRequest, *, wait: bool) -> None:
+    """Hands each log the workers have sent to ``got(i, log)``: those there now
+    (``wait=False``), or at least one, waiting for it (``wait=True``)."""
+    while not stop.requested:
         try:
-            i, log, error = results.get(timeout=0.1)
+            i, log, error = results.get(timeout=0.1) if wait else results.get_nowait()
         except _queue.Empty:
+            if not wait:
+                return
             # a worker gone with an error status has logs it never sent (a worker that sent
             # all its logs exits 0); all gone and nothing left to read: some were lost too
             status = next((p.exitcode for p in procs if p.exitcode), None)
@@ -132,7 +166,6 @@ def _collect(results, procs: list, logs: list, on_log, stop: StopRequest) -> Non
             continue
         if error is not None:
             raise error
-        logs[i] = log
-        done += 1
-        if on_log:
-            on_log(done)
+        got(i, log)
+        if wait:
+            return
