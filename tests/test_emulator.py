@@ -542,3 +542,39 @@ def test_control_yaw_counterfactual_same_physics():
         emulate("static", seed=1, duration=5.0, control_yaw="unfiltered")
     with pytest.raises(YawtuneError, match="control_yaw"):
         emulate("flight", seed=1, duration=5.0, control_yaw="truth")
+
+
+def _chunked_python_loop(plant, firmware, t, acc, chunk, estimate):
+    """The control loop as Python drove it before it was compiled: Plant.advance and
+    Firmware.step (the core's ThesisFilter.update) per chunk, the estimate set after each."""
+    from yawtune.emulator import _loop
+
+    key = {_loop.ESTIMATE_FILTERED: "yaw", _loop.ESTIMATE_UNFILTERED: "yaw_gyro"}.get(estimate)
+    bias_z = float(firmware.calibration.gyro_bias[2])
+    parts = []
+    for i0 in range(0, t.shape[0], chunk):
+        i1 = min(t.shape[0], i0 + chunk)
+        plant.advance(i0, i1, bias_z)
+        parts.append(firmware.step(t[i0:i1], plant.out_gyro[i0:i1], plant.out_mag[i0:i1], acc[i0:i1]))
+        if key:
+            plant.set_estimate(float(parts[-1][key][-1]))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+@pytest.mark.parametrize("variants", [{}, {"ref_criterion": True, "guard": True}, {"sum_db": "signed", "period": 1},
+                                      {"blend": "time_constant", "bias_estimation": True, "lag_align": True}])
+@pytest.mark.parametrize("name, control_yaw", [("quad_static", "scenario"), ("flight", "unfiltered"),
+                                               ("quad_external_turns", "scenario"), ("static_magnet", "scenario")])
+def test_the_compiled_control_loop_is_the_chunked_python_loop_bit_for_bit(name, control_yaw, variants, monkeypatch):
+    import dataclasses
+
+    from yawtune.emulator import _loop
+
+    params = dataclasses.replace(FilterParams.preset("tab6"), **variants)
+    compiled = emulate(name, seed=4, duration=40.0, params=params, control_yaw=control_yaw).data
+    monkeypatch.setattr(_loop, "run_loop", _chunked_python_loop)
+    python = emulate(name, seed=4, duration=40.0, params=params, control_yaw=control_yaw).data
+    assert list(compiled.columns) == list(python.columns)
+    assert compiled.to_numpy().tobytes() == python.to_numpy().tobytes()
+    if name != "static_magnet":  # with yaw control the estimate feeds back: the vehicle turned
+        assert np.ptp(python["truth_yaw"].to_numpy()) > 0.1

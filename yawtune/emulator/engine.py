@@ -231,16 +231,10 @@ def emulate(name: str, seed: int = 0, duration: float | None = None, *, params: 
     key = {"filtered": "yaw", "unfiltered": "yaw_gyro"}.get(control or "")
     # the firmware's period in samples (a set in seconds runs converted at 1/DT: Firmware)
     chunk = fw.yaw_filter.params.period if (setup.dynamic and key) else n
-    bias_z = float(calibration.gyro_bias[2])
-    parts = []
-    for i0 in range(0, n, chunk):
-        i1 = min(n, i0 + chunk)
-        plant.advance(i0, i1, bias_z)
-        out = fw.step(t[i0:i1], plant.out_gyro[i0:i1], plant.out_mag[i0:i1], acc[i0:i1])
-        parts.append(out)
-        if key:
-            plant.set_estimate(float(out[key][-1]))
-    fo = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    from ._loop import ESTIMATE_FILTERED, ESTIMATE_NONE, ESTIMATE_UNFILTERED, run_loop
+
+    estimate = {"yaw": ESTIMATE_FILTERED, "yaw_gyro": ESTIMATE_UNFILTERED}.get(key or "", ESTIMATE_NONE)
+    fo = run_loop(plant, fw, t, acc, chunk, estimate)
 
     # ---- telemetry ------------------------------------------------------------------------
     cols = {"t": t}

@@ -120,8 +120,8 @@ class Firmware:
         # the firmware runs samples; a set in seconds is converted at its sample rate 1/dt
         self.yaw_filter = ThesisFilter(params.at_rate(1.0 / dt), calibration)
         self._bias = np.asarray(calibration.gyro_bias, dtype=np.float64)
-        self._k = dt / attitude.tau
-        self._att_state = np.array(acc_tilt(acc_start), dtype=np.float64)
+        self.k_attitude = dt / attitude.tau  # the accelerometer's weight per sample
+        self.attitude_state = np.array(acc_tilt(acc_start), dtype=np.float64)  # (roll, pitch) deg
 
     def step(self, t, gyro, mag, acc) -> dict[str, np.ndarray]:
         """One chunk: t (n,) s, gyro (n, 3) dps, mag (n, 3) G, acc (n, 3) g readings.
@@ -132,7 +132,7 @@ class Firmware:
         n = len(t)
         roll = np.empty(n)
         pitch = np.empty(n)
-        _attitude_kernel(gyro, acc, self._bias, self.dt, self._k, self._att_state, roll, pitch)
+        _attitude_kernel(gyro, acc, self._bias, self.dt, self.k_attitude, self.attitude_state, roll, pitch)
         roll = np.round(roll, self.attitude.decimals)
         pitch = np.round(pitch, self.attitude.decimals)
         out = self.yaw_filter.update(t, gyro, mag, roll, pitch)

@@ -411,12 +411,16 @@ class Plant:
 
     def advance(self, i0: int, i1: int, bias_z: float) -> None:
         """Run samples i0…i1−1: true yaw, gyro and magnetometer readings into out_*."""
+        _compiled_advance()(i0, i1, *self.advance_args(bias_z))
+
+    def advance_args(self, bias_z: float) -> tuple:
+        """The arguments of the physics step after (i0, i1): the plant's arrays and
+        constants, its state and its outputs (the compiled control loop calls it with
+        them, emulator._loop)."""
         c = self._ctrl
         g = self.vehicle.gyro
         m = self.vehicle.mag
-        _compiled_advance()(
-            i0,
-            i1,
+        return (
             self.dt,
             1 if self.dynamic else 0,
             self.ctrl_on,
