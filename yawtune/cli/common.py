@@ -1,5 +1,7 @@
 """The Typer app, its two consoles, the helpers the commands share (errors, JSON, text, tables) and main()."""
 
+import atexit
+import gc
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -244,6 +246,11 @@ def _caused_by_interrupt(exc: BaseException) -> bool:
 
 def main() -> None:
     """Console-script entry point."""
+    # At exit, Python collects every object's cycles before it frees the modules: after a
+    # report (some 400 000 objects left) that took 1.5 s of the user's wait and decided
+    # nothing. Frozen, they are skipped; the memory goes back with the process all the same.
+    atexit.unregister(gc.freeze)  # once, however often main() runs in one process (the tests)
+    atexit.register(gc.freeze)
     try:
         with signals.ctrl_c_after_compiles():  # never inside numba's compiler: see yawtune.signals
             app()
