@@ -156,6 +156,33 @@ def test_a_forked_call_gives_its_value_or_one_line():
     assert call.proc.exitcode is not None
 
 
+def test_each_png_is_its_pdf_page_whichever_process_drew_it(tmp_path):
+    """rasterise_pages: page k (a black bar at its own height) becomes paths[k], for the
+    even pages drawn here and the odd ones in the forked process alike, at the dpi asked."""
+    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_pdf import PdfPages
+    from PIL import Image
+
+    from yawtune.report.pdf import rasterise_pages
+
+    pdf = tmp_path / "bars.pdf"
+    with PdfPages(pdf) as pages:
+        for k in range(5):
+            fig = plt.figure(figsize=(3.0, 2.0))
+            fig.add_artist(plt.Rectangle((0.0, 0.1 + 0.15 * k), 1.0, 0.1, color="black"))
+            pages.savefig(fig)
+            plt.close(fig)
+    paths = [tmp_path / f"{k:02d}.png" for k in range(5)]
+    rasterise_pages(pdf, paths, dpi=50)
+    for k, p in enumerate(paths):
+        img = np.asarray(Image.open(p).convert("L"), dtype=float)
+        assert img.shape == (100, 150)  # 2 × 3 in at 50 dpi
+        dark_rows = np.flatnonzero(img.mean(axis=1) < 64)
+        # the bar spans 10 % of the height from 10 + 15·k % up (image rows count down)
+        centre = 100 * (1.0 - (0.15 + 0.15 * k))
+        assert dark_rows.size >= 8 and abs(dark_rows.mean() - centre) < 2, (k, dark_rows)
+
+
 def test_leading_counts_what_stepping_counts():
     for n in range(0, 12):
         items = list(range(11))

@@ -1,5 +1,6 @@
-"""Writing the report's pages: one PDF and a PNG per page, as a set, with matplotlib's
-public API only (a page's title is ``Figure.get_suptitle()``, matplotlib ≥ 3.8)."""
+"""Writing the report's pages: one PDF (matplotlib's public API only; a page's title is
+``Figure.get_suptitle()``, matplotlib ≥ 3.8) and a PNG of each of its pages (PDFium), as
+a set."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ from .. import __version__
 from ..fileio import atomic_path, png_set
 from .forked import ForkedCall
 
+PNG_DPI = 80  # the PNG beside each page: 880 × 577 px for an 11 × 7.2 in page
+
 
 def use_report_settings() -> None:
     """matplotlib's settings for the report, before its first page is drawn."""
@@ -19,6 +22,9 @@ def use_report_settings() -> None:
     matplotlib.use("Agg")
     matplotlib.rcParams["figure.max_open_warning"] = 0  # the pages are kept open until the PDF is written
     matplotlib.rcParams["pdf.fonttype"] = 42  # TrueType: the page text can be extracted (titles, numbers)
+    # zlib level 1, not 6: a quick report's PDF is written 0.7 s sooner (of 4.5 s) and
+    # is 3.2 MB instead of 2.7 MB
+    matplotlib.rcParams["pdf.compression"] = 1
 
 
 def page_title(fig) -> str:
@@ -36,13 +42,13 @@ def png_name(k: int, title: str) -> str:
 
 def write_pages(figs: list, out: Path, fig_dir: Path, on_page: Callable[[int], None] | None = None
                 ) -> tuple[list[Path], list[str]]:
-    """Write ``figs`` as the pages of the PDF ``out`` (atomically) and as PNGs (80 dpi) into
-    ``fig_dir``, closing each figure once written; ``on_page(k)`` after page k (1-based).
-    Returns (the PNG paths, the page titles).
+    """Write ``figs`` as the pages of the PDF ``out`` (atomically) and each page as a PNG
+    (80 dpi) into ``fig_dir``, closing each figure once written; ``on_page(k)`` after page k
+    (1-based). Returns (the PNG paths, the page titles).
 
-    The PNGs are drawn by a forked process while this one writes the PDF: drawing a page
-    twice, once per format, was 40 % of a quick report, and a page drawn in the child
-    changes nothing in the parent's copy of it."""
+    The PNGs are the PDF's pages rasterised by PDFium (pypdfium2), half of them in a forked
+    process: matplotlib drew each page a second time for them, which took 4.9 s of a quick
+    report's CPU against PDFium's 1.3 s, and a PNG now shows its page exactly."""
     import matplotlib.pyplot as plt
     from matplotlib.backends.backend_pdf import PdfPages
 
@@ -54,20 +60,38 @@ def write_pages(figs: list, out: Path, fig_dir: Path, on_page: Callable[[int], N
     # only after the PDF is, so an interrupted run leaves the earlier PDF with its own PNGs
     with (png_set(fig_dir) as staging, atomic_path(out, param="out") as tmp):
         try:
-            with ForkedCall(f"writing the PNGs into {fig_dir}", _write_pngs, figs,
-                            [staging / p.name for p in pngs]) as png_writer:
-                with PdfPages(tmp, metadata=metadata) as pdf:
-                    for k, f in enumerate(figs):
-                        pdf.savefig(f)
-                        if on_page:
-                            on_page(k + 1)
-                png_writer.result()
+            with PdfPages(tmp, metadata=metadata) as pdf:
+                for k, f in enumerate(figs):
+                    pdf.savefig(f)
+                    if on_page:
+                        on_page(k + 1)
         finally:
             for f in figs:
                 plt.close(f)
+        rasterise_pages(tmp, [staging / p.name for p in pngs], dpi=PNG_DPI)
     return pngs, titles
 
 
-def _write_pngs(figs: list, paths: list[Path]) -> None:
-    for f, path in zip(figs, paths, strict=True):
-        f.savefig(path, format="png", dpi=80)
+def rasterise_pages(pdf: Path, paths: list[Path], dpi: float) -> None:
+    """Page k of the PDF ``pdf`` as the PNG ``paths[k]`` at ``dpi``: the odd pages in a
+    forked process (:class:`ForkedCall`), the even ones here."""
+    with ForkedCall(f"writing the PNGs beside {pdf.name}", _rasterise, pdf, paths, dpi, 1, 2) as odd:
+        _rasterise(pdf, paths, dpi, 0, 2)
+        odd.result()
+
+
+def _rasterise(pdf: Path, paths: list[Path], dpi: float, first: int, step: int) -> None:
+    # imported here, after the fork: each process opens PDFium and the document itself
+    import pypdfium2
+
+    doc = pypdfium2.PdfDocument(pdf)
+    try:
+        for k in range(first, len(paths), step):
+            page = doc[k]
+            try:
+                page.render(scale=dpi / 72.0).to_pil().save(paths[k], format="png")  # a PDF unit is 1/72 in
+            finally:
+                page.close()
+    finally:
+        doc.close()
+
