@@ -91,7 +91,8 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
     suite = tuning.THESIS_SUITE.with_changes(train_seeds=train_seeds, heldout_seeds=heldout_seeds)
     train, held = tuning.suite_logs(suite) if logs is None else logs.suite_logs(suite)
     with tempfile.TemporaryDirectory() as tmp:
-        storage = f"sqlite:///{Path(tmp) / 'report.db'}"
+        # a journal file: opening a new SQLite study storage builds its schema, 0.5 s a time
+        storage = f"journal:{Path(tmp) / 'report.log'}"
         summary = tuning.optimise(train, held, trials=trials, storage=storage, study_name="report", seed=seed,
                                   out=None, suite=suite)
         if summary.interrupted:  # the study stops cleanly on Ctrl-C; the report stops with it
