@@ -152,19 +152,21 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         opt = run_optimisation(study=study, params=params, seed=seed, quick=quick, heldout_seeds=seeds,
                                storage=storage, logs=ev)
         ev.optimised, ev.train_seeds = opt.params, tuple(opt.train_seeds)
-        step("summary table", 0.25)
+        # the pages that need no peer scores first: the forked process scoring the peers
+        # has the time of these to finish before the summary table waits for it
+        step("figures", 0.25)
+        figs = [title_page(seeds, opt, broad_note, quick, logs), *figure_pages(ev, seed)]
+        step("errata", 0.4)
+        figs.append(errata_page(ev, seed))
+        step("summary table", 0.42)
         ev.take_scores(peers)
         done = [0]
 
         def tick():
             done[0] += 1
-            step("summary table", 0.25 + 0.35 * done[0] / len(SUMMARY_SCENARIOS))
+            step("summary table", 0.42 + 0.36 * done[0] / len(SUMMARY_SCENARIOS))
 
-        figs = [title_page(seeds, opt, broad_note, quick, logs), summary_page(ev, tick)]
-        step("figures", 0.6)
-        figs += figure_pages(ev, seed)
-        step("errata", 0.75)
-        figs.append(errata_page(ev, seed))
+        figs.insert(1, summary_page(ev, tick))
         step("variants", 0.78)
         figs.append(variants_page(variants.result(), seeds, seed, quick))
     step("optimisation page", 0.8)

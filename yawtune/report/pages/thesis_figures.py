@@ -185,7 +185,7 @@ def flight_counterfactual(ev: Evaluation):
     p = ev.params("flight", None)
     for s in ev.seeds:
         for control in out:
-            if control == "scenario":  # the run the flight page and the summary table already made
+            if control == "scenario":  # the run the flight page made (the summary table uses it too)
                 pr, o = ev.prepared("flight", s), ev.run("flight", s, "thesis").outputs
             else:
                 pr = ev.prepared("flight", s, control_yaw=control)  # emulated with the others, up front
