@@ -75,7 +75,7 @@ def test_quick_pdf_page_titles_in_order(quick_pdf):
     assert meta.title == "yawtune evaluation report"
     from yawtune import __version__
 
-    assert __version__ in meta.producer
+    assert __version__ in meta.creator and meta.producer == "PDFium"  # PDFium put the two processes' pages together
     assert len(figures) == len(expected) and all(p.stat().st_size > 1000 for p in figures)
     assert figures[2].name == "02_abb_8.png" and figures[-1].name == "22_log.png"
     # the title page says where the optimised set and the BROAD section come from
@@ -96,7 +96,7 @@ def test_verbose_prints_each_stage_once_with_its_seconds(quick_pdf):
     import re
 
     stages = re.findall(r"^([a-zA-Z ]+): (\d+\.\d) s \(CPU \d+\.\d s\)$", err, flags=re.M)
-    assert [name for name, _ in stages] == ["emulating", "optimisation", "summary table", "figures", "errata",
+    assert [name for name, _ in stages] == ["emulating", "optimisation", "figures", "errata", "summary table",
                                             "variants", "optimisation page", "user logs", "writing"]
     assert all(float(sec) >= 0.0 for _, sec in stages) and float(dict(stages)["writing"]) > 0.0
     assert len(figures) == 23
@@ -241,8 +241,8 @@ def test_interrupted_while_writing_pages(tmp_path, monkeypatch):
         B.build_report(out, params=params, quick=True, progress=lambda st, f: told.append((st, f)))
     fractions = [f for _, f in told]
     assert fractions == sorted(fractions) and 0.85 < fractions[-1] < 1.0
-    assert list(dict.fromkeys(st for st, _ in told)) == ["emulating", "optimisation", "summary table", "figures",
-                                                         "errata", "variants", "optimisation page", "writing"]
+    assert list(dict.fromkeys(st for st, _ in told)) == ["emulating", "optimisation", "figures", "errata",
+                                                         "summary table", "variants", "optimisation page", "writing"]
     assert out.read_bytes() == b"%PDF-1.4 good"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".evaluation")]
 
