@@ -96,7 +96,7 @@ def test_verbose_prints_each_stage_once_with_its_seconds(quick_pdf):
     import re
 
     stages = re.findall(r"^([a-zA-Z ]+): (\d+\.\d) s \(CPU \d+\.\d s\)$", err, flags=re.M)
-    assert [name for name, _ in stages] == ["emulating", "optimisation", "figures", "errata", "summary table",
+    assert [name for name, _ in stages] == ["emulating", "optimisation", "errata", "summary table",
                                             "variants", "optimisation page", "user logs", "writing"]
     assert all(float(sec) >= 0.0 for _, sec in stages) and float(dict(stages)["writing"]) > 0.0
     assert len(figures) == 23
@@ -183,6 +183,41 @@ def test_each_png_is_its_pdf_page_whichever_process_drew_it(tmp_path):
         assert dark_rows.size >= 8 and abs(dark_rows.mean() - centre) < 2, (k, dark_rows)
 
 
+def _titled(title: str):
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(3.0, 2.0))
+    fig.suptitle(title)
+    return fig
+
+
+def test_report_pages_put_a_forked_part_in_its_place(tmp_path):
+    """Pages 1–2 built and written by a forked process, 0 and 3 by this one (and its own
+    helper): the PDF has them in page order, each PNG is named by its page."""
+    from yawtune.report.pdf import ReportPages
+
+    titles = ["A — first", "B — built there", "C — built there", "D — last"]
+    out, figs = tmp_path / "r.pdf", tmp_path / "figures"
+    with (ReportPages(out, figs, titles) as pages,
+          pages.start_part(1, lambda: [_titled(titles[1]), _titled(titles[2])], "the middle pages") as part):
+        pngs, got = pages.finish({0: _titled(titles[0]), 3: _titled(titles[3])}, [part])
+    texts = [p.extract_text() for p in pypdf.PdfReader(out).pages]
+    assert [t.split()[0] for t in texts] == ["A", "B", "C", "D"]
+    assert got == titles and [p.name for p in pngs] == ["00_a.png", "01_b.png", "02_c.png", "03_d.png"]
+    assert sorted(p.name for p in figs.iterdir()) == [p.name for p in pngs]
+
+
+def test_report_pages_refuse_a_page_out_of_place_and_leave_nothing(tmp_path):
+    from yawtune.report.pdf import ReportPages
+
+    out, figs = tmp_path / "r.pdf", tmp_path / "figures"
+    with (pytest.raises(YawtuneError, match=r"^the middle pages: ValueError: page 1 is 'C', the report expects 'B'"),
+          ReportPages(out, figs, ["A", "B", "C"]) as pages,
+          pages.start_part(1, lambda: [_titled("C"), _titled("B")], "the middle pages") as part):
+        pages.finish({0: _titled("A")}, [part])
+    assert not out.exists() and not figs.exists() and list(tmp_path.iterdir()) == []
+
+
 def test_leading_counts_what_stepping_counts():
     for n in range(0, 12):
         items = list(range(11))
@@ -226,10 +261,11 @@ def test_interrupted_while_writing_pages(tmp_path, monkeypatch):
     out.write_bytes(b"%PDF-1.4 good")
     real = backend_pdf.PdfPages.savefig
     count = {"n": 0}
+    parent = os.getpid()
 
-    def savefig(self, *a, **k):
+    def savefig(self, *a, **k):  # the forked page writers inherit it: only this process's third page stops
         count["n"] += 1
-        if count["n"] == 5:
+        if count["n"] == 3 and os.getpid() == parent:
             raise KeyboardInterrupt
         return real(self, *a, **k)
 
@@ -241,8 +277,8 @@ def test_interrupted_while_writing_pages(tmp_path, monkeypatch):
         B.build_report(out, params=params, quick=True, progress=lambda st, f: told.append((st, f)))
     fractions = [f for _, f in told]
     assert fractions == sorted(fractions) and 0.85 < fractions[-1] < 1.0
-    assert list(dict.fromkeys(st for st, _ in told)) == ["emulating", "optimisation", "figures", "errata",
-                                                         "summary table", "variants", "optimisation page", "writing"]
+    assert list(dict.fromkeys(st for st, _ in told)) == ["emulating", "optimisation", "errata", "summary table",
+                                                         "variants", "optimisation page", "writing"]
     assert out.read_bytes() == b"%PDF-1.4 good"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".evaluation")]
 

@@ -21,7 +21,8 @@ from pathlib import Path
 
 from ..errors import YawtuneError
 from .evaluation import STUDY_TRAIN_SEEDS, Evaluation, peer_filters, run_optimisation
-from .pages import SUMMARY_SCENARIOS
+from .pages import (BROAD_TITLE, ERRATA_TITLE, FIGURE_TITLES, OPT_TITLE, SUMMARY_SCENARIOS, SUMMARY_TITLE,
+                    VARIANTS_TITLE, page_titles)
 from .pages.broad import broad_page
 from .pages.errata import errata_page
 from .pages.logs import log_page
@@ -31,7 +32,7 @@ from .pages.thesis_figures import figure_pages
 from .pages.title import title_page
 from .pages.variants import variant_rows, variants_page
 from .forked import ForkedCall
-from .pdf import use_report_settings, write_pages
+from .pdf import ReportPages, use_report_settings
 
 
 @dataclass
@@ -44,11 +45,12 @@ class ReportResult:
     seeds: tuple[int, ...] = ()
     elapsed_s: float = 0.0
     notes: list[str] = field(default_factory=list)
-    #: wall seconds per stage, in the order run: emulating, optimisation, summary table,
-    #: figures, errata, variants, optimisation page, (BROAD), (user logs), writing
+    #: wall seconds per stage, in the order run: emulating, optimisation, errata, summary
+    #: table, variants, optimisation page, (BROAD), (user logs), writing (the thesis figure
+    #: pages are built in a forked process meanwhile; waiting for them counts in writing)
     stage_seconds: dict[str, float] = field(default_factory=dict)
     #: CPU seconds (user + system) per stage, of this process and of the processes it forked
-    #: for the stage (the emulation's, the peers', the PNGs'): more than the wall seconds
+    #: for the stage (the emulation's, the peers', the pages'): more than the wall seconds
     #: where both cores worked
     stage_cpu_seconds: dict[str, float] = field(default_factory=dict)
 
@@ -141,45 +143,48 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     specs = report_specs(seeds, quick, short_study=study is None and params is None)
     step("emulating", 0.0)
     ev.emulate_all(specs, lambda k: step("emulating", 0.2 * k / len(specs)))
-    # Two forked processes work beside this one on what needs only the emulated logs: the
-    # peers' summary cells (imufusion runs in Python per sample: a third of the summary's
-    # filter time) and the variants page's studies; this one runs the report's study, the
-    # other summary cells and the figures meanwhile.
-    with (ev.start_scoring([(sc, s, name) for name in peer_filters() for sc in SUMMARY_SCENARIOS
+    titles = page_titles(logs=logs, broad=broad is not None)
+    first_figure = titles.index(FIGURE_TITLES[0])
+    # Forked processes work beside this one on what needs only the emulated logs: the
+    # peers' summary cells (imufusion runs in Python per sample), the variants page's
+    # studies, and the thesis figure pages, built and written there (PDF part and PNGs);
+    # this one runs the report's study and the other pages meanwhile.
+    with (ReportPages(out, fig_dir, titles) as pages,
+          ev.start_scoring([(sc, s, name) for name in peer_filters() for sc in SUMMARY_SCENARIOS
                             for s in seeds]) as peers,
-          ForkedCall("the variants page's studies", variant_rows, ev, seed, quick) as variants):
+          ForkedCall("the variants page's studies", variant_rows, ev, seed, quick) as variants,
+          pages.start_part(first_figure, lambda: figure_pages(ev, seed), "the thesis figure pages") as figures):
         step("optimisation", 0.2)
         opt = run_optimisation(study=study, params=params, seed=seed, quick=quick, heldout_seeds=seeds,
                                storage=storage, logs=ev)
         ev.optimised, ev.train_seeds = opt.params, tuple(opt.train_seeds)
-        # the pages that need no peer scores first: the forked process scoring the peers
-        # has the time of these to finish before the summary table waits for it
-        step("figures", 0.25)
-        figs = [title_page(seeds, opt, broad_note, quick, logs), *figure_pages(ev, seed)]
-        step("errata", 0.4)
-        figs.append(errata_page(ev, seed))
-        step("summary table", 0.42)
+        own = {0: title_page(seeds, opt, broad_note, quick, logs)}
+        step("errata", 0.3)
+        own[titles.index(ERRATA_TITLE)] = errata_page(ev, seed)
+        step("summary table", 0.32)
         ev.take_scores(peers)
         done = [0]
 
         def tick():
             done[0] += 1
-            step("summary table", 0.42 + 0.36 * done[0] / len(SUMMARY_SCENARIOS))
+            step("summary table", 0.32 + 0.4 * done[0] / len(SUMMARY_SCENARIOS))
 
-        figs.insert(1, summary_page(ev, tick))
-        step("variants", 0.78)
-        figs.append(variants_page(variants.result(), seeds, seed, quick))
-    step("optimisation page", 0.8)
-    figs.append(optimisation_page(opt, ev))
-    if broad is not None:
-        step("BROAD", 0.8)
-        figs.append(broad_page(broad, opt, lambda k, n, _trial: step("BROAD", 0.8 + 0.04 * k / n),
-                               trials_per_fold=16 if quick else 60, seed=seed, prepared=broad_prepared))
-    for p in logs:
-        step("user logs", 0.85)
-        figs.append(log_page(p))
-    step("writing", 0.85)
-    pngs, titles = write_pages(figs, out, fig_dir, lambda k: step("writing", 0.85 + 0.15 * k / len(figs)))
+        own[titles.index(SUMMARY_TITLE)] = summary_page(ev, tick)
+        step("variants", 0.75)
+        own[titles.index(VARIANTS_TITLE)] = variants_page(variants.result(), seeds, seed, quick)
+        step("optimisation page", 0.8)
+        own[titles.index(OPT_TITLE)] = optimisation_page(opt, ev)
+        if broad is not None:
+            step("BROAD", 0.8)
+            own[titles.index(BROAD_TITLE)] = broad_page(
+                broad, opt, lambda k, n, _trial: step("BROAD", 0.8 + 0.04 * k / n),
+                trials_per_fold=16 if quick else 60, seed=seed, prepared=broad_prepared)
+        for k, p in enumerate(logs, start=len(titles) - len(logs)):
+            step("user logs", 0.85)
+            own[k] = log_page(p)
+        step("writing", 0.85)
+        n_own = len(own)
+        pngs, titles = pages.finish(own, [figures], lambda k: step("writing", 0.85 + 0.15 * k / n_own))
     step(None, 1.0)
     return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt.source],
                         stages.seconds, stages.cpu_seconds)

@@ -45,38 +45,102 @@ def write_pages(figs: list, out: Path, fig_dir: Path, on_page: Callable[[int], N
     """Write ``figs`` as the pages of the PDF ``out`` (atomically) and each page as a PNG
     (80 dpi) into ``fig_dir``, closing each figure once written; ``on_page(k)`` when about k
     pages are written (never fewer than before). Returns (the PNG paths, the page titles).
-
-    Two processes write the pages, each taking the next page not yet taken into a PDF of its
-    own and rasterising its pages with PDFium (pypdfium2); this one then moves the forked
-    one's pages into its own PDF, in page order. Writing them one after the other in this
-    process was a quarter of a quick report; matplotlib drawing every page a second time for
-    the PNGs took 4.9 s of CPU against PDFium's 1.3 s, and a PNG now shows its page exactly."""
-    import tempfile
-
-    import matplotlib.pyplot as plt
-
+    :class:`ReportPages` with no forked part."""
     titles = [page_title(f) for f in figs]
-    pngs = [fig_dir / png_name(k, t) for k, t in enumerate(titles)]
-    metadata = {"Title": "yawtune evaluation report", "Author": "yawtune",
-                "Creator": f"yawtune {__version__} (matplotlib, PDFium)", "CreationDate": _dt.datetime.now(_dt.UTC)}
-    # the PNGs are a set with the PDF: written into a temporary directory and moved in place
-    # only after the PDF is, so an interrupted run leaves the earlier PDF with its own PNGs
-    with (png_set(fig_dir) as staging, atomic_path(out, param="out") as tmp,
-          tempfile.TemporaryDirectory(prefix="yawtune-pages-") as parts):
+    with ReportPages(out, fig_dir, titles) as pages:
+        return pages.finish(dict(enumerate(figs)), [], on_page)
+
+
+class ReportPages:
+    """The report's PDF ``out`` and its PNGs in ``fig_dir`` being written, as one set: pages
+    ``titles`` (in order). Inside the block, :meth:`start_part` has a run of pages built and
+    written by a forked process while this one goes on; :meth:`finish` writes the other pages
+    and puts the PDF together. On an error or an interrupt nothing is left: the earlier PDF
+    and PNGs stay as they were.
+
+    This process's pages are written by two processes, each taking the next page not yet
+    taken into a PDF of its own and rasterising its pages with PDFium (pypdfium2); PDFium
+    then moves every part's pages into one PDF, in page order. Written one after the other by
+    this process, the pages were a quarter of a quick report; matplotlib drawing every page a
+    second time for the PNGs took 4.9 s of CPU against PDFium's 1.3 s, and a PNG now shows
+    its page exactly."""
+
+    def __init__(self, out: Path, fig_dir: Path, titles: list[str]) -> None:
+        self.out, self.fig_dir, self.titles = Path(out), Path(fig_dir), list(titles)
+        self.pngs = [self.fig_dir / png_name(k, t) for k, t in enumerate(self.titles)]
+        self._stack = None
+
+    def __enter__(self) -> ReportPages:
+        import contextlib
+        import tempfile
+
+        with contextlib.ExitStack() as stack:
+            # the PNGs are a set with the PDF: written into a temporary directory and moved in
+            # place only after the PDF is, so an interrupted run leaves the earlier PDF with
+            # its own PNGs
+            self.staging = stack.enter_context(png_set(self.fig_dir))
+            self.tmp = stack.enter_context(atomic_path(self.out, param="out"))
+            self.parts = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="yawtune-pages-")))
+            self._stack = stack.pop_all()
+        return self
+
+    def __exit__(self, *exc) -> bool | None:
+        return self._stack.__exit__(*exc)
+
+    def _staged(self, k: int) -> Path:
+        return self.staging / self.pngs[k].name
+
+    def start_part(self, first: int, build: Callable[[], list], what: str) -> ForkedCall:
+        """Pages ``first``, ``first + 1``, … built by ``build()`` (a list of figures) and
+        written, PDF and PNGs, by a forked process (:class:`ForkedCall`, ``what`` in its
+        errors), started now; give the call to :meth:`finish`."""
+        return ForkedCall(what, self._write_built, first, build)
+
+    def _check_titles(self, figs: dict) -> None:
+        for k, f in figs.items():
+            if k >= len(self.titles) or page_title(f) != self.titles[k]:
+                expected = self.titles[k] if k < len(self.titles) else "no such page"
+                raise ValueError(f"page {k} is {page_title(f)!r}, the report expects {expected!r}")
+
+    def _write_built(self, first: int, build: Callable[[], list]) -> tuple[Path, list[int]]:
+        figs = build()
+        pages = list(range(first, first + len(figs)))
+        self._check_titles(dict(zip(pages, figs, strict=True)))
+        path = self.parts / f"part{first}.pdf"
+        taken = _LocalCounter()
+        mine = _write_part(dict(zip(pages, figs, strict=True)), pages, taken, path, None,
+                           {k: self._staged(k) for k in pages})
+        return path, mine
+
+    def finish(self, own: dict, parts: list[ForkedCall], on_page: Callable[[int], None] | None = None
+               ) -> tuple[list[Path], list[str]]:
+        """Write the pages ``own`` ({page number: figure}, closed once written), wait for the
+        forked ``parts``, and put the PDF together in page order. Returns (the PNG paths, the
+        page titles)."""
+        import matplotlib.pyplot as plt
+
+        order = sorted(own)
+        self._check_titles(own)
+        if not order:
+            raise ValueError("a report has at least one page of its own (the title page)")
+        metadata = {"Title": "yawtune evaluation report", "Author": "yawtune",
+                    "Creator": f"yawtune {__version__} (matplotlib, PDFium)",
+                    "CreationDate": _dt.datetime.now(_dt.UTC)}
         try:
             taken = _page_counter()
-            here, there = Path(parts) / "here.pdf", Path(parts) / "there.pdf"
-            mine_first = _take_page(taken, len(figs))  # this one's part is never empty (it holds the metadata)
-            with ForkedCall(f"writing the pages of {out}", _write_part, figs, taken, there, None,
-                            [staging / p.name for p in pngs]) as other:
-                mine = _write_part(figs, taken, here, metadata, [staging / p.name for p in pngs], first=mine_first,
-                                   on_page=on_page)
+            here, there = self.parts / "here.pdf", self.parts / "there.pdf"
+            pngs = {k: self._staged(k) for k in order}
+            mine_first = _take_page(taken, order)  # this one's part is never empty (it holds the metadata)
+            with ForkedCall(f"writing the pages of {self.out}", _write_part, own, order, taken, there, None,
+                            pngs) as other:
+                _write_part(own, order, taken, here, metadata, pngs, first=mine_first, on_page=on_page)
                 theirs = other.result()
         finally:
-            for f in figs:
+            for f in own.values():
                 plt.close(f)
-        _merge(here, mine, there, theirs, tmp)
-    return pngs, titles
+        others = [(there, theirs)] + [call.result() for call in parts]
+        _merge(here, others, self.tmp)
+        return self.pngs, self.titles
 
 
 def _page_counter():
@@ -97,51 +161,57 @@ class _LocalCounter:
         return contextlib.nullcontext()
 
 
-def _take_page(taken, n: int) -> int | None:
+def _take_page(taken, order: list[int]) -> int | None:
+    """The next page of ``order`` not yet taken (None: all are)."""
     with taken.get_lock():
-        k = taken.value
-        taken.value = k + 1
-    return k if k < n else None
+        j = taken.value
+        taken.value = j + 1
+    return order[j] if j < len(order) else None
 
 
-def _write_part(figs: list, taken, path: Path, metadata: dict | None, pngs: list[Path], *, first: int | None = None,
-                on_page: Callable[[int], None] | None = None) -> list[int]:
-    """The pages this process takes (``first``, then the next not yet taken, until none is
-    left) into the PDF ``path``, then each as its PNG. Returns their page numbers, in order."""
+def _write_part(figs: dict, order: list[int], taken, path: Path, metadata: dict | None, pngs: dict,
+                *, first: int | None = None, on_page: Callable[[int], None] | None = None) -> list[int]:
+    """The pages of ``order`` this process takes (``first``, then the next not yet taken,
+    until none is left) from ``figs`` ({page number: figure}) into the PDF ``path``, then each
+    as its PNG ``pngs[k]``. Returns their page numbers, in the order written."""
     from matplotlib.backends.backend_pdf import PdfPages
 
     mine: list[int] = []
-    k = first if first is not None else _take_page(taken, len(figs))
+    k = first if first is not None else _take_page(taken, order)
     if k is None:
         return mine
     with PdfPages(path, metadata=metadata) as pdf:
         while k is not None:
             pdf.savefig(figs[k])
             mine.append(k)
-            k = _take_page(taken, len(figs))
+            k = _take_page(taken, order)
             if on_page:  # pages taken by both processes, less the one each is writing now
-                on_page(max(len(mine), min(taken.value, len(figs)) - 2))
+                on_page(max(len(mine), min(taken.value, len(order)) - 2))
     rasterise_pages(path, [pngs[k] for k in mine], dpi=PNG_DPI, forked=False)
     return mine
 
 
-def _merge(here: Path, mine: list[int], there: Path, theirs: list[int], out: Path) -> None:
-    """The pages of ``there`` (page numbers ``theirs``) moved into ``here`` (``mine``) at
-    their places, saved as ``out``."""
+def _merge(here: Path, others: list[tuple[Path, list[int]]], out: Path) -> None:
+    """The pages of every other part (its PDF and its page numbers, in its order) moved into
+    ``here`` at their places, saved as ``out``."""
     import pypdfium2
 
     doc = pypdfium2.PdfDocument(here)
+    opened = []
     try:
-        if theirs:
-            other = pypdfium2.PdfDocument(there)
-            try:
-                # in page order: every page before k is in place when k is inserted
-                for j, k in sorted(enumerate(theirs), key=lambda jk: jk[1]):
-                    doc.import_pages(other, pages=[j], index=k)
-            finally:
-                other.close()
+        moves = []
+        for path, pages in others:
+            if pages:
+                src = pypdfium2.PdfDocument(path)
+                opened.append(src)
+                moves += [(k, src, j) for j, k in enumerate(pages)]
+        # in page order: every page before k is in place when k is inserted
+        for k, src, j in sorted(moves, key=lambda m: m[0]):
+            doc.import_pages(src, pages=[j], index=k)
         doc.save(out)
     finally:
+        for src in opened:
+            src.close()
         doc.close()
 
 
