@@ -96,7 +96,7 @@ def test_verbose_prints_each_stage_once_with_its_seconds(quick_pdf):
     import re
 
     stages = re.findall(r"^([a-zA-Z ]+): (\d+\.\d) s \(CPU \d+\.\d s\)$", err, flags=re.M)
-    assert [name for name, _ in stages] == ["emulating", "optimisation", "errata", "summary table",
+    assert [name for name, _ in stages] == ["emulating", "optimisation", "errata", "figures", "summary table",
                                             "variants", "optimisation page", "user logs", "writing"]
     assert all(float(sec) >= 0.0 for _, sec in stages) and float(dict(stages)["writing"]) > 0.0
     assert len(figures) == 23
@@ -277,8 +277,8 @@ def test_interrupted_while_writing_pages(tmp_path, monkeypatch):
         B.build_report(out, params=params, quick=True, progress=lambda st, f: told.append((st, f)))
     fractions = [f for _, f in told]
     assert fractions == sorted(fractions) and 0.85 < fractions[-1] < 1.0
-    assert list(dict.fromkeys(st for st, _ in told)) == ["emulating", "optimisation", "errata", "summary table",
-                                                         "variants", "optimisation page", "writing"]
+    assert list(dict.fromkeys(st for st, _ in told)) == ["emulating", "optimisation", "errata", "figures",
+                                                         "summary table", "variants", "optimisation page", "writing"]
     assert out.read_bytes() == b"%PDF-1.4 good"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".evaluation")]
 
@@ -656,3 +656,17 @@ def test_optimisation_page_says_the_verdicts_and_the_recommendation():
     # a study judged on its training logs only says nothing it did not measure
     plain = optimisation_page(OptimisedSet(opt.params, "study 's'", [(0, 3.0)], train_value=3.0), None)
     assert "vs best preset" not in " ".join(t.get_text() for t in plain.texts)
+
+
+def test_figure_pages_of_a_subset_are_those_pages_of_the_whole():
+    """figure_pages(only=…) builds just those pages (the report splits them between two
+    processes), each as the whole list has it: title and caption."""
+    from yawtune.report.pages.thesis_figures import figure_pages
+
+    ev = E.Evaluation((1,), None)
+    whole = figure_pages(ev, 1)
+    some = figure_pages(ev, 1, only=[0, 7, len(whole) - 1])
+    assert [f.get_suptitle() for f in some] == [whole[k].get_suptitle() for k in (0, 7, len(whole) - 1)]
+    for k, f in zip((0, 7, len(whole) - 1), some, strict=True):
+        assert [t.get_text() for t in f.texts] == [t.get_text() for t in whole[k].texts]
+    assert len(whole) == 17 and figure_pages(ev, 1, only=[]) == []

@@ -35,6 +35,13 @@ from .forked import ForkedCall
 from .pdf import ReportPages, use_report_settings
 
 
+# thesis figure pages (the last ones: Abb. 41/42, 44, 45/46) built in this process, where
+# it would wait for the peers' scores; the forked process builds the rest. Measured on the
+# quick report's build, 7 alternating rounds: median 14.1 s with 3 here, 14.8 s with none
+# (5 and 7, 3 rounds: 15.3 and 15.7 s against 14.2 s for 3).
+FIGURES_HERE = 3
+
+
 @dataclass
 class ReportResult:
     """What :func:`build_report` wrote: the PDF, its PNGs, page titles, seconds spent."""
@@ -45,9 +52,10 @@ class ReportResult:
     seeds: tuple[int, ...] = ()
     elapsed_s: float = 0.0
     notes: list[str] = field(default_factory=list)
-    #: wall seconds per stage, in the order run: emulating, optimisation, errata, summary
-    #: table, variants, optimisation page, (BROAD), (user logs), writing (the thesis figure
-    #: pages are built in a forked process meanwhile; waiting for them counts in writing)
+    #: wall seconds per stage, in the order run: emulating, optimisation, errata, figures (the
+    #: last three thesis figure pages; a forked process builds the others meanwhile, and
+    #: waiting for them counts in writing), summary table, variants, optimisation page,
+    #: (BROAD), (user logs), writing
     stage_seconds: dict[str, float] = field(default_factory=dict)
     #: CPU seconds (user + system) per stage, of this process and of the processes it forked
     #: for the stage (the emulation's, the peers', the pages'): more than the wall seconds
@@ -145,15 +153,17 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     ev.emulate_all(specs, lambda k: step("emulating", 0.2 * k / len(specs)))
     titles = page_titles(logs=logs, broad=broad is not None)
     first_figure = titles.index(FIGURE_TITLES[0])
+    forked_figures = range(len(FIGURE_TITLES) - FIGURES_HERE)
     # Forked processes work beside this one on what needs only the emulated logs: the
     # peers' summary cells (imufusion runs in Python per sample), the variants page's
-    # studies, and the thesis figure pages, built and written there (PDF part and PNGs);
+    # studies, and most thesis figure pages, built and written there (PDF part and PNGs);
     # this one runs the report's study and the other pages meanwhile.
     with (ReportPages(out, fig_dir, titles) as pages,
           ev.start_scoring([(sc, s, name) for name in peer_filters() for sc in SUMMARY_SCENARIOS
                             for s in seeds]) as peers,
           ForkedCall("the variants page's studies", variant_rows, ev, seed, quick) as variants,
-          pages.start_part(first_figure, lambda: figure_pages(ev, seed), "the thesis figure pages") as figures):
+          pages.start_part(first_figure, lambda: figure_pages(ev, seed, only=forked_figures),
+                           "the thesis figure pages") as figures):
         step("optimisation", 0.2)
         opt = run_optimisation(study=study, params=params, seed=seed, quick=quick, heldout_seeds=seeds,
                                storage=storage, logs=ev)
@@ -161,13 +171,19 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         own = {0: title_page(seeds, opt, broad_note, quick, logs)}
         step("errata", 0.3)
         own[titles.index(ERRATA_TITLE)] = errata_page(ev, seed)
-        step("summary table", 0.32)
+        step("figures", 0.31)
+        # the last figure pages here, where this process would otherwise wait for the peers'
+        # scores, so that the forked one is not alone at the end with its pages
+        here = range(len(forked_figures), len(FIGURE_TITLES))
+        for k, fig in zip(here, figure_pages(ev, seed, only=here), strict=True):
+            own[first_figure + k] = fig
+        step("summary table", 0.34)
         ev.take_scores(peers)
         done = [0]
 
         def tick():
             done[0] += 1
-            step("summary table", 0.32 + 0.4 * done[0] / len(SUMMARY_SCENARIOS))
+            step("summary table", 0.34 + 0.4 * done[0] / len(SUMMARY_SCENARIOS))
 
         own[titles.index(SUMMARY_TITLE)] = summary_page(ev, tick)
         step("variants", 0.75)
