@@ -96,7 +96,7 @@ def emulate_many(specs: Sequence[EmulationSpec], *, processes: int | None = None
         with handling_signals(stop.flag):
             for p in procs:
                 p.start()
-            while not stop.requested and (i := _take(order, taken)) is not None:
+            while not stop.requested and (i := take_next(order, taken)) is not None:
                 got(i, specs[i].emulate())
                 _collect(results, procs, got, stop, wait=False)
             while done[0] < len(specs) and not stop.requested:
@@ -123,8 +123,11 @@ def _load_kernels(specs: list[EmulationSpec]) -> None:
             EmulationSpec(scenario, 0, 1.0, control_yaw).emulate()
 
 
-def _take(order: list[int], taken) -> int | None:
-    """The next spec's index in ``order`` (None: all taken)."""
+def take_next(order: list, taken):
+    """The next item of ``order`` not yet taken by any of the processes sharing the counter
+    ``taken`` (a ``multiprocessing.Value``, or anything with ``value`` and ``get_lock()``);
+    None when all are taken. The emulation's processes take logs so, the report's page
+    writers pages."""
     with taken.get_lock():
         k = taken.value
         taken.value = k + 1
@@ -135,7 +138,7 @@ def _worker(specs: list[EmulationSpec], order: list[int], taken, results) -> Non
     # a signal only sets a request nobody reads: the parent ends the workers on Ctrl-C, and a
     # KeyboardInterrupt here would print a traceback from a process nobody waits for
     worker_stop_request()
-    while (i := _take(order, taken)) is not None:
+    while (i := take_next(order, taken)) is not None:
         spec = specs[i]
         try:
             results.put((i, spec.emulate(), None))

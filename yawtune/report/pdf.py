@@ -9,6 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from .. import __version__
+from ..emulator.many import take_next
 from ..fileio import atomic_path, png_set
 from .forked import ForkedCall, can_fork
 
@@ -130,7 +131,7 @@ class ReportPages:
             taken = _page_counter()
             here, there = self.parts / "here.pdf", self.parts / "there.pdf"
             pngs = {k: self._staged(k) for k in order}
-            mine_first = _take_page(taken, order)  # this one's part is never empty (it holds the metadata)
+            mine_first = take_next(order, taken)  # this one's part is never empty (it holds the metadata)
             with ForkedCall(f"writing the pages of {self.out}", _write_part, own, order, taken, there, None,
                             pngs) as other:
                 _write_part(own, order, taken, here, metadata, pngs, first=mine_first, on_page=on_page)
@@ -161,14 +162,6 @@ class _LocalCounter:
         return contextlib.nullcontext()
 
 
-def _take_page(taken, order: list[int]) -> int | None:
-    """The next page of ``order`` not yet taken (None: all are)."""
-    with taken.get_lock():
-        j = taken.value
-        taken.value = j + 1
-    return order[j] if j < len(order) else None
-
-
 def _write_part(figs: dict, order: list[int], taken, path: Path, metadata: dict | None, pngs: dict,
                 *, first: int | None = None, on_page: Callable[[int], None] | None = None) -> list[int]:
     """The pages of ``order`` this process takes (``first``, then the next not yet taken,
@@ -177,14 +170,14 @@ def _write_part(figs: dict, order: list[int], taken, path: Path, metadata: dict 
     from matplotlib.backends.backend_pdf import PdfPages
 
     mine: list[int] = []
-    k = first if first is not None else _take_page(taken, order)
+    k = first if first is not None else take_next(order, taken)
     if k is None:
         return mine
     with PdfPages(path, metadata=metadata) as pdf:
         while k is not None:
             pdf.savefig(figs[k])
             mine.append(k)
-            k = _take_page(taken, order)
+            k = take_next(order, taken)
             if on_page:  # pages taken by both processes, less the one each is writing now
                 on_page(max(len(mine), min(taken.value, len(order)) - 2))
     rasterise_pages(path, [pngs[k] for k in mine], dpi=PNG_DPI, forked=False)
