@@ -156,9 +156,9 @@ def test_a_forked_call_gives_its_value_or_one_line():
     assert call.proc.exitcode is not None
 
 
-def test_each_png_is_its_pdf_page_whichever_process_drew_it(tmp_path):
-    """rasterise_pages: page k (a black bar at its own height) becomes paths[k], for the
-    even pages drawn here and the odd ones in the forked process alike, at the dpi asked."""
+def test_each_png_is_its_pdf_page(tmp_path):
+    """rasterise_pages: page k (a black bar at its own height) becomes paths[k], at the dpi
+    asked (each of the report's page writers rasterises its own part so)."""
     import matplotlib.pyplot as plt
     from matplotlib.backends.backend_pdf import PdfPages
     from PIL import Image

@@ -104,14 +104,11 @@ class ReportPages:
                 raise ValueError(f"page {k} is {page_title(f)!r}, the report expects {expected!r}")
 
     def _write_built(self, first: int, build: Callable[[], list]) -> tuple[Path, list[int]]:
-        figs = build()
-        pages = list(range(first, first + len(figs)))
-        self._check_titles(dict(zip(pages, figs, strict=True)))
+        figs = dict(enumerate(build(), start=first))
+        self._check_titles(figs)
         path = self.parts / f"part{first}.pdf"
-        taken = _LocalCounter()
-        mine = _write_part(dict(zip(pages, figs, strict=True)), pages, taken, path, None,
-                           {k: self._staged(k) for k in pages})
-        return path, mine
+        pages = list(figs)
+        return path, _write_part(figs, pages, _LocalCounter(), path, None, {k: self._staged(k) for k in pages})
 
     def finish(self, own: dict, parts: list[ForkedCall], on_page: Callable[[int], None] | None = None
                ) -> tuple[list[Path], list[str]]:
@@ -180,7 +177,7 @@ def _write_part(figs: dict, order: list[int], taken, path: Path, metadata: dict 
             k = take_next(order, taken)
             if on_page:  # pages taken by both processes, less the one each is writing now
                 on_page(max(len(mine), min(taken.value, len(order)) - 2))
-    rasterise_pages(path, [pngs[k] for k in mine], dpi=PNG_DPI, forked=False)
+    rasterise_pages(path, [pngs[k] for k in mine], dpi=PNG_DPI)
     return mine
 
 
@@ -208,29 +205,18 @@ def _merge(here: Path, others: list[tuple[Path, list[int]]], out: Path) -> None:
         doc.close()
 
 
-def rasterise_pages(pdf: Path, paths: list[Path], dpi: float, *, forked: bool = True) -> None:
-    """Page k of the PDF ``pdf`` as the PNG ``paths[k]`` at ``dpi``; with ``forked`` the odd
-    pages in a forked process (:class:`ForkedCall`), the even ones here."""
-    if not forked:
-        _rasterise(pdf, paths, dpi, 0, 1)
-        return
-    with ForkedCall(f"writing the PNGs beside {pdf.name}", _rasterise, pdf, paths, dpi, 1, 2) as odd:
-        _rasterise(pdf, paths, dpi, 0, 2)
-        odd.result()
-
-
-def _rasterise(pdf: Path, paths: list[Path], dpi: float, first: int, step: int) -> None:
-    # imported here, after the fork: each process opens PDFium and the document itself
+def rasterise_pages(pdf: Path, paths: list[Path], dpi: float) -> None:
+    """Page k of the PDF ``pdf`` as the PNG ``paths[k]`` at ``dpi``, with PDFium. Each page
+    writer rasterises its own part, so this runs in the process that wrote ``pdf``."""
     import pypdfium2
 
     doc = pypdfium2.PdfDocument(pdf)
     try:
-        for k in range(first, len(paths), step):
+        for k, path in enumerate(paths):
             page = doc[k]
             try:
-                page.render(scale=dpi / 72.0).to_pil().save(paths[k], format="png")  # a PDF unit is 1/72 in
+                page.render(scale=dpi / 72.0).to_pil().save(path, format="png")  # a PDF unit is 1/72 in
             finally:
                 page.close()
     finally:
         doc.close()
-
