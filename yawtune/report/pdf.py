@@ -184,20 +184,31 @@ def _write_part(figs: dict, order: list[int], taken, path: Path, metadata: dict 
 def _merge(here: Path, others: list[tuple[Path, list[int]]], out: Path) -> None:
     """The pages of every other part (its PDF and its page numbers, in its order) moved into
     ``here`` at their places, saved as ``out``."""
+    import ctypes
+
     import pypdfium2
+    import pypdfium2.raw as pdfium_c
 
     doc = pypdfium2.PdfDocument(here)
     opened = []
     try:
-        moves = []
+        # page number of each page of doc, in doc's order: here's own pages come first, in order
+        placed = sorted(set(range(len(doc) + sum(len(p) for _, p in others))) - {k for _, p in others for k in p})
         for path, pages in others:
             if pages:
                 src = pypdfium2.PdfDocument(path)
                 opened.append(src)
-                moves += [(k, src, j) for j, k in enumerate(pages)]
-        # in page order: every page before k is in place when k is inserted
-        for k, src, j in sorted(moves, key=lambda m: m[0]):
-            doc.import_pages(src, pages=[j], index=k)
+                # a part in one import, not a page at a time: PDFium copies a part's fonts once
+                # per import, and page by page every imported page carried its own copy (a
+                # quick report's PDF was 3.7 MB instead of 2.4 MB)
+                doc.import_pages(src)
+                placed += pages
+        for k in range(len(placed)):  # each page to its place, the pages before it already there
+            j = placed.index(k)
+            if j != k:
+                if not pdfium_c.FPDF_MovePages(doc.raw, (ctypes.c_int * 1)(j), 1, k):
+                    raise ValueError(f"PDFium could not move page {j} of {here} to {k}")
+                placed.insert(k, placed.pop(j))
         doc.save(out)
     finally:
         for src in opened:
@@ -215,7 +226,8 @@ def rasterise_pages(pdf: Path, paths: list[Path], dpi: float) -> None:
         for k, path in enumerate(paths):
             page = doc[k]
             try:
-                page.render(scale=dpi / 72.0).to_pil().save(path, format="png")  # a PDF unit is 1/72 in
+                # a PDF unit is 1/72 in; zlib level 1: the same file size as the default 6 here, 20 % sooner
+                page.render(scale=dpi / 72.0).to_pil().save(path, format="png", compress_level=1)
             finally:
                 page.close()
     finally:
