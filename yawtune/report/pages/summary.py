@@ -24,18 +24,32 @@ def summary_columns(opt: FilterParams | None, train_seeds=()) -> list[tuple[str,
 
 
 
-def summary_page(ev: Evaluation, progress=None):
+def summary_page(ev: Evaluation, progress=None, peer_scores=None):
+    """The summary table page. ``progress()`` after each scenario's cells of the thesis
+    filter and the baselines. ``peer_scores``: the :meth:`Evaluation.start_scoring` call that
+    scores the peers' cells, taken once the other cells are computed — so that this process
+    runs the thesis filter while the peers are still being scored elsewhere."""
     from ...emulator import get_scenario
 
     cols = summary_columns(ev.optimised, ev.train_seeds)
     header = ["scenario\n(Abb.)", "thesis\nreports", *[SHORT_HEADERS.get(c[0], c[0]).replace(" ", "\n")
                                                      for c in cols]]
+    peers = peer_filters()
+    drifts = {}
+    for scen in SUMMARY_SCENARIOS:
+        for _label, name, which in cols:
+            if name not in peers:
+                drifts[scen, name, which] = ev.drifts(scen, name, which)
+        if progress:
+            progress()
+    if peer_scores is not None:
+        ev.take_scores(peer_scores)
     rows, bold = [], []
     for scen in SUMMARY_SCENARIOS:
         sc = get_scenario(scen)
         cells, means = [], []
         for _label, name, which in cols:
-            v = ev.drifts(scen, name, which)
+            v = drifts[scen, name, which] if name not in peers else ev.drifts(scen, name, which)
             cells.append(cell_mean_sd(v))
             # the training column is on other seeds: not a fair contender for "best"
             means.append(v.mean() if v.size and which != "optimised train" else np.inf)
@@ -45,8 +59,6 @@ def summary_page(ev: Evaluation, progress=None):
         rows.append([f"{name} ({sc.figure.replace('Abb. ', '')})", thesis_number(sc).replace(", ", ",\n"),
                      *cells])
         bold.append({best + 2})
-        if progress:
-            progress()
     peers = peer_filters()
     short = [f"'{SHORT_HEADERS[c[0]]}' = {c[0]}" for c in cols if c[0] in SHORT_HEADERS]
     cap = (f"Cells: |drift| against the emulator's truth [deg] (SPEC §7: error at the end minus the error at the "
