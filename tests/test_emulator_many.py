@@ -31,6 +31,28 @@ def test_logs_come_back_in_order_bit_for_bit(processes):
     assert logs[2].meta["firmware"]["control_yaw"] == "unfiltered"
 
 
+@pytest.mark.parametrize("processes", [1, 2])
+def test_meanwhile_runs_once_here_before_this_process_takes_a_log(processes, monkeypatch):
+    """``meanwhile`` (the report's imports) runs in this process, once, after numba's warm-up
+    and before this process emulates a log of its share; the logs are the same."""
+    parent, events = os.getpid(), []
+    real = EmulationSpec.emulate
+
+    def emulate_noting(self):
+        if os.getpid() == parent:  # _load_kernels' warm-up: 1 s logs of seed 0, before the fork
+            events.append("warm-up" if (self.seed, self.duration) == (0, 1.0) else "log")
+        return real(self)
+
+    monkeypatch.setattr(EmulationSpec, "emulate", emulate_noting)
+    logs = emulate_many(SPECS, processes=processes, meanwhile=lambda: events.append(f"meanwhile {os.getpid()}"))
+    assert events.count(f"meanwhile {parent}") == 1 and len([e for e in events if "meanwhile" in e]) == 1
+    mine = [e for e in events if e != "warm-up"]
+    assert mine[0] == f"meanwhile {parent}" and mine.count("log") >= 1
+    assert (events.count("warm-up") > 0) == (processes > 1)
+    for spec, log in zip(SPECS, logs, strict=True):
+        assert len(log.data) == round(spec.duration * 100)
+
+
 def test_every_log_comes_back_once_whoever_emulated_it():
     logs = emulate_many(SPECS, processes=2)
     assert [len(x.data) for x in logs] == [600, 400, 500, 300, 700]

@@ -51,11 +51,14 @@ def default_processes() -> int:
 
 
 def emulate_many(specs: Sequence[EmulationSpec], *, processes: int | None = None,
-                 on_log: Callable[[int], None] | None = None) -> list:
+                 on_log: Callable[[int], None] | None = None, meanwhile: Callable[[], None] | None = None) -> list:
     """The logs of ``specs``, in their order, emulated by up to ``processes`` processes:
     this one and ``processes − 1`` forked ones (default: one per core; all in this process
     where there is one core, one spec, or no fork). ``on_log(k)`` is told after each log
-    (k of len(specs) done).
+    (k of len(specs) done). ``meanwhile()`` is called in this process once the workers are
+    started, before it takes its first log (so that work the workers do not need, such as
+    imports, runs beside them; the logs are shared out as they are taken, so this one then
+    emulates fewer).
 
     An error in a worker is raised here as it was raised there; Ctrl-C or SIGTERM ends the
     workers and raises ``KeyboardInterrupt`` here."""
@@ -63,6 +66,8 @@ def emulate_many(specs: Sequence[EmulationSpec], *, processes: int | None = None
     processes = default_processes() if processes is None else processes
     processes = max(1, min(processes, len(specs)))
     if processes == 1 or "fork" not in multiprocessing.get_all_start_methods():
+        if meanwhile:
+            meanwhile()
         logs = []
         for k, spec in enumerate(specs):
             logs.append(spec.emulate())
@@ -96,6 +101,8 @@ def emulate_many(specs: Sequence[EmulationSpec], *, processes: int | None = None
         with handling_signals(stop.flag):
             for p in procs:
                 p.start()
+            if meanwhile:
+                meanwhile()
             while not stop.requested and (i := take_next(order, taken)) is not None:
                 got(i, specs[i].emulate())
                 _collect(results, procs, got, stop, wait=False)

@@ -150,7 +150,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     ev = Evaluation(seeds, None)
     specs = report_specs(seeds, quick, short_study=study is None and params is None)
     step("emulating", 0.0)
-    ev.emulate_all(specs, lambda k: step("emulating", 0.2 * k / len(specs)))
+    ev.emulate_all(specs, lambda k: step("emulating", 0.2 * k / len(specs)), meanwhile=_import_for_the_forks)
     titles = page_titles(logs=logs, broad=broad is not None)
     first_figure = titles.index(FIGURE_TITLES[0])
     forked_figures = range(len(FIGURE_TITLES) - FIGURES_HERE)
@@ -178,14 +178,13 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         for k, fig in zip(here, figure_pages(ev, seed, only=here), strict=True):
             own[first_figure + k] = fig
         step("summary table", 0.34)
-        ev.take_scores(peers)
         done = [0]
 
         def tick():
             done[0] += 1
             step("summary table", 0.34 + 0.4 * done[0] / len(SUMMARY_SCENARIOS))
 
-        own[titles.index(SUMMARY_TITLE)] = summary_page(ev, tick)
+        own[titles.index(SUMMARY_TITLE)] = summary_page(ev, tick, peer_scores=peers)
         step("variants", 0.75)
         own[titles.index(VARIANTS_TITLE)] = variants_page(variants.result(), seeds, seed, quick)
         step("optimisation page", 0.8)
@@ -204,6 +203,23 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     step(None, 1.0)
     return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt.source],
                         stages.seconds, stages.cpu_seconds)
+
+
+def _import_for_the_forks() -> None:
+    # Called beside the emulation's workers, so that the processes forked after the
+    # emulation inherit these modules: imported in each, matplotlib's PDF backend (with
+    # fontTools) and PDFium took about 0.4 s in each of the three page writers, optuna
+    # 0.5 s in the variants' process and again here, and the peers' libraries delay the
+    # peers' scores, which the summary table waits for.
+    import contextlib
+
+    import matplotlib.backends.backend_pdf  # noqa: F401
+    import optuna  # noqa: F401
+    import pypdfium2  # noqa: F401
+
+    for peer_library in ("vqf", "imufusion", "ahrs.filters"):
+        with contextlib.suppress(ImportError):  # a peer without its library is left out of its cells
+            __import__(peer_library)
 
 
 def report_specs(seeds: tuple[int, ...], quick: bool, short_study: bool) -> list:
@@ -227,6 +243,8 @@ def check_inputs(logs: list[Path], trials: list[Path]) -> dict:
     """Read every ``--logs`` file and ``--broad`` trial now: a bad one is refused before the
     emulation (it was found only at its page, after ~15 s of work). Returns {trial path:
     PreparedLog}: the BROAD page scores these, so a trial is loaded once."""
+    if not logs and not trials:
+        return {}  # nothing to read: pandas (0.4 s) is imported beside the emulation instead
     from ..benchmark import prepare_trials
     from ..io import load_log
 

@@ -153,14 +153,15 @@ class Evaluation:
         self._runs: dict[RunKey, FilterRun | None] = {}
         self._scoring: list[tuple] = []
 
-    def emulate_all(self, specs, on_log=None) -> None:
+    def emulate_all(self, specs, on_log=None, meanwhile=None) -> None:
         """Emulate the logs of ``specs`` (:class:`~yawtune.emulator.many.EmulationSpec`) not yet
-        cached, side by side on every core (:func:`~yawtune.emulator.many.emulate_many`)."""
+        cached, side by side on every core (:func:`~yawtune.emulator.many.emulate_many`, which
+        calls ``meanwhile()`` here beside its workers)."""
         from ..emulator.many import emulate_many
         from ..replay import PreparedLog
 
         missing = list(dict.fromkeys(sp for sp in specs if self._key(sp) not in self._logs))
-        for sp, log in zip(missing, emulate_many(missing, on_log=on_log), strict=True):
+        for sp, log in zip(missing, emulate_many(missing, on_log=on_log, meanwhile=meanwhile), strict=True):
             self._logs[self._key(sp)] = PreparedLog(log)
 
     @staticmethod
