@@ -156,6 +156,36 @@ def test_a_forked_call_gives_its_value_or_one_line():
     assert call.proc.exitcode is not None
 
 
+def test_a_finished_page_keeps_its_tight_layout_and_is_drawn_once_when_saved(tmp_path, monkeypatch):
+    """F.finish lays the page out (tight_layout) and leaves no layout engine behind, with
+    which savefig drew every page twice; the axes stand where tight_layout put them."""
+    import matplotlib.figure
+    import matplotlib.pyplot as plt
+
+    def page():
+        fig, axes = F.new_figure("Abb. 0 — a test page", rows=2)
+        axes[0].plot([0.0, 300.0], [0.0, -1.5], label="yaw")
+        axes[1].set_ylabel("Modi")
+        return fig, axes
+
+    fig, axes = page()
+    F.finish(fig, "a caption " * 40)
+    plain, plain_axes = page()
+    F.add_caption(plain, "a caption " * 40)
+    plain.tight_layout(rect=(0, 0.16, 1, 0.95))
+    assert fig.get_layout_engine() is None and plain.get_layout_engine() is not None
+    for a, b in zip(axes, plain_axes, strict=True):
+        np.testing.assert_array_equal(a.get_position().get_points(), b.get_position().get_points())
+    draws = []
+    real = matplotlib.figure.Figure.draw
+    monkeypatch.setattr(matplotlib.figure.Figure, "draw", lambda self, r: (draws.append(self), real(self, r))[1])
+    fig.savefig(tmp_path / "once.pdf")
+    plain.savefig(tmp_path / "twice.pdf")
+    assert draws.count(fig) == 1 and draws.count(plain) == 2
+    plt.close(fig)
+    plt.close(plain)
+
+
 def test_each_png_is_its_pdf_page(tmp_path):
     """rasterise_pages: page k (a black bar at its own height) becomes paths[k], at the dpi
     asked (each of the report's page writers rasterises its own part so)."""

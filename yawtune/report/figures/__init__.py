@@ -8,7 +8,7 @@ thesis.py  one function per reproduced thesis figure (TITLES, abb8 … abb45_46)
 """
 
 from .common import (COLORS, FIGURE_SUFFIXES, MODE_COLORS, add_caption, check_figure_path, color_of, finish,
-                     modi_strip, new_figure, relative, save_figure, shade)
+                     modi_strip, new_figure, relative, save_figure, shade, tight)
 from .plots import (bar_figure, calibration_figure, gyro_drift_figure, heading_figure, mean_filter_figure,
                     motor_noise_figure, optimisation_figure, replay_figure)
 from .tables import MAX_LINE_STRETCH, MAX_TABLE_FONT, MIN_TABLE_FONT, fill_table, table_overflow, table_page, text_page
@@ -21,4 +21,4 @@ __all__ = ["COLORS", "FIGURE_SUFFIXES", "MAX_LINE_STRETCH", "MAX_TABLE_FONT", "M
            "calibration_figure", "check_figure_path", "color_of", "fill_table", "finish", "gyro_drift_figure",
            "heading_figure", "mean_filter_figure", "modi_strip", "motor_noise_figure", "new_figure",
            "optimisation_figure", "relative", "replay_figure", "save_figure", "shade", "table_overflow", "table_page",
-           "text_page"]
+           "text_page", "tight"]

@@ -87,9 +87,18 @@ def add_caption(fig, text: str):
     return artist
 
 
+def tight(fig, rect=(0.0, 0.0, 1.0, 1.0)) -> None:
+    """Lay the figure's axes out once, now (``tight_layout`` in ``rect``), and leave it
+    without a layout engine: ``tight_layout`` leaves a placeholder engine behind, and with
+    any engine set ``savefig`` draws the whole figure once more before drawing it — the
+    figure pages' PDF took 3.5 s instead of 2.2 s, for the same page."""
+    fig.tight_layout(rect=rect)
+    fig.set_layout_engine(None)
+
+
 def finish(fig, caption: str, bottom: float = 0.16) -> object:
     add_caption(fig, caption)
-    fig.tight_layout(rect=(0, bottom, 1, 0.95))
+    tight(fig, rect=(0, bottom, 1, 0.95))
     return fig
 
 

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ...tilt import wrap  # noqa: E402
-from .common import COLORS, add_caption, color_of, finish, modi_strip, new_figure, relative  # noqa: E402
+from .common import COLORS, add_caption, color_of, finish, modi_strip, new_figure, relative, tight  # noqa: E402
 from .tables import fill_table  # noqa: E402
 
 
@@ -77,7 +77,7 @@ def replay_figure(result):
         ax.set_ylim(-0.2, len(strips))
         ax.set_title(f"state of {state_run.label}", fontsize=8, loc="left")
     axes[-1].set_xlabel("t [s]")
-    fig.tight_layout()
+    tight(fig)
     return fig
 
 

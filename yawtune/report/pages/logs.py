@@ -22,5 +22,5 @@ def log_page(path):
         lines.append(f"{r.label}: drift {s['drift']:.2f}°, rmse {s['rmse']:.2f}° ({res.reference.label})"
                      if s.get("drift") is not None else f"{r.label}: not scored")
     F.add_caption(fig, "; ".join(lines))
-    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
+    F.tight(fig, rect=(0, 0.08, 1, 0.95))
     return fig
