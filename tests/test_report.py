@@ -96,8 +96,8 @@ def test_verbose_prints_each_stage_once_with_its_seconds(quick_pdf):
     import re
 
     stages = re.findall(r"^([a-zA-Z ]+): (\d+\.\d) s \(CPU \d+\.\d s\)$", err, flags=re.M)
-    assert [name for name, _ in stages] == ["emulating", "optimisation", "errata", "figures", "summary table",
-                                            "variants", "optimisation page", "user logs", "writing"]
+    assert [name for name, _ in stages] == ["emulating", "optimisation", "errata", "figures", "optimisation page",
+                                            "user logs", "summary table", "variants", "writing"]
     assert all(float(sec) >= 0.0 for _, sec in stages) and float(dict(stages)["writing"]) > 0.0
     assert len(figures) == 23
     assert not list(figures[0].parent.glob("*.tmp"))
@@ -308,7 +308,7 @@ def test_interrupted_while_writing_pages(tmp_path, monkeypatch):
     fractions = [f for _, f in told]
     assert fractions == sorted(fractions) and 0.85 < fractions[-1] < 1.0
     assert list(dict.fromkeys(st for st, _ in told)) == ["emulating", "optimisation", "errata", "figures",
-                                                         "summary table", "variants", "optimisation page", "writing"]
+                                                         "optimisation page", "summary table", "variants", "writing"]
     assert out.read_bytes() == b"%PDF-1.4 good"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".evaluation")]
 
@@ -619,6 +619,34 @@ def test_summary_page_fits_with_every_column(monkeypatch):
     assert table[1, 2].get_text().get_text() == "216±252"  # mean 216.3, sd 251.96
     caption = " ".join(t.get_text() for t in fig.texts).replace("\n", " ")
     assert "'tab3' = thesis tab3" in caption and "'opt. held-out' = optimised held-out" in caption
+
+
+def test_summary_cells_leave_the_peers_for_their_scores(monkeypatch):
+    """summary_cells computes every column but the peers' (which come from the forked
+    scoring); the page made with them shows what the page computing everything shows."""
+    monkeypatch.setattr(PS, "peer_filters", lambda: ["vqf", "fusion"])
+    asked = []
+
+    class Ev:
+        seeds = (1, 2)
+        train_seeds = (101,)
+        optimised = FilterParams.preset("tab5").replace(name="optimised")
+
+        def drifts(self, scen, name, which):
+            asked.append(name)
+            return np.array([len(scen) * 0.1, len(name) * 0.2 + (which == "optimised")])
+
+    ticks = []
+    cells = PS.summary_cells(Ev(), lambda: ticks.append(1))
+    assert len(ticks) == len(P.SUMMARY_SCENARIOS) and not {"vqf", "fusion"} & set(asked)
+    assert len(cells) == len(P.SUMMARY_SCENARIOS) * 10  # 4 baselines, 4 presets, optimised train and held-out
+    asked.clear()
+    with_cells = PS.summary_page(Ev(), cells)
+    assert set(asked) == {"vqf", "fusion"}
+    alone = PS.summary_page(Ev())
+    table, other = with_cells.axes[0].tables[0], alone.axes[0].tables[0]
+    assert {k: c.get_text().get_text() for k, c in table.get_celld().items()} == \
+        {k: c.get_text().get_text() for k, c in other.get_celld().items()}
 
 
 def test_a_study_stopped_by_ctrl_c_stops_the_report(monkeypatch):

@@ -27,7 +27,7 @@ from .pages.broad import broad_page
 from .pages.errata import errata_page
 from .pages.logs import log_page
 from .pages.optimisation import optimisation_page
-from .pages.summary import summary_page
+from .pages.summary import summary_cells, summary_page
 from .pages.thesis_figures import figure_pages
 from .pages.title import title_page
 from .pages.variants import variant_rows, variants_page
@@ -52,10 +52,11 @@ class ReportResult:
     seeds: tuple[int, ...] = ()
     elapsed_s: float = 0.0
     notes: list[str] = field(default_factory=list)
-    #: wall seconds per stage, in the order run: emulating, optimisation, errata, figures (the
-    #: last three thesis figure pages; a forked process builds the others meanwhile, and
-    #: waiting for them counts in writing), summary table, variants, optimisation page,
-    #: (BROAD), (user logs), writing
+    #: wall seconds per stage, in the order first run: emulating, optimisation, errata,
+    #: figures (the last three thesis figure pages; a forked process builds the others
+    #: meanwhile, and waiting for them counts in writing), optimisation page, (BROAD), (user
+    #: logs), summary table (its own cells, then, after the variants page, waiting for the
+    #: peers' scores and the page), variants, writing
     stage_seconds: dict[str, float] = field(default_factory=dict)
     #: CPU seconds (user + system) per stage, of this process and of the processes it forked
     #: for the stage (the emulation's, the peers', the pages'): more than the wall seconds
@@ -177,26 +178,32 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         here = range(len(forked_figures), len(FIGURE_TITLES))
         for k, fig in zip(here, figure_pages(ev, seed, only=here), strict=True):
             own[first_figure + k] = fig
-        step("summary table", 0.34)
+        # the pages that need no forked process's result first, then the variants page,
+        # and the summary table last: the peers' process (imufusion runs per sample in
+        # Python) is the last of the forked ones to end
+        step("optimisation page", 0.34)
+        own[titles.index(OPT_TITLE)] = optimisation_page(opt, ev)
+        if broad is not None:
+            step("BROAD", 0.36)
+            own[titles.index(BROAD_TITLE)] = broad_page(
+                broad, opt, lambda k, n, _trial: step("BROAD", 0.36 + 0.04 * k / n),
+                trials_per_fold=16 if quick else 60, seed=seed, prepared=broad_prepared)
+        for k, p in enumerate(logs, start=len(titles) - len(logs)):
+            step("user logs", 0.4)
+            own[k] = log_page(p)
+        step("summary table", 0.4)
         done = [0]
 
         def tick():
             done[0] += 1
-            step("summary table", 0.34 + 0.4 * done[0] / len(SUMMARY_SCENARIOS))
+            step("summary table", 0.4 + 0.35 * done[0] / len(SUMMARY_SCENARIOS))
 
-        own[titles.index(SUMMARY_TITLE)] = summary_page(ev, tick, peer_scores=peers)
+        cells = summary_cells(ev, tick)
         step("variants", 0.75)
         own[titles.index(VARIANTS_TITLE)] = variants_page(variants.result(), seeds, seed, quick)
-        step("optimisation page", 0.8)
-        own[titles.index(OPT_TITLE)] = optimisation_page(opt, ev)
-        if broad is not None:
-            step("BROAD", 0.8)
-            own[titles.index(BROAD_TITLE)] = broad_page(
-                broad, opt, lambda k, n, _trial: step("BROAD", 0.8 + 0.04 * k / n),
-                trials_per_fold=16 if quick else 60, seed=seed, prepared=broad_prepared)
-        for k, p in enumerate(logs, start=len(titles) - len(logs)):
-            step("user logs", 0.85)
-            own[k] = log_page(p)
+        step("summary table", 0.8)
+        ev.take_scores(peers)
+        own[titles.index(SUMMARY_TITLE)] = summary_page(ev, cells)
         step("writing", 0.85)
         n_own = len(own)
         pngs, titles = pages.finish(own, [figures], lambda k: step("writing", 0.85 + 0.15 * k / n_own))

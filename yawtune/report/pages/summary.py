@@ -24,32 +24,38 @@ def summary_columns(opt: FilterParams | None, train_seeds=()) -> list[tuple[str,
 
 
 
-def summary_page(ev: Evaluation, progress=None, peer_scores=None):
-    """The summary table page. ``progress()`` after each scenario's cells of the thesis
-    filter and the baselines. ``peer_scores``: the :meth:`Evaluation.start_scoring` call that
-    scores the peers' cells, taken once the other cells are computed — so that this process
-    runs the thesis filter while the peers are still being scored elsewhere."""
+def summary_cells(ev: Evaluation, progress=None) -> dict:
+    """The summary's cells of every column but the peers' — the thesis filter's and the
+    baselines' |drift| per seed, {(scenario, filter, parameter set): (n,) deg} —
+    ``progress()`` after each scenario. The report computes them while the peers are still
+    being scored in a forked process (their cells come from :meth:`Evaluation.take_scores`)."""
+    peers = peer_filters()
+    cells = {}
+    for scen in SUMMARY_SCENARIOS:
+        for _label, name, which in summary_columns(ev.optimised, ev.train_seeds):
+            if name not in peers:
+                cells[scen, name, which] = ev.drifts(scen, name, which)
+        if progress:
+            progress()
+    return cells
+
+
+def summary_page(ev: Evaluation, cells: dict | None = None):
+    """The summary table page; ``cells``: those :func:`summary_cells` computed already."""
     from ...emulator import get_scenario
 
     cols = summary_columns(ev.optimised, ev.train_seeds)
     header = ["scenario\n(Abb.)", "thesis\nreports", *[SHORT_HEADERS.get(c[0], c[0]).replace(" ", "\n")
                                                      for c in cols]]
-    peers = peer_filters()
-    drifts = {}
-    for scen in SUMMARY_SCENARIOS:
-        for _label, name, which in cols:
-            if name not in peers:
-                drifts[scen, name, which] = ev.drifts(scen, name, which)
-        if progress:
-            progress()
-    if peer_scores is not None:
-        ev.take_scores(peer_scores)
+    computed = cells or {}
     rows, bold = [], []
     for scen in SUMMARY_SCENARIOS:
         sc = get_scenario(scen)
         cells, means = [], []
         for _label, name, which in cols:
-            v = drifts[scen, name, which] if name not in peers else ev.drifts(scen, name, which)
+            v = computed.get((scen, name, which))
+            if v is None:
+                v = ev.drifts(scen, name, which)
             cells.append(cell_mean_sd(v))
             # the training column is on other seeds: not a fair contender for "best"
             means.append(v.mean() if v.size and which != "optimised train" else np.inf)
