@@ -156,6 +156,21 @@ def test_a_forked_call_gives_its_value_or_one_line():
     assert call.proc.exitcode is not None
 
 
+def test_the_report_module_starts_its_emulation_without_matplotlib_optuna_or_pandas():
+    """build_report's module and the page plan load neither matplotlib nor optuna nor pandas:
+    they are imported beside the emulation's workers (its meanwhile), not before them."""
+    import subprocess
+    import sys
+
+    code = ("import sys, yawtune.report.build as b, yawtune.report.pages as p\n"
+            "print(len(p.page_titles()), [m for m in ('matplotlib', 'optuna', 'pandas') if m in sys.modules])\n"
+            "b._import_for_the_forks()\n"
+            "print([m for m in ('matplotlib.backends.backend_pdf', 'optuna', 'pypdfium2') if m not in sys.modules])\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split("\n")[:2] == ["22 []", "[]"]
+
+
 def test_a_finished_page_keeps_its_tight_layout_and_is_drawn_once_when_saved(tmp_path, monkeypatch):
     """F.finish lays the page out (tight_layout) and leaves no layout engine behind, with
     which savefig drew every page twice; the axes stand where tight_layout put them."""

@@ -23,14 +23,6 @@ from ..errors import YawtuneError
 from .evaluation import STUDY_TRAIN_SEEDS, Evaluation, peer_filters, run_optimisation
 from .pages import (BROAD_TITLE, ERRATA_TITLE, FIGURE_TITLES, OPT_TITLE, SUMMARY_SCENARIOS, SUMMARY_TITLE,
                     VARIANTS_TITLE, page_titles)
-from .pages.broad import broad_page
-from .pages.errata import errata_page
-from .pages.logs import log_page
-from .pages.optimisation import optimisation_page
-from .pages.summary import summary_cells, summary_page
-from .pages.thesis_figures import figure_pages
-from .pages.title import title_page
-from .pages.variants import variant_rows, variants_page
 from .forked import ForkedCall
 from .pdf import ReportPages, use_report_settings
 
@@ -114,7 +106,6 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     seed            first seed; the report uses seeds seed … seed+4 (quick: seed, seed+1)
     progress        callable(stage: str, fraction: float) or None
     """
-    use_report_settings()
     t0 = time.perf_counter()
     if study is not None and params is not None:
         raise YawtuneError("give either {study} or {params}, not both", param="study", also=("params",))
@@ -152,6 +143,17 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     specs = report_specs(seeds, quick, short_study=study is None and params is None)
     step("emulating", 0.0)
     ev.emulate_all(specs, lambda k: step("emulating", 0.2 * k / len(specs)), meanwhile=_import_for_the_forks)
+    use_report_settings()
+    # the page builders (and matplotlib): imported beside the emulation, looked up here
+    from .pages.broad import broad_page
+    from .pages.errata import errata_page
+    from .pages.logs import log_page
+    from .pages.optimisation import optimisation_page
+    from .pages.summary import summary_cells, summary_page
+    from .pages.thesis_figures import figure_pages
+    from .pages.title import title_page
+    from .pages.variants import variant_rows, variants_page
+
     titles = page_titles(logs=logs, broad=broad is not None)
     first_figure = titles.index(FIGURE_TITLES[0])
     forked_figures = range(len(FIGURE_TITLES) - FIGURES_HERE)
@@ -213,16 +215,23 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
 
 
 def _import_for_the_forks() -> None:
-    # Called beside the emulation's workers, so that the processes forked after the
-    # emulation inherit these modules: imported in each, matplotlib's PDF backend (with
+    # Called beside the emulation's workers. Imported before the emulation, matplotlib and
+    # the page builders (0.7 s) held the second core idle; and the processes forked after
+    # the emulation inherit these modules: imported in each, matplotlib's PDF backend (with
     # fontTools) and PDFium took about 0.4 s in each of the three page writers, optuna
     # 0.5 s in the variants' process and again here, and the peers' libraries delay the
     # peers' scores, which the summary table waits for.
     import contextlib
 
+    use_report_settings()
     import matplotlib.backends.backend_pdf  # noqa: F401
-    import optuna  # noqa: F401
     import pypdfium2  # noqa: F401
+
+    from ..tuning import load_optuna
+
+    load_optuna()
+
+    from .pages import broad, errata, logs, optimisation, summary, thesis_figures, title, variants  # noqa: F401
 
     for peer_library in ("vqf", "imufusion", "ahrs.filters"):
         with contextlib.suppress(ImportError):  # a peer without its library is left out of its cells

@@ -16,6 +16,13 @@ _JOURNAL_SUFFIXES = (".log", ".journal")
 _SQLITE_SUFFIXES = (".db", ".sqlite", ".sqlite3")
 
 
+def load_optuna() -> None:
+    """Import optuna now. yawtune imports it where a study first needs it, so that
+    ``--help`` and argument errors stay fast; a caller that is about to fork processes
+    which all run studies imports it once beforehand, and they inherit it."""
+    import optuna  # noqa: F401
+
+
 def describe_storage(spec: str | None) -> str:
     """The storage as messages name it (passwords hidden)."""
     spec = spec or DEFAULT_STORAGE

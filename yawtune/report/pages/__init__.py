@@ -15,13 +15,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .. import figures as F
+from ..titles import TITLES
 
 SUMMARY_SCENARIOS = ("gyro_drift", "motor_noise", "dcm_static", "dcm_magnet", "noise_mean_filter", "static",
                      "static_strong_drift", "static_magnet", "rotations", "rotations_magnet",
                      "quad_unfiltered_control", "quad_static", "quad_tools", "quad_external_turns",
                      "quad_calibration", "flight_static", "flight")
-FIGURE_TITLES = list(F.TITLES.values())
+FIGURE_TITLES = list(TITLES.values())
 ERRATA_TITLE = "Errata — Glg. 14 (hard-iron offset) and Glg. 16/17 (tilt compensation), measured"
 VARIANTS_TITLE = "Variants beyond the thesis — tuned variants against the thesis presets, held out"
 # one page: the history (with the Pareto front beside it when there is one), the importances
