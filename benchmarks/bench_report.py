@@ -11,7 +11,8 @@ worker and PNG writer count), the load average before it, and the stage seconds 
 ``--baseline DIR``: a copy of the package (``DIR/yawtune``) run round-robin with this one,
 through ``PYTHONPATH`` (the same interpreter; each run starts in its temporary directory, so
 that ``python -m`` does not find the checkout it was started from first), so that the machine's load
-hits both alike; the line ``ratio this / baseline`` divides the median CPU and wall seconds.
+hits both alike; the line ``ratio this / baseline`` divides the median CPU and wall seconds,
+the line ``paired`` gives the median of the rounds' own ratios.
 """
 
 from __future__ import annotations
@@ -85,6 +86,13 @@ def main() -> None:
         w = statistics.median(figures["this"][0]) / statistics.median(figures["baseline"][0])
         c = statistics.median(figures["this"][1]) / statistics.median(figures["baseline"][1])
         print(f"ratio this / baseline: wall {w:.2f}x, CPU {c:.2f}x")
+        # the two runs of a round are seconds apart, so their ratio is the least touched by the
+        # machine's speed, which drifts by up to 1.7x over minutes here
+        pairs = [t / b for t, b in zip(figures["this"][0], figures["baseline"][0], strict=True)]
+        cpu_pairs = [t / b for t, b in zip(figures["this"][1], figures["baseline"][1], strict=True)]
+        print(f"paired (run k this / run k baseline): wall {statistics.median(pairs):.2f}x "
+              f"({min(pairs):.2f}…{max(pairs):.2f}), CPU {statistics.median(cpu_pairs):.2f}x; "
+              f"this faster in {sum(r < 1.0 for r in pairs)} of {len(pairs)} rounds")
 
 
 if __name__ == "__main__":

@@ -125,9 +125,20 @@ def _load_kernels(specs: list[EmulationSpec]) -> None:
     # One second of each kind of log, here, before the fork: the first emulation in a
     # process sets up numba (its typing tables, the kernels from its cache: about 1 s), and
     # forked processes inherit what this one has loaded instead of each loading it again.
-    for scenario, control_yaw in dict.fromkeys((sp.scenario, sp.control_yaw) for sp in specs):
+    # A kind is a vehicle and its yaw control (the code paths a log takes), not a scenario:
+    # the report's 18 scenario kinds load nothing after the first, and each took 20 ms
+    # with the second core idle.
+    from . import get_scenario
+
+    kinds = {}
+    for sp in specs:
         with contextlib.suppress(Exception):  # a bad spec fails where its own log is emulated
-            EmulationSpec(scenario, 0, 1.0, control_yaw).emulate()
+            sc = get_scenario(sp.scenario)
+            control = sc.control_yaw if sp.control_yaw == "scenario" else sp.control_yaw
+            kinds.setdefault((sc.vehicle, control), sp)
+    for sp in kinds.values():
+        with contextlib.suppress(Exception):
+            EmulationSpec(sp.scenario, 0, 1.0, sp.control_yaw).emulate()
 
 
 def take_next(order: list, taken):
