@@ -182,7 +182,8 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
             own[first_figure + k] = fig
         # the pages that need no forked process's result first, then the variants page,
         # and the summary table last: the peers' process (imufusion runs per sample in
-        # Python) is the last of the forked ones to end
+        # Python) is the last of the forked ones to end in the quick report, the variants'
+        # in the default one (its 13 studies); the summary's own cells come before both
         step("optimisation page", 0.34)
         own[titles.index(OPT_TITLE)] = optimisation_page(opt, ev)
         if broad is not None:
