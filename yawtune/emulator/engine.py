@@ -124,6 +124,17 @@ def _emulator_meta(vehicle: Vehicle, run: dict, ideal: bool) -> dict:
             "run": run, "sources": src}
 
 
+def controlled_yaw(sc, control_yaw: str = "scenario") -> str | None:
+    """The yaw the controller of scenario ``sc`` holds under ``control_yaw`` (as
+    :func:`emulate` takes it): 'filtered', 'unfiltered' or None (no yaw control)."""
+    if control_yaw == "scenario":
+        return sc.control_yaw
+    if control_yaw not in ("filtered", "unfiltered") or sc.control_yaw is None:
+        raise YawtuneError(f"control_yaw {control_yaw!r}: give 'scenario', 'filtered' or 'unfiltered' for a "
+                           f"scenario with yaw control ({sc.name!r} has {sc.control_yaw!r})")
+    return control_yaw
+
+
 def emulate(name: str, seed: int = 0, duration: float | None = None, *, params: FilterParams | None = None,
             ideal: bool = False, control_yaw: str | None = "scenario") -> Log:
     """Emulate scenario ``name`` → a :class:`~yawtune.log.Log` in canonical units, with
@@ -222,12 +233,7 @@ def emulate(name: str, seed: int = 0, duration: float | None = None, *, params: 
 
     # ---- firmware and control loop --------------------------------------------------------
     fw = Firmware(params, calibration, AttitudeFilter(), acc_cal.mean(axis=0), DT)
-    control = sc.control_yaw
-    if control_yaw != "scenario":
-        if control_yaw not in ("filtered", "unfiltered") or control is None:
-            raise YawtuneError(f"control_yaw {control_yaw!r}: give 'scenario', 'filtered' or 'unfiltered' for a "
-                               f"scenario with yaw control ({name!r} has {control!r})")
-        control = control_yaw
+    control = controlled_yaw(sc, control_yaw)
     key = {"filtered": "yaw", "unfiltered": "yaw_gyro"}.get(control or "")
     # the firmware's period in samples (a set in seconds runs converted at 1/DT: Firmware)
     chunk = fw.yaw_filter.params.period if (setup.dynamic and key) else n

@@ -129,13 +129,13 @@ def _load_kernels(specs: list[EmulationSpec]) -> None:
     # the report's 18 scenario kinds load nothing after the first, and each took 20 ms
     # with the second core idle.
     from . import get_scenario
+    from .engine import controlled_yaw
 
     kinds = {}
     for sp in specs:
         with contextlib.suppress(Exception):  # a bad spec fails where its own log is emulated
             sc = get_scenario(sp.scenario)
-            control = sc.control_yaw if sp.control_yaw == "scenario" else sp.control_yaw
-            kinds.setdefault((sc.vehicle, control), sp)
+            kinds.setdefault((sc.vehicle, controlled_yaw(sc, sp.control_yaw)), sp)
     for sp in kinds.values():
         with contextlib.suppress(Exception):
             EmulationSpec(sp.scenario, 0, 1.0, sp.control_yaw).emulate()

@@ -200,7 +200,7 @@ def _merge(here: Path, others: list[tuple[Path, list[int]]], out: Path) -> None:
                 opened.append(src)
                 # a part in one import, not a page at a time: PDFium copies a part's fonts once
                 # per import, and page by page every imported page carried its own copy (a
-                # quick report's PDF was 3.7 MB instead of 2.4 MB)
+                # quick report embedded 36 fonts instead of 6, 3.8 MB instead of 3.3 MB)
                 doc.import_pages(src)
                 placed += pages
         for k in range(len(placed)):  # each page to its place, the pages before it already there

@@ -90,8 +90,9 @@ def add_caption(fig, text: str):
 def tight(fig, rect=(0.0, 0.0, 1.0, 1.0)) -> None:
     """Lay the figure's axes out once, now (``tight_layout`` in ``rect``), and leave it
     without a layout engine: ``tight_layout`` leaves a placeholder engine behind, and with
-    any engine set ``savefig`` draws the whole figure once more before drawing it — the
-    figure pages' PDF took 3.5 s instead of 2.2 s, for the same page."""
+    any engine set ``savefig`` draws the whole figure once more before drawing it: the 17
+    thesis figure pages' savefig took 2.5–3.3 s instead of 1.5–2.0 s (one core), for the
+    same pages."""
     fig.tight_layout(rect=rect)
     fig.set_layout_engine(None)
 

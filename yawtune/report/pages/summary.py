@@ -30,11 +30,12 @@ def summary_cells(ev: Evaluation, progress=None) -> dict:
     ``progress()`` after each scenario. The report computes them while the peers are still
     being scored in a forked process (their cells come from :meth:`Evaluation.take_scores`)."""
     peers = peer_filters()
+    own = [(name, which) for _label, name, which in summary_columns(ev.optimised, ev.train_seeds)
+           if name not in peers]
     cells = {}
     for scen in SUMMARY_SCENARIOS:
-        for _label, name, which in summary_columns(ev.optimised, ev.train_seeds):
-            if name not in peers:
-                cells[scen, name, which] = ev.drifts(scen, name, which)
+        for name, which in own:
+            cells[scen, name, which] = ev.drifts(scen, name, which)
         if progress:
             progress()
     return cells
