@@ -155,14 +155,19 @@ def sixd_inputs(t, gyro, acc, mag, bias, calibration: Calibration, quat: np.ndar
 
 
 def truth_orientation(log) -> np.ndarray | None:
-    """The log's ground-truth orientation (n, 4) body → NED, NaN rows kept: the optical
-    truth quaternion of a BROAD trial (``truth_qw`` … ``truth_qz``), else the Euler truth
+    """The log's ground-truth orientation (n, 4) body → NED, NaN rows kept: the truth
+    quaternion (``truth_qw`` … ``truth_qz``: a BROAD trial's optical truth, or a PX4 ULog's
+    onboard estimate, a reference rather than truth), else the Euler truth
     ``truth_yaw``, ``truth_pitch``, ``truth_roll``; None when the truth is a yaw alone (or
     there is none)."""
     if log.has("truth_qw", "truth_qx", "truth_qy", "truth_qz"):
-        from .io.broad import truth_quaternion
+        if log.meta.get("format") == "BROAD":  # the file's sensor (z up) → ENU, turned here
+            from .io.broad import truth_quaternion
 
-        return truth_quaternion(log)
+            return truth_quaternion(log)
+        # the canonical columns (a PX4 ULog's vehicle_attitude): body → the truth's NED already
+        q = np.stack([log.array(f"truth_q{c}") for c in "wxyz"], axis=1)
+        return q / np.linalg.norm(q, axis=1, keepdims=True)
     if log.has("truth_yaw", "truth_pitch", "truth_roll"):
         yaw, pitch, roll = (log.array(c) for c in ("truth_yaw", "truth_pitch", "truth_roll"))
         finite = np.isfinite(yaw) & np.isfinite(pitch) & np.isfinite(roll)

@@ -132,6 +132,9 @@ class PreparedLog:
             on_6d = {"frame": "6d", "orientation": q_true, "euler_offset": offset}
         ref = make_reference(self.t, kind=kind, truth_yaw=truth, mag_heading=mag, clean=clean,
                              checkpoints=checkpoints, source=self.log.source, **on_6d)
+        named = self.log.meta.get("reference_label")
+        if ref.kind == "truth" and named:  # a reference that is no ground truth (a ULog's onboard estimate) says so
+            ref.label = f"{named} (clean windows)" if clean else named
         mask_col = self.log.meta.get("score_mask")
         if mask_col and self.log.has(mask_col):
             ref.mask &= self.log.array(mask_col) > 0.5  # e.g. BROAD: score the movement phase only

@@ -5,7 +5,7 @@ from typing import Annotated
 import typer
 from rich.markup import escape
 
-from .common import LogArg, MappingOpt, RateOpt, _listing, _print_table, app, emit, say
+from .common import InstanceOpt, LogArg, MappingOpt, RateOpt, _listing, _print_table, app, emit, say
 
 
 @app.command()
@@ -13,6 +13,7 @@ def columns(
     log_path: LogArg,
     mapping: MappingOpt = None,
     rate: RateOpt = None,
+    instance: InstanceOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
     """Show how each column of a file would be read (name, unit, scale).
@@ -21,7 +22,7 @@ def columns(
     """
     from ..io.columns import describe
 
-    emit(describe(log_path, mapping=mapping, rate=rate), as_json, _render_columns)
+    emit(describe(log_path, mapping=mapping, rate=rate, instance=instance), as_json, _render_columns)
 
 
 def _render_columns(info: dict) -> None:

@@ -192,20 +192,26 @@ def _check_outputs(outputs: dict[str, Path | None], inputs: list, more: dict[str
     check_outputs(outputs, inputs, storages=more)
 
 
-def _load(path: Path, mapping: Path | None, rate: float | None, fix_gaps: bool):
+def _load(path: Path, mapping: Path | None, rate: float | None, fix_gaps: bool, instance: int | None = None):
     from ..io import load_log
 
-    return load_log(path, mapping=mapping, rate=rate, fix_gaps=fix_gaps)
+    return load_log(path, mapping=mapping, rate=rate, fix_gaps=fix_gaps, instance=instance)
 
 
 LogArg = Annotated[
-    Path, typer.Argument(metavar="LOG", help="Log file: I8QuatPlay CSV export or BROAD .hdf5.", show_default=False)
+    Path, typer.Argument(metavar="LOG", help="Log file: I8QuatPlay CSV export, BROAD .hdf5 or PX4 .ulg.",
+                         show_default=False)
 ]
 MappingOpt = Annotated[
     Path | None, typer.Option("--mapping", metavar="FILE", help="Column-mapping TOML for other export layouts.")
 ]
 RateOpt = Annotated[
     float | None, typer.Option("--rate", metavar="HZ", help="Sample rate in Hz, for files without a time column.")
+]
+InstanceOpt = Annotated[
+    int | None, typer.Option("--instance", metavar="N", min=0,
+                             help="PX4 .ulg: read instance N of each topic logged in several (default: the one "
+                                  "with the most samples).")
 ]
 FixGapsOpt = Annotated[
     bool, typer.Option("--fix-gaps", help="Interpolate short gaps of empty/NaN cells (≤ 10 samples).")

@@ -1,4 +1,4 @@
-"""Importers and exporters: I8QuatPlay CSV, BROAD HDF5, replay output."""
+"""Importers and exporters: I8QuatPlay CSV, BROAD HDF5, PX4 ULog, replay output."""
 
 from __future__ import annotations
 
@@ -14,6 +14,8 @@ from ..log import Log
 #: The most a pipe (a FIFO, ``<(…)``, ``/dev/stdin``) is read: more than any log, and a
 #: stream without end (``<(yes)``) fills no disk.
 MAX_STREAM_BYTES = 2 << 30
+#: The file names read as PX4 ULog flight logs (:mod:`yawtune.io.ulog`).
+ULOG_SUFFIXES = (".ulg",)
 
 
 @contextlib.contextmanager
@@ -41,7 +43,7 @@ def readable_file(path: str | Path, what: str = "log") -> Iterator[Path]:
     import shutil
     import tempfile
 
-    suffix = path.suffix if path.suffix.lower() in (".hdf5", ".h5") else ".csv"
+    suffix = path.suffix if path.suffix.lower() in (".hdf5", ".h5", *ULOG_SUFFIXES) else ".csv"
     with tempfile.TemporaryDirectory(prefix="yawtune-stream-") as d:
         copy = Path(d) / f"stream{suffix}"
         with open(path, "rb") as src, open(copy, "wb") as dst:
@@ -56,17 +58,20 @@ def _named_as(exc: YawtuneError, copy: Path, path: Path) -> YawtuneError:
     return YawtuneError(str(exc).replace(str(copy), str(path)))
 
 
-def load_log(path: str | Path, *, mapping=None, rate: float | None = None, fix_gaps: bool = False) -> Log:
+def load_log(path: str | Path, *, mapping=None, rate: float | None = None, fix_gaps: bool = False,
+             instance: int | None = None) -> Log:
     """Read any supported log file into a :class:`~yawtune.log.Log`.
 
-    ``.hdf5``/``.h5`` are read as BROAD benchmark trials; everything else as an
-    I8QuatPlay CSV export (see :func:`yawtune.io.i8quatplay.read_i8quatplay`). A pipe is
-    read once (see :func:`readable_file`).
+    ``.hdf5``/``.h5`` are read as BROAD benchmark trials; ``.ulg`` as PX4 ULog flight logs
+    (``instance``: the topic instance to read, see :func:`yawtune.io.ulog.read_ulog`);
+    everything else as an I8QuatPlay CSV export (see
+    :func:`yawtune.io.i8quatplay.read_i8quatplay`). A pipe is read once (see
+    :func:`readable_file`).
     """
     p = Path(path)
     with readable_file(p) as readable:
         try:
-            log = _load(readable, mapping=mapping, rate=rate, fix_gaps=fix_gaps)
+            log = _load(readable, mapping=mapping, rate=rate, fix_gaps=fix_gaps, instance=instance)
         except YawtuneError as exc:
             raise (exc if readable == p else _named_as(exc, readable, p)) from None
     if readable != p:
@@ -74,7 +79,18 @@ def load_log(path: str | Path, *, mapping=None, rate: float | None = None, fix_g
     return log
 
 
-def _load(p: Path, *, mapping, rate, fix_gaps) -> Log:
+def _load(p: Path, *, mapping, rate, fix_gaps, instance=None) -> Log:
+    if p.suffix.lower() in ULOG_SUFFIXES:
+        from .ulog import read_ulog
+
+        # a ULog names its topics, units and time stamps itself
+        for given, name in ((mapping, "mapping"), (rate, "rate")):
+            if given:
+                raise YawtuneError(f"{p}: {{{name}}} is for CSV exports; a PX4 .ulg file needs none", also=(name,))
+        return read_ulog(p, instance=instance, fix_gaps=fix_gaps)
+    if instance is not None:
+        raise YawtuneError(f"{p}: {{instance}} chooses a topic instance of a PX4 .ulg file; this file has none",
+                           also=("instance",))
     if p.suffix.lower() in (".hdf5", ".h5"):
         from .broad import read_broad
 

@@ -8,7 +8,7 @@ from ..errors import YawtuneError
 from ..log import COLUMNS
 
 
-def describe(path: str | Path, mapping=None, rate: float | None = None) -> dict:
+def describe(path: str | Path, mapping=None, rate: float | None = None, instance: int | None = None) -> dict:
     """A JSON-able description: format, each column's source → canonical name, unit,
     scale and how it was recognised, and notes on what is missing. A pipe is read once
     (see :func:`yawtune.io.readable_file`)."""
@@ -17,14 +17,23 @@ def describe(path: str | Path, mapping=None, rate: float | None = None) -> dict:
     path = Path(path)
     with readable_file(path) as readable:
         try:
-            out = _describe(readable, mapping, rate)
+            out = _describe(readable, mapping, rate, instance)
         except YawtuneError as exc:
             raise (exc if readable == path else _named_as(exc, readable, path)) from None
     out["file"] = str(path)
     return out
 
 
-def _describe(path: Path, mapping, rate) -> dict:
+def _describe(path: Path, mapping, rate, instance=None) -> dict:
+    from . import ULOG_SUFFIXES
+
+    if path.suffix.lower() in ULOG_SUFFIXES or instance is not None:
+        from . import _load
+        from .ulog import describe_ulog
+
+        if path.suffix.lower() not in ULOG_SUFFIXES or mapping or rate:
+            _load(path, mapping=mapping, rate=rate, fix_gaps=False, instance=instance)  # its one-line refusal
+        return describe_ulog(path, instance=instance)
     if path.suffix.lower() in (".hdf5", ".h5"):
         from .broad import describe_broad
 
