@@ -217,14 +217,10 @@ def read_ulog(path: str | Path, *, instance: int | None = None, fix_gaps: bool =
     if sc is None or _vector(sc.data, "gyro_rad") is None:
         raise YawtuneError(f"{path}: no gyro: the ULog has no {GYRO_TOPIC} topic with gyro_rad (topics: "
                            f"{_topic_list(ulog)})")
-    if instance is not None and not any(len(_instances(ulog, n)) > 1 and any(d.multi_id == instance
-                                                                              for d in _instances(ulog, n))
-                                        for n in TOPICS):
-        several = [f"{n} ({', '.join(str(d.multi_id) for d in _instances(ulog, n))})" for n in TOPICS
-                   if len(_instances(ulog, n)) > 1]
-        raise YawtuneError(f"{path}: no topic read from the log has an instance {instance} to choose "
-                           f"(several instances: {', '.join(several) or 'none, every topic has one'})",
-                           param="instance")
+    if instance is not None and not any(len(_instances(ulog, n)) > 1 for n in TOPICS):
+        read = ", ".join(n for n in TOPICS if _instances(ulog, n))
+        raise YawtuneError(f"{path}: every topic read from the log ({read}) has one instance: there is no instance "
+                           f"{instance} to choose", param="instance")
     acc = _vector(sc.data, "accelerometer_m_s2")
     if acc is None:
         raise YawtuneError(f"{path}: {GYRO_TOPIC} has no accelerometer_m_s2; the 6D path needs the accelerometer")
@@ -247,13 +243,16 @@ def read_ulog(path: str | Path, *, instance: int | None = None, fix_gaps: bool =
     stale = age > limit
     if stale.any():
         starts = np.flatnonzero(stale & ~np.r_[False, stale[:-1]])
-        where = (t_us[starts[0]] - t_us[0]) / 1e6
+        last = held[starts]  # the field sample before each dropout, and the next one (or the log's end)
+        ends = np.where(last + 1 < len(t_mag), t_mag[np.minimum(last + 1, len(t_mag) - 1)], t_us[-1])
+        lengths = (ends - t_mag[last]) / 1e6
         what = (f"the field ({mag_source}) has {len(starts)} dropout(s) of more than {MAX_HOLD_STEPS:g} median "
-                f"steps ({limit:.3f} s), the first at t = {where:.3f} s, the longest {age.max():.3f} s")
+                f"steps ({limit:.3f} s), the first {lengths[0]:.3f} s long from t = "
+                f"{(t_mag[last[0]] - t_us[0]) / 1e6:.3f} s, the longest {lengths.max():.3f} s")
         if not fix_gaps:
             raise YawtuneError(f"{path}: {what}; pass {{fix_gaps}} to hold the last field across them",
                                also=("fix_gaps",))
-        warnings.append(f"{what}: the last field is held across them (--fix-gaps)")
+        warnings.append(f"{what}: the last field is held across them, as asked")
     mag_rows = mag[held]
     t0 = int(t_us[0])
     cols: dict[str, np.ndarray] = {"t": (t_us - t0) / 1e6}
