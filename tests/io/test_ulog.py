@@ -215,6 +215,25 @@ def test_columns_shows_topics_units_and_the_reference(tmp_path, run):
     assert any("onboard estimator" in n and "not declared north-aligned" in n for n in info["notes"])
 
 
+def test_a_ulog_by_another_name_or_through_a_pipe_is_read_by_its_first_bytes(tmp_path, run):
+    import os
+    import threading
+
+    data = turning_flight().bytes()
+    want = load_log(turning_flight().write(tmp_path / "f.ulg"))
+    (tmp_path / "download.bin").write_bytes(data)
+    assert load_log(tmp_path / "download.bin").data.equals(want.data)
+    os.mkfifo(tmp_path / "fifo")
+    writer = threading.Thread(target=(tmp_path / "fifo").write_bytes, args=(data,))
+    writer.start()
+    try:
+        code, out, err = run("columns", tmp_path / "fifo", "--json")
+    finally:
+        writer.join(timeout=10)
+    assert code == 0, err
+    assert json.loads(out)["format"] == "PX4 ULog, 4000 samples at 200.0 Hz, 20.0 s"
+
+
 # -- instances ---------------------------------------------------------------------------------
 
 def test_several_instances_the_most_samples_by_default_or_the_one_asked(tmp_path, run):

@@ -214,7 +214,8 @@ InstanceOpt = Annotated[
                                   "with the most samples).")
 ]
 FixGapsOpt = Annotated[
-    bool, typer.Option("--fix-gaps", help="Interpolate short gaps of empty/NaN cells (≤ 10 samples).")
+    bool, typer.Option("--fix-gaps", help="Interpolate short gaps of empty/NaN cells (≤ 10 samples); "
+                                          "PX4 .ulg: hold the field across its dropouts.")
 ]
 
 

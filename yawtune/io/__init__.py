@@ -14,8 +14,21 @@ from ..log import Log
 #: The most a pipe (a FIFO, ``<(…)``, ``/dev/stdin``) is read: more than any log, and a
 #: stream without end (``<(yes)``) fills no disk.
 MAX_STREAM_BYTES = 2 << 30
-#: The file names read as PX4 ULog flight logs (:mod:`yawtune.io.ulog`).
+#: The file names read as PX4 ULog flight logs (:mod:`yawtune.io.ulog`); a file of another
+#: name that starts with :data:`ULOG_MAGIC` is one too (a pipe, a renamed download).
 ULOG_SUFFIXES = (".ulg",)
+ULOG_MAGIC = b"ULog\x01\x12\x35"
+
+
+def is_ulog(path: Path) -> bool:
+    """Whether ``path`` is to be read as a ULog: by its name, else by its first bytes."""
+    if path.suffix.lower() in ULOG_SUFFIXES:
+        return True
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(len(ULOG_MAGIC)) == ULOG_MAGIC
+    except OSError:
+        return False  # the reader it goes to says what is wrong
 
 
 @contextlib.contextmanager
@@ -80,7 +93,7 @@ def load_log(path: str | Path, *, mapping=None, rate: float | None = None, fix_g
 
 
 def _load(p: Path, *, mapping, rate, fix_gaps, instance=None) -> Log:
-    if p.suffix.lower() in ULOG_SUFFIXES:
+    if p.suffix.lower() not in (".hdf5", ".h5") and is_ulog(p):
         from .ulog import read_ulog
 
         # a ULog names its topics, units and time stamps itself

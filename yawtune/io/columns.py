@@ -25,13 +25,14 @@ def describe(path: str | Path, mapping=None, rate: float | None = None, instance
 
 
 def _describe(path: Path, mapping, rate, instance=None) -> dict:
-    from . import ULOG_SUFFIXES
+    from . import is_ulog
 
-    if path.suffix.lower() in ULOG_SUFFIXES or instance is not None:
+    ulog = path.suffix.lower() not in (".hdf5", ".h5") and is_ulog(path)
+    if ulog or instance is not None:
         from . import _load
         from .ulog import describe_ulog
 
-        if path.suffix.lower() not in ULOG_SUFFIXES or mapping or rate:
+        if not ulog or mapping or rate:
             _load(path, mapping=mapping, rate=rate, fix_gaps=False, instance=instance)  # its one-line refusal
         return describe_ulog(path, instance=instance)
     if path.suffix.lower() in (".hdf5", ".h5"):
