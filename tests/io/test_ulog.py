@@ -336,6 +336,15 @@ def test_a_truncated_file_is_refused_where_pyulog_raises_and_where_it_reads_part
     assert "truncated" in _one_line_error(run, tmp_path / "defs.ulg")
 
 
+def test_a_nan_sample_is_refused_with_its_time(tmp_path, run):
+    w = turning_flight()
+    rows = w.subscriptions[0][2]
+    rows["gyro_rad"][1234, 1] = np.nan
+    line = _one_line_error(run, w.write(tmp_path / "nan.ulg"))
+    assert line.endswith("sensor_combined.gyro_rad has 1 NaN or infinite sample(s), the first at t = 6.170 s; the "
+                         "sensor data must be finite")
+
+
 def test_not_a_ulog_and_no_such_file(tmp_path, run):
     (tmp_path / "x.ulg").write_bytes(b"time,gyro_z\n0,1\n1,2\n" * 3)
     assert "not a ULog file (it does not start with the ULog magic bytes)" in _one_line_error(run, tmp_path / "x.ulg")

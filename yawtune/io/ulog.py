@@ -255,6 +255,12 @@ def read_ulog(path: str | Path, *, instance: int | None = None, fix_gaps: bool =
         warnings.append(f"{what}: the last field is held across them, as asked")
     mag_rows = mag[held]
     t0 = int(t_us[0])
+    for what, values in ((f"{GYRO_TOPIC}.gyro_rad", gyro), (f"{GYRO_TOPIC}.accelerometer_m_s2", acc),
+                         (mag_source, mag_rows)):
+        bad = ~np.all(np.isfinite(values), axis=1)
+        if bad.any():  # (the CSV reader's --fix-gaps hint would not apply: a ULog's samples are replayed as logged)
+            raise YawtuneError(f"{path}: {what} has {int(bad.sum())} NaN or infinite sample(s), the first at t = "
+                               f"{(t_us[np.argmax(bad)] - t0) / 1e6:.3f} s; the sensor data must be finite")
     cols: dict[str, np.ndarray] = {"t": (t_us - t0) / 1e6}
     for j, ax in enumerate("xyz"):
         cols[f"gyro_{ax}"] = np.degrees(gyro[:, j])
