@@ -48,8 +48,10 @@ def run(capsys, monkeypatch):
 #: or build a report (seconds to a minute each): marked ``slow``, so that
 #: ``pytest -m "not slow"`` is the quick loop of the library's own tests (under 90 s on 2
 #: cores) while the full suite (the README's command, CI) runs everything.
-SLOW_MODULES = {"test_journeys", "test_reliability", "test_report", "test_dashboard", "test_tuning",
+SLOW_MODULES = {"test_journeys", "test_report", "test_dashboard", "test_tuning",
                 "test_tuning_batched", "test_startup", "test_interrupts", "test_cli_help"}
+#: folders whose every test starts ``python -m yawtune`` processes (the reliability cases)
+SLOW_FOLDERS = {"reliability"}
 #: single subprocess cases elsewhere (the goldens start one process each)
 SLOW_FUNCTIONS = {"test_golden", "test_bad_input_at_the_process_boundary",
                   "test_benchmark_39_trials_fit_80_columns_whole", "test_variants_from_toml_and_the_cli"}
@@ -58,6 +60,7 @@ SLOW_FUNCTIONS = {"test_golden", "test_bad_input_at_the_process_boundary",
 def pytest_collection_modifyitems(config, items):
     slow = pytest.mark.slow
     for item in items:
-        module = Path(str(item.fspath)).stem
-        if module in SLOW_MODULES or getattr(item, "originalname", item.name) in SLOW_FUNCTIONS:
+        path = Path(str(item.fspath))
+        if (path.stem in SLOW_MODULES or path.parent.name in SLOW_FOLDERS
+                or getattr(item, "originalname", item.name) in SLOW_FUNCTIONS):
             item.add_marker(slow)

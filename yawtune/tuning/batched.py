@@ -10,7 +10,7 @@ sees each finished trial once, complete, the whole batch in one transaction on a
 database (:func:`write_finished`; one appended record per trial on a journal file).
 
 Guarantees (tests in tests/test_tuning_batched.py, tests/test_tuning.py and
-tests/test_reliability.py):
+tests/reliability/):
 
 - ``target`` is the study's total of finished (COMPLETE) trials. A batch never asks for
   more than the trials still missing (divided among the ``workers`` of this run), and the
