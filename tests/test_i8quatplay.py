@@ -370,13 +370,12 @@ def test_mapping_options_header_false_and_rate(tmp_path):
 def test_mapping_entries_that_match_nothing_are_reported(tmp_path):
     p = write(tmp_path, "m.csv", "Zeit [s];GyroZ;Temp\n0;1;20\n0,01;2;20\n")
     m = write(
-        tmp_path, "m.toml", '[columns]\n"GyroZZ" = "gyro_z"\n"#7" = "ignore"\n"Zeit [s]" = "t"\n"GyroZ" = "gyro_z"\n'
+        tmp_path, "m.toml", '[columns]\n"GyroZZ" = "gyro_z"\n"Zeit [s]" = "t"\n"GyroZ" = "gyro_z"\n'
     )
     log = read_untouched(p, mapping=m)
     assert log.array("gyro_z").tolist() == [1.0, 2.0]
     assert log.meta["warnings"] == [
         "the mapping's column 'gyrozz' matches no column of the file",
-        "the mapping's column '#7' matches no column of the file",
     ]
     notes = describe(p, mapping=m)["notes"]
     assert "the mapping's column 'gyrozz' matches no column of the file" in notes
@@ -497,12 +496,14 @@ def test_messages_name_the_column_as_the_file_spells_it(tmp_path):
 
 # -- time ----------------------------------------------------------------------------------------------
 def test_time_backwards_repeats_and_jumps(tmp_path):
-    back = write(tmp_path, "b.csv", "t,gyro_z\n0,1\n0.01,1\n0.02,1\n0.015,1\n0.03,1\n")
-    with pytest.raises(YawtuneError, match=r"time goes backwards at line 5 \(t = 0\.015 s after 0\.02 s\)"):
+    # more than one median step back: refused (a stamp within a step back or repeated is rounding,
+    # spread evenly: tests/io/test_timestamps.py)
+    back = write(tmp_path, "b.csv", "t,gyro_z\n0,1\n0.01,1\n0.02,1\n0.005,1\n0.03,1\n")
+    with pytest.raises(YawtuneError, match=r"time goes backwards at line 5 \(t = 0\.005 s after 0\.02 s\)"):
         read_untouched(back)
     rep = write(tmp_path, "r.csv", "t,gyro_z\n0,1\n0.01,1\n0.01,1\n")
     with pytest.raises(YawtuneError, match=r"time repeats at line 4 \(t = 0\.01 s after 0\.01 s\)"):
-        read_untouched(rep)
+        read_untouched(rep, strict_time=True)
     jump = read_untouched(write(tmp_path, "j.csv", "t,gyro_z\n0,1\n0.01,1\n0.02,1\n0.05,1\n0.06,1\n"))
     assert jump.meta["warnings"] == [
         "time jumps by more than 1.5× the median step (0.01 s) at 1 place(s), first at line 5: samples may be missing"
@@ -546,7 +547,7 @@ BAD_INPUTS = [
         "a row too long",
         b"t,gyro_z,mag_x\n0,1,2\n0.01,1,2,3,4\n",
         {},
-        r"line 3 has 5 fields, more than the 3 of the header; check the delimiter",
+        r"line 3 has 5 fields, more than the 3 of the header: a decimal comma in a ','-separated file",
     ),
     (
         "one field too many",
@@ -563,7 +564,7 @@ BAD_INPUTS = [
         {},
         r"column 'gyro_z' has 2 empty or NaN cell\(s\), at line 3, line 4",
     ),
-    ("backwards", b"t,gyro_z\n0,1\n0.02,1\n0.01,1\n", {}, r"time goes backwards at line 4"),
+    ("backwards", b"t,gyro_z\n0,1\n0.02,1\n0.04,1\n0.01,1\n", {}, r"time goes backwards at line 5"),
     ("repeats", b"t,gyro_z\n0,1\n0,1\n", {}, r"time repeats at line 3"),
     (
         "long gap",

@@ -56,7 +56,8 @@ CASES = {
     "a short row": (_with("0,01;1,6;0,2\n"), False, False),
     "a long row": (_with("0,01;1,6;0,2;0,1;0,4;9;9\n"), False, False),
     "a text cell": (_with("0,01;abc;0,2;0,1;0,4\n"), False, False),
-    "a decimal point in a comma file": (_with("0,01;1.6;0,2;0,1;0,4\n"), False, False),
+    # read by the one-pass parser (and counted), not by Arrow: both marks are read alike
+    "a decimal point in a comma file": (_with("0,01;1.6;0,2;0,1;0,4\n"), False, True),
     "a text extra column": (HEADER.replace("\n", ";note\n") + "".join(r.replace("\n", ";ok\n") for r in ROWS),
                             False, False),
     "a lone CR as line break": ((HEADER + "".join(ROWS)).replace("\n", "\r"), False, False),
@@ -103,7 +104,7 @@ def test_every_path_reads_a_file_alike(case, fix_gaps, tmp_path, monkeypatch):
     path.write_bytes(text.encode("utf-8"))
     plan = plan_read(path)
     used = [c for c in plan.columns if c.how not in ("framing", "ignored")]
-    assert (i8quatplay_reader._read_regular(path, plan, used) is not None) == fast
+    assert (i8quatplay_reader._read_regular(path, plan, used) is not None) == (fast or one_pass)
     assert (_parsed_in_one_pass(path) is not None) == one_pass
     parsed = _outcome(path, fix_gaps=fix_gaps)
     _arrow_only(monkeypatch)

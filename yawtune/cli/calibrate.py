@@ -7,7 +7,8 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from .common import LogArg, MappingOpt, RateOpt, _check_outputs, _load, _print_table, app, print_json, say
+from .common import (LogArg, MappingOpt, RateOpt, StrictTimeOpt, _check_outputs, _load, _print_table, app,
+                     print_json, say)
 
 
 @app.command()
@@ -30,6 +31,7 @@ def calibrate(
     ] = None,
     mapping: MappingOpt = None,
     rate: RateOpt = None,
+    strict_time: StrictTimeOpt = False,
 ) -> None:
     """Magnetometer hard/soft iron (min/max and ellipsoid) and gyro bias from a rotation log.
 
@@ -40,7 +42,7 @@ def calibrate(
     check_method(method)
     bias = parse_bias(gyro_bias)
     _check_outputs({"out": out}, [log_path, mapping])
-    log = _load(log_path, mapping, rate, False)
+    log = _load(log_path, mapping, rate, False, strict_time)
     res = run_calibration(log.mag(), log.gyro(), source=str(log_path), rate=log.rate, gyro_bias=bias)
     chosen = res.choose(method)
     if out:

@@ -192,10 +192,10 @@ def _check_outputs(outputs: dict[str, Path | None], inputs: list, more: dict[str
     check_outputs(outputs, inputs, storages=more)
 
 
-def _load(path: Path, mapping: Path | None, rate: float | None, fix_gaps: bool):
+def _load(path: Path, mapping: Path | None, rate: float | None, fix_gaps: bool, strict_time: bool = False):
     from ..io import load_log
 
-    return load_log(path, mapping=mapping, rate=rate, fix_gaps=fix_gaps)
+    return load_log(path, mapping=mapping, rate=rate, fix_gaps=fix_gaps, strict_time=strict_time)
 
 
 LogArg = Annotated[
@@ -209,6 +209,9 @@ RateOpt = Annotated[
 ]
 FixGapsOpt = Annotated[
     bool, typer.Option("--fix-gaps", help="Interpolate short gaps of empty/NaN cells (≤ 10 samples).")
+]
+StrictTimeOpt = Annotated[
+    bool, typer.Option("--strict-time", help="Refuse a repeated time stamp instead of spreading it (docs/logs.md).")
 ]
 
 

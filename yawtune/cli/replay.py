@@ -7,7 +7,8 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from .common import FixGapsOpt, LogArg, MappingOpt, RateOpt, _check_outputs, _fmt, _load, _print_table, app, emit, say
+from .common import (FixGapsOpt, LogArg, MappingOpt, RateOpt, StrictTimeOpt, _check_outputs, _fmt, _load,
+                     _print_table, app, emit, say)
 
 
 @app.command()
@@ -73,6 +74,7 @@ def replay(
     mapping: MappingOpt = None,
     rate: RateOpt = None,
     fix_gaps: FixGapsOpt = False,
+    strict_time: StrictTimeOpt = False,
 ) -> None:
     """Re-run filters over a logged flight and score the heading drift.
 
@@ -92,7 +94,7 @@ def replay(
 
         check_figure_path(plot, param="plot")
     _check_outputs({"out": out, "plot": plot}, [log_path, mapping, calibration, *(params or [])])
-    log = _load(log_path, mapping, rate, fix_gaps)
+    log = _load(log_path, mapping, rate, fix_gaps, strict_time)
     sets = [FilterParams.preset(p) for p in preset or []] + [FilterParams.from_toml(p) for p in params or []]
     if not sets:
         sets = [default_params(log)]

@@ -56,17 +56,19 @@ def _named_as(exc: YawtuneError, copy: Path, path: Path) -> YawtuneError:
     return YawtuneError(str(exc).replace(str(copy), str(path)))
 
 
-def load_log(path: str | Path, *, mapping=None, rate: float | None = None, fix_gaps: bool = False) -> Log:
+def load_log(path: str | Path, *, mapping=None, rate: float | None = None, fix_gaps: bool = False,
+             strict_time: bool = False) -> Log:
     """Read any supported log file into a :class:`~yawtune.log.Log`.
 
     ``.hdf5``/``.h5`` are read as BROAD benchmark trials; everything else as an
-    I8QuatPlay CSV export (see :func:`yawtune.io.i8quatplay.read_i8quatplay`). A pipe is
-    read once (see :func:`readable_file`).
+    I8QuatPlay CSV export (see :func:`yawtune.io.i8quatplay.read_i8quatplay`; its formats:
+    docs/logs.md). ``strict_time`` refuses a repeated time stamp instead of spreading it.
+    A pipe is read once (see :func:`readable_file`).
     """
     p = Path(path)
     with readable_file(p) as readable:
         try:
-            log = _load(readable, mapping=mapping, rate=rate, fix_gaps=fix_gaps)
+            log = _load(readable, mapping=mapping, rate=rate, fix_gaps=fix_gaps, strict_time=strict_time)
         except YawtuneError as exc:
             raise (exc if readable == p else _named_as(exc, readable, p)) from None
     if readable != p:
@@ -74,17 +76,17 @@ def load_log(path: str | Path, *, mapping=None, rate: float | None = None, fix_g
     return log
 
 
-def _load(p: Path, *, mapping, rate, fix_gaps) -> Log:
+def _load(p: Path, *, mapping, rate, fix_gaps, strict_time) -> Log:
     if p.suffix.lower() in (".hdf5", ".h5"):
         from .broad import read_broad
 
         # an HDF5 trial carries its own names, units and rate: an option meant for a CSV
         # would otherwise be ignored without a word
-        for given, name in ((mapping, "mapping"), (rate, "rate"), (fix_gaps, "fix_gaps")):
+        for given, name in ((mapping, "mapping"), (rate, "rate"), (fix_gaps, "fix_gaps"), (strict_time, "strict_time")):
             if given:
                 raise YawtuneError(f"{p}: {{{name}}} is for CSV exports; a BROAD .hdf5 file needs none", also=(name,))
 
         return read_broad(p)
     from .i8quatplay import read_i8quatplay
 
-    return read_i8quatplay(p, mapping=mapping, rate=rate, fix_gaps=fix_gaps)
+    return read_i8quatplay(p, mapping=mapping, rate=rate, fix_gaps=fix_gaps, strict_time=strict_time)

@@ -8,23 +8,26 @@ from ..errors import YawtuneError
 from ..log import COLUMNS
 
 
-def describe(path: str | Path, mapping=None, rate: float | None = None) -> dict:
-    """A JSON-able description: format, each column's source → canonical name, unit,
-    scale and how it was recognised, and notes on what is missing. A pipe is read once
-    (see :func:`yawtune.io.readable_file`)."""
+def describe(path: str | Path, mapping=None, rate: float | None = None, strict_time: bool = False,
+             flag_of=None) -> dict:
+    """A JSON-able description: format, the header's lines (several: the names flattened),
+    each column's source → canonical name, unit, scale and how it was recognised, what
+    reading the rows repaired, and notes on what is missing. A pipe is read once (see
+    :func:`yawtune.io.readable_file`). ``flag_of`` names an option in the line that
+    refuses the rows (the CLI's flags; see :meth:`YawtuneError.render`)."""
     from . import _named_as, readable_file
 
     path = Path(path)
     with readable_file(path) as readable:
         try:
-            out = _describe(readable, mapping, rate)
+            out = _describe(readable, mapping, rate, strict_time, flag_of)
         except YawtuneError as exc:
             raise (exc if readable == path else _named_as(exc, readable, path)) from None
     out["file"] = str(path)
     return out
 
 
-def _describe(path: Path, mapping, rate) -> dict:
+def _describe(path: Path, mapping, rate, strict_time: bool = False, flag_of=None) -> dict:
     if path.suffix.lower() in (".hdf5", ".h5"):
         from .broad import describe_broad
 
@@ -36,8 +39,11 @@ def _describe(path: Path, mapping, rate) -> dict:
              "unit": c.unit, "scale": c.scale, "how": c.how} for c in plan.columns]
     found = {c.name for c in plan.columns if c.how not in ("framing", "ignored", "extra")}
     notes = []
-    header = f"header at line {plan.header_line}" if plan.header_line else "no header row"
-    fmt = f"I8QuatPlay CSV, {plan.dialect}, {header}, data from line {plan.first_data_line}"
+    lines = plan.header_lines
+    header = ("no header row" if not lines else f"header at line {lines[0]}" if len(lines) == 1
+              else f"header of {len(lines)} lines ({lines[0]}–{lines[-1]}), names flattened")
+    preamble = f", {plan.preamble} line(s) of preamble skipped" if plan.preamble else ""
+    fmt = f"I8QuatPlay CSV, {plan.dialect}, {header}{preamble}, data from line {plan.first_data_line}"
     for k in plan.unused_mapping:
         notes.append(f"the mapping's column {k!r} matches no column of the file")
     if plan.header_line is None and not found:
@@ -56,4 +62,43 @@ def _describe(path: Path, mapping, rate) -> dict:
     if extra:
         notes.append(f"kept as extra columns (not used by the filters): {', '.join(extra)}")
     known = [c for c in COLUMNS if c in found]
-    return {"file": str(path), "format": fmt, "columns": cols, "canonical": known, "notes": notes}
+    return {"file": str(path), "format": fmt, "header_lines": lines, "preamble": plan.preamble, "columns": cols,
+            "canonical": known, "repairs": _repairs(path, mapping, rate, strict_time, flag_of), "notes": notes}
+
+
+def _repairs(path: Path, mapping, rate, strict_time: bool, flag_of) -> list[str]:
+    """What reading the rows repaired or would refuse (time stamps spread, cells of the
+    other decimal mark, gaps): the log's warnings, or the one line that refuses it."""
+    from .i8quatplay import read_i8quatplay
+
+    try:
+        log = read_i8quatplay(path, mapping, rate, strict_time=strict_time)
+    except YawtuneError as exc:
+        return [f"the rows cannot be read as they are: {exc.render(flag_of)}"]
+    return [w for w in log.meta["warnings"] if "matches no column" not in w]  # (those are notes already)
+
+
+def write_mapping_template(path: str | Path, out: str | Path, *, mapping=None, rate: float | None = None,
+                           strict_time: bool = False) -> Path:
+    """Write the mapping template of what the reader recognises in ``path`` (see
+    :func:`yawtune.io.i8quatplay.template.mapping_template`) to ``out``; the caller has
+    checked ``out`` (:func:`yawtune.fileio.check_outputs`: never an input)."""
+    from ..fileio import write_atomic
+    from . import _named_as, readable_file
+
+    path = Path(path)
+    if path.suffix.lower() in (".hdf5", ".h5"):
+        raise YawtuneError(f"{path}: a BROAD .hdf5 file needs no mapping; {{write_mapping}} is for CSV exports",
+                           also=("write_mapping",))
+    from .i8quatplay import plan_read
+    from .i8quatplay.template import mapping_template
+
+    with readable_file(path) as readable:
+        try:
+            plan = plan_read(readable, mapping, rate)
+        except YawtuneError as exc:
+            raise (exc if readable == path else _named_as(exc, readable, path)) from None
+    plan.path = path
+    if strict_time:
+        plan.time = "strict"
+    return write_atomic(out, mapping_template(plan), param="write_mapping")

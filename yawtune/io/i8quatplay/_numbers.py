@@ -3,8 +3,9 @@ over the bytes (numba), block by block: what a long log costs to read.
 
 Only the layout the writer produces and most exports have is accepted: every line has
 the plan's number of fields and ends in LF or CRLF; a used cell is empty (NaN) or
-``-?D+[<decimal mark>D+][(e|E)[+-]D+]``; a framing or ignored cell holds anything but a
-quote. Anything else (a blank line, a lone CR, a quote, a ``+``, ``nan``, a text cell, a
+``-?D+[<decimal mark>D+][(e|E)[+-]D+]`` (the other mark too, unless it is the delimiter:
+counted, for the reader's warning); a framing or ignored cell holds anything but a quote.
+Anything else (a blank line, a lone CR, a quote, a ``+``, ``nan``, a text cell, a
 trailing delimiter, a short or long row) gives up on the whole file: the caller then
 reads it the general way, which accepts more and names the line of every bad cell.
 
@@ -81,7 +82,7 @@ def _digits(buf, pos):
 
 
 @njit(cache=True, nogil=True)
-def _parse_block(buf, pos, end, table, row0, col_of_field, delim, decimal, p10, slow):
+def _parse_block(buf, pos, end, table, row0, col_of_field, delim, decimal, alt, p10, slow, mixed):
     """Parse the lines of ``buf[pos:end]`` into ``table[:, row0:]``.
 
     buf           (m,) uint8, the block's bytes; ``buf[:end]`` is whole lines, the last
@@ -89,7 +90,10 @@ def _parse_block(buf, pos, end, table, row0, col_of_field, delim, decimal, p10, 
                   line): every scan stops at it, so no scan checks ``end``
     table         (k, n) float64, the columns; ``col_of_field`` (fields,) int64 the row
                   of ``table`` each field goes to, -1 for a field that is skipped
+    alt           the other decimal mark, read too (a stray cell of an export that mixes
+                  them), -1 where it is the delimiter
     slow          (cap, 4) int64: (row, table row, start, stop) of each cell left to Python
+    mixed         (2,) int64: cells read with ``alt`` so far, and the row of the first
     Returns (status, rows parsed, slow cells, where it stopped): ``_FULL`` when ``table``
     has no room for the next line, which starts there.
     """
@@ -122,7 +126,12 @@ def _parse_block(buf, pos, end, table, row0, col_of_field, delim, decimal, p10, 
                     pos += count
                     nint += count
                 nfrac = 0
-                if buf[pos] == decimal and nint > 0:
+                c = buf[pos]
+                if (c == decimal or c == alt) and nint > 0:  # noqa: SIM109 (numba: two compares)
+                    if c == alt:
+                        if mixed[0] == 0:
+                            mixed[1] = row
+                        mixed[0] += 1
                     pos += 1
                     count = 8
                     while count == 8:
@@ -196,10 +205,12 @@ def _close_gaps(flat, n, cap, k):
 
 
 def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, delimiter: str,
-                 decimal: str) -> np.ndarray | None:
+                 decimal: str, mixed: np.ndarray | None = None) -> np.ndarray | None:
     """The (k, n) float64 columns of the file's body from byte ``offset``: one array, each
     column contiguous, exactly n rows (so that three adjacent columns are an (n, 3) view);
-    None when the body is not the plain layout above."""
+    None when the body is not the plain layout above. A cell with the other decimal mark
+    (unless that is the delimiter) is read too; ``mixed`` (2,) int64, when given, gets
+    their count and the row of the first."""
     body = path.stat().st_size - offset
     if body <= 0 or sys.byteorder != "little":  # (the digits are read as little-endian words)
         return None
@@ -208,6 +219,9 @@ def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, deli
     array = np.frombuffer(buf, dtype=np.uint8)
     slow = np.empty((_SLOW_CAP, 4), dtype=np.int64)
     delim, dec = ord(delimiter), ord(decimal)
+    alt = ord("." if decimal == "," else ",")
+    alt = -1 if alt == delim else alt
+    counts = np.zeros(2, dtype=np.int64)
     table = None
     have = row = done = 0  # done: the body's bytes parsed in earlier blocks
     final = False
@@ -231,12 +245,12 @@ def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, deli
             pos = 0
             while True:
                 status, parsed, nslow, pos = _parse_block(array, pos, end, table, row, col_of_field, delim, dec,
-                                                          _P10, slow)
+                                                          alt, _P10, slow, counts)
                 if status == _GIVE_UP:
                     return None
                 for r, c, a, b in slow[:nslow]:
                     text = bytes(buf[a:b])
-                    table[c, r] = float(text.replace(b",", b".") if dec == 44 else text)
+                    table[c, r] = float(text.replace(b",", b".") if delim != 44 else text)
                 row += parsed
                 if status == _OK:
                     break
@@ -250,6 +264,8 @@ def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, deli
             done += end
     if table is None or row == 0:
         return None
+    if mixed is not None:
+        mixed[:] = counts
     if row < table.shape[1]:
         _close_gaps(table.reshape(-1), row, table.shape[1], k)
         table.resize((k, row), refcheck=False)  # realloc: the unused tail goes back

@@ -6,10 +6,6 @@ from __future__ import annotations
 import re
 import unicodedata
 
-
-
-
-
 # firmware / export names the writer uses, with the unit spelled in the header
 FIRMWARE_NAMES: dict[str, str] = {
     "t": "Zeit", "roll": "roll", "pitch": "pitch",
@@ -35,7 +31,12 @@ def _aliases() -> dict[str, str]:
         add(f"mag_{ax}", f"mag_{ax}", f"magn_{ax}", f"m{ax}", f"magnetometer_{ax}", f"magnetometer {ax}",
             f"mag{ax}", f"magnet_{ax}", f"magnetfeld_{ax}", f"compass_{ax}", f"mag_raw_{ax}")
         add(f"acc_{ax}", f"acc_{ax}", f"accel_{ax}", f"a{ax}", f"accelerometer_{ax}", f"accelerometer {ax}",
-            f"acc{ax}", f"beschleunigung_{ax}", f"beschleunigung {ax}", f"acc_raw_{ax}")
+            f"acc{ax}", f"beschleunigung_{ax}", f"beschleunigung {ax}", f"acc_raw_{ax}",
+            f"acceleration_{ax}", f"acceleration {ax}")
+        # the group names of a header of several lines, flattened ("Gyroscope X")
+        add(f"gyro_{ax}", f"gyro {ax}", f"angular velocity {ax}", f"angular rate {ax}")
+        add(f"mag_{ax}", f"mag {ax}", f"magnetic field {ax}", f"magnetic {ax}")
+        add(f"acc_{ax}", f"acc {ax}", f"accel {ax}", f"acceleration {ax}")
     add("roll", "roll", "roll_angle", "rollwinkel", "winkel_x", "phi", "angle_x", "roll_winkel")
     add("pitch", "pitch", "pitch_angle", "nick", "nickwinkel", "nick_winkel", "winkel_y", "theta", "angle_y")
     add("yaw_unfiltered", "yaw_unfiltered", "yaw_gyro", "gier_ungefiltert", "gierwinkel_ungefiltert",
@@ -63,4 +64,16 @@ def normalise(name: str) -> str:
 
 
 ALIASES = _aliases()
+
+# a sensor's name before a flattened group name ("IMU Gyroscope X", "Sensor 2 Acc X")
+_SENSOR_PREFIX = re.compile(r"^(imu|sensor|sens)(_?\d+)?_")
+
+
+def alias_of(key: str) -> str | None:
+    """The canonical column a normalised header name stands for, else None; a leading
+    sensor name (``imu_``, ``sensor_2_``) is tried without it."""
+    if key in ALIASES:
+        return ALIASES[key]
+    short = _SENSOR_PREFIX.sub("", key, count=1)
+    return ALIASES.get(short) if short != key else None
 UNIT_RE = re.compile(r"^(?P<name>.*?)\s*[\[(](?P<unit>[^\])]*)[\])]\s*$")

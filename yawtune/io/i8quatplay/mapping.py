@@ -1,7 +1,8 @@
-"""Mapping files: a TOML file naming the columns of any other layout."""
+"""Mapping files: a TOML file naming the columns of any other layout (docs/logs.md)."""
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 from dataclasses import dataclass, field
@@ -12,6 +13,28 @@ from ...errors import YawtuneError, read_toml
 from ...log import COLUMNS
 from .aliases import normalise
 
+#: The tables a mapping file may hold.
+TABLES = ("options", "columns")
+
+#: Every key ``[options]`` knows, with what it takes (for the error that names them). One
+#: table, so that an option another part of yawtune reads (the truth's quaternion order and
+#: frame) is known here too and a misspelt one is refused, not silently dropped.
+OPTIONS: dict[str, str] = {
+    "delimiter": "',', ';' or '\\t'",
+    "decimal": "'.' or ','",
+    "header": "true or false",
+    "header_lines": "a whole number of lines, 0 or more",
+    "rate": "a positive number of Hz",
+    "time": "'repair' or 'strict'",
+    "quaternion": "'wxyz' or 'xyzw'",
+    "truth_frame": "a frame name, e.g. 'north'",
+}
+
+#: The keys of a column's inline table.
+COLUMN_KEYS = ("name", "unit", "scale")
+
+TIME_MODES = ("repair", "strict")
+
 
 @dataclass
 class Mapping:
@@ -20,32 +43,54 @@ class Mapping:
     decimal: str | None = None
     header: bool | None = None
     rate: float | None = None
+    header_lines: int | None = None  # lines of the header; None: sniffed
+    time: str = "repair"             # "strict": a repeated time stamp is refused
+    options: dict = field(default_factory=dict)  # [options] as written, for the options read elsewhere
+
+
+def _closest(word: str, known) -> str:
+    """`` (did you mean 'x'?)`` for the known word closest to a misspelt one, else ''."""
+    close = difflib.get_close_matches(str(word), list(known), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def load_mapping(path: str | Path) -> Mapping:
-    """Read a column-mapping TOML::
+    """Read a column-mapping TOML (the format: docs/logs.md)::
 
         [options]                 # all optional
         delimiter = ";"           # "," ";" or "\\t"
         decimal = ","             # "." or ","
         header = true             # false: name columns by position "#1", "#2", …
+        header_lines = 2          # the header's lines (a group line above a component line)
         rate = 100                # Hz, for files without a time column
+        time = "strict"           # refuse a repeated time stamp instead of spreading it
 
         [columns]
         "Zeit" = "t"                                  # rename, unit from the header or canonical
         "GyroZ" = { name = "gyro_z", unit = "rad/s" } # unit conversion
-        "#5" = { name = "mag_x", scale = 0.0025 }     # raw counts × scale → canonical unit
+        "#5" = { name = "mag_x", scale = 0.0025 }     # the 5th column (1-based), whatever its header
         "Temp" = "ignore"                             # drop a column
+
+    Any other table or key is refused, naming the known ones: a misspelt ``[colums]``
+    would otherwise drop every conversion without a word.
     """
     path = Path(path)
     data = read_toml(path, "mapping")
+    for table in data:
+        if table not in TABLES:
+            close = difflib.get_close_matches(table, TABLES, n=1, cutoff=0.6)
+            hint = f" (did you mean [{close[0]}]?)" if close else ""
+            raise YawtuneError(f"{path}: unknown table [{table}] in the mapping{hint}; known: "
+                               f"{', '.join(f'[{t}]' for t in TABLES)}")
     m = Mapping()
     opts = data.get("options", {})
     if not isinstance(opts, dict):
         raise YawtuneError(f"{path}: [options] must be a table")
-    unknown = set(opts) - {"delimiter", "decimal", "header", "rate"}
-    if unknown:
-        raise YawtuneError(f"{path}: unknown option {sorted(unknown)[0]!r} in [options]")
+    for key in opts:
+        if key not in OPTIONS:
+            raise YawtuneError(f"{path}: unknown option {key!r} in [options]{_closest(key, OPTIONS)}; "
+                               f"known: {', '.join(OPTIONS)}")
+    m.options = dict(opts)
     if "delimiter" in opts:
         if opts["delimiter"] not in (",", ";", "\t"):
             raise YawtuneError(f"{path}: delimiter must be ',', ';' or '\\t'")
@@ -57,6 +102,18 @@ def load_mapping(path: str | Path) -> Mapping:
     m.header = opts.get("header")
     if m.header is not None and not isinstance(m.header, bool):
         raise YawtuneError(f"{path}: header must be true or false")
+    if "header_lines" in opts:
+        n = opts["header_lines"]
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise YawtuneError(f"{path}: header_lines must be {OPTIONS['header_lines']}, got {n!r}")
+        if m.header is not None and m.header != (n > 0):
+            raise YawtuneError(f"{path}: header = {str(m.header).lower()} contradicts header_lines = {n}; "
+                               "give one of them")
+        m.header_lines = n
+    if "time" in opts:
+        if opts["time"] not in TIME_MODES:
+            raise YawtuneError(f"{path}: time must be {OPTIONS['time']}, got {opts['time']!r}")
+        m.time = opts["time"]
     m.rate = opts.get("rate")
     if m.rate is not None and (isinstance(m.rate, bool) or not isinstance(m.rate, (int, float))
                                or not (0 < m.rate < math.inf)):
@@ -69,13 +126,15 @@ def load_mapping(path: str | Path) -> Mapping:
             spec = {"name": spec}
         if not isinstance(spec, dict) or "name" not in spec:
             raise YawtuneError(f"{path}: column {key!r}: give a name, e.g. {key!r} = \"gyro_z\"")
-        bad = set(spec) - {"name", "unit", "scale"}
+        bad = set(spec) - set(COLUMN_KEYS)
         if bad:
-            raise YawtuneError(f"{path}: column {key!r}: unknown key {sorted(bad)[0]!r} (name, unit, scale)")
+            first = sorted(bad)[0]
+            raise YawtuneError(f"{path}: column {key!r}: unknown key {first!r} ({', '.join(COLUMN_KEYS)})"
+                               f"{_closest(first, COLUMN_KEYS).replace(' (', '; ').replace(')', '')}")
         if spec["name"] != "ignore" and spec["name"] not in COLUMNS:
             raise YawtuneError(
                 f"{path}: column {key!r}: {spec['name']!r} is not a yawtune column; "
-                f"use one of {', '.join(COLUMNS)} or \"ignore\""
+                f"use one of {', '.join(COLUMNS)} or \"ignore\"{_closest(spec['name'], COLUMNS)}"
             )
         if "scale" in spec and not isinstance(spec["scale"], (int, float)):
             raise YawtuneError(f"{path}: column {key!r}: scale must be a number")
@@ -83,9 +142,9 @@ def load_mapping(path: str | Path) -> Mapping:
             # TOML has inf and nan: a scale of inf (or 0) would turn every cell into nonsense
             raise YawtuneError(f"{path}: column {key!r}: scale must be a finite number other than 0, "
                                f"got {spec['scale']!r}")
+        if "unit" in spec and not isinstance(spec["unit"], str):
+            raise YawtuneError(f"{path}: column {key!r}: unit must be text, e.g. unit = \"rad/s\"")
         k = key.strip()
         m.columns[k if re.fullmatch(r"#\d+", k) else normalise(k)] = spec
     return m
 
-
-# -- sniffing ----------------------------------------------------------------------------

@@ -18,12 +18,13 @@ from ...errors import YawtuneError
 from ...log import Log
 from .mapping import Mapping
 from .plan import NO_HEADER_HINT, ColumnPlan, ReadPlan, plan_read, split_fields
+from ..timestamps import spread_repeats
 from .sidecar import read_sidecar
 
 
 def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = None,
                     rate: float | None = None, fix_gaps: bool = False, max_gap: int = 10,
-                    check_bounds: bool = True) -> Log:
+                    check_bounds: bool = True, strict_time: bool = False) -> Log:
     """Read an I8QuatPlay CSV export into a :class:`Log` (canonical names and units).
 
     ``rate`` (Hz) is required when the file has no time column. With ``fix_gaps``,
@@ -31,6 +32,12 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     the log's warnings); longer gaps stay an error. Sensor cells beyond the physical
     bounds (:meth:`Log.check_sensor_bounds`) are refused unless ``check_bounds`` is off
     (for files that hold other data than an IMU's).
+
+    Time stamps that repeat because they were rounded (within one median step) are
+    spread evenly between their neighbours, in one warning (:mod:`yawtune.io.timestamps`);
+    ``strict_time`` (or ``time = "strict"`` in the mapping's options) refuses them. A cell
+    with the other decimal mark, in a file not separated by it, is read and counted in a
+    warning (docs/logs.md).
     """
     plan = plan_read(path, mapping, rate)
     path = plan.path
@@ -50,7 +57,8 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     nfields = len(plan.columns)
     skip = {c.index for c in plan.columns if c.how in ("framing", "ignored")}
     first_row = "header" if plan.header_line else "first row"
-    columns = _read_regular(path, plan, used)
+    mixed = np.zeros(2, dtype=np.int64)  # cells with the other decimal mark, and the row of the first
+    columns = _read_regular(path, plan, used, mixed)
     regular = columns is not None  # the columns are rows of one array of the reader's own
     if regular:
         spare = np.zeros(0, dtype=bool)  # every row had the header's number of fields
@@ -62,14 +70,14 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
         with warnings.catch_warnings():
             # a first row longer than the header: pandas warns; the spare field reports it below
             warnings.simplefilter("ignore", pd.errors.ParserWarning)
-            columns, spare = _read_table(path, plan, used, common, nfields, skip, first_row)
+            columns, spare = _read_table(path, plan, used, common, nfields, skip, first_row, mixed)
     n = _trim_blank_tail(columns)
     if n == 0:
         raise YawtuneError(f"{path}: the file has a header but no data rows")
     if spare[:n].any():
         line = plan.first_data_line + int(np.flatnonzero(spare[:n])[0])
-        raise YawtuneError(f"{path}: line {line} has {_count_fields(path, line, plan.delimiter, common['encoding'])} "
-                           f"fields, more than the {nfields} of the {first_row}; check the delimiter")
+        raise _too_many_fields(path, plan, line, _count_fields(path, line, plan.delimiter, common['encoding']),
+                               int(spare[:n].sum()), first_row)
     data: dict[str, np.ndarray] = {}
     gaps: list[str] = [f"the mapping's column {k!r} matches no column of the file" for k in plan.unused_mapping]
     for c in used:
@@ -92,6 +100,18 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     elif plan.rate is not None:
         raise YawtuneError(f"{path}: the file has a time column; {{rate}} is only for files without one",
                            also=("rate",))
+    if mixed[0]:
+        other = "comma" if plan.decimal == "." else "point"
+        gaps.append(f"{int(mixed[0])} cell(s) with a decimal {other} in a file of decimal "
+                    f"{'points' if plan.decimal == '.' else 'commas'}, first at line "
+                    f"{plan.first_data_line + int(mixed[1])}: read as numbers")
+    if "t" in df.columns and not (strict_time or plan.time == "strict"):
+        t, moved, row = spread_repeats(df["t"].to_numpy(dtype=np.float64))
+        if moved:
+            df["t"] = t
+            gaps.append(f"{moved} repeated time stamp(s) (rounded, within one median step), first at line "
+                        f"{plan.first_data_line + row}: spread evenly between their neighbours "
+                        "(--strict-time refuses them)")
     meta = {"first_line": plan.first_data_line, "dialect": plan.dialect, "warnings": gaps,
             "columns": [c.__dict__ for c in plan.columns]}
     meta.update(read_sidecar(path))
@@ -104,7 +124,8 @@ _NA_TEXTS = sorted({"", "#N/A", "#N/A N/A", "#NA", "-1.#IND", "-1.#QNAN", "-NaN"
                     "N/A", "NA", "NULL", "NaN", "None", "n/a", "nan", "null"})
 
 
-def _read_regular(path: Path, plan: ReadPlan, used: list[ColumnPlan]) -> dict[str, np.ndarray] | None:
+def _read_regular(path: Path, plan: ReadPlan, used: list[ColumnPlan],
+                  mixed: np.ndarray | None = None) -> dict[str, np.ndarray] | None:
     """The body of a regular file, the usual case: every row has the header's number of
     fields and every used cell is a number or empty. A plain export (``_numbers``: the
     writer's layout, a sensor's few digits per cell) is parsed in one pass over its bytes,
@@ -115,7 +136,9 @@ def _read_regular(path: Path, plan: ReadPlan, used: list[ColumnPlan]) -> dict[st
     adjacent columns (gyro_x … gyro_z) are one (n, 3) array for the filter without a copy.
     All parsers round correctly, so every value is the one ``repr()`` wrote. None:
     anything else (a trailing delimiter, a short row, a text cell, a lone CR as line
-    break), which the checked path reads and names."""
+    break, a cell with the other decimal mark for Arrow), which the checked path reads and
+    names. ``mixed`` gets the count of cells with the other decimal mark, and the row of the
+    first."""
     try:
         offset = _body_offset(path, plan.first_data_line)
         if offset is None:
@@ -125,7 +148,7 @@ def _read_regular(path: Path, plan: ReadPlan, used: list[ColumnPlan]) -> dict[st
 
         col_of_field = np.full(len(plan.columns), -1, dtype=np.int64)
         col_of_field[[c.index for c in used]] = np.arange(len(used))
-        table = read_numbers(path, offset, col_of_field, len(used), plan.delimiter, plan.decimal)
+        table = read_numbers(path, offset, col_of_field, len(used), plan.delimiter, plan.decimal, mixed)
         if table is not None:
             return {c.name: table[i] for i, c in enumerate(used)}
     except OSError:
@@ -181,7 +204,7 @@ def _body_offset(path: Path, first_data_line: int) -> int | None:
 
 
 def _read_table(path: Path, plan: ReadPlan, used: list[ColumnPlan], common: dict, nfields: int, skip: set,
-                first_row: str) -> tuple[dict[str, np.ndarray], np.ndarray]:
+                first_row: str, mixed: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Parse the body: the fast all-numeric path, else the checked path that names bad cells."""
     try:
         try:
@@ -191,11 +214,14 @@ def _read_table(path: Path, plan: ReadPlan, used: list[ColumnPlan], common: dict
             columns = {c.name: frame[c.index].to_numpy(dtype=np.float64) for c in used}
             return columns, frame[nfields].notna().to_numpy()
         except ValueError:
-            return _read_checked(path, plan, used, common)
+            return _read_checked(path, plan, used, common, mixed)
     except pd.errors.ParserError as exc:
         m = re.search(r"line (\d+), saw (\d+)", str(exc))
-        row = f"line {m.group(1)} has {m.group(2)} fields" if m else "a row has more fields"
-        raise YawtuneError(f"{path}: {row}, more than the {nfields} of the {first_row}; check the delimiter") from None
+        if not m:
+            raise YawtuneError(f"{path}: a row has more fields than the {nfields} of the {first_row}; "
+                               "check the delimiter") from None
+        count = _count_long_lines(path, plan, nfields, common["encoding"])
+        raise _too_many_fields(path, plan, int(m.group(1)), int(m.group(2)), count, first_row) from None
     except pd.errors.EmptyDataError:
         raise YawtuneError(f"{path}: the file has a header but no data rows") from None
 
@@ -207,8 +233,29 @@ def _count_fields(path: Path, line: int, delim: str, encoding: str) -> int:
     return len(split_fields(text.rstrip("\r\n"), delim))
 
 
+def _too_many_fields(path: Path, plan: ReadPlan, line: int, fields: int, count: int, first_row: str) -> YawtuneError:
+    """A line with more fields than the header: in a ','-separated file most likely a decimal
+    comma, which splits its cell in two and cannot be read."""
+    more = f" ({count} such lines)" if count > 1 else ""
+    what = (": a decimal comma in a ','-separated file splits its cell in two; export with decimal points or with "
+            "';' between the fields" if plan.delimiter == "," else "; check the delimiter")
+    return YawtuneError(f"{path}: line {line} has {fields} fields, more than the {len(plan.columns)} of the "
+                        f"{first_row}{more}{what}")
+
+
+def _count_long_lines(path: Path, plan: ReadPlan, nfields: int, encoding: str) -> int:
+    """The number of body lines with more fields than the header's (a trailing empty one
+    aside), for the message only."""
+    import csv
+
+    with open(path, encoding=encoding, newline="") as fh:
+        body = itertools.islice(fh, plan.first_data_line - 1, None)
+        return sum(len(row) > nfields and any(f.strip() for f in row[nfields:])
+                   for row in csv.reader(body, delimiter=plan.delimiter))
+
+
 def _read_checked(path: Path, plan: ReadPlan, used: list[ColumnPlan],
-                  common: dict) -> tuple[dict[str, np.ndarray], np.ndarray]:
+                  common: dict, mixed: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Slow path: read as text to name the first cell that is not a number. Returns the
     columns and, per row, whether the spare field after the last column is filled."""
     raw = pd.read_csv(path, dtype=str, keep_default_na=False, **common)
@@ -216,7 +263,8 @@ def _read_checked(path: Path, plan: ReadPlan, used: list[ColumnPlan],
     out: dict[str, np.ndarray] = {}
     for c in used:
         s = raw[c.index]
-        text = s.str.replace(",", ".", regex=False) if plan.decimal == "," else s
+        # either decimal mark (unless the comma is the delimiter): the other one is counted below
+        text = s.str.replace(",", ".", regex=False) if plan.delimiter != "," else s
         values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
         bad = np.isnan(values) & ~s.str.strip().str.lower().isin(["", "nan"]).to_numpy()
         if bad.any():
@@ -229,6 +277,12 @@ def _read_checked(path: Path, plan: ReadPlan, used: list[ColumnPlan],
                 f"({int(bad.sum())} such cell(s) in this column)"
             )
         out[c.name] = values
+        if plan.delimiter != ",":
+            other = ~np.isnan(values) & s.str.contains("." if plan.decimal == "," else ",", regex=False).to_numpy()
+            if other.any():
+                first = int(np.flatnonzero(other)[0])
+                mixed[1] = first if not mixed[0] else min(int(mixed[1]), first)
+                mixed[0] += int(other.sum())
     return out, spare
 
 
