@@ -181,8 +181,11 @@ def _sniff(path: Path, lines: list[str], mapping: Mapping) -> _Sniffed:
                  if lines[i].strip() and _is_data_row(split_fields(lines[i], delim), width)), None)
     if want is None and mapping.header and data == start:
         data = start + 1  # header = true: the first line is the header, whatever it holds
+    if data is None and want:
+        raise YawtuneError(f"{path}: header_lines = {want}, but no line of numbers follows the header's "
+                           f"{want} lines (from line {start + 1}); check [options] header_lines")
     if data is None:  # no line of numbers: a header without data (the reader says so)
-        data = start + max(1, want or 0) if want != 0 else start
+        data = min(len(lines), start + max(1, want or 0)) if want != 0 else start
     body = [split_fields(ln, delim) for ln in lines[data:data + 20] if ln.strip()]
     if mapping.decimal:
         decimal = mapping.decimal
