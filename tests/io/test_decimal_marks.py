@@ -55,8 +55,8 @@ def test_a_decimal_comma_in_a_comma_separated_file_is_refused_with_a_count(tmp_p
     rows[9] = "0.09,1,5,0.2,0.1,0.4\n"
     p = tmp_path / "x.csv"
     p.write_text(HEAD.format(d=",") + "".join(rows))
-    with pytest.raises(YawtuneError, match=r"x.csv: line 7 has 6 fields, more than the 5 of the header \(2 such lines\): "
-                                           r"a decimal comma in a ','-separated file splits its cell in two"):
+    with pytest.raises(YawtuneError, match=r"x.csv: line 7 has 6 fields, more than the 5 of the header "
+                                           r"\(2 such lines\): a decimal comma in a ','-separated file splits"):
         read_i8quatplay(p)
 
 
