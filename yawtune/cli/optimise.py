@@ -8,7 +8,8 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from .common import _check_outputs, _fmt, _print_table, app, emit, err_console, fail, say, say_command, variants_text
+from .common import (StrictTimeOpt, _check_outputs, _fmt, _print_table, app, emit, err_console, fail, say, say_command,
+                     variants_text)
 
 
 def _seeds(text: str | None, option: str) -> list[int] | None:
@@ -152,6 +153,7 @@ def optimise(
     no_progress: Annotated[
         bool, typer.Option("--no-progress", help="No progress (a bar on a terminal, else a line every 5 s).")
     ] = False,
+    strict_time: StrictTimeOpt = False,
 ) -> None:
     """Tune the thresholds and the mean-filter size with Optuna, with held-out scores.
 
@@ -189,6 +191,7 @@ def optimise(
         checkpoints=parse_checkpoints(checkpoint),
         announce=None if as_json else _print_suite,
         progress=reporter,
+        strict_time=strict_time,
     )
     train, held = data.train, data.heldout
     objective, space = tuning.resolve_objective(objective, train, space)

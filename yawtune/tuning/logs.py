@@ -130,6 +130,7 @@ class TrainingSource:
     clean: tuple[tuple[float, float], ...] = ()
     checkpoints: tuple[tuple[float, float], ...] = ()
     manifest: str | None = None
+    strict_time: bool = False
 
     def __call__(self) -> list[TuningLog]:
         if self.suite is not None:
@@ -139,18 +140,20 @@ class TrainingSource:
 
             return manifest_logs(read_manifest(self.manifest).train, SPLIT_TRAIN, source=self.manifest)
         return file_logs(self.paths, SPLIT_TRAIN, clean=list(self.clean) or None,
-                         checkpoints=list(self.checkpoints) or None)
+                         checkpoints=list(self.checkpoints) or None, strict_time=self.strict_time)
 
 
 def file_logs(paths, split: str, *, clean=None, checkpoints=None, progress: Reporter | None = None,
-              label: str = "preparing logs") -> list[TuningLog]:
-    """Load log files (any format :func:`yawtune.io.load_log` reads) as tuning logs."""
+              label: str = "preparing logs", strict_time: bool = False) -> list[TuningLog]:
+    """Load log files (any format :func:`yawtune.io.load_log` reads; ``strict_time``: a
+    repeated time stamp refused, not spread) as tuning logs."""
     from ..io import load_log
 
     out = []
     with stage(progress, label, len(paths)) as bar:
         for p in paths:
-            out.append(tuning_log(load_log(p), str(p), split, clean=clean, checkpoints=checkpoints))
+            out.append(tuning_log(load_log(p, strict_time=strict_time), str(p), split, clean=clean,
+                                  checkpoints=checkpoints))
             bar.advance()
     return out
 
@@ -226,7 +229,7 @@ def training_set(paths=None, *, manifest=None, suite: str | None = None, holdout
                  train_seeds=None,
                  heldout_seeds=None, duration: float | None = None, clean=None, checkpoints=None,
                  announce: Callable[[SuiteDefinition], None] | None = None,
-                 progress: Reporter | None = None) -> TrainingSet:
+                 progress: Reporter | None = None, strict_time: bool = False) -> TrainingSet:
     """Log files (``paths``, with ``holdout`` files held out), a log ``manifest`` (a TOML
     file, :mod:`yawtune.manifest`: each log with its own split, clean windows, checkpoints
     and calibration) or an emulated suite
@@ -243,14 +246,18 @@ def training_set(paths=None, *, manifest=None, suite: str | None = None, holdout
         with sigterm_as_interrupt():  # emulating the suite takes a while: Ctrl-C or kill may come now
             return _training_set(paths, manifest=manifest, suite=suite, holdout=holdout, scenarios=scenarios,
                                  train_seeds=train_seeds, heldout_seeds=heldout_seeds, duration=duration,
-                                 clean=clean, checkpoints=checkpoints, announce=announce, progress=progress)
+                                 clean=clean, checkpoints=checkpoints, announce=announce, progress=progress,
+                                 strict_time=strict_time)
     except KeyboardInterrupt:
         raise Interrupted(NOTHING_STORED) from None
 
 
 def _training_set(paths, *, manifest, suite, holdout, scenarios, train_seeds, heldout_seeds, duration, clean,
-                  checkpoints, announce, progress) -> TrainingSet:
+                  checkpoints, announce, progress, strict_time=False) -> TrainingSet:
     windows, marks = list(clean or []), list(checkpoints or [])
+    if strict_time and (manifest is not None or not paths):
+        # an emulated suite's stamps never repeat, and a manifest's logs are read as it says
+        raise YawtuneError("{strict_time} is for log files given as {paths}", param="strict_time", also=("paths",))
     if manifest is not None:
         return _manifest_set(manifest, paths=paths, suite=suite, holdout=holdout, scenarios=scenarios,
                              train_seeds=train_seeds, heldout_seeds=heldout_seeds, duration=duration,
@@ -265,10 +272,10 @@ def _training_set(paths, *, manifest, suite, holdout, scenarios, train_seeds, he
                                    param=name, also=("suite", "paths", "holdout"))
         check_distinct_logs(paths, holdout or [])
         train = file_logs(paths, SPLIT_TRAIN, clean=windows, checkpoints=marks, progress=progress,
-                          label="preparing the training logs")
+                          label="preparing the training logs", strict_time=strict_time)
         held = file_logs(holdout or [], SPLIT_HELDOUT, clean=windows, checkpoints=marks, progress=progress,
-                         label="preparing the held-out logs")
-        source = TrainingSource(tuple(map(str, paths)), None, tuple(windows), tuple(marks))
+                         label="preparing the held-out logs", strict_time=strict_time)
+        source = TrainingSource(tuple(map(str, paths)), None, tuple(windows), tuple(marks), strict_time=strict_time)
         return TrainingSet(train, held, None, source)
     for name, value in (("clean", windows), ("checkpoints", marks)):
         if value:  # an emulated log is scored against its ground truth: the option would be dropped
