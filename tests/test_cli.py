@@ -126,9 +126,10 @@ BAD_FILES = [
      r"column 'mag_z' has 4 empty or NaN cell\(s\), at line 2, line 3, line 4, …"),
     ("long gap with --fix-gaps", "longgap.csv", _gaps(range(20, 35)).encode(), ["--fix-gaps"],
      r"column 'gyro_z' has a gap of 15 empty cell\(s\) from line 22 that --fix-gaps cannot fill"),
-    ("time backwards", "back.csv", _times([0, 0.01, 0.02, 0.015, 0.03]).encode(), [],
-     r"time goes backwards at line 5 \(t = 0\.015 s after 0\.02 s\); time stamps must increase"),
-    ("time repeats", "repeat.csv", _times([0, 0.01, 0.02, 0.02, 0.03]).encode(), [],
+    # more than a median step back (a stamp within one step back or repeated is spread: docs/logs.md)
+    ("time backwards", "back.csv", _times([0, 0.01, 0.02, 0.005, 0.03]).encode(), [],
+     r"time goes backwards at line 5 \(t = 0\.005 s after 0\.02 s\); time stamps must increase"),
+    ("time repeats", "repeat.csv", _times([0, 0.01, 0.02, 0.02, 0.03]).encode(), ["--strict-time"],
      r"time repeats at line 5 \(t = 0\.02 s after 0\.02 s\)"),
     ("unknown unit", "unit.csv", good_csv(5).replace("gyro_z", "gyro_z [furlong/s]").encode(), [],
      r"column 'gyro_z \[furlong/s\]': unknown unit 'furlong/s' for a rate column; known: .*rad/s"),

@@ -547,7 +547,7 @@ BAD_INPUTS = [
         "a row too long",
         b"t,gyro_z,mag_x\n0,1,2\n0.01,1,2,3,4\n",
         {},
-        r"line 3 has 5 fields, more than the 3 of the header: a decimal comma in a ','-separated file",
+        r"line 3 has 5 fields, more than the 3 of the header; check the delimiter; a decimal comma in a ','-sep",
     ),
     (
         "one field too many",

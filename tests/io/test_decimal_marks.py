@@ -56,7 +56,7 @@ def test_a_decimal_comma_in_a_comma_separated_file_is_refused_with_a_count(tmp_p
     p = tmp_path / "x.csv"
     p.write_text(HEAD.format(d=",") + "".join(rows))
     with pytest.raises(YawtuneError, match=r"x.csv: line 7 has 6 fields, more than the 5 of the header "
-                                           r"\(2 such lines\): a decimal comma in a ','-separated file splits"):
+                                           r"\(2 such lines\); check the delimiter; a decimal comma in a ','"):
         read_i8quatplay(p)
 
 

@@ -237,8 +237,9 @@ def _too_many_fields(path: Path, plan: ReadPlan, line: int, fields: int, count: 
     """A line with more fields than the header: in a ','-separated file most likely a decimal
     comma, which splits its cell in two and cannot be read."""
     more = f" ({count} such lines)" if count > 1 else ""
-    what = (": a decimal comma in a ','-separated file splits its cell in two; export with decimal points or with "
-            "';' between the fields" if plan.delimiter == "," else "; check the delimiter")
+    what = "; check the delimiter" + ("; a decimal comma in a ','-separated file splits its cell in two: export "
+                                       "with decimal points or with ';' between the fields" if plan.delimiter == ","
+                                       else "")
     return YawtuneError(f"{path}: line {line} has {fields} fields, more than the {len(plan.columns)} of the "
                         f"{first_row}{more}{what}")
 
