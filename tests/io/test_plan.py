@@ -96,3 +96,13 @@ def test_a_text_cell_in_the_first_row_is_not_taken_for_a_header(tmp_path):
     p = _write(tmp_path, "t;gyro_z;mag_x\n0;1.000,5;1\n1;2;1\n")
     with pytest.raises(YawtuneError, match=r"line 2, column 'gyro_z': '1.000,5' is not a number"):
         read_i8quatplay(p)
+
+
+def test_a_title_above_headerless_data_is_a_preamble(tmp_path):
+    p = _write(tmp_path, "Rig export, no names\n" + ROWS)
+    with pytest.raises(YawtuneError, match=r"no header row; name the columns by position"):
+        read_i8quatplay(p)
+    m = _write(tmp_path, '[columns]\n"#1" = "t"\n"#4" = "gyro_z"\n', "m.toml")
+    plan = plan_read(p, m)
+    assert plan.preamble == 1 and plan.header_lines == [] and plan.first_data_line == 2
+    assert read_i8quatplay(p, m).array("gyro_z").tolist() == [1.5, 1.6, 1.7]

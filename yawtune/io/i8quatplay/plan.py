@@ -119,10 +119,6 @@ def split_fields(line: str, delim: str) -> list[str]:
     return [f.strip() for f in next(csv.reader([line], delimiter=delim, skipinitialspace=True))]
 
 
-def _is_number(tok: str, decimal: str) -> bool:
-    return bool((_NUM_COMMA if decimal == "," else _NUM_POINT).match(tok)) or tok.lower() in ("nan", "inf", "-inf")
-
-
 @dataclass
 class _Sniffed:
     delimiter: str
@@ -207,8 +203,6 @@ def _sniff(path: Path, lines: list[str], mapping: Mapping) -> _Sniffed:
             if len(header) == _MAX_HEADER_LINES or len(split_fields(lines[i], delim)) < max(2, (width + 1) // 2):
                 break
             header.insert(0, i)
-        if above and not header:
-            header = [above[-1]]  # one line of names above the data, whatever its width
     return _Sniffed(delim, decimal, start, header, data)
 
 

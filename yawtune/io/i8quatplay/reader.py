@@ -4,7 +4,6 @@ names the line of every bad cell; gaps filled on request."""
 from __future__ import annotations
 
 import itertools
-import math
 import re
 import warnings
 from pathlib import Path
@@ -17,7 +16,7 @@ import pyarrow.csv as pa_csv
 from ...errors import YawtuneError
 from ...log import Log
 from .mapping import Mapping
-from .plan import NO_HEADER_HINT, ColumnPlan, ReadPlan, plan_read, split_fields
+from .plan import NO_HEADER_HINT, ColumnPlan, ReadPlan, check_rate, plan_read, split_fields
 from ..timestamps import spread_repeats
 from .sidecar import read_sidecar
 
@@ -94,9 +93,7 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
         r = plan.rate
         if r is None:
             raise YawtuneError(f"{path}: no time column; give the sample rate with {{rate}} HZ", also=("rate",))
-        if isinstance(r, bool) or not isinstance(r, (int, float)) or not (r > 0 and math.isfinite(r)):
-            raise YawtuneError("the sample rate must be a positive number of Hz", param="rate", value=repr(r))
-        df.insert(0, "t", np.arange(len(df)) / float(r))
+        df.insert(0, "t", np.arange(len(df)) / check_rate(r))
     elif plan.rate is not None:
         raise YawtuneError(f"{path}: the file has a time column; {{rate}} is only for files without one",
                            also=("rate",))
