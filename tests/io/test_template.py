@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from rig_export import write_rig_export
 
 from yawtune import load_log
@@ -44,3 +46,22 @@ def test_the_rig_export_template_with_its_units_filled_in(tmp_path):
     (tmp_path / "m.toml").write_text(filled)
     log = read_i8quatplay(path, tmp_path / "m.toml")
     assert log.array("gyro_x")[0] == read_i8quatplay(path).array("gyro_x")[0] * 180 / 3.141592653589793
+
+
+def test_three_imus_are_shown_and_the_template_keeps_the_first(tmp_path):
+    from yawtune.errors import YawtuneError
+    from yawtune.io.columns import describe
+
+    p = tmp_path / "rig.csv"
+    groups = ["Time"] + [g for _ in range(3) for g in ("IMU Gyroscope", "", "", "IMU Magnetometer", "", "")]
+    comps = ["s"] + ["X", "Y", "Z"] * 6
+    rows = [";".join([f"{i / 90:.2f}"] + [f"{k + 1}.{i}" for k in range(18)]) for i in range(10)]
+    p.write_text("\n".join([";".join(groups), ";".join(comps), *rows]) + "\n")
+    with pytest.raises(YawtuneError, match=r"both read as 'gyro_x'.*\"#8\" = \"ignore\"; they are #2 and #8"):
+        read_i8quatplay(p)
+    info = describe(p)
+    assert [c["how"] for c in info["columns"]][7] == "duplicate of #2 (gyro_x)"
+    assert any("#8, #9" in n for n in info["notes"])
+    m = write_mapping_template(p, tmp_path / "m.toml")
+    log = read_i8quatplay(p, m)
+    assert log.array("gyro_x")[3] == 1.3 and log.array("mag_z")[3] == 6.3  # the first IMU's columns

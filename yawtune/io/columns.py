@@ -34,10 +34,10 @@ def _describe(path: Path, mapping, rate, strict_time: bool = False, flag_of=None
         return describe_broad(path)
     from .i8quatplay import plan_read
 
-    plan = plan_read(path, mapping, rate)
+    plan = plan_read(path, mapping, rate, duplicates="keep")
     cols = [{"index": c.index, "source": c.source, "name": c.name if c.how not in ("framing",) else "",
              "unit": c.unit, "scale": c.scale, "how": c.how} for c in plan.columns]
-    found = {c.name for c in plan.columns if c.how not in ("framing", "ignored", "extra")}
+    found = {c.name for c in plan.columns if c.how not in ("framing", "ignored", "extra") and not c.duplicate}
     notes = []
     lines = plan.header_lines
     header = ("no header row" if not lines else f"header at line {lines[0]}" if len(lines) == 1
@@ -58,6 +58,10 @@ def _describe(path: Path, mapping, rate, strict_time: bool = False, flag_of=None
         notes.append(f"replay needs {', '.join(missing)}: map them with --mapping FILE.toml")
     if not ({"roll", "pitch"} <= found) and not ({"acc_x", "acc_y", "acc_z"} <= found):
         notes.append("no roll/pitch or accelerometer columns: the heading is computed as if level")
+    twins = [f"#{c.index + 1}" for c in plan.columns if c.duplicate]
+    if twins:
+        notes.append(f"{', '.join(twins)} read as a column an earlier one gives (several sensors?): choose by "
+                     "position in a mapping (--write-mapping writes one that keeps the first)")
     extra = [c.source for c in plan.columns if c.how == "extra"]
     if extra:
         notes.append(f"kept as extra columns (not used by the filters): {', '.join(extra)}")
@@ -95,7 +99,7 @@ def write_mapping_template(path: str | Path, out: str | Path, *, mapping=None, r
 
     with readable_file(path) as readable:
         try:
-            plan = plan_read(readable, mapping, rate)
+            plan = plan_read(readable, mapping, rate, duplicates="keep")
         except YawtuneError as exc:
             raise (exc if readable == path else _named_as(exc, readable, path)) from None
     plan.path = path

@@ -30,7 +30,12 @@ class ColumnPlan:
 
     @property
     def canonical(self) -> bool:
-        return self.name in COLUMNS
+        return self.name in COLUMNS and not self.duplicate
+
+    @property
+    def duplicate(self) -> bool:
+        """Planned only to be shown: a later column that reads as one an earlier one gives."""
+        return self.how.startswith("duplicate of")
 
 
 @dataclass
@@ -251,7 +256,7 @@ def flatten_header(rows: list[list[str]], width: int) -> list[str]:
 
 
 def _plan_column(path: Path, index: int, text: str, mapping: Mapping,
-                 taken: dict[str, tuple[str, int]]) -> ColumnPlan:
+                 taken: dict[str, tuple[str, int]], keep_duplicates: bool = False) -> ColumnPlan:
     m = UNIT_RE.match(text)
     base, unit = (m.group("name"), m.group("unit").strip()) if m else (text, "")
     key = normalise(base)
@@ -277,6 +282,8 @@ def _plan_column(path: Path, index: int, text: str, mapping: Mapping,
         return ColumnPlan(index, text, key or f"col{index + 1}", unit, 1.0, "extra")
     if name in taken:
         first, at = taken[name]
+        if keep_duplicates:
+            return ColumnPlan(index, text, key or f"col{index + 1}", unit, 1.0, f"duplicate of #{at + 1} ({name})")
         raise YawtuneError(
             f"{path}: columns {first!r} and {text!r} both read as {name!r}; "
             f"map one of them to \"ignore\" in a mapping file (e.g. \"#{index + 1}\" = \"ignore\"; "
@@ -287,8 +294,11 @@ def _plan_column(path: Path, index: int, text: str, mapping: Mapping,
 
 
 def plan_read(path: str | Path, mapping: Mapping | str | Path | None = None,
-              rate: float | None = None) -> ReadPlan:
-    """Work out how a file would be read, without reading its body."""
+              rate: float | None = None, *, duplicates: str = "error") -> ReadPlan:
+    """Work out how a file would be read, without reading its body. Two columns that read as
+    one canonical column (the three IMUs of one rig) are an error, unless ``duplicates`` is
+    ``"keep"``: then the later ones are planned as ``how = "duplicate of #N"`` (what
+    ``yawtune columns`` shows, and its template maps to "ignore")."""
     path = Path(path)
     mapping = mapping if isinstance(mapping, Mapping) else (load_mapping(mapping) if mapping else Mapping())
     if rate is not None:
@@ -317,7 +327,7 @@ def plan_read(path: str | Path, mapping: Mapping | str | Path | None = None,
         if text in _FRAMING or (val in _FRAMING and (i == 0 or i == len(fields) - 1)):
             plan.columns.append(ColumnPlan(i, text if header is not None else val, "", "", 1.0, "framing"))
             continue
-        plan.columns.append(_plan_column(path, i, text, mapping, taken))
+        plan.columns.append(_plan_column(path, i, text, mapping, taken, duplicates == "keep"))
     # a mapping entry that matches nothing is most likely a typo: say so (not an error, as
     # one mapping may serve several variants of an export)
     def keys(i: int, text: str) -> set[str]:
@@ -327,9 +337,9 @@ def plan_read(path: str | Path, mapping: Mapping | str | Path | None = None,
     matched = set().union(*(keys(i, text) for i, text in enumerate(fields))) if fields else set()
     plan.unused_mapping = [k for k in mapping.columns if k not in matched]
     # extra columns keep their (normalised) names; two of the same name must not collide
-    names = {c.name for c in plan.columns if c.how not in ("framing", "extra", "ignored")}
+    names = {c.name for c in plan.columns if c.how not in ("framing", "extra", "ignored") and not c.duplicate}
     for c in plan.columns:
-        if c.how in ("extra", "ignored"):
+        if c.how in ("extra", "ignored") or c.duplicate:
             if header is None:
                 c.name = f"col{c.index + 1}"
             base, k = c.name, 2

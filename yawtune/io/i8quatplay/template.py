@@ -37,6 +37,8 @@ def mapping_template(plan: ReadPlan) -> str:
             out.append(f'{key} = "ignore"{note} (framing)')
         elif c.how == "ignored":
             out.append(f'{key} = "ignore"{note}')
+        elif c.duplicate:
+            out.append(f'{key} = "ignore"{note} ({c.how}: map this one instead if it is the one)')
         elif c in canonical:
             if c.how == "mapping (scale)":
                 spec = f"{{ name = {_toml_string(c.name)}, scale = {c.scale!r} }}"
