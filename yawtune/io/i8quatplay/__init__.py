@@ -1,10 +1,12 @@
 """I8QuatPlay CSV exports: a tolerant, explicit reader and an exact writer.
 
 The reader (SPEC §2.1 **Decision**) sniffs the delimiter (``,`` ``;`` or tab) and the
-decimal mark (point or comma, as German Windows exports write), drops ``$``/``#``
-framing fields, matches header names case-insensitively against English, German and
+decimal mark (point or comma, as German Windows exports write; a stray cell of the
+other mark is read and counted), skips a preamble, flattens a header of several lines (a
+group line over a component line, units beneath the names), spreads rounded repeated time
+stamps, drops ``$``/``#`` framing fields, matches header names case-insensitively against English, German and
 firmware aliases, honours units in headers (``gyro_z [dps]``, ``mag_x (uT)``), and
-accepts a TOML mapping file for any other layout. It never modifies the file, and every
+accepts a TOML mapping file for any other layout (docs/logs.md). It never modifies the file, and every
 problem is a one-line :class:`~yawtune.errors.YawtuneError` naming the file and line.
 
 The writer produces the same layout (firmware names with units in the header, ``;``
@@ -19,6 +21,7 @@ plan.py     sniffing and the column plan (ColumnPlan, ReadPlan, plan_read)
 reader.py   read_i8quatplay: the fast regular path and the checked one, gap filling
 _numbers.py the one-pass parser of a plain export's numbers (the fast path's first try)
 sidecar.py  read_sidecar, check_log_output
+template.py mapping_template: a mapping file of what the reader recognised
 writer.py   write_i8quatplay, check_dialect
 """
 
