@@ -47,7 +47,7 @@ def write_rig_export(log: Log, path: Path, sidecar: Path | None = None) -> dict:
     for start, count in GAPS:
         keep[start:start + count] = False
     t = log.t.copy()
-    for r in REPEATS:
+    for r in (r for r in REPEATS if r < n):  # (a short log has fewer)
         t[r] = t[r - 1]  # a stamp rounded down onto the one before
     header = [";".join(g + ";" * (len(parts) - 1) for g, parts in GROUPS),
               ";".join(p for _g, parts in GROUPS for p in parts)]

@@ -39,7 +39,8 @@ def test_the_template_read_back_gives_the_same_reading(tmp_path):
 
 def test_the_rig_export_template_with_its_units_filled_in(tmp_path):
     path = tmp_path / "rig.csv"
-    write_rig_export(load_log(REPO / "logs" / "static_magnet.csv"), path)
+    log = load_log(REPO / "logs" / "static_magnet.csv")
+    write_rig_export(log.slice(0, 1000), path)
     text = write_mapping_template(path, tmp_path / "m.toml").read_text()
     assert "(the unit was assumed: check it)" in text  # the SI columns' units are not in the header
     filled = text.replace('name = "gyro_x", unit = "deg/s"', 'name = "gyro_x", unit = "rad/s"')
