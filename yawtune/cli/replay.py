@@ -7,8 +7,8 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from .common import (FixGapsOpt, InstanceOpt, LogArg, MappingOpt, RateOpt, _check_outputs, _fmt, _load, _print_table,
-                     app, emit, say)
+from .common import (FixGapsOpt, InstanceOpt, LogArg, MappingOpt, RateOpt, StrictTimeOpt, _check_outputs, _fmt, _load,
+                     _print_table, app, emit, say)
 
 
 @app.command()
@@ -75,6 +75,7 @@ def replay(
     rate: RateOpt = None,
     fix_gaps: FixGapsOpt = False,
     instance: InstanceOpt = None,
+    strict_time: StrictTimeOpt = False,
 ) -> None:
     """Re-run filters over a logged flight and score the heading drift.
 
@@ -94,7 +95,7 @@ def replay(
 
         check_figure_path(plot, param="plot")
     _check_outputs({"out": out, "plot": plot}, [log_path, mapping, calibration, *(params or [])])
-    log = _load(log_path, mapping, rate, fix_gaps, instance)
+    log = _load(log_path, mapping, rate, fix_gaps, instance, strict_time)
     sets = [FilterParams.preset(p) for p in preset or []] + [FilterParams.from_toml(p) for p in params or []]
     if not sets:
         sets = [default_params(log)]
