@@ -22,6 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from yawtune import tuning  # noqa: E402
+from yawtune.tuning.batched import BATCH_SIZE  # noqa: E402
 
 
 def main() -> None:
@@ -99,7 +100,8 @@ def _after(spec, space, ev, seed, target, workers, timing) -> None:
     from yawtune.tuning.batched import run_batched
 
     st = tuning.open_storage(spec)
-    run_batched("bench", st, space, ev, tuning.make_sampler("tpe", seed), target, workers=workers, seed=seed,
+    run_batched("bench", st, space, ev, tuning.make_sampler("tpe", seed, batch=BATCH_SIZE), target, workers=workers,
+                seed=seed,
                 owner=f"bench:{os.getpid()}", timing=timing)
     tuning.close_storage(st)
 
@@ -153,6 +155,7 @@ def study_times(train, kinds, worker_counts, runners, args) -> None:
     ev1.values(space.base())
     rows = {}
     loads = []
+    probe = random_sets(BATCH_SIZE, seed=5)
     with tempfile.TemporaryDirectory() as tmp:
         for run in range(args.runs):
             for kind in kinds:
@@ -162,6 +165,7 @@ def study_times(train, kinds, worker_counts, runners, args) -> None:
                                                 + ("db" if kind == "sqlite" else "log")))
                         _fresh_study(spec, space)
                         loads.append(os.getloadavg()[0])
+                        per_trial = _one_batch(batch[None if workers == 1 else 1], probe)
                         t0 = time.perf_counter()
                         if runner == "before":
                             timings = _run_forked(lambda i, tm, spec=spec: _before(
@@ -176,11 +180,14 @@ def study_times(train, kinds, worker_counts, runners, args) -> None:
                             states=(optuna.trial.TrialState.COMPLETE,)))
                         tuning.close_storage(st)
                         busiest = max(timings, key=lambda tm: tm["objective_s"] + tm["optuna_s"])
+                        ideal = args.trials * per_trial / workers
                         rows.setdefault((runner, kind, workers), []).append(
                             (wall, busiest["objective_s"], busiest["optuna_s"], busiest.get("sample_s"),
-                             busiest.get("write_s"), busiest.get("sync_s"), n))
+                             busiest.get("write_s"), busiest.get("sync_s"), ideal, wall / ideal, n))
                         print(f"  run {run + 1}: {runner:6} {kind:7} {workers} worker(s): {wall:5.1f} s, "
-                              f"{n} trials, load {loads[-1]:.1f}", flush=True)
+                              f"{n} trials, load {loads[-1]:.1f}; ratio wall / objective {wall / ideal:.2f} "
+                              f"(objective {ideal:.1f} s = {args.trials} × {1e3 * per_trial:.2f} ms ÷ {workers})",
+                              flush=True)
 
     def fmt(xs):
         xs = [x for x in xs if x is not None]
@@ -190,13 +197,29 @@ def study_times(train, kinds, worker_counts, runners, args) -> None:
           f"{min(loads):.1f}…{max(loads):.1f} on {os.cpu_count()} cores; before = study.optimize (one trial per "
           "call), after = yawtune optimise's batched runner (K = 8):")
     print(f"{'runner':6} {'storage':7} {'workers':>7} {'wall [s]':>17} {'objective [s]':>17} {'optuna [s]':>17} "
-          f"{'(sampler':>17} {'writes':>17} {'reads)':>17} {'trials':>6}")
+          f"{'(sampler':>17} {'writes':>17} {'reads)':>17} {'ideal [s]':>17} {'wall/ideal':>17} {'trials':>6}")
     for (runner, kind, workers), rs in rows.items():
         cols = list(zip(*rs, strict=True))
-        print(f"{runner:6} {kind:7} {workers:7d} " + " ".join(f"{fmt(c):>17}" for c in cols[:6])
-              + f" {max(cols[6]):6d}")
+        print(f"{runner:6} {kind:7} {workers:7d} " + " ".join(f"{fmt(c):>17}" for c in cols[:8])
+              + f" {max(cols[8]):6d}")
     print("objective / optuna: of the busiest worker, the evaluator calls and the rest (of that: the TPE sampler, "
-          "the storage writes and reads; after only)")
+          "the storage writes and reads; after only); ideal: trials × one batched evaluation (K sets, per set, "
+          "on the threads a worker gets) ÷ workers, measured before each run; wall/ideal: the ratio wall / objective")
+    for (runner, kind, workers), rs in rows.items():
+        print(f"ratio wall / objective, {runner} {kind} {workers} worker(s): "
+              f"{statistics.median(r[7] for r in rs):.2f}")
+
+
+def _one_batch(evaluator, sets, runs: int = 5) -> float:
+    """Seconds per set of one batched evaluation of ``sets`` (K of them), median of ``runs``."""
+    import statistics
+
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        evaluator.values(sets)
+        times.append((time.perf_counter() - t0) / len(sets))
+    return statistics.median(times)
 
 
 def random_sets(n: int, seed: int = 0):

@@ -253,3 +253,119 @@ def all_or_nothing_journal_backend(path):
                 raise JournalWriteError(exc.errno, exc.strerror or str(exc), self._file_path) from exc
 
     return AllOrNothingJournalFileBackend(str(path))
+
+
+@functools.cache
+def vectorised_tpe_tails() -> bool:
+    """Let Optuna's TPE compute the log of the normal CDF with scipy's vectorised
+    ``log_ndtr`` instead of its own scalar Python function mapped over the array (once per
+    process; returns whether it is in place).
+
+    Why: for an integer parameter (``mean_size``) every suggestion evaluates the Gaussian
+    mass of each candidate under each of the study's trials, and Optuna 5 does that one
+    Python call per number: 24 candidates × every trial, per suggestion, which made the
+    sampler cost grow with the square of the trials (28 s of 45 s for 1000 trials, see
+    docs/performance-optim.md). scipy's function is the same quantity; it is checked here
+    against Optuna's on its whole range (both tails and the series below −20) and not
+    used when they differ or the private function is not where it was."""
+    try:
+        import numpy as np
+        from optuna.samplers._tpe import _truncnorm
+        from scipy.special import log_ndtr
+    except ImportError:
+        return False
+    original = getattr(_truncnorm, "_log_ndtr", None)
+    if original is None or getattr(original, "_yawtune", False):
+        return original is not None
+    grid = np.concatenate([np.linspace(-60.0, 60.0, 4801), [-1e4, -20.0, 0.0, 6.0, 1e4]])
+    if not np.allclose(original(grid), log_ndtr(grid), rtol=1e-6, atol=1e-12):
+        return False
+
+    def _log_ndtr(a):
+        return log_ndtr(np.asarray(a, dtype=float))
+
+    _log_ndtr._yawtune = True
+    _truncnorm._log_ndtr = _log_ndtr
+    return True
+
+
+def batch_tpe_sampler(batch: int, **options):
+    """Optuna's TPE sampler (``options`` as ``TPESampler`` takes them) that suggests the
+    ``batch`` trials asked together from one fit of its model instead of one fit each.
+
+    Why: a fit (Parzen estimators of the good and the other trials, the acquisition of its
+    candidates) costs ≈ 14 ms whatever the trials, more than the objective of a trial
+    (≈ 12 ms): the sampler was the larger part of a study and did not get cheaper per trial
+    with more workers (docs/performance-optim.md). Here the first suggestion of a batch
+    fits once, draws ``batch`` groups of the usual 24 candidates from the good trials'
+    estimator and takes the best of each group: each proposal is one TPE would make from
+    that model, the batch's others are the other groups' best. The model is refitted as
+    soon as the study has a trial more that finished (every batch of the trial loop).
+    The TPE internals used (``_sample``, ``_compute_acquisition_func``,
+    ``_n_ei_candidates``) are checked; without them this is the plain TPE sampler."""
+    import numpy as np
+    import optuna
+    from optuna.samplers import TPESampler
+    from optuna.trial import TrialState
+
+    usable = all(hasattr(TPESampler, a) for a in ("_sample", "_compute_acquisition_func", "_sample_relative"))
+    if batch <= 1 or not usable:
+        return TPESampler(**options)
+
+    finished = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL)
+
+    class _BatchTPESampler(TPESampler):
+        def __init__(self):
+            super().__init__(**options)
+            self._batch_key = None
+            self._queue: list[dict] = []
+            self._relative = False
+            self._recorded = None
+            if not hasattr(self, "_n_ei_candidates"):
+                raise AttributeError("_n_ei_candidates")
+
+        def _sample_relative(self, study, trial, search_space):
+            self._relative = True
+            try:
+                return super()._sample_relative(study, trial, search_space)
+            finally:
+                self._relative = False
+
+        def _compute_acquisition_func(self, samples, mpe_below, mpe_above):
+            values = super()._compute_acquisition_func(samples, mpe_below, mpe_above)
+            self._recorded = (samples, values)
+            return values
+
+        def _sample(self, study, trial, search_space):
+            if not self._relative:  # a parameter outside the relative space: TPE's own way
+                return super()._sample(study, trial, search_space)
+            done = study.get_trials(deepcopy=False, states=finished)
+            key = (id(study), len(done), max((t.number for t in done), default=-1), tuple(search_space))
+            if key == self._batch_key and self._queue:
+                return self._queue.pop(0)
+            n_ei = self._n_ei_candidates
+            self._n_ei_candidates = n_ei * batch
+            self._recorded = None
+            try:
+                first = super()._sample(study, trial, search_space)
+            finally:
+                self._n_ei_candidates = n_ei
+            self._batch_key, self._queue = key, []
+            if self._recorded is None:
+                return first
+            samples, values = self._recorded
+            groups = np.asarray(values).reshape(batch, n_ei)
+            best = np.argmax(groups, axis=1) + np.arange(batch) * n_ei
+            top = int(np.argmax(values))  # the one TPE itself returned (first)
+            for idx in best:
+                if int(idx) == top:
+                    continue
+                self._queue.append({name: dist.to_external_repr(samples[name][idx].item())
+                                    for name, dist in search_space.items()})
+            return first
+
+    try:
+        return _BatchTPESampler()
+    except AttributeError:
+        optuna.logging.get_logger("yawtune").debug("TPE internals changed: one fit per trial")
+        return TPESampler(**options)

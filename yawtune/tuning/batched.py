@@ -46,6 +46,14 @@ from ._optuna_rdb import _within, write_finished
 from .space import SearchSpace
 
 BATCH_SIZE = 8  # K: with 8 the sampler's constant liar sees few running trials, and the kernel has 8 sets to share
+#: H: the sampler fits on at most 2·H finished trials. When the mirror holds more, it is
+#: rebuilt from the H/4 best and the latest of the rest (H in all): a fit costs in
+#: proportion to the trials it sees, so without a bound each suggestion of a 1000-trial
+#: study fitted on up to 1000 trials and the sampler's time grew with the square of the
+#: trials, the same in every worker (docs/performance-optim.md). With 2·H = 200 a study of
+#: up to 200 trials (the README's) is sampled exactly as on the whole history; TPE splits
+#: off at most 25 trials as the good ones (Optuna's default gamma), all among the kept best.
+HISTORY = 100
 _ONE_BY_ONE = 2  # on a journal file, the last 2·K trials of the target go one at a time
 WORKER_ATTR = "yawtune_worker"  # trial user attribute: which runner (one call of run_batched) wrote it
 OWNER_ATTR = "yawtune_owner"    # trial user attribute: "host:pid" of the process that ran it
@@ -53,6 +61,7 @@ OWNER_ATTR = "yawtune_owner"    # trial user attribute: "host:pid" of the proces
 
 def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEvaluator, sampler, target: int, *,
                 batch: int = BATCH_SIZE, workers: int = 1, seed: int | None = None, owner: str = "",
+                history: int | None = HISTORY,
                 on_trial: Callable[[Any], None] | None = None, should_stop: Callable[[], bool] | None = None,
                 timing: dict | None = None) -> int:
     """Run trials of the shared study ``study_name`` in ``storage`` (an Optuna storage
@@ -64,6 +73,7 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
     batch        K: trials asked, evaluated and written together
     workers      how many runners of this run share the study (only to split the last trials)
     seed         seeds the sampling of searched parameters an enqueued trial leaves open
+    history      H: the sampler sees at most 2·H finished trials (:func:`bounded_mirror`); None: all
     owner        ``host:pid`` stored on every trial (runner.owner_tag())
     on_trial     called with each written trial (FrozenTrial: state, values, params)
     should_stop  polled between batches (a signal, a vanished parent): True ends the loop
@@ -112,6 +122,15 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
         parts["sync_s"] += time.perf_counter() - t0
         return done
 
+    def bounded() -> None:
+        """The mirror cut to ``history`` trials once it holds twice that (between batches:
+        it has no running trial then)."""
+        nonlocal mirror
+        if history is not None and len(mirror.get_trials(deepcopy=False)) > 2 * history:
+            t0 = time.perf_counter()
+            mirror = bounded_mirror(mirror, history)
+            parts["sample_s"] += time.perf_counter() - t0
+
     def waiting() -> bool:
         return bool(shared.get_trials(deepcopy=False, states=(TrialState.WAITING,)))
 
@@ -146,6 +165,7 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
         while done < target and not stop():
             last = not exact and target - done <= _ONE_BY_ONE * batch
             k = 1 if last else max(1, min(batch, (target - done) // max(1, workers)))
+            bounded()
             t0 = time.perf_counter()
             trials = [mirror.ask() for _ in range(k)]
             parts["sample_s"] += time.perf_counter() - t0
@@ -176,3 +196,26 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
             for key in ("sample_s", "write_s", "sync_s"):
                 timing[key] = timing.get(key, 0.0) + parts[key]
     return written
+
+
+def bounded_mirror(mirror, history: int):
+    """A new in-memory study with the same sampler and ``history`` of ``mirror``'s finished
+    trials, in their order (TPE weighs the latest most): the ``history // 4`` best (on one
+    objective the lowest values; on several the first Pareto fronts' trials, as many) and
+    the latest of the others. FAIL trials go: the sampler does not fit on them."""
+    import optuna
+    from optuna.trial import TrialState
+
+    done = mirror.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    n_best = history // 4
+    if len(mirror.directions) == 1:
+        sign = 1.0 if mirror.direction == optuna.study.StudyDirection.MINIMIZE else -1.0
+        best = sorted(done, key=lambda t: (sign * t.value, t.number))[:n_best]
+    else:
+        best = [t for t in mirror.best_trials][:n_best]
+    keep = {t.number for t in best}
+    rest = [t for t in done if t.number not in keep]
+    keep.update(t.number for t in rest[max(0, len(rest) - (history - len(keep))):])
+    fresh = optuna.create_study(directions=mirror.directions, sampler=mirror.sampler)
+    fresh.add_trials([t for t in done if t.number in keep])
+    return fresh

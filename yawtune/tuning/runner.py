@@ -23,7 +23,7 @@ from ._optuna_rdb import fail_running_trial
 from .storage import opened_storage, _one_line, storage_errors
 from .samplers import make_sampler
 from .progress_bar import _Progress
-from .batched import OWNER_ATTR, run_batched
+from .batched import BATCH_SIZE, OWNER_ATTR, run_batched
 from ..filters.batch import BatchEvaluator
 
 
@@ -146,7 +146,7 @@ def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials
             optuna.load_study(study_name=setup.study_name, storage=storage)
         with storage_errors(setup.storage, "write to"):
             run_batched(setup.study_name, storage, setup.space, batch,
-                        make_sampler(setup.sampler, seed, evaluator.n_objectives), setup.target,
+                        make_sampler(setup.sampler, seed, evaluator.n_objectives, BATCH_SIZE), setup.target,
                         workers=workers, seed=seed, owner=owner_tag(), on_trial=on_trial, should_stop=should_stop)
     return stop.requested
 

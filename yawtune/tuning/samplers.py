@@ -29,16 +29,21 @@ def check_seed(seed, *, workers: int = 1, param: str = "seed") -> int | None:
     return int(seed)
 
 
-def make_sampler(name: str, seed: int | None, n_objectives: int = 1):
+def make_sampler(name: str, seed: int | None, n_objectives: int = 1, batch: int = 1):
     """An Optuna sampler by name. ``tpe``: multivariate TPE (faster per trial than the
     independent one and better on these coupled thresholds), 10 random start-up trials,
-    constant liar (workers avoid each other's running trials). ``gp`` needs PyTorch,
-    ``cmaes`` the ``cmaes`` package and one objective."""
+    constant liar (workers avoid each other's running trials); with ``batch`` > 1 the
+    trials asked together are suggested from one fit of its model (the trial loop's batch,
+    :func:`._optuna_rdb.batch_tpe_sampler`). ``gp`` needs PyTorch, ``cmaes`` the ``cmaes``
+    package and one objective."""
     import optuna
 
     if name == "tpe":
-        return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True,
-                                          n_startup_trials=TPE_STARTUP_TRIALS)
+        from ._optuna_rdb import batch_tpe_sampler, vectorised_tpe_tails
+
+        vectorised_tpe_tails()
+        return batch_tpe_sampler(batch, seed=seed, multivariate=True, constant_liar=True,
+                                 n_startup_trials=TPE_STARTUP_TRIALS)
     if name == "random":
         return optuna.samplers.RandomSampler(seed=seed)
     if name == "gp":
@@ -55,7 +60,7 @@ def make_sampler(name: str, seed: int | None, n_objectives: int = 1):
         try:
             import cmaes  # noqa: F401
         except ImportError:
-            raise YawtuneError("{sampler} cmaes needs the cmaes package, which is not installed "
-                               "(pip install cmaes)", param="sampler") from None
+            raise YawtuneError("{sampler} cmaes needs the cmaes package, which is not installed; install "
+                               "yawtune's cmaes extra: pip install 'yawtune[cmaes]'", param="sampler") from None
         return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
     raise YawtuneError(f"choose {', '.join(SAMPLERS)}", param="sampler", value=repr(name))
