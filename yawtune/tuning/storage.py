@@ -129,8 +129,10 @@ def _rdb_storage(url: str, shown: str, create: bool):
         storage = _new_rdb_storage(url, engine_kwargs, heartbeat)
     except ImportError as exc:
         cause = exc.__cause__ if isinstance(exc.__cause__, ImportError) else exc
+        # psycopg2 is not a core dependency: only a PostgreSQL storage needs it
+        hint = "; install yawtune's postgres extra: pip install 'yawtune[postgres]'" if backend == "postgresql" else ""
         raise YawtuneError(f"the database driver is not installed "
-                           f"({getattr(cause, 'name', None) or _one_line(cause)})", param="storage",
+                           f"({getattr(cause, 'name', None) or _one_line(cause)}){hint}", param="storage",
                            value=shown) from None
     except Exception as exc:  # noqa: BLE001 - SQLAlchemy/driver errors of every kind
         raise YawtuneError(f"cannot connect to storage {shown}: {_one_line(exc)}") from None
