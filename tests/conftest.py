@@ -1,5 +1,7 @@
 import os
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -61,3 +63,25 @@ def pytest_collection_modifyitems(config, items):
         module = Path(str(item.fspath)).stem
         if module in SLOW_MODULES or getattr(item, "originalname", item.name) in SLOW_FUNCTIONS:
             item.add_marker(slow)
+
+
+def _xdist_controller(config) -> bool:
+    """Whether this process is pytest-xdist's controller, about to start worker processes."""
+    return (config.pluginmanager.hasplugin("xdist") and not hasattr(config, "workerinput")
+            and bool(getattr(config.option, "numprocesses", 0)) and not config.option.collectonly)
+
+
+def pytest_configure(config):
+    """The controller compiles the numba kernels into their cache (tests/warm_kernels.py)
+    before the workers start: they then load them, instead of each compiling the same
+    kernels at the same moment on a fresh install. In a process of its own, with the
+    environment the workers get, so that it fills the cache they read."""
+    if not _xdist_controller(config):
+        return
+    t0 = time.perf_counter()
+    res = subprocess.run([sys.executable, str(REPO / "tests" / "warm_kernels.py")], capture_output=True, text=True,
+                         check=False, timeout=900)
+    took = time.perf_counter() - t0
+    if res.returncode != 0:  # the tests that need a kernel will say what is wrong
+        last = (res.stderr.strip().splitlines() or ["?"])[-1]
+        print(f"conftest: warming the numba kernels failed after {took:.0f} s: {last}", file=sys.stderr)
