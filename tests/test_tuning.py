@@ -274,7 +274,10 @@ def _digest(directory: Path) -> str:
     return h.hexdigest()
 
 
-def test_bad_input_is_one_line_exit_2_and_leaves_the_study_untouched(tmp_path, log_files):
+def test_bad_input_is_one_line_exit_2_and_leaves_the_study_untouched(tmp_path, log_files, run):
+    """Each refusal through cli.main in this process (the process boundary itself is
+    tests/test_cli.py's test_bad_input_at_the_process_boundary): five interpreter starts
+    with their imports were most of this test's time."""
     store = tmp_path / "db"
     store.mkdir()
     storage = str(store / "yawtune.db")
@@ -297,11 +300,11 @@ def test_bad_input_is_one_line_exit_2_and_leaves_the_study_untouched(tmp_path, l
     }
     for what, (args, expected) in cases.items():
         # (without --no-progress a slow machine prints the stage lines of preparing the logs too)
-        r = yawtune(*args, "--no-progress")
-        lines = r.stderr.strip().splitlines()
-        assert r.returncode == 2, (what, r.stderr)
-        assert len(lines) == 1 and lines[0].startswith("yawtune: error: "), (what, r.stderr)
-        assert expected in lines[0], (what, lines[0])
-        assert "Traceback" not in r.stderr
+        code, _, err = run(*args, "--no-progress")
+        lines = err.strip().splitlines()
+        assert code == 2, (what, err)
+        assert len(lines) == 1 and lines[0].startswith("yawtune: error: "), (what, err)
+        assert expected in " ".join(lines[0].split()), (what, lines[0])
+        assert "Traceback" not in err
         assert _digest(store) == digest, what
         assert finished(storage, "kept") == trials, what
