@@ -57,12 +57,21 @@ SLOW_FUNCTIONS = {"test_golden", "test_bad_input_at_the_process_boundary",
                   "test_benchmark_39_trials_fit_80_columns_whole", "test_variants_from_toml_and_the_cli"}
 
 
+#: Module fixtures that take seconds each (a report, a PostgreSQL server, studies): the tests
+#: using one run in one xdist worker (``--dist loadgroup`` in pyproject.toml), so that it is
+#: built once, not once in every worker that happens to get one of its tests.
+SHARED_FIXTURES = {"quick_pdf", "postgres_url", "optimised", "study_db", "studies", "fresh"}
+
+
 def pytest_collection_modifyitems(config, items):
     slow = pytest.mark.slow
     for item in items:
         module = Path(str(item.fspath)).stem
         if module in SLOW_MODULES or getattr(item, "originalname", item.name) in SLOW_FUNCTIONS:
             item.add_marker(slow)
+        shared = sorted(SHARED_FIXTURES.intersection(getattr(item, "fixturenames", ())))
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(f"{module}:{shared[0]}"))
 
 
 def _xdist_controller(config) -> bool:
