@@ -1,5 +1,7 @@
 import os
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -57,6 +59,12 @@ SLOW_FUNCTIONS = {"test_golden", "test_bad_input_at_the_process_boundary",
                   "test_benchmark_39_trials_fit_80_columns_whole", "test_variants_from_toml_and_the_cli"}
 
 
+#: Module fixtures that take seconds each (a report, a PostgreSQL server, studies): the tests
+#: using one run in one xdist worker (``--dist loadgroup`` in pyproject.toml), so that it is
+#: built once, not once in every worker that happens to get one of its tests.
+SHARED_FIXTURES = {"quick_pdf", "postgres_url", "optimised", "study_db", "studies", "fresh"}
+
+
 def pytest_collection_modifyitems(config, items):
     slow = pytest.mark.slow
     for item in items:
@@ -64,3 +72,28 @@ def pytest_collection_modifyitems(config, items):
         if (path.stem in SLOW_MODULES or path.parent.name in SLOW_FOLDERS
                 or getattr(item, "originalname", item.name) in SLOW_FUNCTIONS):
             item.add_marker(slow)
+        shared = sorted(SHARED_FIXTURES.intersection(getattr(item, "fixturenames", ())))
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(f"{module}:{shared[0]}"))
+
+
+def _xdist_controller(config) -> bool:
+    """Whether this process is pytest-xdist's controller, about to start worker processes."""
+    return (config.pluginmanager.hasplugin("xdist") and not hasattr(config, "workerinput")
+            and bool(getattr(config.option, "numprocesses", 0)) and not config.option.collectonly)
+
+
+def pytest_configure(config):
+    """The controller compiles the numba kernels into their cache (tests/warm_kernels.py)
+    before the workers start: they then load them, instead of each compiling the same
+    kernels at the same moment on a fresh install. In a process of its own, with the
+    environment the workers get, so that it fills the cache they read."""
+    if not _xdist_controller(config):
+        return
+    t0 = time.perf_counter()
+    res = subprocess.run([sys.executable, str(REPO / "tests" / "warm_kernels.py")], capture_output=True, text=True,
+                         check=False, timeout=900)
+    took = time.perf_counter() - t0
+    if res.returncode != 0:  # the tests that need a kernel will say what is wrong
+        last = (res.stderr.strip().splitlines() or ["?"])[-1]
+        print(f"conftest: warming the numba kernels failed after {took:.0f} s: {last}", file=sys.stderr)
