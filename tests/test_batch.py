@@ -113,11 +113,11 @@ def test_score_pass_hand_worked():
     t = np.arange(5.0)
     n, drift, s2, mx, ln, ld, nnr, nst, s2a, slope = score_pass(yaw, ready, ref, mask, np.zeros(5), False, False,
                                                                  work, t, True)
-    # scored from sample 1: p = 2, 2, 3, −357 → unwrapped 2, 2, 3, 3 → e = 0, 0, 1, 1;
-    # absolute: the first value's whole turns (none) removed → 2, 2, 3, 3
-    assert (n, drift, s2, mx, nnr, nst, s2a) == (4, 1.0, 2.0, 1.0, 1, 4, 26.0)
-    # e = 0, 0, 1, 1 at t = 1…4: the least-squares line has slope 0.4 deg/s
-    assert slope == pytest.approx(0.4, rel=1e-15)
+    # scored from sample 0, ready or not: p = 0, 2, 2, 3, −357 → unwrapped 0, 2, 2, 3, 3 →
+    # e = 0, 2, 2, 3, 3; absolute: the first value's whole turns (none) removed → the same
+    assert (n, drift, s2, mx, nnr, nst, s2a) == (5, 3.0, 26.0, 3.0, 2, 5, 26.0)
+    # e = 0, 2, 2, 3, 3 at t = 0…4: the least-squares line has slope 0.7 deg/s
+    assert slope == pytest.approx(0.7, rel=1e-15)
     # north-aligned (the benchmark's error): each sample wrapped
     ref_turned = ref - 360.0
     *_, s2a_unwrapped, _ = score_pass(yaw, ready, ref_turned, mask, np.zeros(5), False, False, work, t, False)

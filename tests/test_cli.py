@@ -282,7 +282,7 @@ def test_replay_prints_the_compact_table_by_default(run):
     assert list(rows) == list(lib)
     for label, s in lib.items():
         assert rows[label][:3] == [f"{s[k]:.3f}" for k in ("drift", "rmse", "max_abs")], label
-    assert rows["thesis[tab4]"][3:] == ["4", "84.0 %"] and rows["gyro"][3:] == ["–", "–"]
+    assert rows["thesis[tab4]"][3:] == ["4", "87.2 %"] and rows["gyro"][3:] == ["–", "–"]
     assert "drift_rate" not in out and "precision" not in out
     # every line fits, but for the log's path, which is never cut (in a deep checkout it is
     # longer than 80 columns and has the title's first line to itself)
@@ -305,10 +305,11 @@ def test_replay_prints_the_table(run):
         expect = [f"{r.scores[k]:.3f}" for k in SCORES]
         assert rows[r.label][:5] == expect, r.label
     # the detection columns: the magnet at 3.5–4 s is found by the thesis filter
-    assert rows["thesis[tab4]"][5:] == ["4", "0.25", "1.00", "84.0 %"]
+    assert rows["thesis[tab4]"][5:] == ["4", "0.25", "1.00", "87.2 %"]
     assert rows["gyro"][5:] == ["–", "–", "–", "–"]
     assert "…" not in out  # no number cut short, however narrow the output
-    assert err == ""  # a truth reference needs no caveat
+    # a truth reference needs no caveat; the 500-sample log leaves mean_size 100 mostly not ready
+    assert "note:" not in err and "thesis[tab4] not ready for 87.2 % of the log" in " ".join(err.split())
 
 
 def test_replay_of_a_log_without_truth_says_it_scored_against_the_magnetometer(run):

@@ -150,9 +150,11 @@ def render(name: str, args: list[str]) -> str:
         assert code == 0 and err == "", (code, err)
         return normalise(out)
     text = f"$ yawtune {' '.join(args)}\n{out}"
-    if name in PROGRESS:
-        assert all(PROGRESS[name].fullmatch(line) for line in err.splitlines()), err
-        err = ""
+    if name in PROGRESS:  # the progress lines left out, the warnings kept
+        lines = err.splitlines()
+        progress = [line for line in lines if PROGRESS[name].fullmatch(line)]
+        assert progress, err
+        err = "".join(f"{line}\n" for line in lines if line not in progress)
     if err:
         text += f"--- stderr\n{err}"
     return normalise(text + f"--- exit {code}\n")

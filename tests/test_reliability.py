@@ -302,9 +302,11 @@ def test_6_mean_size_longer_than_the_log_is_explained():
     code, out, err = yawtune("replay", p, "-f", "thesis", "--set", "mean_size=9000", "--json")
     assert code == 0 and err == "", err
     obj = json.loads(out)
-    assert all(v is None for k, v in obj["results"][0]["scores"].items() if k in ("drift", "rmse"))
+    # every set is scored on the same samples: this one as the gyro it stays (docs/scoring.md)
+    assert obj["results"][0]["scores"]["scored_samples"] == 500 and obj["results"][0]["scores"]["not_ready"] == 1.0
     assert obj["warnings"] == ["thesis[tab4+set]: mean_size 9000 (+ period 10) samples is longer than the log "
-                               "(500 samples): the filter never becomes ready, so nothing is scored; lower mean_size"]
+                               "(500 samples): the filter never becomes ready, so its scores are those of its "
+                               "gyro-only warm-up; lower mean_size"]
     code, out, err = yawtune("replay", p, "-f", "thesis", "--set", "mean_size=9000")
     one_message(code, err, 0, contains="warning: thesis[tab4+set]: mean_size 9000")
 

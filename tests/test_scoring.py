@@ -30,13 +30,34 @@ def test_scores_do_not_jump_when_headings_cross_180():
     assert s["max_abs"] < 1.01
 
 
-def test_scoring_starts_at_first_ready_sample():
+def test_scoring_covers_the_warm_up_of_every_set():
+    """The scored span starts with the reference, ready or not: the warm-up is scored as
+    output and c is the error at the first sample, whatever the set."""
     t = np.arange(0, 10, 0.01)
     yaw = np.where(t < 1, 50.0, 0.1 * t)
     ready = t >= 1
-    s = score_heading(t, yaw, ready, make_reference(t, kind="truth", truth_yaw=np.zeros_like(t)))
-    assert s["drift"] == pytest.approx(0.1 * (t[-1] - 1.0))
-    assert s["scored_samples"] == ready.sum()
+    ref = make_reference(t, kind="truth", truth_yaw=np.zeros_like(t))
+    s = score_heading(t, yaw, ready, ref)
+    assert s["drift"] == pytest.approx(0.1 * t[-1] - 50.0)
+    assert s["scored_samples"] == len(t)
+    assert s["not_ready"] == pytest.approx(0.1)
+    never = score_heading(t, yaw, np.zeros_like(ready), ref)
+    assert never["scored_samples"] == len(t) and never["not_ready"] == 1.0
+    assert never["rmse"] == s["rmse"]  # the same output on the same samples: the same score
+
+
+def test_not_ready_counts_from_the_clean_window():
+    t = np.arange(0, 10, 0.01)
+    ref = make_reference(t, kind="truth", truth_yaw=np.zeros_like(t), clean=parse_windows("5:10"))
+    s = score_heading(t, np.zeros_like(t), t >= 7.5, ref)
+    assert s["scored_samples"] == ref.mask.sum() == 500  # (t = 10 s is not a sample)
+    assert s["not_ready"] == pytest.approx(250 / 500)
+
+
+def test_checkpoints_closer_than_a_sample_step_are_refused():
+    t = np.arange(0, 10, 0.01)
+    with pytest.raises(YawtuneError, match=r"5:0 and 5.0000001:3 are closer than one sample step"):
+        make_reference(t, kind="checkpoint", checkpoints=[(5.0, 0.0), (5.0 + 1e-7, 3.0)], mag_heading=t)
 
 
 def test_mag_reference_is_labelled_and_clean_windows_restrict_it():
@@ -103,34 +124,37 @@ def test_not_ready_counts_agree_with_the_compiled_pass():
 
     rng = np.random.default_rng(3)
     ready = rng.random(500) > 0.3
-    ready[:40] = False  # not ready before the first ready sample does not count
+    ready[:40] = False  # the warm-up counts: the span starts with the reference
     heading = rng.normal(0.0, 1.0, 500)
     ref = np.zeros(500)
     empty = np.zeros(1)
-    stats = score_pass(heading, ready, ref, np.ones(500, bool), empty, False, False, np.empty((2, 500)), empty,
-                       False)
-    nnr, nst = not_ready_counts(ready)
+    mask = np.ones(500, bool)
+    mask[:25] = False  # the reference starts at sample 25
+    stats = score_pass(heading, ready, ref, mask, empty, False, False, np.empty((2, 500)), empty, False)
+    nnr, nst = not_ready_counts(ready, 25)
     assert (nnr, nst) == (int(stats[6]), int(stats[7]))
-    started = np.flatnonzero(ready)[0]
-    assert nst == 500 - started and nnr == int((~ready[started:]).sum())
+    assert nst == 475 and nnr == int((~ready[25:]).sum()) and int(stats[0]) == 475
 
 
 def test_not_ready_counts_and_the_first_scored_sample_at_the_edges():
-    # counted from the first ready sample without a mask per run: a log never ready, ready
-    # from the start, ready only at the end, and no samples at all
+    # counted over the span from its first sample: a log never ready, ready from the start,
+    # ready only at the end, and no samples at all; readiness never changes what is scored
     from yawtune.scoring import not_ready_counts
 
-    assert not_ready_counts(np.zeros(5, bool)) == (0, 0)
+    assert not_ready_counts(np.zeros(5, bool)) == (5, 5)
     assert not_ready_counts(np.zeros(0, bool)) == (0, 0)
     assert not_ready_counts(np.array([True, False, True])) == (1, 3)
-    assert not_ready_counts(np.array([False, False, True])) == (0, 1)
+    assert not_ready_counts(np.array([False, False, True])) == (2, 3)
+    assert not_ready_counts(np.array([False, False, True]), 2) == (0, 1)
     t = np.arange(6) * 0.01
     ref = make_reference(t, kind="truth", truth_yaw=np.zeros(6))
-    assert score_heading(t, np.zeros(6), np.zeros(6, bool), ref)["scored_samples"] == 0
-    assert score_heading(t, np.zeros(6), np.r_[np.zeros(5, bool), True], ref)["scored_samples"] == 1
+    assert score_heading(t, np.zeros(6), np.zeros(6, bool), ref)["scored_samples"] == 6
+    assert score_heading(t, np.zeros(6), np.r_[np.zeros(5, bool), True], ref)["scored_samples"] == 6
     ref.mask[4:] = False  # ready only where the reference scores nothing
-    assert score_heading(t, np.zeros(6), np.r_[np.zeros(4, bool), True, True], ref)["scored_samples"] == 0
+    assert score_heading(t, np.zeros(6), np.r_[np.zeros(4, bool), True, True], ref)["scored_samples"] == 4
     assert score_heading(t, np.arange(6.0), None, ref)["scored_samples"] == 4
+    ref.mask[:] = False
+    assert score_heading(t, np.arange(6.0), np.ones(6, bool), ref)["scored_samples"] == 0
 
 
 def test_detection_scores_take_the_sample_step_of_a_caller_that_knows_it():
@@ -142,4 +166,4 @@ def test_detection_scores_take_the_sample_step_of_a_caller_that_knows_it():
     disturbed = np.zeros(n)
     alone = detection_scores(t, failed, ready, disturbed, period=10, lag_samples=20)
     given = detection_scores(t, failed, ready, disturbed, period=10, lag_samples=20, step=float(np.median(np.diff(t))))
-    assert alone == given and alone["time_not_ready"] == 20 * np.median(np.diff(t))
+    assert alone == given and alone["time_not_ready"] == 70 * np.median(np.diff(t))  # warm-up too

@@ -199,8 +199,7 @@ def test_rmse_abs_is_the_benchmarks_heading_rmse(kinds, kind):
     p = PRESETS["tab6"].replace(heading="absolute")
     out = run_filter("thesis", tl.prepared, p)
     heading, _, _ = orientation_errors(tl.prepared.orientation(out["heading_6d"]), tl.reference.orientation)
-    ready = np.maximum.accumulate(out["ready"])
-    want = rmse(heading, tl.reference.mask & ready)
+    want = rmse(heading, tl.reference.mask)  # the warm-up too: every set on the same samples
     got = score_run(tl.prepared, "thesis", p, out, tl.reference)["rmse_abs"]
     assert got == pytest.approx(want, rel=1e-10, abs=1e-10)
     # a peer with its own orientation goes through the same error of its quaternion

@@ -81,11 +81,14 @@ class TrialScore:
     heading_rmse: float  # deg
     inclination_rmse: float  # deg
     total_rmse: float  # deg
+    #: the fraction of the scored span the row was not ready (a filter with thresholds), else None
+    not_ready: float | None = None
 
     def to_json(self) -> dict:
-        return {"trial": self.trial, "group": self.group, "filter": self.filter,
-                "heading_rmse": _num(self.heading_rmse), "inclination_rmse": _num(self.inclination_rmse),
-                "total_rmse": _num(self.total_rmse)}
+        out = {"trial": self.trial, "group": self.group, "filter": self.filter,
+               "heading_rmse": _num(self.heading_rmse), "inclination_rmse": _num(self.inclination_rmse),
+               "total_rmse": _num(self.total_rmse)}
+        return out | ({"not_ready": self.not_ready} if self.not_ready is not None else {})
 
 
 @dataclass(frozen=True)
@@ -280,13 +283,29 @@ def score_trial(path: str | Path, rows: list[str], params: FilterParams | None =
     out = []
     for row in rows:
         outputs = run_row(row, prepared, params, workspace)
-        heading = score_run_heading(prepared.t, outputs, reference)["rmse_abs"]
+        scores = score_run_heading(prepared.t, outputs, reference)
+        heading = scores["rmse_abs"]
+        not_ready = scores.get("not_ready") if FILTERS[row.split("[", 1)[0]].uses_params else None
         _, i, t = orientation_errors(orientation_of_run(outputs, prepared), q_true)
-        # the samples the heading was scored on (from the row's first ready one), for all three
-        ready = outputs.get("ready")
-        scored = mask if ready is None else mask & np.maximum.accumulate(np.asarray(ready, dtype=bool))
-        out.append(TrialScore(path.stem, group, row, math.nan if heading is None else heading, rmse(i, scored),
-                              rmse(t, scored)))
+        # every row on the samples the heading is scored on, ready or not (docs/scoring.md)
+        out.append(TrialScore(path.stem, group, row, math.nan if heading is None else heading, rmse(i, mask),
+                              rmse(t, mask), not_ready))
+    return out
+
+
+def not_ready_warnings(trials: list[TrialScore]) -> list[str]:
+    """One line per row not ready for more than half of the scored span of some trials
+    (:data:`~yawtune.scoring.NOT_READY_WARN`): its heading there is the gyro's alone."""
+    from .scoring import NOT_READY_WARN
+
+    out = []
+    for row in dict.fromkeys(t.filter for t in trials):
+        mine = [t for t in trials if t.filter == row]
+        late = [t for t in mine if t.not_ready is not None and t.not_ready > NOT_READY_WARN]
+        if late:
+            worst = max(late, key=lambda t: t.not_ready)
+            out.append(f"{row} not ready for over half of {len(late)} of {len(mine)} trials (up to "
+                       f"{100 * worst.not_ready:.1f} %, {worst.trial}; scored as gyro only there)")
     return out
 
 
@@ -312,6 +331,7 @@ def benchmark_broad(directory: str | Path, filters: list[str] | None = None, par
                                          None if prepared is None else prepared.get(path)))
         if progress is not None:
             progress(k + 1, len(trials), path.stem)
+    result.warnings.extend(not_ready_warnings(result.trials))
     groups = list(dict.fromkeys(t.group for t in result.trials))
     for g in groups:
         for row in rows:

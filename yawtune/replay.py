@@ -20,7 +20,8 @@ from .filters import DEFAULT_FILTERS, FILTERS, check_filter_names, run_filter
 from .filters.params import FilterParams
 from .filters.thesis import SensorSteps, Workspace, sensor_steps
 from .log import Log
-from .scoring import Reference, detection_scores, make_reference, score_run_heading
+from .scoring import (Reference, detection_scores, make_reference, not_ready_warning, score_run_heading,
+                      span_start)
 
 
 class PreparedLog:
@@ -211,12 +212,14 @@ def score_run(prepared: PreparedLog, name: str, params: FilterParams | None, out
     n = len(prepared)
     work = None if workspace is None else workspace.take("score_work", 2 * n).reshape(2, n)
     scores = score_run_heading(prepared.t, outputs, reference, work)
+    if params is None:  # a filter without thresholds has no warm-up to count
+        scores.pop("not_ready", None)
     scores["reference"] = reference.kind
     if "failed" in outputs and log.has("truth_disturbed") and params is not None:
         params = params.for_times(prepared.t, log.source)  # a set in seconds: the periods it ran in samples
         scores.update(detection_scores(prepared.t, outputs["failed"], outputs["ready"],
                                        log.array("truth_disturbed"), params.period,
-                                       params.mean_size + params.period, prepared.step))
+                                       params.mean_size + params.period, prepared.step, span_start(reference)))
     if "guard_trips" in outputs:  # the worst-case guard (SPEC §10): how often it bounded a correction
         trips = outputs["guard_trips"]
         scores["guard_trips"] = int(trips[-1]) if len(trips) else 0
@@ -281,20 +284,18 @@ def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams
 
 
 def unscored_reason(prepared: PreparedLog, run: FilterRun, ref: Reference) -> str | None:
-    """Why ``run`` has no scores (every one '–'), or None when it has some."""
-    if run.scores.get("scored_samples"):
-        return None
+    """Why ``run`` has no scores (every one '–'), or why they are mostly its gyro-only
+    warm-up's (not ready for more than half the scored span), or None."""
+    if not run.scores.get("scored_samples"):
+        return f"{run.label}: no sample may be scored (the reference covers none), so nothing is scored"
     n = len(prepared)
     ready = run.outputs.get("ready")
     p = run.params
-    if ready is not None and not np.asarray(ready, bool).any():
-        if p is not None and p.mean_size + p.period > n:
-            return (f"{run.label}: mean_size {p.mean_size} (+ period {p.period}) samples is longer than the log "
-                    f"({n} samples): the filter never becomes ready, so nothing is scored; lower mean_size")
-        return f"{run.label}: the filter never becomes ready in the {n} samples of the log, so nothing is scored"
-    if not ref.mask.any():
-        return f"{run.label}: no sample may be scored (the reference covers none), so nothing is scored"
-    return f"{run.label}: no scored sample after the filter is ready, so nothing is scored"
+    if ready is not None and p is not None and p.mean_size + p.period > n and not np.asarray(ready, bool).any():
+        return (f"{run.label}: mean_size {p.mean_size} (+ period {p.period}) samples is longer than the log "
+                f"({n} samples): the filter never becomes ready, so its scores are those of its gyro-only "
+                "warm-up; lower mean_size")
+    return not_ready_warning(run.label, run.scores.get("not_ready"), prepared.log.source)
 
 
 REPLAY_SUFFIXES = (".csv", ".parquet")

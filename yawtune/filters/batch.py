@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..errors import YawtuneError
-from ..scoring import Reference, not_ready_counts, score_heading
+from ..scoring import Reference, not_ready_counts, score_heading, span_start
 from ..scoring._pass import pairwise_sum, score_pass  # noqa: F401 - the batch kernel's pass
 from .params import FilterParams
 from .thesis import (_S2_SIZE, OPT_BLEND_TC, OPT_DT_TAU, OPT_TAU_MAG, VARIANTS, SensorSteps, _filter_kernel_yaw,
@@ -121,7 +121,7 @@ def checkpoint_log(t, heading, ready, reference: Reference, objective: str) -> t
     """(objective value, not-ready fraction) of a log scored at checkpoints (a handful of
     points: the library's own scoring, not the compiled pass), for both evaluators.
     t, heading, ready (n,) s, deg, bool."""
-    nnr, nst = not_ready_counts(ready)
+    nnr, nst = not_ready_counts(ready, span_start(reference))
     return objective_of_scores(score_heading(t, heading, ready, reference), objective), nnr / max(1, nst)
 
 

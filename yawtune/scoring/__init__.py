@@ -3,11 +3,19 @@
 For a filter heading Ψ(t) and a reference R(t) the error is e(t) = Ψ − R − c, unwrapped
 so that no score jumps by 360° when a heading crosses ±180°:
 
-drift       e at the last scored sample, c = the error at the first ready scored sample
+drift       e at the last scored sample, c = the error at the first scored sample
 drift_rate  slope of a straight-line fit of e over time, deg/min
 rmse        RMS of e over the scored samples (c as for drift)
 max_abs     max |e| over the scored samples
 rmse_abs    RMS with c = 0 (north-aligned references such as BROAD or emulator truth)
+not_ready   the fraction of the scored span in which the filter was not ready
+
+**Decision (every set on the same samples).** The scored span does not depend on the
+filter or its parameters: it starts at the reference's first sample (the first truth
+sample, the first clean window; for checkpoints the sample they are relative to) and ends
+with the log. A filter's output before it is ready (the gyro-integrated heading, as the
+firmware outputs it, §4.2.1) is scored as it is, so two sets are always compared on the
+same samples and no set can improve its score by never becoming ready (docs/scoring.md).
 
 **Decision (one heading error per reference kind, SPEC §7).** Every score of a run is
 derived from one error, e = Ψ − R, where :func:`run_heading` picks the run's heading Ψ in
@@ -50,6 +58,8 @@ from ..tilt import wrap
 REFERENCE_MEAN_SIZE = 100  # samples; the mean filter of the magnetic reference (§5.2.1)
 MAX_CHECKPOINT_HEADING = 3600.0  # deg: a checkpoint's heading change, ten turns at most
 SCORE_NAMES = ("drift", "drift_rate", "rmse", "max_abs", "rmse_abs")
+#: a set not ready for more than this fraction of a log's scored span is warned about
+NOT_READY_WARN = 0.5
 
 
 @dataclass
@@ -208,6 +218,14 @@ def make_reference(t: np.ndarray, *, kind: str, truth_yaw: np.ndarray | None = N
             if not (t[0] <= tc <= t[-1]):
                 raise YawtuneError(f"{{checkpoints}} at {tc:g} s lies outside the log ({t[0]:g}–{t[-1]:g} s)",
                                    param="checkpoints")
+        step = float(np.median(np.diff(t))) if n > 1 else 0.0
+        for (t0, h0), (t1, h1) in itertools.pairwise(checkpoints):
+            # closer than a sample step, the heading is interpolated between the same two
+            # samples: a drift rate over 1e-7 s made -5.4e10 deg/min of two headings
+            if t1 - t0 < step:
+                raise YawtuneError(f"{source}: {{checkpoints}} {t0:.10g}:{h0:g} and {t1:.10g}:{h1:g} are closer "
+                                   f"than one sample step ({step:g} s): give one heading per sample, at least a step "
+                                   "apart", param="checkpoints")
         return Reference("checkpoint", "checkpoints", None, mask, list(checkpoints), frame=frame,
                          euler_offset=euler_offset)
     if kind == "mag":
@@ -258,25 +276,42 @@ def score_run_heading(t: np.ndarray, outputs: dict, ref: Reference, work: np.nda
     return score_heading(t, run_heading(outputs, ref), outputs.get("ready"), ref, work)
 
 
+def span_start(ref: Reference) -> int:
+    """The first sample of ``ref``'s scored span (its first ``mask`` sample; the mask's
+    length when it has none): the same for every filter and set (the module's Decision)."""
+    mask = np.asarray(ref.mask, bool)
+    first = int(np.argmax(mask)) if mask.size else 0  # (a bool argmax stops at the first True)
+    return first if mask.size and mask[first] else mask.size
+
+
+def not_ready_warning(label: str, not_ready: float | None, source: str) -> str | None:
+    """The one-line warning for a run not ready for more than :data:`NOT_READY_WARN` of the
+    scored span of log ``source`` (None otherwise): its scores are mostly the gyro's."""
+    if not_ready is None or not not_ready > NOT_READY_WARN:
+        return None
+    return f"{source}: {label} not ready for {100 * not_ready:.1f} % of the log (scored as gyro only there)"
+
+
 def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref: Reference,
                   work: np.ndarray | None = None) -> dict:
-    """Scores of heading ``yaw`` (n,) deg against ``ref``; samples before the first
-    ``ready`` sample are not scored. Undefined scores are None. ``yaw`` is in the frame of
+    """Scores of heading ``yaw`` (n,) deg against ``ref`` over the reference's scored span,
+    ready or not (the module's Decision); ``not_ready`` (with ``ready``) is the fraction of
+    the span not ready. Undefined scores are None. ``yaw`` is in the frame of
     the reference (:func:`run_heading`). ``work`` (2, ≥ n) float64: the pass's scratch,
     for a caller that scores many runs (else a fresh one)."""
     t = np.asarray(t, dtype=np.float64)
     yaw = np.asarray(yaw, dtype=np.float64)
-    # the first ready sample (a bool argmax stops at the first True), without a mask per run
     ready = None if ready is None else np.asarray(ready, bool)
-    first = int(np.argmax(ready)) if ready is not None and ready.size else 0
-    never_ready = ready is not None and not (ready.size and ready[first])
+    first = span_start(ref)
     out: dict = {name: None for name in SCORE_NAMES}
-    mask_from_first = np.asarray(ref.mask, bool)[first:]
-    if never_ready or not mask_from_first.any():  # nothing is scored
+    if ready is not None:
+        n_not_ready, n_span = not_ready_counts(ready, first)
+        out["not_ready"] = n_not_ready / n_span if n_span else None
+    if first >= len(t):  # nothing is scored
         out["scored_samples"] = 0
         return out
     if ref.kind == "checkpoint":
-        i0 = first + int(np.argmax(mask_from_first))  # the first scored sample
+        i0 = first  # the first scored sample: what the checkpoints' headings are relative to
         tk = np.array([c[0] for c in ref.checkpoints])
         hk = np.array([c[1] for c in ref.checkpoints])
         yk = np.interp(tk, t, yaw)
@@ -314,39 +349,37 @@ def disturbance_events(disturbed: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(starts.tolist(), ends.tolist(), strict=True))
 
 
-def not_ready_counts(ready: np.ndarray) -> tuple[int, int]:
-    """(samples not ready after the first ready one, samples from the first ready one on)
-    of ``ready`` (n,) bool: the filter's "not ready" share is their ratio (the compiled
-    score pass counts the same two numbers in its loop)."""
-    ready = np.asarray(ready, bool)
-    first = int(np.argmax(ready)) if ready.size else 0  # (a bool argmax stops at the first True)
-    if not ready.size or not ready[first]:
-        return 0, 0
-    started = len(ready) - first
-    return started - int(np.count_nonzero(ready[first:])), started
+def not_ready_counts(ready: np.ndarray, start: int = 0) -> tuple[int, int]:
+    """(samples not ready, samples) of ``ready`` (n,) bool from the scored span's first
+    sample ``start`` (:func:`span_start`) to the end: the filter's "not ready" share is
+    their ratio (the compiled score pass counts the same two numbers in its loop)."""
+    ready = np.asarray(ready, bool)[start:]
+    return len(ready) - int(np.count_nonzero(ready)), len(ready)
 
 
 def detection_scores(t: np.ndarray, failed: np.ndarray, ready: np.ndarray, disturbed: np.ndarray,
-                     period: int, lag_samples: int, step: float | None = None) -> dict:
+                     period: int, lag_samples: int, step: float | None = None, start: int = 0) -> dict:
     """Precision and recall of the filter's failed tests against disturbance intervals.
 
     A failed test (a period whose test ran and failed, ``failed`` > 0 at its last
     sample) counts as a true detection when it falls inside a disturbance interval or
     within ``lag_samples`` after it (the mean filter holds a disturbance that long).
     Recall is per interval: detected when at least one failed test falls there.
-    ``not_ready`` is the fraction of samples, from the first ready one, in which the
-    filter was not ready (gyro only). ``step`` s: the median sample step of ``t``, for a
+    ``not_ready`` is the fraction of the scored span, from its first sample ``start``
+    (:func:`span_start`), in which the filter was not ready (gyro only); tests before
+    ``start`` are not counted. ``step`` s: the median sample step of ``t``, for a
     caller that scores many runs of one log (else computed here)."""
     n = len(t)
     ends = np.arange(period - 1, n, period)
     tests = ends[np.asarray(failed)[ends] > 0]
+    tests = tests[tests >= start]
     events = disturbance_events(disturbed)
     window = np.zeros(n, dtype=bool)
     for a, b in events:
         window[a:min(n, b + lag_samples + 1)] = True
     hits = window[tests]
     detected = sum(bool(np.any((tests >= a) & (tests <= b + lag_samples))) for a, b in events)
-    n_not_ready, n_started = not_ready_counts(ready)
+    n_not_ready, n_started = not_ready_counts(ready, start)
     dt = (np.median(np.diff(t)) if step is None else step) if n > 1 else 0.0
     return {
         "detections": int(len(tests)),

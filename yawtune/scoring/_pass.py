@@ -95,11 +95,12 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate, north_aligned, work, t, wa
 
     yaw, ref, rate (n,) float64 deg, deg, deg/s; ready, mask (n,) bool. ``yaw`` is the
     run's heading in the reference's frame (:func:`yawtune.scoring.run_heading`); ``ready``
-    all True scores from the first sample. ``work`` (2, ≥ n) float64 scratch. With
+    only counts the samples not ready: every ``mask`` sample is scored, ready or not.
+    ``work`` (2, ≥ n) float64 scratch. With
     ``want_slope``, ``t`` (n,) s gives the least-squares slope of e over time (Welford's
     running covariance: no array of the scored errors is kept); else ``t`` may be empty.
     Returns (scored samples, drift deg, sum e² deg², max |e| deg, Σ e·ω, Σ ω²,
-    samples not ready after the first ready one, samples since the first ready one,
+    samples not ready from the first ``mask`` sample on, samples from the first ``mask`` sample on,
     sum of the absolute error² deg², slope deg/s or NaN).
     """
     started = False
@@ -120,7 +121,9 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate, north_aligned, work, t, wa
     var_x = 0.0
     t0 = 0.0
     for i in range(yaw.shape[0]):
-        if ready[i]:
+        # the scored span starts where the reference does, whatever the set (its warm-up,
+        # gyro only, is scored as the firmware outputs it): see docs/scoring.md
+        if mask[i]:
             started = True
         if not started:
             continue
