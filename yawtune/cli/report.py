@@ -61,6 +61,8 @@ def report(
         for name, seconds in result.stage_seconds.items():
             cpu = result.stage_cpu_seconds.get(name)
             say(f"{name}: {seconds:.1f} s" + ("" if cpu is None else f" (CPU {cpu:.1f} s)"), err=True)
+    for w in result.warnings:
+        say(f"warning: {w}", err=True)
     say(f"wrote {result.pdf} ({len(result.pages)} pages, {len(result.figures)} PNGs in "
         f"{result.figures[0].parent if result.figures else '-'}) in {result.elapsed_s:.1f} s; seeds "
         f"{result.seeds[0]}–{result.seeds[-1]}")

@@ -54,6 +54,8 @@ class ReportResult:
     #: for the stage (the emulation's, the peers', the pages'): more than the wall seconds
     #: where both cores worked
     stage_cpu_seconds: dict[str, float] = field(default_factory=dict)
+    #: what the user should know about the inputs (e.g. a BROAD trial without movement samples)
+    warnings: list[str] = field(default_factory=list)
 
 
 class ReportProgress:
@@ -138,6 +140,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     seeds = tuple(range(seed, seed + n_seeds))
 
     stages = ReportProgress(progress)
+    warnings: list[str] = []
     step = stages.step
     ev = Evaluation(seeds, None)
     specs = report_specs(seeds, quick, short_study=study is None and params is None)
@@ -190,7 +193,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
             step("BROAD", 0.36)
             own[titles.index(BROAD_TITLE)] = broad_page(
                 broad, opt, lambda k, n, _trial: step("BROAD", 0.36 + 0.04 * k / n),
-                trials_per_fold=16 if quick else 60, seed=seed, prepared=broad_prepared)
+                trials_per_fold=16 if quick else 60, seed=seed, prepared=broad_prepared, warnings=warnings)
         for k, p in enumerate(logs, start=len(titles) - len(logs)):
             step("user logs", 0.4)
             own[k] = log_page(p)
@@ -212,7 +215,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         pngs, titles = pages.finish(own, [figures], lambda k: step("writing", 0.85 + 0.15 * k / n_own))
     step(None, 1.0)
     return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt.source],
-                        stages.seconds, stages.cpu_seconds)
+                        stages.seconds, stages.cpu_seconds, warnings)
 
 
 def _import_for_the_forks() -> None:

@@ -12,8 +12,13 @@ from . import BROAD_TITLE
 BLEND_ROW = "blend, held out"
 
 
+def _cell(value: float) -> str:
+    """A table cell: a trial or mean without a scored sample shows '–', not 'nan'."""
+    return f"{value:.2f}" if np.isfinite(value) else "–"
+
+
 def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: int = 60, seed: int = 0,
-               prepared: dict | None = None):
+               prepared: dict | None = None, warnings: list[str] | None = None):
     """The BROAD trials scored with the benchmark's own metric (yawtune.benchmark): one
     row per filter, the thesis filter with tab4, tab6 and the report's optimised set,
     one column per trial and the group means; the best per column in bold. With two
@@ -21,7 +26,8 @@ def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: 
     (``trials_per_fold`` TPE trials on the other trials; each trial's number held out),
     scored by the same canonical function as the benchmark's rows. ``prepared``: {trial path:
     PreparedLog} of the trials as the report loaded them (each loaded once for every row and
-    the blend), else each is loaded here."""
+    the blend), else each is loaded here. ``warnings``: the benchmark's warnings (a trial
+    without movement samples, a row mostly not ready) are added to it for the user."""
     from ...benchmark import benchmark_broad, broad_trials, prepare_trials
 
     paths = broad_trials(directory)
@@ -35,21 +41,24 @@ def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: 
     gby = {(g.group, g.filter): g for g in res.groups}
     # a group's short name in the header ("undisturbed", "magnetic"); the caption names it in full
     header = ["filter"] + [tr.split("_", 1)[0] for tr in trials] + [f"mean\n{g.split()[0]}" for g in groups]
-    rows = [[name] + [f"{by[tr, name].heading_rmse:.2f}" for tr in trials]
-            + [f"{gby[g, name].heading_rmse:.2f}" for g in groups] for name in rows_names]
+    if warnings is not None:
+        warnings.extend(res.warnings)
+    rows = [[name] + [_cell(by[tr, name].heading_rmse) for tr in trials]
+            + [_cell(gby[g, name].heading_rmse) for g in groups] for name in rows_names]
+    unscored = [tr for tr in trials if not np.isfinite(by[tr, rows_names[0]].heading_rmse)]
     blend_note = ""
     if len(paths) >= 2:
         held = _blend_held_out(paths, prepared, trials_per_fold, seed)
         group_of = {tr: by[tr, rows_names[0]].group for tr in trials}
-        means = [np.mean([held[tr] for tr in trials if group_of[tr] == g]) for g in groups]
-        rows.append([BLEND_ROW] + [f"{held[tr]:.2f}" for tr in trials] + [f"{m:.2f}" for m in means])
+        means = [_mean_finite([held[tr] for tr in trials if group_of[tr] == g]) for g in groups]
+        rows.append([BLEND_ROW] + [_cell(held[tr]) for tr in trials] + [_cell(m) for m in means])
         blend_note = (f" {BLEND_ROW}: blend = time_constant gated by the field alone (the reference criterion on "
                       f"|B| and dip; the thesis criteria off), τ_mag and mean_size tuned on the other trials "
                       f"(leave one trial out, {trials_per_fold} TPE trials per fold, seed {seed}, objective "
                       "rmse_abs), so each trial's number is one the tuning never saw.")
     bold = [set() for _ in rows]
     for c in range(1, len(header)):
-        vals = [float(r[c]) if r[c] != "nan" else np.inf for r in rows]
+        vals = [float(r[c]) if r[c] != "–" else np.inf for r in rows]
         bold[int(np.argmin(vals))].add(c)
     # only the report's own study is known to have seen no BROAD trial; a study or a file
     # given to it may have been tuned on these very trials
@@ -63,8 +72,15 @@ def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: 
            "Kp_ROLLPITCH 0.02, no disturbance rejection) loses its tilt in BROAD's fast turns, and its compass "
            "heading is tilt-compensated with that tilt. thesis[optimised] is the "
            f"report's optimised set ({opt.source}){tuned_on}.{blend_note} "
-           f"Trials: {legend}.")
+           f"Trials: {legend}."
+           + (f" Not scored (– in the table, left out of the means): {', '.join(unscored)}, no movement samples "
+              "with optical truth." if unscored else ""))
     return F.table_page(BROAD_TITLE, header, rows, bold, cap, fontsize=10)
+
+
+def _mean_finite(values) -> float:
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.mean(finite)) if finite else float("nan")
 
 
 def _blend_held_out(paths, prepared: dict, trials_per_fold: int, seed: int) -> dict[str, float]:
