@@ -35,6 +35,7 @@ def test_a_trial_without_movement_samples_is_named_not_nan(tmp_path, monkeypatch
     broad.broad_page(d, opt, warnings=warnings)
     cells = [c for row in seen["rows"] for c in row[1:]]
     assert cells and set(cells) == {"–"} and "nan" not in seen["cap"]
-    assert "Not scored (– in the table, left out of the means): 01_undisturbed_still, no movement samples" in seen["cap"]
+    assert ("Not scored (– in the table, left out of the means): 01_undisturbed_still, no movement samples"
+            in seen["cap"])
     assert warnings == [f"{path}: no movement samples (the benchmark scores the movement phase only), so nothing "
                         "is scored; the trial is left out of its group's means"]
