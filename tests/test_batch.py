@@ -111,21 +111,22 @@ def test_score_pass_hand_worked():
     mask = np.array([True, True, True, True, True])
     work = np.empty((2, 5))
     t = np.arange(5.0)
-    n, drift, s2, mx, ln, ld, nnr, nst, s2a, slope = score_pass(yaw, ready, ref, mask, np.zeros(5), False, False,
-                                                                 work, t, True)
+    n, drift, s2, mx, ln, ld, nnr, nst, s2a, slope, offset = score_pass(yaw, ready, ref, mask, np.zeros(5), False,
+                                                                         False, False, work, t, True)
     # scored from sample 0, ready or not: p = 0, 2, 2, 3, −357 → unwrapped 0, 2, 2, 3, 3 →
     # e = 0, 2, 2, 3, 3; absolute: the first value's whole turns (none) removed → the same
-    assert (n, drift, s2, mx, nnr, nst, s2a) == (5, 3.0, 26.0, 3.0, 2, 5, 26.0)
+    assert (n, drift, s2, mx, nnr, nst, s2a, offset) == (5, 3.0, 26.0, 3.0, 2, 5, 26.0, 0.0)
     # e = 0, 2, 2, 3, 3 at t = 0…4: the least-squares line has slope 0.7 deg/s
     assert slope == pytest.approx(0.7, rel=1e-15)
     # north-aligned (the benchmark's error): each sample wrapped
     ref_turned = ref - 360.0
-    *_, s2a_unwrapped, _ = score_pass(yaw, ready, ref_turned, mask, np.zeros(5), False, False, work, t, False)
-    *_, s2a_wrapped, _ = score_pass(yaw, ready, ref_turned, mask, np.zeros(5), False, True, work, t, False)
+    *_, s2a_unwrapped, _, _ = score_pass(yaw, ready, ref_turned, mask, np.zeros(5), False, False, False, work, t,
+                                         False)
+    *_, s2a_wrapped, _, _ = score_pass(yaw, ready, ref_turned, mask, np.zeros(5), False, True, False, work, t, False)
     assert s2a_wrapped == 26.0 and s2a_unwrapped == 26.0  # whole turns of the first value are removed too
     ref_half = np.array([0.0, -1.0, 0.0, 0.0, 183.0])  # the last error −179 wrapped, +181 unwrapped
-    *_, s2a_unwrapped, _ = score_pass(yaw, ready, ref_half, mask, np.zeros(5), False, False, work, t, False)
-    *_, s2a_wrapped, _ = score_pass(yaw, ready, ref_half, mask, np.zeros(5), False, True, work, t, False)
+    *_, s2a_unwrapped, _, _ = score_pass(yaw, ready, ref_half, mask, np.zeros(5), False, False, False, work, t, False)
+    *_, s2a_wrapped, _, _ = score_pass(yaw, ready, ref_half, mask, np.zeros(5), False, True, False, work, t, False)
     assert s2a_unwrapped == 4 + 4 + 9 + 181.0 ** 2 and s2a_wrapped == 4 + 4 + 9 + 179.0 ** 2
 
 

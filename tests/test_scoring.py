@@ -130,7 +130,7 @@ def test_not_ready_counts_agree_with_the_compiled_pass():
     empty = np.zeros(1)
     mask = np.ones(500, bool)
     mask[:25] = False  # the reference starts at sample 25
-    stats = score_pass(heading, ready, ref, mask, empty, False, False, np.empty((2, 500)), empty, False)
+    stats = score_pass(heading, ready, ref, mask, empty, False, False, False, np.empty((2, 500)), empty, False)
     nnr, nst = not_ready_counts(ready, 25)
     assert (nnr, nst) == (int(stats[6]), int(stats[7]))
     assert nst == 475 and nnr == int((~ready[25:]).sum()) and int(stats[0]) == 475

@@ -141,7 +141,9 @@ def test_each_kind_gets_its_reference(kinds):
               "broad": ("truth", "6d", True)}
     for kind, logs in kinds.items():
         ref = logs[0].reference
-        assert (ref.kind, ref.frame, ref.north_aligned) == expect[kind], kind
+        assert (ref.kind, ref.frame, ref.wrap_abs) == expect[kind], kind
+        # a CSV written without the emulator's sidecar does not declare its truth north-aligned
+        assert ref.find_offset == (kind in ("foreign", "no_roll_pitch", "no_roll_pitch_orientation")), kind
         assert resolve_objective("auto", logs)[0] == ("rmse_abs" if kind in NORTH_ALIGNED else "rmse")
 
 
@@ -198,17 +200,30 @@ def test_rmse_abs_is_the_benchmarks_heading_rmse(kinds, kind):
     (tl,) = _logs(kinds, kind)
     p = PRESETS["tab6"].replace(heading="absolute")
     out = run_filter("thesis", tl.prepared, p)
-    heading, _, _ = orientation_errors(tl.prepared.orientation(out["heading_6d"]), tl.reference.orientation)
-    want = rmse(heading, tl.reference.mask)  # the warm-up too: every set on the same samples
-    got = score_run(tl.prepared, "thesis", p, out, tl.reference)["rmse_abs"]
-    assert got == pytest.approx(want, rel=1e-10, abs=1e-10)
+    scores = score_run(tl.prepared, "thesis", p, out, tl.reference)
+
+    def benchmark_rmse(q_est, offset):
+        """The BROAD metric; a truth not declared north-aligned with its frame's offset removed."""
+        if tl.reference.find_offset:
+            from yawtune.geometry import heading_of_rotation, quat_about_z, quat_conj, quat_mul
+
+            q_err = quat_mul(q_est, quat_conj(tl.reference.orientation))
+            signed = heading_of_rotation(q_err)[tl.reference.mask]
+            circular = np.degrees(np.arctan2(np.sum(np.sin(np.radians(signed))), np.sum(np.cos(np.radians(signed)))))
+            assert offset == pytest.approx(circular, abs=1e-9)
+            q_est = quat_mul(quat_about_z(np.full(len(q_est), -offset)), q_est)
+        heading, _, _ = orientation_errors(q_est, tl.reference.orientation)
+        return rmse(heading, tl.reference.mask)  # the warm-up too: every set on the same samples
+
+    want = benchmark_rmse(tl.prepared.orientation(out["heading_6d"]), scores.get("heading_offset"))
+    assert scores["rmse_abs"] == pytest.approx(want, rel=1e-10, abs=1e-10)
     # a peer with its own orientation goes through the same error of its quaternion
     vqf = run_filter("vqf", tl.prepared, p)
     from yawtune.filters.peers import orientation_of
 
-    h_vqf, _, _ = orientation_errors(orientation_of(vqf), tl.reference.orientation)
-    assert score_run(tl.prepared, "vqf", None, vqf, tl.reference)["rmse_abs"] == pytest.approx(
-        rmse(h_vqf, tl.reference.mask), rel=1e-10)
+    s_vqf = score_run(tl.prepared, "vqf", None, vqf, tl.reference)
+    assert s_vqf["rmse_abs"] == pytest.approx(benchmark_rmse(orientation_of(vqf), s_vqf.get("heading_offset")),
+                                              rel=1e-10)
 
 
 def test_the_6d_euler_truth_scores_the_composed_euler_yaw(kinds):

@@ -83,12 +83,16 @@ class TrialScore:
     total_rmse: float  # deg
     #: the fraction of the scored span the row was not ready (a filter with thresholds), else None
     not_ready: float | None = None
+    #: deg, the truth frame's heading offset removed from the heading and total RMSE (a
+    #: truth not aligned with north, docs/logs-frames.md), else None
+    heading_offset: float | None = None
 
     def to_json(self) -> dict:
         out = {"trial": self.trial, "group": self.group, "filter": self.filter,
                "heading_rmse": _num(self.heading_rmse), "inclination_rmse": _num(self.inclination_rmse),
                "total_rmse": _num(self.total_rmse)}
-        return out | ({"not_ready": self.not_ready} if self.not_ready is not None else {})
+        out |= {"not_ready": self.not_ready} if self.not_ready is not None else {}
+        return out | ({"heading_offset": self.heading_offset} if self.heading_offset is not None else {})
 
 
 @dataclass(frozen=True)
@@ -240,7 +244,10 @@ def prepare_trials(paths, calibration=None) -> dict:
 
 def unscored_reason(log, q_true: np.ndarray) -> str | None:
     """Why no sample of a trial can be scored (None: some can): the benchmark scores the
-    movement phase where the optical truth is there."""
+    movement phase where the optical truth is there (a log without ``movement``: every
+    sample with a truth)."""
+    if not log.has("movement"):
+        return None if np.all(np.isfinite(q_true), axis=1).any() else "no finite orientation truth"
     moving = log.array("movement") > 0.5
     if not moving.any():
         return "no movement samples (the benchmark scores the movement phase only)"
@@ -265,31 +272,52 @@ def score_trial(path: str | Path, rows: list[str], params: FilterParams | None =
     :class:`~yawtune.replay.PreparedLog` with ``calibration`` (the report loads each trial once
     for all its rows and its held-out blend)."""
     from .replay import PreparedLog
-    from .scoring import score_run_heading
 
     path = Path(path)
     if prepared is None:
         prepared = PreparedLog(load_trial(path), calibration)
-    log = prepared.log
     if prepared.sixd is None:
         raise YawtuneError(f"{path}: no accelerometer for the 6D attitude; the benchmark scores full orientations")
+    return score_log(prepared, rows, path.stem, trial_group(path.stem, prepared.log.meta.get("info", "")), params,
+                     workspace, warnings)
+
+
+def score_log(prepared, rows: list[str], trial: str, group: str, params: FilterParams | None = None,
+              workspace=None, warnings: list[str] | None = None) -> list[TrialScore]:
+    """Every row's RMSEs on one prepared log with an orientation truth (a
+    :class:`~yawtune.replay.PreparedLog`): :func:`score_trial` for a BROAD trial and
+    :func:`benchmark_logs` for any log, so both compute one number for one log and set.
+    The heading RMSE is the ``rmse_abs`` of :func:`yawtune.scoring.score_run_heading`
+    (the number ``replay`` shows); the rows are scored on the samples the heading is, the
+    same for every row (docs/scoring.md). With a truth frame not aligned with north, each
+    row's heading offset is removed from its heading and total error (the inclination has
+    none)."""
+    from .geometry import quat_about_z
+    from .scoring import score_run_heading
+
+    log = prepared.log
     reference = prepared.reference("truth")
     q_true = reference.orientation
+    if q_true is None:
+        raise YawtuneError(f"{log.source}: no orientation truth (truth_qw … truth_qz, or truth_yaw, truth_pitch and "
+                           "truth_roll); the benchmark scores full orientations")
     mask = reference.mask
     reason = unscored_reason(log, q_true)
     if reason is not None and warnings is not None:
-        warnings.append(f"{path}: {reason}, so nothing is scored; the trial is left out of its group's means")
-    group = trial_group(path.stem, log.meta.get("info", ""))
+        warnings.append(f"{log.source}: {reason}, so nothing is scored; the trial is left out of its group's means")
     out = []
     for row in rows:
         outputs = run_row(row, prepared, params, workspace)
         scores = score_run_heading(prepared.t, outputs, reference)
         heading = scores["rmse_abs"]
         not_ready = scores.get("not_ready") if FILTERS[row.split("[", 1)[0]].uses_params else None
-        _, i, t = orientation_errors(orientation_of_run(outputs, prepared), q_true)
-        # every row on the samples the heading is scored on, ready or not (docs/scoring.md)
-        out.append(TrialScore(path.stem, group, row, math.nan if heading is None else heading, rmse(i, mask),
-                              rmse(t, mask), not_ready))
+        offset = scores.get("heading_offset")
+        q_est = orientation_of_run(outputs, prepared)
+        if offset is not None:  # the truth frame turned onto north: q_z(−offset) ⊗ q_est ⊗ q_true⁻¹
+            q_est = quat_mul(quat_about_z(np.full(len(q_est), -offset)), q_est)
+        _, i, t = orientation_errors(q_est, q_true)
+        out.append(TrialScore(trial, group, row, math.nan if heading is None else heading, rmse(i, mask),
+                              rmse(t, mask), not_ready, offset))
     return out
 
 
@@ -331,6 +359,11 @@ def benchmark_broad(directory: str | Path, filters: list[str] | None = None, par
                                          None if prepared is None else prepared.get(path)))
         if progress is not None:
             progress(k + 1, len(trials), path.stem)
+    return _grouped(result, rows)
+
+
+def _grouped(result: BenchmarkResult, rows: list[str]) -> BenchmarkResult:
+    """``result`` with its not-ready warnings and its groups' means over the scored trials."""
     result.warnings.extend(not_ready_warnings(result.trials))
     groups = list(dict.fromkeys(t.group for t in result.trials))
     for g in groups:
@@ -341,3 +374,58 @@ def benchmark_broad(directory: str | Path, filters: list[str] | None = None, par
                                             _mean([t.inclination_rmse for t in ts]),
                                             _mean([t.total_rmse for t in ts]), len(ts)))
     return result
+
+
+GROUP_LOGS = "logs"
+#: what ``benchmark logs`` takes from a directory: CSV exports, BROAD trials, PX4 ULog files
+LOG_SUFFIXES = (".csv", ".hdf5", ".h5", ".ulg")
+#: files read with their own names and units (a mapping is for CSV exports only)
+SELF_DESCRIBING = (".hdf5", ".h5", ".ulg")
+
+
+def log_files(paths) -> list[Path]:
+    """The files of ``paths`` (files, or directories: their ``*.csv``, ``*.hdf5``, ``*.h5``
+    and ``*.ulg`` files, sorted by name), each once, in the order given."""
+    out: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            found = sorted(q for q in p.iterdir() if q.suffix.lower() in LOG_SUFFIXES and q.is_file())
+            if not found:
+                raise YawtuneError(f"{p}: no logs ({', '.join('*' + s for s in LOG_SUFFIXES)}) in this directory")
+            out.extend(found)
+        elif p.exists():
+            out.append(p)
+        else:
+            raise YawtuneError(f"{p}: no such file or directory")
+    return list(dict.fromkeys(out))
+
+
+def benchmark_logs(paths, filters: list[str] | None = None, params: FilterParams | None = None,
+                   mapping=None, progress: Callable[[int, int, str], None] | None = None,
+                   calibration=None) -> BenchmarkResult:
+    """The benchmark's rows and metric on any logs with an orientation truth (``truth_qw`` …
+    or a complete Euler truth): CSV exports (through ``mapping``), BROAD trials, ULog files.
+    Each log is scored by :func:`score_log` over its whole truth span (a BROAD trial: its
+    movement phase, so its numbers are ``benchmark broad``'s), with the truth frame's heading
+    offset removed per run unless the log declares it north-aligned (docs/logs-frames.md).
+    ``trial`` is the file's name; BROAD trials keep their groups, other logs are group
+    ``logs``. Arguments as :func:`benchmark_broad`."""
+    from .filters.thesis import Workspace
+    from .io import load_log
+    from .replay import PreparedLog
+
+    files = log_files(paths)
+    rows = select_rows(filters, params)
+    result = BenchmarkResult()
+    workspace = Workspace()
+    for k, path in enumerate(files):
+        log = load_log(path, mapping=None if path.suffix.lower() in SELF_DESCRIBING else mapping)
+        prepared = PreparedLog(log, calibration)
+        if prepared.acc is None:
+            raise YawtuneError(f"{path}: no accelerometer (acc_x, acc_y, acc_z); the benchmark's peers need one")
+        group = (trial_group(path.stem, log.meta.get("info", "")) if log.meta.get("format") == "BROAD"
+                 else GROUP_LOGS)
+        result.trials.extend(score_log(prepared, rows, path.name, group, params, workspace, result.warnings))
+        if progress is not None:
+            progress(k + 1, len(files), path.name)
+    return _grouped(result, rows)

@@ -118,21 +118,37 @@ class PreparedLog:
         kernel's frame: a full-orientation truth gives the benchmark's earth-frame heading
         reference (north-aligned), an Euler yaw truth is turned by the 6D orientation's
         Euler offset (:mod:`yawtune.scoring`, its Decision)."""
+        from .attitude import truth_orientation
+        from .scoring import truth_north_aligned
+
         truth = self.log.array("truth_yaw") if self.log.has("truth_yaw") else None
         mag = self.steps("corrected").mag_heading
         on_6d = {}
+        has_q = self.log.has("truth_qw", "truth_qx", "truth_qy", "truth_qz")
+        wants_truth = kind in ("auto", "truth")
         if self.sixd is not None:
-            from .attitude import truth_orientation
-
             offset = self.sixd.euler_offset()
-            q_true = truth_orientation(self.log) if truth is not None else None
+            q_true = truth_orientation(self.log) if wants_truth and (truth is not None or has_q) else None
             if q_true is not None:
                 truth = self.sixd.heading_reference(q_true)
             elif truth is not None:
                 truth = truth - offset
             on_6d = {"frame": "6d", "orientation": q_true, "euler_offset": offset}
+        elif has_q and wants_truth:
+            # an orientation truth on the thesis path: the earth-frame error of the run's
+            # orientation (Ψ, the log's pitch and roll), never the Euler yaw of q_true
+            from .attitude import quat_from_euler
+            from .geometry import heading_of_rotation, quat_conj, quat_mul
+
+            q_true = truth_orientation(self.log)
+            finite = np.all(np.isfinite(q_true), axis=1)
+            q_tilt = quat_from_euler(np.zeros(len(self.t)), self.pitch, self.roll)
+            truth = -heading_of_rotation(quat_mul(q_tilt, quat_conj(np.where(finite[:, None], q_true, 1.0))))
+            truth[~finite] = np.nan
+            on_6d = {"orientation": q_true}
         ref = make_reference(self.t, kind=kind, truth_yaw=truth, mag_heading=mag, clean=clean,
-                             checkpoints=checkpoints, source=self.log.source, **on_6d)
+                             checkpoints=checkpoints, source=self.log.source,
+                             north_aligned=truth_north_aligned(self.log.meta), **on_6d)
         mask_col = self.log.meta.get("score_mask")
         if mask_col and self.log.has(mask_col):
             ref.mask &= self.log.array(mask_col) > 0.5  # e.g. BROAD: score the movement phase only

@@ -70,6 +70,58 @@ def benchmark_broad_cmd(
         say(f"warning: {w}", err=True)
 
 
+@benchmark_app.command("logs")
+def benchmark_logs_cmd(
+    paths: Annotated[
+        list[Path], typer.Argument(metavar="PATH...", help="Log files or directories of logs (*.csv, *.hdf5, *.ulg) "
+                                   "with an orientation truth.", show_default=False)
+    ],
+    mapping: Annotated[
+        Path | None, typer.Option("--mapping", metavar="MAP", help="Column-mapping TOML for the CSV logs.")
+    ] = None,
+    filter: Annotated[
+        list[str] | None,
+        typer.Option("--filter", "-f", metavar="NAME",
+                     help="Row to score (repeatable): thesis (tab4, tab6), gyro, dcm, vqf, fusion, madgwick. "
+                          "Default: all."),
+    ] = None,
+    params: Annotated[
+        Path | None, typer.Option("--params", metavar="FILE", help="Parameter TOML: one more thesis row.")
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")] = False,
+) -> None:
+    """Heading, inclination and total RMSE per log (the BROAD metric) on any logs with an orientation truth.
+
+    A truth frame not declared north-aligned has its heading offset estimated per run and removed.
+
+    Example: yawtune benchmark logs mocap/ --mapping mocap.toml -f thesis -f vqf
+    """
+    from ..benchmark import benchmark_logs, log_files, select_rows
+    from ..filters.params import FilterParams
+    from ..io.i8quatplay.mapping import load_mapping
+    from ..tuning.progress import Reporter, stage
+
+    p = FilterParams.from_toml(params) if params else None
+    m = load_mapping(mapping) if mapping else None
+    n = len(log_files(paths))  # a bad PATH fails here, before the bar is drawn
+    select_rows(filter, p)
+    with stage(None if as_json else Reporter(err_console), "logs", n) as bar:
+        result = benchmark_logs(paths, filter, p, m, progress=lambda k, total, trial: bar.update(k))
+    if as_json:
+        print_json(result.to_json())
+        return
+    _print_summary(result, "logs")
+    for group in result.group_names:
+        _print_group_trials(result, group)
+    offsets = sorted({t.trial for t in result.trials if t.heading_offset is not None})
+    say("metric: q_err = q_est ⊗ q_true⁻¹ (earth frame), every sample with a truth (BROAD: movement); "
+        + (f"truth frame not north-aligned in {len(offsets)} of {len(set(t.trial for t in result.trials))} logs: "
+           "heading offset estimated per run and removed (--json: heading_offset)" if offsets
+           else "no heading offset removed") + "; best = lowest mean heading RMSE")
+    for w in result.warnings:
+        say(f"warning: {w}", err=True)
+
+
 def _trials_of(result, group: str) -> list[str]:
     """The trial names of ``group``, in the order they were scored (by file name)."""
     return list(dict.fromkeys(t.trial for t in result.trials if t.group == group))
@@ -99,9 +151,9 @@ def _filter_header(label: str) -> str:
     return escape(f"{name}\n[{rest}" if bracket else label)
 
 
-def _print_summary(result) -> None:
+def _print_summary(result, what: str = "BROAD") -> None:
     """Filters × groups: the mean heading, inclination and total RMSE over each group's trials."""
-    say("BROAD: RMSE in deg, mean over each group's trials")
+    say(f"{what}: RMSE in deg, mean over each group's trials")
     table = _listing()
     table.add_column("group")
     table.add_column("filter", no_wrap=True)

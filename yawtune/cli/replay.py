@@ -125,6 +125,7 @@ _REPLAY_COLUMNS = (
     ("rmse", "rmse", "deg", 3, True),
     ("max_abs", "max_abs", "deg", 3, True),
     ("rmse_abs", "rmse_abs", "deg", 3, False),
+    ("heading_offset", "offset", "deg", 2, False),
     ("detections", "detections", "", 0, True),
     ("precision", "precision", "", 2, False),
     ("recall", "recall", "", 2, False),
@@ -150,14 +151,19 @@ def _render_replay(result, out, plot, wide: bool = False) -> None:
     drift_rate, rmse_abs, precision, recall and the largest difference to the logged
     onboard heading."""
     log = result.log
-    say(f"{log.source} — {len(log)} samples, {log.duration:.1f} s, reference: {result.reference.label}")
+    ref = result.reference
+    frame = "; truth frame: offset estimated per run (rmse_abs after removing it)" if ref.find_offset else ""
+    say(f"{log.source} — {len(log)} samples, {log.duration:.1f} s, reference: {ref.label}{frame}")
     scored = [set(r.scores) for r in result.runs]
     columns = []
     # against a north-aligned truth (BROAD) the error with no offset removed is the benchmark's
     # heading RMSE and what optimise minimises there (objective auto): in the compact table too
-    north = getattr(result.reference, "north_aligned", False)
+    # (an orientation truth whose frame's heading is unknown: rmse_abs after removing the
+    # offset estimated per run, and the offset)
     for key, header, unit, digits, compact in _REPLAY_COLUMNS:
-        if not (compact or wide or (key == "rmse_abs" and north)):
+        if not (compact or wide or (key in ("rmse_abs", "heading_offset") and ref.wrap_abs)):
+            continue
+        if key == "heading_offset" and not ref.find_offset:
             continue
         if key in _DETECTION and not any("precision" in s for s in scored):
             continue

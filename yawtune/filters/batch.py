@@ -140,7 +140,7 @@ def objective_of_pass(objective: str, n: int, drift: float, sum_e2: float, max_a
 
 
 @njit(cache=True)
-def _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, dts, north, ref, mask, rate, use_rate, th_gyro, th_norm,
+def _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, dts, modes, ref, mask, rate, use_rate, th_gyro, th_norm,
              th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats):
     """Set k of the batch over every log (see :func:`_batch_kernel`)."""
     # this set's buffers: one filter run at a time, reused log after log
@@ -164,8 +164,9 @@ def _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, dts, north, ref,
         _filter_kernel_yaw(db[a:b], psi_raw[a:b], dpsi[a:b], nk, vk, th_gyro[k], th_norm[k], th_diff[k],
                            mean_size[k], period[k], alpha_max[k], trust_step[k], absolute[k], hold[k], variant,
                            opts[k], st, ring, o_yaw[:m], o_ready[:m])
-        n, drift, s2, mx, ln, ld, nnr, nst, s2a, _ = score_pass(o_yaw[:m], o_ready[:m], ref[a:b], mask[a:b],
-                                                                rate[a:b], use_rate, north[li], work, no_t, False)
+        n, drift, s2, mx, ln, ld, nnr, nst, s2a, _, _ = score_pass(o_yaw[:m], o_ready[:m], ref[a:b], mask[a:b],
+                                                                   rate[a:b], use_rate, modes[li, 0], modes[li, 1],
+                                                                   work, no_t, False)
         stats[k, li, 0] = n
         stats[k, li, 1] = drift
         stats[k, li, 2] = s2
@@ -186,31 +187,32 @@ def _longest(bounds):
 
 
 @njit(cache=True, parallel=True)
-def _batch_kernel(db, psi_raw, dpsi, norm, vert, bounds, dts, north, ref, mask, rate, use_rate, th_gyro, th_norm,
+def _batch_kernel(db, psi_raw, dpsi, norm, vert, bounds, dts, modes, ref, mask, rate, use_rate, th_gyro, th_norm,
                   th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats):
     """K sets × L logs, the sets spread over numba's threads. Logs are concatenated:
     log l is samples bounds[l] … bounds[l+1] of db, psi_raw, dpsi (the sensor steps),
     dts (L,) s its sample time (the time-constant blend's dt/τ is set per log from it),
-    north (L,) bool whether log l's reference is north-aligned (:func:`score_pass`),
+    modes (L, 2) bool per log l: its absolute error is wrapped per sample (an orientation
+    truth) and its truth frame's heading offset is estimated (:func:`score_pass`),
     norm, vert (|B| and vertical field: empty when no set's variants read them),
     ref, mask and rate. Per-set arrays (K,), opts (K, N_OPTS) the variants' options
     (:func:`~yawtune.filters.thesis.variant_options`). Writes stats (K, L, 9):
     score_pass's results per set and log."""
     longest = _longest(bounds)
     for k in prange(th_gyro.shape[0]):
-        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, dts, north, ref, mask, rate, use_rate, th_gyro,
+        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, dts, modes, ref, mask, rate, use_rate, th_gyro,
                  th_norm, th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats)
 
 
 @njit(cache=True)
-def _batch_kernel_serial(db, psi_raw, dpsi, norm, vert, bounds, dts, north, ref, mask, rate, use_rate, th_gyro, th_norm,
+def _batch_kernel_serial(db, psi_raw, dpsi, norm, vert, bounds, dts, modes, ref, mask, rate, use_rate, th_gyro, th_norm,
                          th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats):
     """:func:`_batch_kernel` in the calling thread. It starts no thread pool, so it is
     also safe in processes forked after it ran (GNU OpenMP, numba's usual threading
     layer on Linux, is not fork-safe); ``threads=1`` uses it."""
     longest = _longest(bounds)
     for k in range(th_gyro.shape[0]):
-        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, dts, north, ref, mask, rate, use_rate, th_gyro,
+        _one_set(k, longest, db, psi_raw, dpsi, norm, vert, bounds, dts, modes, ref, mask, rate, use_rate, th_gyro,
                  th_norm, th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats)
 
 
@@ -284,7 +286,8 @@ class BatchEvaluator:
         self._bounds = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
         # the time-constant blend's dt per log (NaN: unknown, refused when a set needs it)
         self._dts = np.array([_sample_time_of(self.logs[i]) for i in self._compiled], dtype=np.float64)
-        self._north = np.array([self.logs[i].reference.north_aligned for i in self._compiled], dtype=np.bool_)
+        self._frames = np.array([[self.logs[i].reference.wrap_abs, self.logs[i].reference.find_offset]
+                                 for i in self._compiled], dtype=np.bool_).reshape(-1, 2)
         self._ref = _cat([self.logs[i].reference.values for i in self._compiled]).astype(np.float64)
         self._mask = _cat([self.logs[i].reference.mask for i in self._compiled]).astype(np.bool_)
         self._rate = (_cat([self.logs[i].rate for i in self._compiled]).astype(np.float64) if self.use_rate
@@ -383,7 +386,7 @@ class BatchEvaluator:
                 def col(name, dtype, group=group):
                     return np.array([getattr(p, name) for p in group], dtype=dtype)
 
-                kernel(db, psi, dpsi, norm, vert, self._bounds, self._dts, self._north, self._ref, self._mask,
+                kernel(db, psi, dpsi, norm, vert, self._bounds, self._dts, self._frames, self._ref, self._mask,
                        self._rate, self.use_rate,
                               col("th_gyro", np.float64), col("th_norm", np.float64), col("th_diff", np.float64),
                               col("mean_size", np.int64), col("period", np.int64), col("alpha_max", np.float64),

@@ -138,7 +138,9 @@ def read_broad(path: str | Path) -> Log:
     if movement is not None:
         cols["movement"] = movement.astype(np.float64)
     meta = {"format": "BROAD", "sampling_rate": rate, "frames": "sensor z-up → body FRD, ENU → NED",
-            "score_mask": "movement" if movement is not None else None, "info": info}
+            "score_mask": "movement" if movement is not None else None, "info": info,
+            # opt_quat is sensor → ENU with y = magnetic north: no heading offset to estimate
+            "truth_frame": "north", "reference_kind": "optical motion capture"}
     return Log(pd.DataFrame(cols), source=str(path), meta=meta).check_sensor_bounds()
 
 
@@ -165,12 +167,41 @@ def describe_broad(path: str | Path) -> dict:
 _Q_SENSOR_BODY = Q_ZUP_TO_ZDOWN
 
 
+#: the largest distance |‖q‖ − 1| of a truth quaternion from unit length (a row further off is
+#: no rotation: a unit mix-up, a column mapped to the wrong component)
+MAX_NORM_ERROR = 0.1
+
+
 def truth_quaternion(log: Log) -> np.ndarray:
-    """The optical truth (n, 4) [w, x, y, z] as body → NED (yawtune's frames), NaN rows
-    kept: q = q(ENU→NED) ⊗ q_opt ⊗ q(body→sensor), with q_opt the file's sensor → ENU."""
+    """The orientation truth (n, 4) [w, x, y, z] body → reference frame (z down), normalised,
+    NaN rows kept (a row of zeros is a dropout, as BROAD's). A BROAD trial's columns hold
+    the file's opt_quat (sensor → ENU), turned into body → NED here:
+    q = q(ENU→NED) ⊗ q_opt ⊗ q(body→sensor); any other log's are canonical already
+    (docs/logs-frames.md). A column without one finite value other than 0, or a row
+    far from unit length, is refused (one line naming the file, the column or row)."""
     cols = [f"truth_q{c}" for c in "wxyz"]
     if not log.has(*cols):
         raise YawtuneError(f"{log.source}: no optical truth (opt_quat) to score orientations against")
     q = np.stack([log.array(c) for c in cols], axis=1)
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    return quat_mul(quat_mul(Q_ENU_TO_NED, q), _Q_SENSOR_BODY)
+    if log.meta.get("format") == "BROAD":  # (its reader has made zero rows NaN already)
+        q = q / np.linalg.norm(q, axis=1, keepdims=True)
+        return quat_mul(quat_mul(Q_ENU_TO_NED, q), _Q_SENSOR_BODY)
+    for j, c in enumerate(cols):
+        # (x or y may be 0 throughout for a level motion; w = 0 throughout is a 180° turn at every sample)
+        if not np.isfinite(q[:, j]).any() or (c == "truth_qw" and not np.any(q[:, j] != 0.0)):
+            raise YawtuneError(f"{log.source}: the truth quaternion column {c} is "
+                               f"{'NaN' if not np.isfinite(q[:, j]).any() else 'zero'} throughout; map the "
+                               "column that holds it (and for scalar-last files set quaternion = \"xyzw\" in the "
+                               "mapping's [options])")
+    norm = np.linalg.norm(np.where(np.isfinite(q), q, 0.0), axis=1)
+    rows = np.all(np.isfinite(q), axis=1) & (norm > 1e-6)
+    far = rows & (np.abs(norm - 1.0) > MAX_NORM_ERROR)
+    if far.any():
+        i = int(np.flatnonzero(far)[0])
+        where = f"line {log.meta['first_line'] + i}" if "first_line" in log.meta else f"sample {i}"
+        raise YawtuneError(f"{log.source}: {where}: the truth quaternion (truth_qw, truth_qx, truth_qy, truth_qz) "
+                           f"has length {norm[i]:.4g}, not 1 (±{MAX_NORM_ERROR:g}; {int(far.sum())} such rows): "
+                           "check the columns' mapping and scale")
+    out = np.full_like(q, np.nan)
+    out[rows] = q[rows] / norm[rows, None]
+    return out

@@ -29,9 +29,21 @@ the frame of the reference's values R:
   full-orientation truth (BROAD's optical quaternion, or a complete Euler truth) R is the
   benchmark's earth-frame heading reference (:meth:`~yawtune.attitude.SixD.heading_reference`),
   so wrap(Ψ − R) *is* the heading error of q_est ⊗ q_true⁻¹ and ``rmse_abs`` is the
-  benchmark's heading RMSE; such a reference is ``north_aligned``, its absolute error is
+  benchmark's heading RMSE; the absolute error of such a reference (``wrap_abs``) is
   wrapped per sample as the benchmark's is. A filter that gives its own orientation (the
   peers, dcm) is scored through that same error of its quaternion.
+* an orientation truth on the thesis path (a CSV with roll/pitch and ``truth_qw`` …):
+  R = −heading(q_tilt ⊗ q_true⁻¹) with q_tilt the log's roll and pitch, so wrap(Ψ − R) is
+  the same earth-frame error of the run's orientation (Ψ, pitch, roll); an Euler truth
+  there keeps the Euler yaw difference, as the thesis plots it.
+
+**Decision (a truth frame not aligned with north).** Unless the log declares its truth
+frame north-aligned (``log.meta["truth_frame"] == "north"``: BROAD, the emulator, a
+mapping's ``truth_frame = "north"``), the constant heading offset between the truth's
+frame and the filter's is estimated per run as the circular mean of Ψ − R over the scored
+samples and removed before ``rmse_abs`` (``heading_offset`` in the scores); the relative
+scores (drift, rmse, max_abs: ``c`` at the first scored sample) do not change
+(docs/logs-frames.md).
 
 The compiled objective of the optimiser (:func:`yawtune.scoring._pass.score_pass`) runs
 exactly these expressions on the same Ψ and R.
@@ -74,10 +86,11 @@ class Reference:
     validated   False for a magnetic reference over a whole log nobody vouched for
     frame       'euler': ``values`` are compared with a run's Euler yaw (the thesis path);
                 '6d': with the yaw kernel's gimbal-free heading (the 6D path, SPEC §6.1)
-    north_aligned  the values are absolute headings of a full-orientation truth (BROAD):
-                ``rmse_abs`` wraps the error per sample, as the benchmark's heading error
-    orientation (n, 4) the truth orientation body → NED behind a north-aligned reference,
-                for runs that give their own orientation (peers, dcm); else None
+    north_aligned  the truth's frame is declared aligned with north; else (kind 'truth')
+                the heading offset is estimated per run and removed from ``rmse_abs``
+    orientation (n, 4) the orientation truth body → reference frame behind the values
+                (their absolute error wraps per sample, as the benchmark's heading
+                error; runs that give their own orientation are scored through it); else None
     euler_offset (n,) deg on the 6D path: a run's Euler yaw minus the kernel frame's
                 heading (:meth:`~yawtune.attitude.SixD.euler_offset`); else None
     """
@@ -89,15 +102,34 @@ class Reference:
     checkpoints: list[tuple[float, float]] = field(default_factory=list)
     validated: bool = True
     frame: str = "euler"
-    north_aligned: bool = False
+    north_aligned: bool = True
     orientation: np.ndarray | None = None
     euler_offset: np.ndarray | None = None
+
+    @property
+    def wrap_abs(self) -> bool:
+        """The absolute error is wrapped per sample: an orientation truth (the benchmark's error)."""
+        return self.orientation is not None
+
+    @property
+    def find_offset(self) -> bool:
+        """The truth frame's heading offset is estimated per run (a truth not declared north-aligned)."""
+        return self.kind == "truth" and not self.north_aligned
+
+    @property
+    def frame_note(self) -> str | None:
+        """How the tables name the truth's frame (None: not a truth)."""
+        if self.kind != "truth":
+            return None
+        return "north-aligned" if self.north_aligned else "offset estimated per run"
 
     def to_json(self) -> dict:
         d = {"kind": self.kind, "label": self.label, "validated": self.validated,
              "scored_samples": int(self.mask.sum())}
-        if self.frame != "euler":
-            d.update(frame=self.frame, north_aligned=self.north_aligned)
+        if self.frame != "euler" or self.orientation is not None:
+            d.update(frame=self.frame, orientation_truth=self.orientation is not None)
+        if self.kind == "truth":
+            d["truth_frame"] = self.frame_note
         if self.checkpoints:
             d["checkpoints"] = [{"t": t, "heading": h} for t, h in self.checkpoints]
         return d
@@ -172,7 +204,7 @@ def make_reference(t: np.ndarray, *, kind: str, truth_yaw: np.ndarray | None = N
                    mag_heading: np.ndarray | None = None, clean: list[tuple[float, float]] | None = None,
                    checkpoints: list[tuple[float, float]] | None = None, source: str = "log",
                    frame: str = "euler", orientation: np.ndarray | None = None,
-                   euler_offset: np.ndarray | None = None) -> Reference:
+                   euler_offset: np.ndarray | None = None, north_aligned: bool = True) -> Reference:
     """Build a reference. ``kind``: 'auto' (truth if present, else checkpoints if given,
     else mag), 'truth', 'mag' or 'checkpoint'. ``mag_heading`` (n,) is the raw,
     unwrapped, tilt-compensated magnetic heading; it is mean-filtered here.
@@ -180,7 +212,8 @@ def make_reference(t: np.ndarray, *, kind: str, truth_yaw: np.ndarray | None = N
     On the 6D path (``frame`` '6d') ``truth_yaw`` and ``mag_heading`` are already in the
     kernel's frame, ``euler_offset`` (n,) deg is :meth:`~yawtune.attitude.SixD.euler_offset`,
     and ``orientation`` (n, 4), when given, is the full-orientation truth that
-    ``truth_yaw`` was derived from (the reference is then north-aligned)."""
+    ``truth_yaw`` was derived from (its absolute error then wraps per sample).
+    ``north_aligned`` False: the truth's frame has an unknown heading, estimated per run."""
     n = len(t)
     mask = np.ones(n, dtype=bool)
     if clean:
@@ -204,10 +237,9 @@ def make_reference(t: np.ndarray, *, kind: str, truth_yaw: np.ndarray | None = N
         if truth_yaw is None:
             raise YawtuneError(f"{source}: {{reference}} truth needs a truth_yaw column, and the log has none",
                                param="reference")
-        north = orientation is not None
-        label = "truth (earth-frame heading)" if north else "truth"
+        label = "truth (earth-frame heading)" if orientation is not None else "truth"
         return Reference("truth", f"{label} (clean windows)" if clean else label,
-                         np.asarray(truth_yaw, dtype=np.float64), mask, frame=frame, north_aligned=north,
+                         np.asarray(truth_yaw, dtype=np.float64), mask, frame=frame, north_aligned=north_aligned,
                          orientation=orientation, euler_offset=euler_offset)
     if kind == "checkpoint":
         if not checkpoints:
@@ -257,9 +289,7 @@ def run_heading(outputs: dict, ref: Reference) -> np.ndarray:
     kernel's own heading (``heading_6d``), else, for a filter with its own orientation
     against a north-aligned truth, R + the earth-frame heading error of that orientation,
     else its Euler yaw turned into the kernel's frame."""
-    if ref.frame == "euler":
-        return np.asarray(outputs["yaw"], dtype=np.float64)
-    if "heading_6d" in outputs:
+    if ref.frame != "euler" and "heading_6d" in outputs:
         return np.asarray(outputs["heading_6d"], dtype=np.float64)
     if ref.orientation is not None and all(k in outputs for k in QUAT_OUTPUTS):
         from ..geometry import heading_of_rotation, quat_conj, quat_mul, quat_normalise
@@ -268,6 +298,8 @@ def run_heading(outputs: dict, ref: Reference) -> np.ndarray:
         finite = np.all(np.isfinite(ref.orientation), axis=1)
         q_true = quat_normalise(np.where(finite[:, None], ref.orientation, 1.0))
         return ref.values + heading_of_rotation(quat_mul(q_est, quat_conj(q_true)))
+    if ref.frame == "euler":
+        return np.asarray(outputs["yaw"], dtype=np.float64)
     return np.asarray(outputs["yaw"], dtype=np.float64) - ref.euler_offset
 
 
@@ -326,16 +358,26 @@ def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref:
 
     values = np.asarray(ref.values, dtype=np.float64)
     ready_all = np.ones(len(t), dtype=np.bool_) if ready is None else np.asarray(ready, dtype=np.bool_)
-    n, drift, s2, mx, _, _, _, _, s2_abs, slope = score_pass(
-        yaw, ready_all, values, np.asarray(ref.mask, dtype=np.bool_), np.zeros(1), False, ref.north_aligned,
-        np.empty((2, len(t))) if work is None else work, t, True)
+    n, drift, s2, mx, _, _, _, _, s2_abs, slope, offset = score_pass(
+        yaw, ready_all, values, np.asarray(ref.mask, dtype=np.bool_), np.zeros(1), False, ref.wrap_abs,
+        ref.find_offset, np.empty((2, len(t))) if work is None else work, t, True)
     out["drift"] = float(drift)
     out["drift_rate"] = finite_or_none(float(slope) * 60.0)
     out["rmse"] = math.sqrt(s2 / n)
     out["max_abs"] = float(mx)
     out["rmse_abs"] = math.sqrt(s2_abs / n)
     out["scored_samples"] = int(n)
+    if ref.find_offset:
+        out["heading_offset"] = float(offset)
     return out
+
+
+def truth_north_aligned(meta: dict) -> bool:
+    """Whether a log's ``meta`` declares its truth frame aligned with north: ``truth_frame``
+    "north" (BROAD, a mapping's option), or an emulated log's sidecar, whose truth is the
+    heading from magnetic north (its ``truth`` entry says so) and which predates the key."""
+    frame = meta.get("truth_frame", "north" if "emulator" in meta else None)
+    return frame == "north"
 
 
 def disturbance_events(disturbed: np.ndarray) -> list[tuple[int, int]]:

@@ -82,16 +82,19 @@ def pairwise_sum(a, lo, n):
 
 
 @njit(cache=True)
-def score_pass(yaw, ready, ref, mask, rate, use_rate, north_aligned, work, t, want_slope):
+def score_pass(yaw, ready, ref, mask, rate, use_rate, wrap_abs, find_offset, work, t, want_slope):
     """One pass over a run: the heading error of SPEC §7 and its reductions, exactly as
     :func:`yawtune.scoring.score_heading` computes them — which calls this function for
     every continuous reference, so replay, the optimiser's two evaluators, the benchmark
     and the report share one computation.
 
     The error: np.unwrap of Ψ − R over the scored samples, minus its first value; the
-    absolute error with the first value's whole turns removed, or, ``north_aligned``,
-    wrapped per sample (the benchmark's heading error). Sums of squares are pairwise
-    (:func:`pairwise_sum`), as numpy's mean.
+    absolute error with the first value's whole turns removed, or, ``wrap_abs`` (an
+    orientation truth), wrapped per sample (the benchmark's heading error). With
+    ``find_offset`` (a truth frame not declared north-aligned) the absolute error is
+    taken after removing the constant heading offset, the circular mean of Ψ − R over
+    the scored samples (docs/logs-frames.md); else the offset is 0. Sums of squares are
+    pairwise (:func:`pairwise_sum`), as numpy's mean.
 
     yaw, ref, rate (n,) float64 deg, deg, deg/s; ready, mask (n,) bool. ``yaw`` is the
     run's heading in the reference's frame (:func:`yawtune.scoring.run_heading`); ``ready``
@@ -101,7 +104,7 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate, north_aligned, work, t, wa
     running covariance: no array of the scored errors is kept); else ``t`` may be empty.
     Returns (scored samples, drift deg, sum e² deg², max |e| deg, Σ e·ω, Σ ω²,
     samples not ready from the first ``mask`` sample on, samples from the first ``mask`` sample on,
-    sum of the absolute error² deg², slope deg/s or NaN).
+    sum of the absolute error² deg², slope deg/s or NaN, heading offset deg).
     """
     started = False
     n_started = 0
@@ -120,6 +123,8 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate, north_aligned, work, t, wa
     cov = 0.0
     var_x = 0.0
     t0 = 0.0
+    sum_sin = 0.0
+    sum_cos = 0.0
     for i in range(yaw.shape[0]):
         # the scored span starts where the reference does, whatever the set (its warm-up,
         # gyro only, is scored as the firmware outputs it): see docs/scoring.md
@@ -147,9 +152,12 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate, north_aligned, work, t, wa
         d = p + corr
         e = d - c
         work[0, n] = e * e
-        # the absolute error: wrapped per sample (north-aligned), else the unwrapped one
-        ea = p - 360.0 * np.floor((p + 180.0) / 360.0) if north_aligned else d - turns
-        work[1, n] = ea * ea
+        # the absolute error, squared below once the offset is known: wrapped per sample
+        # (an orientation truth), else the unwrapped one
+        work[1, n] = p if wrap_abs else d
+        if find_offset:
+            sum_sin += np.sin(np.radians(p))
+            sum_cos += np.cos(np.radians(p))
         a = abs(e)
         if a > mx:
             mx = a
@@ -166,7 +174,17 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate, north_aligned, work, t, wa
             mean_e += (e - mean_e) / n
             cov += dx * (e - mean_e)
             var_x += dx * (x - mean_x)
+    offset = np.degrees(np.arctan2(sum_sin, sum_cos)) if find_offset and n > 0 else 0.0
+    if not wrap_abs:  # the whole turns of the first sample's error, as its offset-free part has them
+        turns = offset + 360.0 * np.round((c - offset) / 360.0)
+    for k in range(n):
+        if wrap_abs:
+            ea = work[1, k] - offset
+            ea -= 360.0 * np.floor((ea + 180.0) / 360.0)
+        else:
+            ea = work[1, k] - turns
+        work[1, k] = ea * ea
     s2 = pairwise_sum(work[0], 0, n)
     s2_abs = pairwise_sum(work[1], 0, n)
     slope = cov / var_x if want_slope and var_x > 0.0 else np.nan
-    return n, e, s2, mx, lag_num, lag_den, n_not_ready, n_started, s2_abs, slope
+    return n, e, s2, mx, lag_num, lag_den, n_not_ready, n_started, s2_abs, slope, offset

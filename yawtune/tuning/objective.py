@@ -40,16 +40,17 @@ def check_objective_choice(objective: str, second: str | None = None) -> None:
 def resolve_objective(objective: str, logs: list[TuningLog], space=None):
     """The objective a study minimises, and its search space, for ``logs``.
 
-    ``auto`` is ``rmse_abs`` when every log is scored against a north-aligned truth (a full
-    orientation on the 6D path: BROAD), so the study minimises the benchmark's own heading
-    RMSE, and ``rmse`` otherwise (the thesis's relative heading). ``rmse_abs`` compares
+    ``auto`` is ``rmse_abs`` when every log is scored against an orientation truth (BROAD,
+    a motion-capture quaternion; with its heading offset removed when its frame is not
+    north-aligned), so the study minimises the benchmark's own heading RMSE, and ``rmse``
+    otherwise (the thesis's relative heading). ``rmse_abs`` compares
     absolute headings, so the filter must start from the magnetic heading: the space gets
     ``heading=absolute`` fixed (and a space that fixes ``heading=relative`` is refused).
     Returns (objective, space); ``space`` None stays None."""
     check_objective_choice(objective)
     if objective == AUTO_OBJECTIVE:
-        north = bool(logs) and all(tl.reference.north_aligned for tl in logs)
-        objective = "rmse_abs" if north else "rmse"
+        full = bool(logs) and all(tl.reference.wrap_abs for tl in logs)
+        objective = "rmse_abs" if full else "rmse"
     if objective != "rmse_abs" or space is None:
         return objective, space
     if any(r.name == "heading" for r in space.ranges):
@@ -127,10 +128,10 @@ class Evaluator:
                 per_log[k], not_ready[k] = checkpoint_log(tl.prepared.t, heading, out["ready"], ref, self.objective)
                 continue
             use_rate = self.second == "lag"
-            n, drift, s2, mx, ln, ld, nnr, nst, s2a, _ = _score_pass(heading, out["ready"], ref.values, ref.mask,
-                                                                     tl.rate if use_rate else self._empty, use_rate,
-                                                                     ref.north_aligned, self._work(len(heading)),
-                                                                     self._empty, False)
+            n, drift, s2, mx, ln, ld, nnr, nst, s2a, _, _ = _score_pass(heading, out["ready"], ref.values, ref.mask,
+                                                                        tl.rate if use_rate else self._empty,
+                                                                        use_rate, ref.wrap_abs, ref.find_offset,
+                                                                        self._work(len(heading)), self._empty, False)
             per_log[k] = objective_of_pass(self.objective, n, drift, s2, mx, s2a)
             lag_num += ln
             lag_den += ld

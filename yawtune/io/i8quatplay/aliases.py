@@ -49,6 +49,8 @@ def _aliases() -> dict[str, str]:
     add("truth_pitch", "truth_pitch", "true_pitch", "gt_pitch")
     add("truth_roll", "truth_roll", "true_roll", "gt_roll")
     add("truth_disturbed", "truth_disturbed", "disturbed", "gt_disturbed")
+    for c in "wxyz":
+        add(f"truth_q{c}", f"truth_q{c}", f"true_q{c}", f"gt_q{c}")
     return a
 
 

@@ -20,6 +20,19 @@ class Mapping:
     decimal: str | None = None
     header: bool | None = None
     rate: float | None = None
+    #: the order of the truth quaternion's four columns in the file: "wxyz" or "xyzw" (scalar last)
+    quaternion: str = "wxyz"
+    #: "north": the truth's reference frame is aligned with north (else its heading offset is
+    #: estimated per run, docs/logs-frames.md)
+    truth_frame: str | None = None
+
+    def truth_meta(self) -> dict:
+        """What the log's meta records of the truth's frame (only what the mapping says)."""
+        return {"truth_frame": self.truth_frame} if self.truth_frame is not None else {}
+
+
+QUATERNION_ORDERS = ("wxyz", "xyzw")
+TRUTH_FRAMES = ("north", "unknown")
 
 
 def load_mapping(path: str | Path) -> Mapping:
@@ -30,6 +43,8 @@ def load_mapping(path: str | Path) -> Mapping:
         decimal = ","             # "." or ","
         header = true             # false: name columns by position "#1", "#2", …
         rate = 100                # Hz, for files without a time column
+        quaternion = "xyzw"       # the truth quaternion's columns hold x, y, z, w (default wxyz)
+        truth_frame = "north"     # the truth's frame is aligned with north ("unknown": estimate the offset)
 
         [columns]
         "Zeit" = "t"                                  # rename, unit from the header or canonical
@@ -43,7 +58,7 @@ def load_mapping(path: str | Path) -> Mapping:
     opts = data.get("options", {})
     if not isinstance(opts, dict):
         raise YawtuneError(f"{path}: [options] must be a table")
-    unknown = set(opts) - {"delimiter", "decimal", "header", "rate"}
+    unknown = set(opts) - {"delimiter", "decimal", "header", "rate", "quaternion", "truth_frame"}
     if unknown:
         raise YawtuneError(f"{path}: unknown option {sorted(unknown)[0]!r} in [options]")
     if "delimiter" in opts:
@@ -61,6 +76,16 @@ def load_mapping(path: str | Path) -> Mapping:
     if m.rate is not None and (isinstance(m.rate, bool) or not isinstance(m.rate, (int, float))
                                or not (0 < m.rate < math.inf)):
         raise YawtuneError(f"{path}: rate must be a positive number of Hz")
+    if "quaternion" in opts:
+        if opts["quaternion"] not in QUATERNION_ORDERS:
+            raise YawtuneError(f"{path}: quaternion must be \"wxyz\" (scalar first) or \"xyzw\" (scalar last), "
+                               f"got {opts['quaternion']!r}")
+        m.quaternion = opts["quaternion"]
+    if "truth_frame" in opts:
+        if opts["truth_frame"] not in TRUTH_FRAMES:
+            raise YawtuneError(f"{path}: truth_frame must be \"north\" (aligned with north) or \"unknown\" "
+                               f"(its heading offset is estimated per run), got {opts['truth_frame']!r}")
+        m.truth_frame = opts["truth_frame"]
     cols = data.get("columns", {})
     if not isinstance(cols, dict):
         raise YawtuneError(f"{path}: [columns] must be a table")

@@ -42,6 +42,8 @@ class ReadPlan:
     columns: list[ColumnPlan] = field(default_factory=list)
     rate: float | None = None
     unused_mapping: list[str] = field(default_factory=list)  # mapping keys that match no column
+    quaternion: str = "wxyz"     # the truth quaternion's column order (the mapping's [options])
+    truth_meta: dict = field(default_factory=dict)  # the mapping's truth_frame, for the log's meta
 
     @property
     def dialect(self) -> str:
@@ -197,7 +199,8 @@ def plan_read(path: str | Path, mapping: Mapping | str | Path | None = None,
     sample = split_fields(lines[data_start], delim) if data_start < len(lines) else []
     fields = header if header is not None else [f"#{i + 1}" for i in range(len(sample))]
     plan = ReadPlan(path, delim, decimal, header_line=start + 1 if header is not None else None,
-                    first_data_line=data_start + 1, rate=rate if rate is not None else mapping.rate)
+                    first_data_line=data_start + 1, rate=rate if rate is not None else mapping.rate,
+                    quaternion=mapping.quaternion, truth_meta=mapping.truth_meta())
     taken: dict[str, str] = {}
     for i, text in enumerate(fields):
         val = sample[i] if i < len(sample) else ""

@@ -92,11 +92,27 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
     elif plan.rate is not None:
         raise YawtuneError(f"{path}: the file has a time column; {{rate}} is only for files without one",
                            also=("rate",))
+    if plan.quaternion == "xyzw":
+        _scalar_last(df, used, path)
     meta = {"first_line": plan.first_data_line, "dialect": plan.dialect, "warnings": gaps,
             "columns": [c.__dict__ for c in plan.columns]}
     meta.update(read_sidecar(path))
+    meta.update(plan.truth_meta)  # the mapping's word on the truth's frame wins over a sidecar's
     log = Log(df, source=str(path), meta=meta)
     return log.check_sensor_bounds() if check_bounds else log
+
+
+def _scalar_last(df: pd.DataFrame, used: list[ColumnPlan], path: Path) -> None:
+    """``quaternion = "xyzw"``: the four truth quaternion columns, in the order the file has
+    them, are x, y, z, w (scipy, ROS); renamed in place to scalar first."""
+    names = ("truth_qw", "truth_qx", "truth_qy", "truth_qz")
+    quat = sorted((c for c in used if c.name in names), key=lambda c: c.index)
+    if len(quat) != 4:
+        raise YawtuneError(f"{path}: the mapping says quaternion = \"xyzw\", but the file has "
+                           f"{len(quat)} of the four columns truth_qw, truth_qx, truth_qy, truth_qz; map all four")
+    values = [df[c.name].to_numpy() for c in quat]
+    for name, v in zip(("truth_qx", "truth_qy", "truth_qz", "truth_qw"), values, strict=True):
+        df[name] = v
 
 
 # the cells pandas reads as NaN (its default na_values), so that both paths read a file alike
