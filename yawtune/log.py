@@ -172,6 +172,10 @@ class Log:
     def has(self, *cols: str) -> bool:
         return all(c in self.data.columns for c in cols)
 
+    def has_truth(self) -> bool:
+        """A heading truth: ``truth_yaw``, or an orientation truth ``truth_qw`` … ``truth_qz``."""
+        return self.has("truth_yaw") or self.has("truth_qw", "truth_qx", "truth_qy", "truth_qz")
+
     def array(self, col: str) -> np.ndarray:
         return np.ascontiguousarray(self.data[col].to_numpy(dtype=np.float64))
 

@@ -196,7 +196,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
                 trials_per_fold=16 if quick else 60, seed=seed, prepared=broad_prepared, warnings=warnings)
         for k, p in enumerate(logs, start=len(titles) - len(logs)):
             step("user logs", 0.4)
-            own[k] = log_page(p)
+            own[k] = log_page(p, warnings)
         step("summary table", 0.4)
         done = [0]
 

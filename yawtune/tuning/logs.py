@@ -63,11 +63,11 @@ def tuning_log(log: Log | PreparedLog, label: str, split: str, *, clean=None, ch
         log = prepared.log
     else:
         prepared = PreparedLog(log, calibration)
-    if log.has("truth_yaw") and checkpoints:
+    if log.has_truth() and checkpoints:
         raise YawtuneError(f"{label}: the log has ground truth, which optimise scores against, so the "
                            "{checkpoints} TIME:HEADING would be ignored; leave them out (they are for logs "
                            "without truth)", also=("checkpoints",))
-    if log.has("truth_yaw"):
+    if log.has_truth():
         kind = "truth"
     elif checkpoints:
         kind = "checkpoint"
@@ -75,8 +75,8 @@ def tuning_log(log: Log | PreparedLog, label: str, split: str, *, clean=None, ch
         kind = "mag"
     else:
         raise YawtuneError(
-            f"{label}: the log has no ground truth (truth_yaw), and optimise does not score against the "
-            "whole-log magnetic heading (that rewards copying the magnetometer); give {clean} START:END "
+            f"{label}: the log has no ground truth (truth_yaw or truth_qw … truth_qz), and optimise does not score "
+            "against the whole-log magnetic heading (that rewards copying the magnetometer); give {clean} START:END "
             "windows known to be undisturbed, or {checkpoints} TIME:HEADING", also=("clean", "checkpoints"))
     ref = prepared.reference(kind, clean=clean or None, checkpoints=checkpoints or None)
     rate = None
@@ -166,7 +166,7 @@ def manifest_logs(entries, split: str, *, source: str = "manifest", progress: Re
             where = f"{source}: log {e.index} ({e.label})"
             try:
                 log = e.load()
-                if not (log.has("truth_yaw") or e.clean or e.checkpoints):
+                if not (log.has_truth() or e.clean or e.checkpoints):
                     raise YawtuneError("the log has no ground truth (truth_yaw); give its [[log]] table "
                                        "clean = [[START, END], …] windows known to be undisturbed, or "
                                        "checkpoints = [[TIME, HEADING], …]")
