@@ -299,8 +299,11 @@ def score_log(prepared, rows: list[str], trial: str, group: str, params: FilterP
     reference = prepared.reference("truth")
     q_true = reference.orientation
     if q_true is None:
-        raise YawtuneError(f"{log.source}: no orientation truth (truth_qw … truth_qz, or truth_yaw, truth_pitch and "
-                           "truth_roll); the benchmark scores full orientations")
+        why = ("its Euler truth is scored as the Euler yaw difference on the thesis path (the log has roll/pitch "
+               "columns, docs/logs-frames.md); give the truth as truth_qw … truth_qz"
+               if log.has("truth_yaw", "truth_pitch", "truth_roll") else
+               "no orientation truth (truth_qw … truth_qz, or truth_yaw, truth_pitch and truth_roll)")
+        raise YawtuneError(f"{log.source}: {why}; the benchmark scores full orientations")
     mask = reference.mask
     reason = unscored_reason(log, q_true)
     if reason is not None and warnings is not None:

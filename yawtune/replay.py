@@ -149,6 +149,9 @@ class PreparedLog:
         ref = make_reference(self.t, kind=kind, truth_yaw=truth, mag_heading=mag, clean=clean,
                              checkpoints=checkpoints, source=self.log.source,
                              north_aligned=truth_north_aligned(self.log.meta), **on_6d)
+        said = self.log.meta.get("reference_kind")  # e.g. a ULog's "onboard estimator": no ground truth
+        if said and ref.kind == "truth":
+            ref.label = f"truth: {said}" + ref.label[len("truth"):]
         mask_col = self.log.meta.get("score_mask")
         if mask_col and self.log.has(mask_col):
             ref.mask &= self.log.array(mask_col) > 0.5  # e.g. BROAD: score the movement phase only

@@ -36,6 +36,7 @@ def test_benchmark_logs_equals_replay_and_fits_80_columns(run, turned):
     assert "heading offset estimated per run" in " ".join(out.split())
 
 
+@pytest.mark.slow  # a 3-trial study
 def test_optimise_minimises_the_number_replay_shows(run, turned, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, out, err = run("optimise", turned, "--trials", "3", "--seed", "1", "--storage", "s.db", "--study", "f",
@@ -59,3 +60,13 @@ def test_benchmark_logs_on_broad_is_benchmark_broad(run, broad_dir):
     assert code == 0, err
     got = json.loads(out)["trials"]
     assert [{**r, "trial": r["trial"].rsplit(".", 1)[0]} for r in got] == want
+
+
+def test_benchmark_logs_refuses_in_one_line(run, tmp_path):
+    code, _, err = run("benchmark", "logs", tmp_path / "none.csv")
+    assert code == 2 and "none.csv: no such file or directory" in err
+    code, _, err = run("benchmark", "logs", "logs/static.csv")
+    assert code == 2 and "give the truth as truth_qw … truth_qz" in " ".join(err.split())
+    (tmp_path / "empty").mkdir()
+    code, _, err = run("benchmark", "logs", tmp_path / "empty")
+    assert code == 2 and "no logs" in err

@@ -65,9 +65,10 @@ def test_scalar_last_columns_read_through_the_mapping(logs, tmp_path):
     assert got == want
 
 
-def _orientation_log(path, truth: str, pitch: float):
-    """A sensor held at ``pitch`` deg, turned to and fro about the vertical, without roll/pitch
-    columns (the 6D path), its truth as a quaternion or as complete Euler angles."""
+def _orientation_log(path, truth: str, pitch: float, attitude: bool = False):
+    """A sensor held at ``pitch`` deg, turned to and fro about the vertical, its truth as a
+    quaternion or as complete Euler angles; with ``attitude`` roll/pitch columns (the thesis
+    path), else none (the 6D path). Its sidecar gives the gyro bias (0): the motion starts at once."""
     from scipy.spatial.transform import Rotation
 
     rate, n = 100.0, 3000
@@ -81,6 +82,8 @@ def _orientation_log(path, truth: str, pitch: float):
     cols = {"t": t, **{f"gyro_{a}": gyr[:, j] for j, a in enumerate("xyz")},
             **{f"mag_{a}": mag[:, j] for j, a in enumerate("xyz")},
             **{f"acc_{a}": acc[:, j] for j, a in enumerate("xyz")}}
+    if attitude:
+        cols.update(roll=5.0 * np.sin(t), pitch=np.full(n, pitch))
     if truth == "quaternion":
         q = r.as_quat()[:, [3, 0, 1, 2]]
         cols.update({f"truth_q{c}": q[:, j] for j, c in enumerate("wxyz")})
@@ -89,17 +92,21 @@ def _orientation_log(path, truth: str, pitch: float):
         cols.update(truth_yaw=e[:, 0], truth_pitch=e[:, 1], truth_roll=e[:, 2])
     rows = np.column_stack(list(cols.values()))
     path.write_text(",".join(cols) + "\n" + "\n".join(",".join(repr(float(v)) for v in row) for row in rows) + "\n")
+    path.with_suffix(".yawtune.json").write_text('{"format": "yawtune-sidecar", '
+                                                 '"calibration": {"gyro_bias": [0.0, 0.0, 0.0]}}')
     return path
 
 
+@pytest.mark.parametrize("attitude", (False, True), ids=("6d", "thesis_path"))
 @pytest.mark.parametrize("pitch", (80.0, -80.0))
-def test_a_complete_euler_truth_at_80_deg_pitch_scores_as_its_quaternion(tmp_path, pitch):
-    _, q = _scores(_orientation_log(tmp_path / "q.csv", "quaternion", pitch))
-    _, e = _scores(_orientation_log(tmp_path / "e.csv", "euler", pitch))
+def test_a_complete_euler_truth_at_80_deg_pitch_scores_as_its_quaternion(tmp_path, pitch, attitude):
+    ref, q = _scores(_orientation_log(tmp_path / "q.csv", "quaternion", pitch, attitude))
+    assert ref.frame == ("euler" if attitude else "6d") and ref.wrap_abs
+    _, e = _scores(_orientation_log(tmp_path / "e.csv", "euler", pitch, attitude))
     for label, s in q.items():
         for key in ("drift", "rmse", "rmse_abs", "heading_offset"):
             assert e[label][key] == pytest.approx(s[key], abs=1e-6), (label, key)
-        assert s["rmse_abs"] < 30.0, label  # not hundreds of degrees (the gyro: its bias from a moving start)
+        assert s["rmse_abs"] < 1.0, label  # not hundreds of degrees
 
 
 @pytest.mark.parametrize(("column", "value", "says"), [
@@ -117,3 +124,21 @@ def test_a_bad_truth_quaternion_is_one_line_naming_file_and_column(run, logs, tm
     code, out, err = run("replay", path)
     assert code == 2 and len(err.strip().splitlines()) <= 2, err
     assert str(path) in " ".join(err.split()) and says in " ".join(err.split()), err
+
+
+def test_the_mapping_options_are_checked(run, logs, tmp_path):
+    for text, says in (('quaternion = "zyxw"', "quaternion must be"), ('truth_frame = "east"', "truth_frame must be")):
+        (tmp_path / "m.toml").write_text(f"[options]\n{text}\n")
+        code, _, err = run("replay", logs["turned"], "--mapping", tmp_path / "m.toml")
+        assert code == 2 and says in err, err
+
+
+def test_a_reference_kind_in_the_meta_names_the_truth(logs):
+    """A log whose truth is an onboard estimator (a ULog) says so wherever the reference is named."""
+    from yawtune import load_log
+    from yawtune.replay import PreparedLog
+
+    log = load_log(logs["turned"])
+    log.meta.update(reference_kind="onboard estimator", truth_frame=None)
+    ref = PreparedLog(log).reference()
+    assert ref.label == "truth: onboard estimator (earth-frame heading)" and ref.find_offset

@@ -73,7 +73,7 @@ def benchmark_broad_cmd(
 @benchmark_app.command("logs")
 def benchmark_logs_cmd(
     paths: Annotated[
-        list[Path], typer.Argument(metavar="PATH...", help="Log files or directories of logs (*.csv, *.hdf5, *.ulg) "
+        list[Path], typer.Argument(metavar="PATH", help="Log files or directories of logs (*.csv, *.hdf5, *.ulg) "
                                    "with an orientation truth.", show_default=False)
     ],
     mapping: Annotated[
@@ -88,6 +88,11 @@ def benchmark_logs_cmd(
     params: Annotated[
         Path | None, typer.Option("--params", metavar="FILE", help="Parameter TOML: one more thesis row.")
     ] = None,
+    calibration: Annotated[
+        Path | None, typer.Option("--calibration", metavar="FILE",
+                                  help="Calibration TOML (yawtune calibrate; hard + soft iron) for every log "
+                                       "and filter (else each log's own).")
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")] = False,
 ) -> None:
     """Heading, inclination and total RMSE per log (the BROAD metric) on any logs with an orientation truth.
@@ -97,16 +102,18 @@ def benchmark_logs_cmd(
     Example: yawtune benchmark logs mocap/ --mapping mocap.toml -f thesis -f vqf
     """
     from ..benchmark import benchmark_logs, log_files, select_rows
+    from ..calibration import Calibration
     from ..filters.params import FilterParams
     from ..io.i8quatplay.mapping import load_mapping
     from ..tuning.progress import Reporter, stage
 
     p = FilterParams.from_toml(params) if params else None
     m = load_mapping(mapping) if mapping else None
+    cal = Calibration.from_toml(calibration) if calibration else None
     n = len(log_files(paths))  # a bad PATH fails here, before the bar is drawn
     select_rows(filter, p)
     with stage(None if as_json else Reporter(err_console), "logs", n) as bar:
-        result = benchmark_logs(paths, filter, p, m, progress=lambda k, total, trial: bar.update(k))
+        result = benchmark_logs(paths, filter, p, m, progress=lambda k, total, trial: bar.update(k), calibration=cal)
     if as_json:
         print_json(result.to_json())
         return

@@ -140,7 +140,7 @@ def read_broad(path: str | Path) -> Log:
     meta = {"format": "BROAD", "sampling_rate": rate, "frames": "sensor z-up → body FRD, ENU → NED",
             "score_mask": "movement" if movement is not None else None, "info": info,
             # opt_quat is sensor → ENU with y = magnetic north: no heading offset to estimate
-            "truth_frame": "north", "reference_kind": "optical motion capture"}
+            "truth_frame": "north"}
     return Log(pd.DataFrame(cols), source=str(path), meta=meta).check_sensor_bounds()
 
 
