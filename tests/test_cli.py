@@ -308,7 +308,7 @@ def test_replay_prints_the_table(run):
     assert rows["thesis[tab4]"][5] == f"{lib.runs[3].scores['heading_offset']:.2f}" == "0.16"
     # the detection columns: the magnet at 3.5–4 s is found by the thesis filter
     assert rows["thesis[tab4]"][6:] == ["4", "0.25", "1.00", "87.2 %"]
-    assert rows["gyro"][5:] == ["–", "–", "–", "–"]
+    assert rows["gyro"][6:] == ["–", "–", "–", "–"]
     assert "…" not in out  # no number cut short, however narrow the output
     # a truth reference needs no caveat; the 500-sample log leaves mean_size 100 mostly not ready
     assert "note:" not in err and "thesis[tab4] not ready for 87.2 % of the log" in " ".join(err.split())
