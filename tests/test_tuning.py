@@ -101,7 +101,8 @@ def test_a_30_trial_study_beats_tab4_on_the_training_logs(tmp_path):
     rows = {r["name"]: r for r in s["table"]}
     best, tab4 = rows["optimised"], rows["tab4"]
     assert s["trials"]["finished"] == 30 and s["trials"]["this_run"] == 30
-    assert tab4["train"] == pytest.approx(3.59, abs=0.05)          # the hand-tuned set on these logs
+    # the hand-tuned set on these logs (3.59 before its warm-up was scored too: docs/scoring.md)
+    assert tab4["train"] == pytest.approx(3.65, abs=0.05)
     assert best["train"] < 0.8 * tab4["train"], (best["train"], tab4["train"])
     # what the study minimised (compiled fast path) is the library's score_run rmse of the same set
     assert s["best"]["values"][0] == pytest.approx(best["train"], rel=1e-9)
