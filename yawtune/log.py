@@ -29,6 +29,8 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "filter_mode": ("none", "-"), "trust": ("none", "-"),
     "truth_yaw": ("angle", "deg"), "truth_pitch": ("angle", "deg"), "truth_roll": ("angle", "deg"),
     "truth_disturbed": ("none", "-"),
+    # an orientation truth, body → reference frame (z down), scalar first (docs/logs-frames.md)
+    "truth_qw": ("none", "-"), "truth_qx": ("none", "-"), "truth_qy": ("none", "-"), "truth_qz": ("none", "-"),
 }
 GYRO = ("gyro_x", "gyro_y", "gyro_z")
 MAG = ("mag_x", "mag_y", "mag_z")
@@ -169,6 +171,10 @@ class Log:
 
     def has(self, *cols: str) -> bool:
         return all(c in self.data.columns for c in cols)
+
+    def has_truth(self) -> bool:
+        """A heading truth: ``truth_yaw``, or an orientation truth ``truth_qw`` … ``truth_qz``."""
+        return self.has("truth_yaw") or self.has("truth_qw", "truth_qx", "truth_qy", "truth_qz")
 
     def array(self, col: str) -> np.ndarray:
         return np.ascontiguousarray(self.data[col].to_numpy(dtype=np.float64))

@@ -20,7 +20,8 @@ from .filters import DEFAULT_FILTERS, FILTERS, check_filter_names, run_filter
 from .filters.params import FilterParams
 from .filters.thesis import SensorSteps, Workspace, sensor_steps
 from .log import Log
-from .scoring import Reference, detection_scores, make_reference, score_run_heading
+from .scoring import (Reference, detection_scores, make_reference, not_ready_warning, score_run_heading,
+                      span_start)
 
 
 class PreparedLog:
@@ -117,24 +118,43 @@ class PreparedLog:
         kernel's frame: a full-orientation truth gives the benchmark's earth-frame heading
         reference (north-aligned), an Euler yaw truth is turned by the 6D orientation's
         Euler offset (:mod:`yawtune.scoring`, its Decision)."""
+        from .attitude import truth_orientation
+        from .scoring import truth_north_aligned
+
         truth = self.log.array("truth_yaw") if self.log.has("truth_yaw") else None
         mag = self.steps("corrected").mag_heading
         on_6d = {}
+        has_q = self.log.has("truth_qw", "truth_qx", "truth_qy", "truth_qz")
+        wants_truth = kind in ("auto", "truth")
         if self.sixd is not None:
-            from .attitude import truth_orientation
-
             offset = self.sixd.euler_offset()
-            q_true = truth_orientation(self.log) if truth is not None else None
+            q_true = truth_orientation(self.log) if wants_truth and (truth is not None or has_q) else None
             if q_true is not None:
                 truth = self.sixd.heading_reference(q_true)
             elif truth is not None:
                 truth = truth - offset
             on_6d = {"frame": "6d", "orientation": q_true, "euler_offset": offset}
+        elif has_q and wants_truth:
+            # an orientation truth on the thesis path: the earth-frame error of the run's
+            # orientation (Ψ, the log's pitch and roll), never the Euler yaw of q_true
+            from .attitude import quat_from_euler
+            from .geometry import heading_of_rotation, quat_conj, quat_mul
+
+            q_true = truth_orientation(self.log)
+            finite = np.all(np.isfinite(q_true), axis=1)
+            q_tilt = quat_from_euler(np.zeros(len(self.t)), self.pitch, self.roll)
+            truth = -heading_of_rotation(quat_mul(q_tilt, quat_conj(np.where(finite[:, None], q_true, 1.0))))
+            truth[~finite] = np.nan
+            on_6d = {"orientation": q_true}
         ref = make_reference(self.t, kind=kind, truth_yaw=truth, mag_heading=mag, clean=clean,
-                             checkpoints=checkpoints, source=self.log.source, **on_6d)
-        named = self.log.meta.get("reference_label")
-        if ref.kind == "truth" and named:  # a reference that is no ground truth (a ULog's onboard estimate) says so
+                             checkpoints=checkpoints, source=self.log.source,
+                             north_aligned=truth_north_aligned(self.log.meta), **on_6d)
+        # a reference that is no ground truth (a ULog's onboard estimate) says so
+        named, said = self.log.meta.get("reference_label"), self.log.meta.get("reference_kind")
+        if ref.kind == "truth" and named:
             ref.label = f"{named} (clean windows)" if clean else named
+        elif ref.kind == "truth" and said:
+            ref.label = f"truth: {said}" + ref.label[len("truth"):]
         mask_col = self.log.meta.get("score_mask")
         if mask_col and self.log.has(mask_col):
             ref.mask &= self.log.array(mask_col) > 0.5  # e.g. BROAD: score the movement phase only
@@ -214,12 +234,14 @@ def score_run(prepared: PreparedLog, name: str, params: FilterParams | None, out
     n = len(prepared)
     work = None if workspace is None else workspace.take("score_work", 2 * n).reshape(2, n)
     scores = score_run_heading(prepared.t, outputs, reference, work)
+    if params is None:  # a filter without thresholds has no warm-up to count
+        scores.pop("not_ready", None)
     scores["reference"] = reference.kind
     if "failed" in outputs and log.has("truth_disturbed") and params is not None:
         params = params.for_times(prepared.t, log.source)  # a set in seconds: the periods it ran in samples
         scores.update(detection_scores(prepared.t, outputs["failed"], outputs["ready"],
                                        log.array("truth_disturbed"), params.period,
-                                       params.mean_size + params.period, prepared.step))
+                                       params.mean_size + params.period, prepared.step, span_start(reference)))
     if "guard_trips" in outputs:  # the worst-case guard (SPEC §10): how often it bounded a correction
         trips = outputs["guard_trips"]
         scores["guard_trips"] = int(trips[-1]) if len(trips) else 0
@@ -284,20 +306,18 @@ def replay(log: Log | PreparedLog, filters=DEFAULT_FILTERS, params: FilterParams
 
 
 def unscored_reason(prepared: PreparedLog, run: FilterRun, ref: Reference) -> str | None:
-    """Why ``run`` has no scores (every one '–'), or None when it has some."""
-    if run.scores.get("scored_samples"):
-        return None
+    """Why ``run`` has no scores (every one '–'), or why they are mostly its gyro-only
+    warm-up's (not ready for more than half the scored span), or None."""
+    if not run.scores.get("scored_samples"):
+        return f"{run.label}: no sample may be scored (the reference covers none), so nothing is scored"
     n = len(prepared)
     ready = run.outputs.get("ready")
     p = run.params
-    if ready is not None and not np.asarray(ready, bool).any():
-        if p is not None and p.mean_size + p.period > n:
-            return (f"{run.label}: mean_size {p.mean_size} (+ period {p.period}) samples is longer than the log "
-                    f"({n} samples): the filter never becomes ready, so nothing is scored; lower mean_size")
-        return f"{run.label}: the filter never becomes ready in the {n} samples of the log, so nothing is scored"
-    if not ref.mask.any():
-        return f"{run.label}: no sample may be scored (the reference covers none), so nothing is scored"
-    return f"{run.label}: no scored sample after the filter is ready, so nothing is scored"
+    if ready is not None and p is not None and p.mean_size + p.period > n and not np.asarray(ready, bool).any():
+        return (f"{run.label}: mean_size {p.mean_size} (+ period {p.period}) samples is longer than the log "
+                f"({n} samples): the filter never becomes ready, so its scores are those of its gyro-only "
+                "warm-up; lower mean_size")
+    return not_ready_warning(run.label, run.scores.get("not_ready"), prepared.log.source)
 
 
 REPLAY_SUFFIXES = (".csv", ".parquet")

@@ -27,7 +27,7 @@ OPTIONS: dict[str, str] = {
     "rate": "a positive number of Hz",
     "time": "'repair' or 'strict'",
     "quaternion": "'wxyz' or 'xyzw'",
-    "truth_frame": "a frame name, e.g. 'north'",
+    "truth_frame": "'north' or 'unknown'",
 }
 
 #: The keys of a column's inline table.
@@ -47,6 +47,20 @@ class Mapping:
     time: str = "repair"             # "strict": a repeated time stamp is refused
     options: dict = field(default_factory=dict)  # [options] as written, for the options read elsewhere
 
+    #: the order of the truth quaternion's four columns in the file: "wxyz" or "xyzw" (scalar last)
+    quaternion: str = "wxyz"
+    #: "north": the truth's reference frame is aligned with north (else its heading offset is
+    #: estimated per run, docs/logs-frames.md)
+    truth_frame: str | None = None
+
+    def truth_meta(self) -> dict:
+        """What the log's meta records of the truth's frame (only what the mapping says)."""
+        return {"truth_frame": self.truth_frame} if self.truth_frame is not None else {}
+
+
+QUATERNION_ORDERS = ("wxyz", "xyzw")
+TRUTH_FRAMES = ("north", "unknown")
+
 
 def _closest(word: str, known) -> str:
     """`` (did you mean 'x'?)`` for the known word closest to a misspelt one, else ''."""
@@ -64,6 +78,8 @@ def load_mapping(path: str | Path) -> Mapping:
         header_lines = 2          # the header's lines (a group line above a component line)
         rate = 100                # Hz, for files without a time column
         time = "strict"           # refuse a repeated time stamp instead of spreading it
+        quaternion = "xyzw"       # the truth quaternion's columns hold x, y, z, w (default wxyz)
+        truth_frame = "north"     # the truth's frame is aligned with north ("unknown": estimate the offset)
 
         [columns]
         "Zeit" = "t"                                  # rename, unit from the header or canonical
@@ -118,6 +134,16 @@ def load_mapping(path: str | Path) -> Mapping:
     if m.rate is not None and (isinstance(m.rate, bool) or not isinstance(m.rate, (int, float))
                                or not (0 < m.rate < math.inf)):
         raise YawtuneError(f"{path}: rate must be a positive number of Hz")
+    if "quaternion" in opts:
+        if opts["quaternion"] not in QUATERNION_ORDERS:
+            raise YawtuneError(f"{path}: quaternion must be \"wxyz\" (scalar first) or \"xyzw\" (scalar last), "
+                               f"got {opts['quaternion']!r}")
+        m.quaternion = opts["quaternion"]
+    if "truth_frame" in opts:
+        if opts["truth_frame"] not in TRUTH_FRAMES:
+            raise YawtuneError(f"{path}: truth_frame must be \"north\" (aligned with north) or \"unknown\" "
+                               f"(its heading offset is estimated per run), got {opts['truth_frame']!r}")
+        m.truth_frame = opts["truth_frame"]
     cols = data.get("columns", {})
     if not isinstance(cols, dict):
         raise YawtuneError(f"{path}: [columns] must be a table")

@@ -51,6 +51,8 @@ class ReadPlan:
     header_lines: list[int] = field(default_factory=list)  # 1-based lines of the header (several: flattened)
     preamble: int = 0            # title or comment lines before the header, skipped
     time: str = "repair"         # "strict": a repeated time stamp is an error, not spread
+    quaternion: str = "wxyz"     # the truth quaternion's column order (the mapping's [options])
+    truth_meta: dict = field(default_factory=dict)  # the mapping's truth_frame, for the log's meta
 
     @property
     def dialect(self) -> str:
@@ -319,7 +321,7 @@ def plan_read(path: str | Path, mapping: Mapping | str | Path | None = None,
                     first_data_line=data_start + 1, rate=rate if rate is not None else mapping.rate,
                     header_lines=[i + 1 for i in sniffed.header],
                     preamble=sum(1 for ln in lines[:sniffed.header[0] if rows else data_start] if ln.strip()),
-                    time=mapping.time)
+                    time=mapping.time, quaternion=mapping.quaternion, truth_meta=mapping.truth_meta())
     _check_positions(path, mapping, len(fields))
     taken: dict[str, tuple[str, int]] = {}
     for i, text in enumerate(fields):
