@@ -74,7 +74,7 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(slow)
         shared = sorted(SHARED_FIXTURES.intersection(getattr(item, "fixturenames", ())))
         if shared:
-            item.add_marker(pytest.mark.xdist_group(f"{module}:{shared[0]}"))
+            item.add_marker(pytest.mark.xdist_group(f"{path.stem}:{shared[0]}"))
 
 
 def _xdist_controller(config) -> bool:
