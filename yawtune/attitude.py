@@ -161,13 +161,11 @@ def truth_orientation(log) -> np.ndarray | None:
     ``truth_yaw``, ``truth_pitch``, ``truth_roll``; None when the truth is a yaw alone (or
     there is none)."""
     if log.has("truth_qw", "truth_qx", "truth_qy", "truth_qz"):
-        if log.meta.get("format") == "BROAD":  # the file's sensor (z up) → ENU, turned here
-            from .io.broad import truth_quaternion
+        # BROAD's sensor (z up) → ENU turned into body → NED there; any other log's (a CSV
+        # mapping, a PX4 ULog's vehicle_attitude) canonical already, checked and normalised
+        from .io.broad import truth_quaternion
 
-            return truth_quaternion(log)
-        # the canonical columns (a PX4 ULog's vehicle_attitude): body → the truth's NED already
-        q = np.stack([log.array(f"truth_q{c}") for c in "wxyz"], axis=1)
-        return q / np.linalg.norm(q, axis=1, keepdims=True)
+        return truth_quaternion(log)
     if log.has("truth_yaw", "truth_pitch", "truth_roll"):
         yaw, pitch, roll = (log.array(c) for c in ("truth_yaw", "truth_pitch", "truth_roll"))
         finite = np.isfinite(yaw) & np.isfinite(pitch) & np.isfinite(roll)

@@ -144,8 +144,11 @@ def test_5_calibrate_refuses_a_log_without_a_still_segment_unless_a_bias_is_give
 def test_5_replay_warns_when_its_first_2000_samples_are_not_still():
     p = DATA / "framed_en.csv"  # no calibration with it: the bias comes from its start, which turns
     code, out, err = yawtune("replay", p, "-f", "thesis", "--clean", "0:2")
-    line = one_message(code, err, 0, contains=("warning: the gyro bias is the mean of the first 2000 samples",
-                                                "not still"))
+    # the bias warning comes first; the set's not-ready warning follows (docs/scoring.md)
+    first, _, rest = err.partition("\nwarning: ")
+    assert "not ready for" in rest, err
+    line = one_message(code, first + "\n", 0, contains=("warning: the gyro bias is the mean of the first 2000 samples",
+                                                         "not still"))
     assert line.endswith("give the bias with a calibration file from `yawtune calibrate`")
     code, _, err = yawtune("replay", LOGS / "static.csv", "-f", "thesis")  # still at the start: no warning
     assert code == 0 and "not still" not in err
