@@ -3,11 +3,19 @@ request of the trial loop. The one module that sets signal handlers.
 
 :func:`handling_signals` is the one way a handler is set for a block (and the old one put
 back; outside the main thread, where Python cannot set handlers, the block runs as it is).
-The CLI runs every command inside :func:`ctrl_c_after_compiles`; a long stage that a
-scheduler may ``kill`` runs inside :func:`sigterm_as_interrupt`; the trial loop inside
-:func:`stop_on_signals`, whose :class:`StopRequest` it asks after every batch; a worker
-process calls :func:`worker_stop_request` once; the parent ends its workers inside
-:func:`ignoring_signals`.
+The CLI runs every command inside :func:`ctrl_c_after_compiles`, where SIGTERM is handled
+as SIGINT is (a library caller gets the same for a long stage through
+:func:`sigterm_as_interrupt`); the trial loop runs inside :func:`stop_on_signals`, whose
+:class:`StopRequest` it asks after every batch.
+
+Forked processes (the optimiser's workers, the emulation's, the report's page writers)
+follow one rule, :func:`starting_children` and :func:`end_children`: a signal that comes
+while they are started is held until every fork is done (raised inside a fork, in
+logging's at-fork handler, it left logging's lock held and the next log line hanging);
+each child calls :func:`worker_stop_request` once, so a signal only asks it to stop and
+never raises a traceback in a process nobody waits for; and the parent ends every child
+it started, whatever ended its block (an error, SIGINT, SIGTERM), with signals ignored
+meanwhile, before its temporary files are removed (docs/optimise.md, "Signals").
 
 Numba compiles (or loads from its cache) a kernel on its first call, and LLVM calls back
 into Python from C while it does (the object cache's notify and get-object callbacks). A
@@ -114,9 +122,11 @@ def handling_signals(handler, signals=(signal.SIGINT, signal.SIGTERM)):
 
 
 def ctrl_c_after_compiles():
-    """Inside the block, SIGINT raises through :func:`interrupt` (Python's own handler
-    raises at once, wherever the main thread is)."""
-    return handling_signals(_raise_interrupt, (signal.SIGINT,))
+    """Inside the block, SIGINT and SIGTERM raise ``KeyboardInterrupt`` through
+    :func:`interrupt` (Python's own SIGINT handler raises at once, wherever the main thread
+    is; its SIGTERM default ends the process without a word and without removing a
+    temporary file or ending a forked child)."""
+    return handling_signals(_raise_interrupt)
 
 
 def sigterm_as_interrupt():
@@ -177,3 +187,55 @@ def ignoring_signals():
     ending of the workers short). A Python no-op rather than SIG_IGN: see
     :func:`worker_stop_request`."""
     return handling_signals(_no_op)
+
+
+@contextlib.contextmanager
+def held_signals():
+    """Inside the block SIGINT and SIGTERM are only noted (the :class:`StopRequest` yielded,
+    which a loop inside may read to stop early); one that came raises ``KeyboardInterrupt``
+    (through :func:`interrupt`) when the block ends without another error."""
+    stop = StopRequest()
+    with handling_signals(stop.flag):
+        yield stop
+    if stop.requested:
+        interrupt()
+
+
+def starting_children(procs) -> None:
+    """Start the processes ``procs`` (``multiprocessing.Process``) with signals held
+    (:func:`held_signals`): a signal meanwhile raises ``KeyboardInterrupt`` once all are
+    started, and the caller's :func:`end_children` ends them."""
+    with held_signals():
+        for p in procs:
+            p.start()
+
+
+def end_children(procs, *, grace: float = 0.0, meanwhile=None) -> list:
+    """End the processes ``procs`` this one started, with signals ignored (a second Ctrl-C
+    must not leave one behind): SIGTERM to each still running (a child asks itself to stop,
+    :func:`worker_stop_request`), up to ``grace`` s for them to end (``meanwhile()`` called
+    every 20 ms, e.g. to read a queue a child cannot exit before it is read), then SIGKILL;
+    each joined. A process never started is skipped. Returns the processes that were still
+    running when they were killed."""
+    import os
+    import time
+
+    started = [p for p in procs if p.pid is not None]
+    killed = []
+    with ignoring_signals():
+        for p in started:
+            if p.is_alive():
+                with contextlib.suppress(OSError):
+                    os.kill(p.pid, signal.SIGTERM)
+        deadline = time.monotonic() + grace
+        while any(p.is_alive() for p in started) and time.monotonic() < deadline:
+            if meanwhile is not None:
+                meanwhile()
+            time.sleep(0.02)
+        for p in started:
+            if p.is_alive():
+                killed.append(p)
+                p.kill()
+        for p in started:
+            p.join(timeout=5)
+    return killed

@@ -171,10 +171,13 @@ def optimise(
     if cv is not None:
         check_folds(cv, 2, param="cv")  # K ≥ 2 now; against the number of logs once they are read
     space = tuning.parse_space(param, period)
+    crowded = tuning.check_run(trials, workers)  # --trials 0, --workers 0: refused before the logs load
     check_seed(seed, workers=workers)  # before the suite is emulated
     _check_outputs({"out": out}, [*(logs or []), *((holdout or []) if logs else [])], more={
         "storage": tuning.storage_file(storage)})  # a journal named like a log would be appended to
     reporter = None if (as_json or no_progress) else Reporter(err_console)
+    if crowded:
+        say(f"warning: {crowded}", err=True)
     data = tuning.training_set(
         logs,
         manifest=manifest,
@@ -217,6 +220,8 @@ def optimise(
         cv=cv,
     )
     emit(summary, as_json, _render_optimise)
+    for w in summary.warnings or ():
+        say(f"warning: {w}", err=True)
     if summary.interrupted:
         raise typer.Exit(130)
 

@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from ..errors import YawtuneError
-from ..signals import StopRequest, handling_signals, ignoring_signals, worker_stop_request
+from ..signals import StopRequest, end_children, held_signals, starting_children, worker_stop_request
 
 
 @dataclass(frozen=True)
@@ -93,14 +93,11 @@ def emulate_many(specs: Sequence[EmulationSpec], *, processes: int | None = None
         if on_log:
             on_log(done[0])
 
-    stop = StopRequest()
     try:
-        # A signal here only sets the request, checked between logs and reads: raised inside
-        # a fork (in an at-fork handler of logging) it left logging's lock held, and the next
-        # log line of the study hung; raised inside a read it could cut a message in half.
-        with handling_signals(stop.flag):
-            for p in procs:
-                p.start()
+        starting_children(procs)
+        # A signal here only sets the request, checked between logs and reads (raised inside
+        # a read it could cut a message in half), and raises when the block ends.
+        with held_signals() as stop:
             if meanwhile:
                 meanwhile()
             while not stop.requested and (i := take_next(order, taken)) is not None:
@@ -108,16 +105,9 @@ def emulate_many(specs: Sequence[EmulationSpec], *, processes: int | None = None
                 _collect(results, procs, got, stop, wait=False)
             while done[0] < len(specs) and not stop.requested:
                 _collect(results, procs, got, stop, wait=True)
-        if stop.requested:
-            raise KeyboardInterrupt
     finally:
-        with ignoring_signals():  # a second Ctrl-C must not leave a worker behind
-            for p in procs:
-                if p.is_alive():
-                    p.kill()
-            for p in procs:
-                p.join(timeout=5)
-            results.close()
+        end_children(procs)  # their logs are not wanted after an error or an interrupt
+        results.close()
     return logs
 
 

@@ -27,20 +27,18 @@ class ForkedCall:
         self.what, self.fn, self.args = what, fn, args
         self.proc = self.pipe = None
         if can_fork():
-            from ..signals import StopRequest, handling_signals
+            from ..signals import starting_children
 
             ctx = multiprocessing.get_context("fork")
             self.pipe, child = ctx.Pipe(duplex=False)
             self.proc = ctx.Process(target=_child, args=(fn, args, child), daemon=True)
-            stop = StopRequest()
-            # a Ctrl-C raised inside the fork (in logging's at-fork handler) would leave
-            # logging's lock held and the next log line hanging: it waits until the fork is done
-            with handling_signals(stop.flag):
-                self.proc.start()
-            child.close()
-            if stop.requested:
+            try:
+                starting_children([self.proc])
+            except KeyboardInterrupt:
                 self.stop()
-                raise KeyboardInterrupt
+                raise
+            finally:
+                child.close()
 
     def result(self):
         if self.proc is None:
@@ -56,12 +54,13 @@ class ForkedCall:
         return value
 
     def stop(self) -> None:
+        from ..signals import end_children
+
         if self.proc is None:
             return
-        self.proc.join(timeout=0.2)  # one that has sent its result is ending
-        if self.proc.is_alive():
-            self.proc.kill()  # an interrupt or an error here: its result is not wanted
-        self.proc.join(timeout=5)
+        # one that has sent its result is ending; after an interrupt or an error here its
+        # result is not wanted, and it is ended before the files it writes are removed
+        end_children([self.proc], grace=0.2)
         self.pipe.close()
 
     def __enter__(self) -> ForkedCall:

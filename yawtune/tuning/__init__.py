@@ -79,7 +79,7 @@ _PUBLIC = {
     "StudyDetail": ".records", "StudySummary": ".records", "TrialCounts": ".records", "TrialView": ".records",
     "best_trial": ".results", "finite": ".results", "importances": ".results", "preset_sets": ".results",
     "preset_starts": ".results", "write_params": ".results",
-    "DEFAULT_OUT": ".study", "default_study_name": ".study", "optimise": ".study",
+    "DEFAULT_OUT": ".study", "check_run": ".study", "default_study_name": ".study", "optimise": ".study",
     "best_params": ".studies", "export_study": ".studies", "list_studies": ".studies", "read_study": ".studies",
     "show_study": ".studies", "opened_storage": ".storage", "recommended_preset": ".studies",
     "CrossValidation": ".records", "ConfigurationScores": ".records", "FoldScores": ".records",

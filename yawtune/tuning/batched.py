@@ -47,6 +47,7 @@ from .space import SearchSpace
 
 BATCH_SIZE = 8  # K: with 8 the sampler's constant liar sees few running trials, and the kernel has 8 sets to share
 _ONE_BY_ONE = 2  # on a journal file, the last 2·K trials of the target go one at a time
+_WAIT_FOR_SLOT = 0.05  # s: a worker whose missing trials are all in flight elsewhere asks again after this
 WORKER_ATTR = "yawtune_worker"  # trial user attribute: which runner (one call of run_batched) wrote it
 OWNER_ATTR = "yawtune_owner"    # trial user attribute: "host:pid" of the process that ran it
 
@@ -54,7 +55,7 @@ OWNER_ATTR = "yawtune_owner"    # trial user attribute: "host:pid" of the proces
 def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEvaluator, sampler, target: int, *,
                 batch: int = BATCH_SIZE, workers: int = 1, seed: int | None = None, owner: str = "",
                 on_trial: Callable[[Any], None] | None = None, should_stop: Callable[[], bool] | None = None,
-                timing: dict | None = None) -> int:
+                timing: dict | None = None, budget=None) -> int:
     """Run trials of the shared study ``study_name`` in ``storage`` (an Optuna storage
     object) until it has ``target`` finished trials; returns the trials this call wrote.
 
@@ -67,6 +68,9 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
     owner        ``host:pid`` stored on every trial (runner.owner_tag())
     on_trial     called with each written trial (FrozenTrial: state, values, params)
     should_stop  polled between batches (a signal, a vanished parent): True ends the loop
+    budget       shared by the workers of one run (runner.TrialBudget.for_worker): a batch
+                 is taken from it, counting the others' trials in flight, so that together
+                 they never pass ``target``; None: this runner alone
     timing       if given, gets seconds added: 'objective_s' (the evaluator), 'optuna_s'
                  (all the rest), and of that 'sample_s' (the mirror's asks and
                  suggestions: the sampler), 'write_s' (the writes), 'sync_s' (the reads)
@@ -115,59 +119,85 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
     def waiting() -> bool:
         return bool(shared.get_trials(deepcopy=False, states=(TrialState.WAITING,)))
 
+    def one_preset() -> int:
+        """Claim the next enqueued trial through the shared study and run it; the finished count."""
+        nonlocal written
+        # (if another runner took the last one meanwhile, this is a random trial: as good as any)
+        tr = shared.ask()
+        try:
+            tr.set_user_attr(OWNER_ATTR, owner)
+            tr.set_user_attr(WORKER_ATTR, me)
+            values = evaluate([tr])[0]
+            t0 = time.perf_counter()
+            frozen = shared.tell(tr, values)
+            parts["write_s"] += time.perf_counter() - t0
+        except (optuna.exceptions.UpdateFinishedTrialError, ValueError):
+            # SQLite cannot lock the row: two runners may pop the same enqueued trial,
+            # and the other one finished it first. Its result counts; ours is dropped.
+            if not _optuna_rdb.trial_state(shared, tr.number).is_finished():
+                raise
+            return sync()
+        written += 1
+        if on_trial is not None:
+            on_trial(frozen)
+        return sync()
+
+    def one_batch(k: int) -> int:
+        """Ask, evaluate and write a batch of ``k`` trials; the finished count."""
+        nonlocal written
+        t0 = time.perf_counter()
+        trials = [mirror.ask() for _ in range(k)]
+        parts["sample_s"] += time.perf_counter() - t0
+        values = evaluate(trials)
+        t0 = time.perf_counter()
+        frozen = []  # each finished (a NaN objective makes it FAIL, as in optimize)
+        for tr, v in zip(trials, values, strict=True):
+            tr.set_user_attr(OWNER_ATTR, owner)
+            tr.set_user_attr(WORKER_ATTR, me)
+            frozen.append(mirror.tell(tr, v, skip_if_finished=False))
+        parts["sample_s"] += time.perf_counter() - t0
+        if not exact:
+            allowed = target - sync()
+            frozen = _within(frozen, min(allowed, 1) if allowed <= _ONE_BY_ONE * batch else allowed)
+        t0 = time.perf_counter()
+        frozen, _ = write_finished(shared, frozen, target if exact else None)
+        parts["write_s"] += time.perf_counter() - t0
+        written += len(frozen)
+        if on_trial is not None:
+            for f in frozen:
+                on_trial(f)
+        return sync()
+
+    def run(want: Callable[[int], int], step: Callable[[int], int], done: int) -> int:
+        """``step(k)`` until the study has ``target`` (or ``want`` is 0: no enqueued trial
+        left); with a ``budget``, each ``k`` taken from it first and given back once written."""
+        while done < target and not stop() and (k := want(done)):
+            if budget is None:
+                done = step(k)
+                continue
+            k, done = budget.take(want, sync, target)
+            if not k:  # the rest is in flight in the other workers
+                if done < target:
+                    time.sleep(_WAIT_FOR_SLOT)
+                continue
+            try:
+                done = step(k)
+            finally:
+                budget.written(k)
+        return done
+
+    def batch_size(done: int) -> int:
+        last = not exact and target - done <= _ONE_BY_ONE * batch
+        return 1 if last else max(1, min(batch, (target - done) // max(1, workers)))
+
     t_start = time.perf_counter()
     try:
-        done = sync()
         # enqueued trials (the presets): claimed through the shared study, one by one
-        while done < target and not stop() and waiting():
-            # (if another runner took the last one meanwhile, this is a random trial: as good as any)
-            tr = shared.ask()
-            try:
-                tr.set_user_attr(OWNER_ATTR, owner)
-                tr.set_user_attr(WORKER_ATTR, me)
-                values = evaluate([tr])[0]
-                t0 = time.perf_counter()
-                frozen = shared.tell(tr, values)
-                parts["write_s"] += time.perf_counter() - t0
-            except (optuna.exceptions.UpdateFinishedTrialError, ValueError):
-                # SQLite cannot lock the row: two runners may pop the same enqueued trial,
-                # and the other one finished it first. Its result counts; ours is dropped.
-                if not _optuna_rdb.trial_state(shared, tr.number).is_finished():
-                    raise
-                done = sync()
-                continue
-            written += 1
-            if on_trial is not None:
-                on_trial(frozen)
-            done = sync()
+        done = run(lambda done: int(waiting()), lambda k: one_preset(), sync())
         # a database counts and writes in one transaction (write_finished); a journal file
         # cannot: there the last trials go one at a time, each after a fresh count
         exact = _optuna_rdb.counts_atomically(shared)
-        while done < target and not stop():
-            last = not exact and target - done <= _ONE_BY_ONE * batch
-            k = 1 if last else max(1, min(batch, (target - done) // max(1, workers)))
-            t0 = time.perf_counter()
-            trials = [mirror.ask() for _ in range(k)]
-            parts["sample_s"] += time.perf_counter() - t0
-            values = evaluate(trials)
-            t0 = time.perf_counter()
-            frozen = []  # each finished (a NaN objective makes it FAIL, as in optimize)
-            for tr, v in zip(trials, values, strict=True):
-                tr.set_user_attr(OWNER_ATTR, owner)
-                tr.set_user_attr(WORKER_ATTR, me)
-                frozen.append(mirror.tell(tr, v, skip_if_finished=False))
-            parts["sample_s"] += time.perf_counter() - t0
-            if not exact:
-                allowed = target - sync()
-                frozen = _within(frozen, min(allowed, 1) if allowed <= _ONE_BY_ONE * batch else allowed)
-            t0 = time.perf_counter()
-            frozen, _ = write_finished(shared, frozen, target if exact else None)
-            parts["write_s"] += time.perf_counter() - t0
-            written += len(frozen)
-            if on_trial is not None:
-                for f in frozen:
-                    on_trial(f)
-            done = sync()
+        run(batch_size, one_batch, done)
     finally:
         if timing is not None:
             total = time.perf_counter() - t_start

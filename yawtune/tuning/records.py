@@ -259,7 +259,11 @@ class OptimiseResult(Record):
     heldout_verdict: Verdict | None = None
     cross_validation: CrossValidation | None = None
     recommendation: Recommendation | None = None
-    _omit_if_none = ("pareto_front", "params_file", "heldout_verdict", "cross_validation", "recommendation")
+    #: what went otherwise than asked without stopping the run (a worker killed while the
+    #: others finished the trials), one line each
+    warnings: list[str] | None = None
+    _omit_if_none = ("pareto_front", "params_file", "heldout_verdict", "cross_validation", "recommendation",
+                     "warnings")
 
     def to_json(self) -> dict:
         out = super().to_json()

@@ -15,7 +15,8 @@ from typing import Any, NamedTuple
 from collections.abc import Callable
 
 from ..errors import YawtuneError
-from ..signals import StopRequest, handling_signals, ignoring_signals, worker_stop_request
+from ..signals import (StopRequest, end_children, handling_signals, ignoring_signals, starting_children,
+                       worker_stop_request)
 from .space import SearchSpace
 from .logs import TuningLog
 from .objective import Evaluator
@@ -62,6 +63,87 @@ class WorkerEvent(NamedTuple):
 
 
 _STOP_WITHIN = 2.5    # s: after an interrupt, how long workers get to end their trial before being killed
+
+
+class TrialBudget:
+    """The trials the workers of one run may still ask, shared by them: each takes a batch
+    only after counting the study's finished trials and the ones the others are running,
+    under one lock (:meth:`take`), and gives it back once written (:meth:`written`). So the
+    run ends with exactly its target whatever the number of workers and the storage (a
+    journal file cannot count and write in one transaction: 16 workers took a 400-trial
+    study to 438). A worker that dies holding a batch has it given back by the parent
+    (:meth:`forget`). A budget is made before the workers are started (shared memory).
+
+    The lock is a POSIX record lock on an unlinked temporary file where there is fork: the
+    kernel releases it when its holder dies, and a worker killed (``kill -9``, the OOM
+    killer) inside :meth:`take` held a ``multiprocessing.Lock`` for ever, the other workers
+    and the parent waiting on it."""
+
+    def __init__(self, ctx, workers: int) -> None:
+        self._running = ctx.Array("l", workers, lock=False)  # trials in flight, per worker
+        self._fd = self._lock = None
+        if ctx.get_start_method() == "fork":
+            import tempfile
+
+            self._fd, path = tempfile.mkstemp(prefix="yawtune-trials-")
+            os.unlink(path)  # inherited by the forked workers, gone with the last of them
+        else:  # spawned workers cannot inherit the file (no fork: not Linux or macOS)
+            self._lock = ctx.Lock()
+
+    @contextlib.contextmanager
+    def _locked(self):
+        if self._lock is not None:
+            with self._lock:
+                yield
+            return
+        import fcntl
+
+        fcntl.lockf(self._fd, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.lockf(self._fd, fcntl.LOCK_UN)
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def for_worker(self, index: int) -> _WorkerBudget:
+        return _WorkerBudget(self, index)
+
+    def take(self, index: int, want: Callable[[int], int], count: Callable[[], int], target: int) -> tuple[int, int]:
+        """(how many trials worker ``index`` may ask now, the study's finished count): up to
+        ``want(finished)``, within ``target`` less the finished (``count()``, read under the
+        lock) and the ones in flight; 0 when all the rest are in flight elsewhere."""
+        with self._locked():
+            done = count()
+            free = target - done - sum(self._running)
+            k = max(0, min(want(done), free))
+            self._running[index] += k
+        return k, done
+
+    def written(self, index: int, k: int) -> None:
+        with self._locked():
+            self._running[index] = max(0, self._running[index] - k)
+
+    def forget(self, index: int) -> None:
+        """Worker ``index`` is gone: its batch in flight will never be written."""
+        with self._locked():
+            self._running[index] = 0
+
+
+class _WorkerBudget:
+    """One worker's view of the :class:`TrialBudget` (what :func:`.batched.run_batched` calls)."""
+
+    def __init__(self, budget: TrialBudget, index: int) -> None:
+        self.budget, self.index = budget, index
+
+    def take(self, want: Callable[[int], int], count: Callable[[], int], target: int) -> tuple[int, int]:
+        return self.budget.take(self.index, want, count, target)
+
+    def written(self, k: int) -> None:
+        self.budget.written(self.index, k)
 
 
 def owner_tag(pid: int | None = None) -> str:
@@ -124,7 +206,7 @@ def batch_evaluator(evaluator: Evaluator, threads: int | None = None) -> BatchEv
 
 def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials: int,
                 on_trial: Callable[[Any], None], parent_pid: int | None = None, workers: int = 1,
-                stop: StopRequest | None = None) -> bool:
+                stop: StopRequest | None = None, budget: _WorkerBudget | None = None) -> bool:
     """Run trials of the study in this process, in batches (:func:`.batched.run_batched`),
     until the study has ``setup.target`` finished trials (other workers or machines count
     too), the parent process is gone, or a signal asked to stop through ``stop`` (then
@@ -147,12 +229,13 @@ def _run_trials(index: int, setup: OptimiseSetup, evaluator: Evaluator, n_trials
         with storage_errors(setup.storage, "write to"):
             run_batched(setup.study_name, storage, setup.space, batch,
                         make_sampler(setup.sampler, seed, evaluator.n_objectives), setup.target,
-                        workers=workers, seed=seed, owner=owner_tag(), on_trial=on_trial, should_stop=should_stop)
+                        workers=workers, seed=seed, owner=owner_tag(), on_trial=on_trial, should_stop=should_stop,
+                        budget=budget)
     return stop.requested
 
 
 def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent_pid: int, workers: int = 1,
-                 evaluator: Evaluator | None = None) -> None:
+                 evaluator: Evaluator | None = None, budget: TrialBudget | None = None) -> None:
     """Entry point of a worker process: :class:`WorkerEvent` s go to the parent through
     ``events``. A forked worker is given the parent's ``evaluator`` (inherited in memory,
     never pickled); a spawned one builds its own from ``setup.build``."""
@@ -165,7 +248,8 @@ def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent
             events.put(WorkerEvent("trial", index, trial.number, trial.state.name,
                                    None if trial.values is None else list(trial.values)))
 
-        stopped = _run_trials(index, setup, evaluator, n_trials, on_trial, parent_pid, workers, stop)
+        stopped = _run_trials(index, setup, evaluator, n_trials, on_trial, parent_pid, workers, stop,
+                              None if budget is None else budget.for_worker(index))
         events.put(WorkerEvent("interrupted" if stopped else "done", index))
     except KeyboardInterrupt:
         events.put(WorkerEvent("interrupted", index))
@@ -176,50 +260,74 @@ def _worker_main(index: int, setup: OptimiseSetup, n_trials: int, events, parent
         events.put(WorkerEvent("error", index, error=failed))
 
 
+class WorkersEnd(NamedTuple):
+    """How the workers of :func:`_run_workers` ended: the errors they reported, whether the
+    run was interrupted (this process got a signal, or a worker stopped on a signal of its
+    own and no other reached the target), and a line for each worker that ended otherwise
+    than asked (killed, or stopped by a signal of its own while the others went on)."""
+
+    errors: list[YawtuneError]
+    interrupted: bool
+    ends: list[str]
+    owners: set[str]  # the workers' owner_tag()s
+
+
 def _run_workers(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: int,
-                 progress: _Progress, start_method: str | None = None) -> tuple[list[YawtuneError], bool]:
-    """Run ``workers`` processes on the study; returns (errors, interrupted)."""
+                 progress: _Progress, start_method: str | None = None) -> WorkersEnd:
+    """Run ``workers`` processes on the study until it has ``setup.target`` finished trials."""
     ctx = _context(start_method, setup)
     events = ctx.Queue()
     shares = [remaining // workers + (1 if i < remaining % workers else 0) for i in range(workers)]
-    procs = _start_workers(ctx, setup, evaluator, shares, events)
+    budget = TrialBudget(ctx, workers)
+    procs = _worker_processes(ctx, setup, evaluator, shares, events, budget)
     errors: list[YawtuneError] = []
+    ends: dict[int, str] = {}
     interrupted = False
     try:
-        interrupted = _collect(events, procs, progress, errors)
+        starting_children(procs.values())
+        interrupted = _collect(events, procs, progress, errors, budget, ends)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         with ignoring_signals():  # a second Ctrl-C must not cut the ending short
             if interrupted:
-                _stop(procs, events, progress)
-            _join(procs, events, progress)
-            if interrupted or errors or any(p.exitcode != 0 for p in procs):
+                end_children(procs.values(), grace=_STOP_WITHIN, meanwhile=lambda: _drain(events, progress))
+            _join(procs.values(), events, progress)
+            if interrupted or errors or ends or any(p.exitcode != 0 for p in procs.values()):
                 # a worker that failed on the storage (a full disk) may have left its trial
                 # RUNNING; if the storage still refuses, the next run marks it (its process is gone)
                 with contextlib.suppress(YawtuneError):
-                    fail_trials_of(setup, {owner_tag(p.pid) for p in procs})
-    bad = [p.exitcode for p in procs if p.exitcode not in (0, None) and not interrupted]
-    if bad and not errors:
-        errors.append(YawtuneError(f"a worker process exited with status {bad[0]}"))
-    return errors, interrupted
+                    fail_trials_of(setup, {owner_tag(p.pid) for p in procs.values() if p.pid is not None})
+        budget.close()
+    if not interrupted:
+        for i, p in procs.items():
+            if p.exitcode not in (0, None) and i not in ends:
+                ends[i] = _end_of(i, p)
+    return WorkersEnd(errors, interrupted, [ends[i] for i in sorted(ends)],
+                      {owner_tag(p.pid) for p in procs.values() if p.pid is not None})
 
 
-def _stop(procs: list, events, progress: _Progress) -> None:
-    """End the workers after an interrupt: SIGTERM (each ends its trial as FAIL), and
-    SIGKILL for one still there after ``_STOP_WITHIN`` s. The queue is drained meanwhile:
-    a worker cannot exit while its last events are unread."""
-    for p in procs:
-        if p.is_alive():
-            with contextlib.suppress(OSError):
-                os.kill(p.pid, signal.SIGTERM)
-    deadline = time.monotonic() + _STOP_WITHIN
-    while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
-        _drain(events, progress)
-        time.sleep(0.02)
-    for p in procs:
-        if p.is_alive():
-            p.kill()
+def _end_of(index: int, proc) -> str:
+    """How worker ``index`` ended, in words ("worker 1 was killed by SIGKILL")."""
+    code = proc.exitcode
+    if code is not None and code < 0:
+        with contextlib.suppress(ValueError):
+            return f"worker {index} was killed by {signal.Signals(-code).name}"
+        return f"worker {index} was killed by signal {-code}"
+    return f"worker {index} exited with status {code}"
+
+
+def finished_counts(setup: OptimiseSetup, owners: set[str]) -> tuple[int, int]:
+    """(the study's finished trials, those of them run by the processes ``owners``): what a
+    run reports, read from the storage rather than counted from the workers' messages (two
+    workers that claim the same enqueued preset both report it, and it is one trial)."""
+    import optuna
+    from optuna.trial import TrialState
+
+    with opened_storage(setup.storage) as storage, storage_errors(setup.storage, "read"):
+        study = optuna.load_study(study_name=setup.study_name, storage=storage)
+        done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    return len(done), sum(1 for t in done if t.user_attrs.get(OWNER_ATTR) in owners)
 
 
 def fail_trials_of(setup: OptimiseSetup, owners: set[str]) -> None:
@@ -243,9 +351,11 @@ def _context(start_method: str | None, setup: OptimiseSetup):
     return multiprocessing.get_context(start_method)
 
 
-def _start_workers(ctx, setup: OptimiseSetup, evaluator: Evaluator, shares: list[int], events) -> list:
-    """Start one process per non-empty share of the trials; forked ones inherit ``evaluator``."""
-    procs = []
+def _worker_processes(ctx, setup: OptimiseSetup, evaluator: Evaluator, shares: list[int], events,
+                      budget: TrialBudget) -> dict[int, Any]:
+    """One process (not started) per non-empty share of the trials, by worker index;
+    forked ones inherit ``evaluator``."""
+    procs = {}
     workers = sum(1 for n in shares if n)
     # a forked child has the parent's memory: the evaluator (its prepared logs, the loaded
     # kernels) goes as an argument that is never pickled; a spawned one would pickle it, so
@@ -254,40 +364,54 @@ def _start_workers(ctx, setup: OptimiseSetup, evaluator: Evaluator, shares: list
     for i, n in enumerate(shares):
         if n == 0:
             continue
-        p = ctx.Process(target=_worker_main, args=(i, setup, n, events, os.getpid(), workers, inherited),
-                        daemon=False)
-        p.start()
-        procs.append(p)
+        procs[i] = ctx.Process(target=_worker_main,
+                               args=(i, setup, n, events, os.getpid(), workers, inherited, budget), daemon=False)
     return procs
 
 
-def _collect(events, procs: list, progress: _Progress, errors: list[YawtuneError]) -> bool:
+def _collect(events, procs, progress: _Progress, errors: list[YawtuneError],
+             budget: TrialBudget | None = None, ends: dict[int, str] | None = None) -> bool:
     """Route the workers' events (trials to the progress bar, errors to ``errors``) until
-    each has reported its end, or all are gone. Returns whether one was interrupted."""
-    interrupted = False
-    finished = 0
+    each has reported its end, or all are gone. ``procs``: the workers by index (or a list).
+    Returns whether this process was asked to stop, or a worker stopped on a signal of its
+    own and none reached the target (``ends`` gets a line for such a worker, and for one
+    gone without a word, whose batch in flight ``budget`` then forgets)."""
+    ends = {} if ends is None else ends
+    procs = procs if isinstance(procs, dict) else dict(enumerate(procs))
+    interrupted = reached = False
+    reported: set[int] = set()
     stop = StopRequest()
     # A signal here only sets the request, checked between reads: raised as KeyboardInterrupt
     # inside a queue read it could leave half a message in the pipe, and the next read
     # (the drain after the interrupt) would then fail instead of stopping cleanly.
     with handling_signals(stop.flag):
-        while finished < len(procs) and not stop.requested:
+        while len(reported) < len(procs) and not stop.requested:
             try:
                 event: WorkerEvent = events.get(timeout=0.1)
             except _queue.Empty:
-                if not any(p.is_alive() for p in procs):
+                for i, p in procs.items():
+                    if i not in reported and i not in ends and not p.is_alive() and p.exitcode:
+                        ends[i] = _end_of(i, p)  # killed: the others go on, its batch given back
+                        if budget is not None:
+                            budget.forget(i)
+                if not any(p.is_alive() for p in procs.values()):
                     _drain(events, progress)
                     break
                 continue
             if event.kind == "trial":
                 progress.update(event.state, event.values)
                 continue
-            finished += 1
+            reported.add(event.worker)
             if event.kind == "error":
                 errors.append(event.error)
             elif event.kind == "interrupted":
+                # a signal to this worker alone: the others carry on to the target, and the
+                # run is interrupted only if none of them reaches it
+                ends[event.worker] = f"worker {event.worker} stopped on a signal"
                 interrupted = True
-    return interrupted or stop.requested
+            elif event.kind == "done":
+                reached = True  # one ended at the target: the study is finished
+    return (interrupted and not reached) or stop.requested
 
 
 def _drain(events, progress: _Progress) -> None:
@@ -301,14 +425,14 @@ def _drain(events, progress: _Progress) -> None:
         pass
 
 
-def _join(procs: list, events, progress: _Progress) -> None:
+def _join(procs, events, progress: _Progress) -> None:
+    """Wait for the workers to end (up to 30 s, reading their last events), then end any
+    still there (:func:`yawtune.signals.end_children`)."""
+    procs = list(procs)
     deadline = time.monotonic() + 30
     while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
         _drain(events, progress)
         for p in procs:
             p.join(timeout=0.05)
-    for p in procs:
-        if p.is_alive():  # a worker that ignored the interrupt: end it, it is ours
-            p.kill()
-        p.join(timeout=5)
+    end_children(procs)  # a worker that ignored the interrupt: end it, it is ours
     _drain(events, progress)

@@ -20,8 +20,8 @@ from .samplers import check_seed, make_sampler
 from .progress import Reporter, stage
 from .progress_bar import _Progress
 from .records import OptimiseResult
-from .runner import (OptimiseSetup, _run_trials, _run_workers, batch_evaluator, fail_orphaned_trials, fail_trials_of,
-                     owner_tag)
+from .runner import (OptimiseSetup, WorkersEnd, _run_trials, _run_workers, batch_evaluator, fail_orphaned_trials,
+                     fail_trials_of, finished_counts, owner_tag)
 from ..signals import sigterm_as_interrupt, stop_on_signals
 from .results import preset_starts, _summarise
 
@@ -177,27 +177,51 @@ def _optimise(train, heldout, *, trials, space, filter_name, objective, second, 
                           aggregate)
     progress = _Progress(reporter, trials, done_before, best_before, objective, evaluator.n_objectives)
     t0 = time.perf_counter()
-    interrupted = _run(setup, evaluator, remaining, workers, progress, start_method)
+    run = _run(setup, evaluator, remaining, workers, progress, start_method)
     elapsed = time.perf_counter() - t0
+    with storage_errors(storage, "read"):
+        finished, this_run = finished_counts(setup, run.owners) if remaining else (done_before, 0)
+    interrupted = run.interrupted and finished < trials  # a study at its target needs no continuing
+    if run.ends and not interrupted and finished < trials:  # every worker died: nothing carried on
+        raise YawtuneError(f"{run.ends[0]} with {finished} of the {trials} trials finished; the finished ones "
+                           "are kept: rerun the command to continue")
+    warnings = [f"{end}; the others finished the {trials} trials" for end in run.ends
+                if not interrupted]
 
     with storage_errors(storage, "read"), stage(reporter, "scoring the best set and the presets"):
         summary = _summary_of(study_name, storage, evaluator, train, heldout, space, suite, out, cv_result)
     # this_run: finished by this command's workers (other processes on the study not counted)
-    summary["trials"].update(target=trials, before=done_before, this_run=progress.completed)
+    summary["trials"].update(target=trials, before=done_before, this_run=this_run)
     summary.update(elapsed_s=round(elapsed, 3), workers=workers, sampler=sampler, seed=seed,
-                   trials_per_s=(round(progress.completed / elapsed, 2) if elapsed > 0 and remaining else None),
-                   interrupted=interrupted)
+                   trials_per_s=(round(this_run / elapsed, 2) if elapsed > 0 and remaining else None),
+                   interrupted=interrupted, warnings=warnings or None)
     return OptimiseResult.from_dict(summary)
+
+
+def check_run(trials: int, workers: int) -> str | None:
+    """Refuse, before any log is read, a run of fewer than one trial or worker. Returns a
+    warning line when there are more workers than cores: they take turns on the cores
+    (no faster than one per core) and each holds its own copy of the evaluated logs (16
+    on 2 cores were 18 processes and 3.8 GB for the speed of 2). They are started all
+    the same, as asked: a study with ``--seed`` is repeatable only with the same workers."""
+    from ..emulator.many import default_processes
+
+    if trials < 1:
+        raise YawtuneError("give at least 1", param="trials", value=trials)
+    if workers < 1:
+        raise YawtuneError("give at least 1", param="workers", value=workers)
+    cores = default_processes()
+    if workers > cores:
+        return (f"{workers} workers on {cores} core{'s' if cores > 1 else ''} run no faster than {cores} "
+                "(each holds its own logs)")
+    return None
 
 
 def _checked_evaluator(train: list[TuningLog], heldout: list[TuningLog], *, trials: int, workers: int,
                        filter_name: str, objective: str, second: str | None, sampler: str,
                        seed: int | None, aggregate: str = "mean") -> Evaluator:
     """The objective over ``train``, after refusing what cannot run (before the study is touched)."""
-    if trials < 1:
-        raise YawtuneError("give at least 1", param="trials", value=trials)
-    if workers < 1:
-        raise YawtuneError("give at least 1", param="workers", value=workers)
+    check_run(trials, workers)
     evaluator = Evaluator(train, filter_name, objective, second, aggregate)
     for tl in heldout:
         if tl.split == SPLIT_TRAIN or any(tl is t or tl.label == t.label for t in train):
@@ -269,18 +293,23 @@ def _open_study(study_name: str, storage: str | None, n_objectives: int, config:
 
 
 def _run(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: int, progress: _Progress,
-         start_method: str | None) -> bool:
-    """Run the ``remaining`` trials here (one worker) or in worker processes; returns
-    whether the run was interrupted. A worker's error is raised here, after the bar stops."""
+         start_method: str | None) -> WorkersEnd:
+    """Run the ``remaining`` trials here (one worker) or in worker processes; returns how
+    the run ended. A worker's error is raised here, after the bar stops; a worker that
+    died is raised only if the study did not reach its target (the others go on without
+    it), and is otherwise one of the run's ``ends``."""
     errors: list[YawtuneError] = []
     interrupted = False
+    ends: list[str] = []
+    owners = {owner_tag()}
     try:
         if remaining and workers == 1:
             with stop_on_signals() as stop:
                 interrupted = _run_trials(0, setup, evaluator, remaining, lambda tr: progress.update(
                     tr.state.name, None if tr.values is None else list(tr.values)), stop=stop)
         elif remaining:
-            errors, interrupted = _run_workers(setup, evaluator, remaining, workers, progress, start_method)
+            errors, interrupted, ends, owners = _run_workers(setup, evaluator, remaining, workers, progress,
+                                                             start_method)
     except KeyboardInterrupt:
         interrupted = True
     except YawtuneError:  # the storage failed (a full disk): mark this process's trial FAIL if it still can
@@ -295,7 +324,7 @@ def _run(setup: OptimiseSetup, evaluator: Evaluator, remaining: int, workers: in
         fail_trials_of(setup, {owner_tag()})
     if errors:
         raise errors[0]
-    return interrupted
+    return WorkersEnd(errors, interrupted, ends, owners)
 
 
 def _summary_of(study_name: str, storage: str | None, evaluator: Evaluator, train, heldout, space, suite,
