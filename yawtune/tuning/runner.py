@@ -317,17 +317,19 @@ def _end_of(index: int, proc) -> str:
     return f"worker {index} exited with status {code}"
 
 
-def finished_counts(setup: OptimiseSetup, owners: set[str]) -> tuple[int, int]:
-    """(the study's finished trials, those of them run by the processes ``owners``): what a
-    run reports, read from the storage rather than counted from the workers' messages (two
-    workers that claim the same enqueued preset both report it, and it is one trial)."""
+def finished_counts(setup: OptimiseSetup, owners: set[str], since: _dt.datetime) -> tuple[int, int]:
+    """(the study's finished trials, those of them run by the processes ``owners`` and
+    finished after ``since``): what a run reports, read from the storage rather than
+    counted from the workers' messages (two workers that claim the same enqueued preset
+    both report it, and it is one trial)."""
     import optuna
     from optuna.trial import TrialState
 
     with opened_storage(setup.storage) as storage, storage_errors(setup.storage, "read"):
         study = optuna.load_study(study_name=setup.study_name, storage=storage)
         done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-    return len(done), sum(1 for t in done if t.user_attrs.get(OWNER_ATTR) in owners)
+    return len(done), sum(1 for t in done if t.user_attrs.get(OWNER_ATTR) in owners
+                          and t.datetime_complete is not None and t.datetime_complete >= since)
 
 
 def fail_trials_of(setup: OptimiseSetup, owners: set[str]) -> None:

@@ -176,11 +176,11 @@ def _optimise(train, heldout, *, trials, space, filter_name, objective, second, 
     setup = OptimiseSetup(study_name, storage, space, filter_name, objective, second, sampler, seed, trials, build,
                           aggregate)
     progress = _Progress(reporter, trials, done_before, best_before, objective, evaluator.n_objectives)
-    t0 = time.perf_counter()
+    t0, started = time.perf_counter(), _dt.datetime.now()  # naive local time, as Optuna stamps a trial
     run = _run(setup, evaluator, remaining, workers, progress, start_method)
     elapsed = time.perf_counter() - t0
     with storage_errors(storage, "read"):
-        finished, this_run = finished_counts(setup, run.owners) if remaining else (done_before, 0)
+        finished, this_run = finished_counts(setup, run.owners, started) if remaining else (done_before, 0)
     interrupted = run.interrupted and finished < trials  # a study at its target needs no continuing
     if run.ends and not interrupted and finished < trials:  # every worker died: nothing carried on
         raise YawtuneError(f"{run.ends[0]} with {finished} of the {trials} trials finished; the finished ones "
