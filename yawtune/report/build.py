@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import YawtuneError
-from .evaluation import STUDY_TRAIN_SEEDS, Evaluation, peer_filters, run_optimisation
+from .evaluation import STUDY_TRAIN_SEEDS, Evaluation, given_set, peer_filters, run_optimisation
 from .pages import (BROAD_TITLE, ERRATA_TITLE, FIGURE_TITLES, OPT_TITLE, SUMMARY_SCENARIOS, SUMMARY_TITLE,
                     VARIANTS_TITLE, page_titles)
 from .forked import ForkedCall
@@ -132,6 +132,9 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         trials = broad_trials(broad)  # a missing or empty directory is a one-line error before the work
         broad_note = f"{len(trials)} trials of {broad}, scored with the benchmark's metric (its own page)."
     broad_prepared = check_inputs(logs, trials if broad is not None else [])
+    # the study (its storage, a finished trial) or the TOML (its ranges) now, not after the
+    # emulation's seconds
+    given = given_set(study=study, params=params, storage=storage)
     fig_dir = out.parent / "figures"
     check_writable(fig_dir / "00_title.png", param="out")  # the PNGs beside the PDF, before the work too
     n_seeds = 2 if quick else 5
@@ -168,8 +171,8 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
           pages.start_part(first_figure, lambda: figure_pages(ev, seed, only=forked_figures),
                            "the thesis figure pages") as figures):
         step("optimisation", 0.2)
-        opt = run_optimisation(study=study, params=params, seed=seed, quick=quick, heldout_seeds=seeds,
-                               storage=storage, logs=ev)
+        opt = given if given is not None else run_optimisation(
+            study=None, params=None, seed=seed, quick=quick, heldout_seeds=seeds, logs=ev)
         ev.optimised, ev.train_seeds = opt.params, tuple(opt.train_seeds)
         own = {0: title_page(seeds, opt, broad_note, quick, logs)}
         step("errata", 0.3)

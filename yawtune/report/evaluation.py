@@ -65,27 +65,10 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
     cache, whose emulated logs the short study trains and is held out on (else it emulates
     its own)."""
     from .. import tuning
-    from ..tuning.objective import OBJECTIVE_UNITS
 
-    if params is not None:
-        p = FilterParams.from_toml(params).replace(name="optimised")
-        return OptimisedSet(p, f"parameters from {params}", importances="no study (parameters given as a file)")
-    if study is not None:
-        shown, best_set, hist = tuning.read_study(study, storage)  # a typed StudyDetail
-        if shown.best is None:
-            raise YawtuneError("the study has no finished trial", param="study", value=study)
-        # the study's own set: its best values on top of its fixed settings (what optimise wrote)
-        p = best_set.replace(name="optimised")
-        pareto = [tuple(t.values[:2]) for t in shown.pareto_front] if shown.pareto_front else None
-        objective = shown.config.get("objective") or "objective"
-        best = (f"best trial #{shown.best.trial}, train {objective} {shown.best.values[0]:.6g}"
-                + (f" {OBJECTIVE_UNITS[objective]}" if objective in OBJECTIVE_UNITS else ""))
-        verdicts = tuple(v.line for v in (shown.heldout_verdict,
-                                          None if shown.cross_validation is None else shown.cross_validation.verdict)
-                         if v is not None)
-        return OptimisedSet(p, f"study {study!r} in {shown.storage} ({best})", hist, pareto, shown.importances,
-                            objective=objective, train_value=shown.best.values[0], verdicts=verdicts,
-                            recommendation="" if shown.recommendation is None else shown.recommendation.reason)
+    given = given_set(study=study, params=params, storage=storage)
+    if given is not None:
+        return given
     trials = 8 if quick else 60
     train_seeds = STUDY_TRAIN_SEEDS[quick]
     suite = tuning.THESIS_SUITE.with_changes(train_seeds=train_seeds, heldout_seeds=heldout_seeds)
@@ -105,6 +88,35 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
                         hist, None, summary.importances or "", summary.table, train_seeds,
                         verdicts=tuple(v.line for v in (summary.heldout_verdict,) if v is not None),
                         recommendation="" if summary.recommendation is None else summary.recommendation.reason)
+
+
+def given_set(*, study: str | None, params: str | Path | None, storage: str | None = None) -> OptimisedSet | None:
+    """The optimised set given to the report: the best set of ``study`` (in ``storage``) or
+    the TOML ``params``, read and checked now (a missing or bad one is refused before the
+    report emulates anything); None when neither is given (the report runs its own study)."""
+    from .. import tuning
+    from ..tuning.objective import OBJECTIVE_UNITS
+
+    if params is None and study is None:
+        return None
+    if params is not None:
+        p = FilterParams.from_toml(params).replace(name="optimised")
+        return OptimisedSet(p, f"parameters from {params}", importances="no study (parameters given as a file)")
+    shown, best_set, hist = tuning.read_study(study, storage)  # a typed StudyDetail
+    if shown.best is None:
+        raise YawtuneError("the study has no finished trial", param="study", value=study)
+    # the study's own set: its best values on top of its fixed settings (what optimise wrote)
+    p = best_set.replace(name="optimised")
+    pareto = [tuple(t.values[:2]) for t in shown.pareto_front] if shown.pareto_front else None
+    objective = shown.config.get("objective") or "objective"
+    best = (f"best trial #{shown.best.trial}, train {objective} {shown.best.values[0]:.6g}"
+            + (f" {OBJECTIVE_UNITS[objective]}" if objective in OBJECTIVE_UNITS else ""))
+    verdicts = tuple(v.line for v in (shown.heldout_verdict,
+                                      None if shown.cross_validation is None else shown.cross_validation.verdict)
+                     if v is not None)
+    return OptimisedSet(p, f"study {study!r} in {shown.storage} ({best})", hist, pareto, shown.importances,
+                        objective=objective, train_value=shown.best.values[0], verdicts=verdicts,
+                        recommendation="" if shown.recommendation is None else shown.recommendation.reason)
 
 
 # ---- evaluation -----------------------------------------------------------------------------
