@@ -38,8 +38,10 @@ Decisions (SPEC §9 leaves them open; each is documented where it is made):
   trials until the study has N (a rerun of the same command after Ctrl-C or ``kill -9``
   continues; raise N to extend a study). Each finished trial is committed to the storage
   by Optuna before the next starts, so an interruption loses at most the trials running
-  at that moment. With several workers or machines the study may end up to
-  (workers − 1) trials above N: running trials are finished, never discarded.
+  at that moment. The workers of one run end with exactly N (they share a trial budget,
+  ``runner.TrialBudget``); with other runs or machines on the study it may end up to
+  (runners − 1) trials above N on a journal file: running trials are finished, never
+  discarded.
 - The objective is the plain mean over the training logs of the per-log score
   (``drift`` as ``|drift|``); every log weighs the same whatever its length. ``aggregate``
   (``--aggregate``) can make it the worst log's score or the mean of the worst half.

@@ -20,7 +20,9 @@ tests/test_reliability.py):
   the target is dropped unwritten: the study ends with exactly ``target`` (plus at most
   R − 1 with R runners if the target falls within the enqueued presets, which are run one
   at a time). On a journal file the last 2·K trials go one at a time, each written only
-  after a fresh count: as with one trial per runner, at most R − 1 above the target.
+  after a fresh count: as with one trial per runner, at most R − 1 above the target. The
+  workers of one run share a ``budget`` (runner.TrialBudget) and together end exactly at
+  the target on any storage; R counts the runners that do not share one (other runs).
 - A SIGKILL loses no finished trial: a trial reaches the shared storage only finished
   (COMPLETE, or FAIL for a NaN objective), its batch written before the next one starts.
   A kill loses at most the evaluated-but-unwritten batch, and leaves no RUNNING trial
