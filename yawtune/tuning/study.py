@@ -204,16 +204,15 @@ def check_run(trials: int, workers: int) -> str | None:
     (no faster than one per core) and each holds its own copy of the evaluated logs (16
     on 2 cores were 18 processes and 3.8 GB for the speed of 2). They are started all
     the same, as asked: a study with ``--seed`` is repeatable only with the same workers."""
-    from ..emulator.many import default_processes
+    from .suite import cores
 
     if trials < 1:
         raise YawtuneError("give at least 1", param="trials", value=trials)
     if workers < 1:
         raise YawtuneError("give at least 1", param="workers", value=workers)
-    cores = default_processes()
-    if workers > cores:
-        return (f"{workers} workers on {cores} core{'s' if cores > 1 else ''} run no faster than {cores} "
-                "(each holds its own logs)")
+    n = cores()
+    if workers > n:
+        return f"{workers} workers on {n} core{'s' if n > 1 else ''} run no faster than {n} (each holds its own logs)"
     return None
 
 

@@ -158,3 +158,11 @@ def emulated_logs(members, on_log=None) -> list[Log]:
                          on_log=None if on_log is None else (lambda k: on_log(cached + k)))
     _EMULATED.update(zip(missing, built, strict=True))
     return [_EMULATED[k] for k in keys]
+
+
+def cores() -> int:
+    """The cores this process may run on (:func:`yawtune.emulator.many.default_processes`,
+    which shares a suite's logs out among them)."""
+    from ..emulator.many import default_processes
+
+    return default_processes()
