@@ -121,8 +121,8 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
     def waiting() -> bool:
         return bool(shared.get_trials(deepcopy=False, states=(TrialState.WAITING,)))
 
-    def one_preset() -> int:
-        """Claim the next enqueued trial through the shared study and run it; the finished count."""
+    def one_preset(k: int = 1) -> None:
+        """Claim the next enqueued trial through the shared study and run it."""
         nonlocal written
         # (if another runner took the last one meanwhile, this is a random trial: as good as any)
         tr = shared.ask()
@@ -138,14 +138,13 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
             # and the other one finished it first. Its result counts; ours is dropped.
             if not _optuna_rdb.trial_state(shared, tr.number).is_finished():
                 raise
-            return sync()
+            return
         written += 1
         if on_trial is not None:
             on_trial(frozen)
-        return sync()
 
-    def one_batch(k: int) -> int:
-        """Ask, evaluate and write a batch of ``k`` trials; the finished count."""
+    def one_batch(k: int) -> None:
+        """Ask, evaluate and write a batch of ``k`` trials."""
         nonlocal written
         t0 = time.perf_counter()
         trials = [mirror.ask() for _ in range(k)]
@@ -168,22 +167,23 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
         if on_trial is not None:
             for f in frozen:
                 on_trial(f)
-        return sync()
 
-    def run(want: Callable[[int], int], step: Callable[[int], int], done: int) -> int:
-        """``step(k)`` until the study has ``target`` (or ``want`` is 0: no enqueued trial
-        left); with a ``budget``, each ``k`` taken from it first and given back once written."""
+    def run(want: Callable[[int], int], step: Callable[[int], None], done: int) -> int:
+        """``step(k)`` until the study has ``target`` finished trials (or ``want`` is 0: no
+        enqueued trial left), the count re-read after each; with a ``budget``, each ``k``
+        taken from it (the read then done there, under its lock) and given back once written."""
         while done < target and not stop() and (k := want(done)):
             if budget is None:
-                done = step(k)
+                step(k)
+                done = sync()
                 continue
             k, done = budget.take(want, sync, target)
-            if not k:  # the rest is in flight in the other workers
+            if not k:  # the rest is in flight in the other workers, or the target is reached
                 if done < target:
                     time.sleep(_WAIT_FOR_SLOT)
                 continue
             try:
-                done = step(k)
+                step(k)
             finally:
                 budget.written(k)
         return done
@@ -195,7 +195,7 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
     t_start = time.perf_counter()
     try:
         # enqueued trials (the presets): claimed through the shared study, one by one
-        done = run(lambda done: int(waiting()), lambda k: one_preset(), sync())
+        done = run(lambda done: int(waiting()), one_preset, sync())
         # a database counts and writes in one transaction (write_finished); a journal file
         # cannot: there the last trials go one at a time, each after a fresh count
         exact = _optuna_rdb.counts_atomically(shared)
