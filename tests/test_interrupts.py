@@ -87,3 +87,32 @@ def test_a_caught_interrupt_that_passed_through_exec_keeps_the_exit_status(tmp_p
     done = subprocess.run([sys.executable, "-m", "interrupted"], cwd=tmp_path, env=env, capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 130, (done.returncode, done.stderr)
+
+
+def _sleeper(seconds):
+    import time
+
+    signals.worker_stop_request()  # as every forked child does: a signal only asks it to stop
+    time.sleep(seconds)
+
+
+def test_a_signal_while_children_start_is_raised_after_the_last_start_and_they_are_ended():
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    procs = [ctx.Process(target=_sleeper, args=(60,)) for _ in range(2)]
+    first_start = procs[0].start
+
+    def start_then_signal():
+        first_start()
+        os.kill(os.getpid(), signal.SIGTERM)  # between the two forks
+
+    procs[0].start = start_then_signal
+    try:
+        with signals.ctrl_c_after_compiles(), pytest.raises(KeyboardInterrupt):
+            signals.starting_children(procs)
+        assert all(p.is_alive() for p in procs)  # both forked before the interrupt was raised
+    finally:
+        killed = signals.end_children(procs, grace=0.5)
+    # a child that only notes SIGTERM (it sleeps on) is killed after the grace
+    assert killed == procs and [p.exitcode for p in procs] == [-signal.SIGKILL] * 2
