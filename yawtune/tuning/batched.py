@@ -20,7 +20,9 @@ tests/reliability/):
   the target is dropped unwritten: the study ends with exactly ``target`` (plus at most
   R − 1 with R runners if the target falls within the enqueued presets, which are run one
   at a time). On a journal file the last 2·K trials go one at a time, each written only
-  after a fresh count: as with one trial per runner, at most R − 1 above the target.
+  after a fresh count: as with one trial per runner, at most R − 1 above the target. The
+  workers of one run share a ``budget`` (runner.TrialBudget) and together end exactly at
+  the target on any storage; R counts the runners that do not share one (other runs).
 - A SIGKILL loses no finished trial: a trial reaches the shared storage only finished
   (COMPLETE, or FAIL for a NaN objective), its batch written before the next one starts.
   A kill loses at most the evaluated-but-unwritten batch, and leaves no RUNNING trial
@@ -55,6 +57,7 @@ BATCH_SIZE = 8  # K: with 8 the sampler's constant liar sees few running trials,
 #: off at most 25 trials as the good ones (Optuna's default gamma), all among the kept best.
 HISTORY = 100
 _ONE_BY_ONE = 2  # on a journal file, the last 2·K trials of the target go one at a time
+_WAIT_FOR_SLOT = 0.05  # s: a worker whose missing trials are all in flight elsewhere asks again after this
 WORKER_ATTR = "yawtune_worker"  # trial user attribute: which runner (one call of run_batched) wrote it
 OWNER_ATTR = "yawtune_owner"    # trial user attribute: "host:pid" of the process that ran it
 
@@ -63,7 +66,7 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
                 batch: int = BATCH_SIZE, workers: int = 1, seed: int | None = None, owner: str = "",
                 history: int | None = HISTORY,
                 on_trial: Callable[[Any], None] | None = None, should_stop: Callable[[], bool] | None = None,
-                timing: dict | None = None) -> int:
+                timing: dict | None = None, budget=None) -> int:
     """Run trials of the shared study ``study_name`` in ``storage`` (an Optuna storage
     object) until it has ``target`` finished trials; returns the trials this call wrote.
 
@@ -77,6 +80,9 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
     owner        ``host:pid`` stored on every trial (runner.owner_tag())
     on_trial     called with each written trial (FrozenTrial: state, values, params)
     should_stop  polled between batches (a signal, a vanished parent): True ends the loop
+    budget       shared by the workers of one run (runner.TrialBudget.for_worker): a batch
+                 is taken from it, counting the others' trials in flight, so that together
+                 they never pass ``target``; None: this runner alone
     timing       if given, gets seconds added: 'objective_s' (the evaluator), 'optuna_s'
                  (all the rest), and of that 'sample_s' (the mirror's asks and
                  suggestions: the sampler), 'write_s' (the writes), 'sync_s' (the reads)
@@ -134,60 +140,86 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
     def waiting() -> bool:
         return bool(shared.get_trials(deepcopy=False, states=(TrialState.WAITING,)))
 
-    t_start = time.perf_counter()
-    try:
-        done = sync()
-        # enqueued trials (the presets): claimed through the shared study, one by one
-        while done < target and not stop() and waiting():
-            # (if another runner took the last one meanwhile, this is a random trial: as good as any)
-            tr = shared.ask()
-            try:
-                tr.set_user_attr(OWNER_ATTR, owner)
-                tr.set_user_attr(WORKER_ATTR, me)
-                values = evaluate([tr])[0]
-                t0 = time.perf_counter()
-                frozen = shared.tell(tr, values)
-                parts["write_s"] += time.perf_counter() - t0
-            except (optuna.exceptions.UpdateFinishedTrialError, ValueError):
-                # SQLite cannot lock the row: two runners may pop the same enqueued trial,
-                # and the other one finished it first. Its result counts; ours is dropped.
-                if not _optuna_rdb.trial_state(shared, tr.number).is_finished():
-                    raise
+    def one_preset(k: int = 1) -> None:
+        """Claim the next enqueued trial through the shared study and run it."""
+        nonlocal written
+        # (if another runner took the last one meanwhile, this is a random trial: as good as any)
+        tr = shared.ask()
+        try:
+            tr.set_user_attr(OWNER_ATTR, owner)
+            tr.set_user_attr(WORKER_ATTR, me)
+            values = evaluate([tr])[0]
+            t0 = time.perf_counter()
+            frozen = shared.tell(tr, values)
+            parts["write_s"] += time.perf_counter() - t0
+        except (optuna.exceptions.UpdateFinishedTrialError, ValueError):
+            # SQLite cannot lock the row: two runners may pop the same enqueued trial,
+            # and the other one finished it first. Its result counts; ours is dropped.
+            if not _optuna_rdb.trial_state(shared, tr.number).is_finished():
+                raise
+            return
+        written += 1
+        if on_trial is not None:
+            on_trial(frozen)
+
+    def one_batch(k: int) -> None:
+        """Ask, evaluate and write a batch of ``k`` trials."""
+        nonlocal written
+        bounded()
+        t0 = time.perf_counter()
+        trials = [mirror.ask() for _ in range(k)]
+        parts["sample_s"] += time.perf_counter() - t0
+        values = evaluate(trials)
+        t0 = time.perf_counter()
+        frozen = []  # each finished (a NaN objective makes it FAIL, as in optimize)
+        for tr, v in zip(trials, values, strict=True):
+            tr.set_user_attr(OWNER_ATTR, owner)
+            tr.set_user_attr(WORKER_ATTR, me)
+            frozen.append(mirror.tell(tr, v, skip_if_finished=False))
+        parts["sample_s"] += time.perf_counter() - t0
+        if not exact:
+            allowed = target - sync()
+            frozen = _within(frozen, min(allowed, 1) if allowed <= _ONE_BY_ONE * batch else allowed)
+        t0 = time.perf_counter()
+        frozen, _ = write_finished(shared, frozen, target if exact else None)
+        parts["write_s"] += time.perf_counter() - t0
+        written += len(frozen)
+        if on_trial is not None:
+            for f in frozen:
+                on_trial(f)
+
+    def run(want: Callable[[int], int], step: Callable[[int], None], done: int) -> int:
+        """``step(k)`` until the study has ``target`` finished trials (or ``want`` is 0: no
+        enqueued trial left), the count re-read after each; with a ``budget``, each ``k``
+        taken from it (the read then done there, under its lock) and given back once written."""
+        while done < target and not stop() and (k := want(done)):
+            if budget is None:
+                step(k)
                 done = sync()
                 continue
-            written += 1
-            if on_trial is not None:
-                on_trial(frozen)
-            done = sync()
+            k, done = budget.take(want, sync, target)
+            if not k:  # the rest is in flight in the other workers, or the target is reached
+                if done < target:
+                    time.sleep(_WAIT_FOR_SLOT)
+                continue
+            try:
+                step(k)
+            finally:
+                budget.written(k)
+        return done
+
+    def batch_size(done: int) -> int:
+        last = not exact and target - done <= _ONE_BY_ONE * batch
+        return 1 if last else max(1, min(batch, (target - done) // max(1, workers)))
+
+    t_start = time.perf_counter()
+    try:
+        # enqueued trials (the presets): claimed through the shared study, one by one
+        done = run(lambda done: int(waiting()), one_preset, sync())
         # a database counts and writes in one transaction (write_finished); a journal file
         # cannot: there the last trials go one at a time, each after a fresh count
         exact = _optuna_rdb.counts_atomically(shared)
-        while done < target and not stop():
-            last = not exact and target - done <= _ONE_BY_ONE * batch
-            k = 1 if last else max(1, min(batch, (target - done) // max(1, workers)))
-            bounded()
-            t0 = time.perf_counter()
-            trials = [mirror.ask() for _ in range(k)]
-            parts["sample_s"] += time.perf_counter() - t0
-            values = evaluate(trials)
-            t0 = time.perf_counter()
-            frozen = []  # each finished (a NaN objective makes it FAIL, as in optimize)
-            for tr, v in zip(trials, values, strict=True):
-                tr.set_user_attr(OWNER_ATTR, owner)
-                tr.set_user_attr(WORKER_ATTR, me)
-                frozen.append(mirror.tell(tr, v, skip_if_finished=False))
-            parts["sample_s"] += time.perf_counter() - t0
-            if not exact:
-                allowed = target - sync()
-                frozen = _within(frozen, min(allowed, 1) if allowed <= _ONE_BY_ONE * batch else allowed)
-            t0 = time.perf_counter()
-            frozen, _ = write_finished(shared, frozen, target if exact else None)
-            parts["write_s"] += time.perf_counter() - t0
-            written += len(frozen)
-            if on_trial is not None:
-                for f in frozen:
-                    on_trial(f)
-            done = sync()
+        run(batch_size, one_batch, done)
     finally:
         if timing is not None:
             total = time.perf_counter() - t_start
