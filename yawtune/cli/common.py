@@ -13,6 +13,7 @@ from rich.console import Console
 from rich.table import Table
 
 from .. import __version__, signals
+from .._aot import announce_compiles
 from ..errors import InternalError, Interrupted, YawtuneError
 
 
@@ -251,6 +252,7 @@ def main() -> None:
     # nothing. Frozen, they are skipped; the memory goes back with the process all the same.
     atexit.unregister(gc.freeze)  # once, however often main() runs in one process (the tests)
     atexit.register(gc.freeze)
+    announce_compiles()  # a first run that compiles says so (the one line of yawtune._aot)
     try:
         with signals.ctrl_c_after_compiles():  # never inside numba's compiler: see yawtune.signals
             app()

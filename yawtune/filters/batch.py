@@ -24,12 +24,14 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 from numba import njit, prange
 
+from .._aot import compiled
 from ..errors import YawtuneError
 from ..scoring import Reference, not_ready_counts, score_heading
 from ..scoring._pass import pairwise_sum, score_pass  # noqa: F401 - the batch kernel's pass
@@ -214,6 +216,29 @@ def _batch_kernel_serial(db, psi_raw, dpsi, norm, vert, bounds, dts, north, ref,
                  th_norm, th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats)
 
 
+_RUN_SERIAL = compiled(_batch_kernel_serial)  # its ahead-of-time build when installed (yawtune._aot)
+
+
+def _threaded(threads: int):
+    """:func:`_batch_kernel` over ``threads`` threads running the serial kernel's
+    ahead-of-time build on contiguous slices of the sets (per-set arrays and ``stats``
+    slice along their first axis)."""
+
+    def run(*args):
+        per_set = args[12:21] + args[22:24]  # th_gyro … hold, then opts and stats
+        k = args[12].shape[0]
+        cuts = np.linspace(0, k, min(threads, k) + 1).astype(np.int64)
+        parts = []
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+            sliced = [x[a:b] for x in per_set]
+            parts.append((*args[:12], *sliced[:9], args[21], *sliced[9:]))
+        with ThreadPoolExecutor(len(parts)) as pool:
+            for _ in pool.map(lambda p: _RUN_SERIAL(*p), parts):
+                pass
+
+    return run
+
+
 def _sample_time_of(lg) -> float:
     """A batch log's sample time s (the median step of its times, as the sensor steps'), NaN when unknown."""
     dt = log_sample_time(lg.t)
@@ -364,6 +389,12 @@ class BatchEvaluator:
         global _PARALLEL_PID
         forked = _PARALLEL_PID is not None and os.getpid() != _PARALLEL_PID
         kernel = _batch_kernel_serial if self.threads == 1 or len(sets) == 1 or forked else _batch_kernel
+        if kernel is _batch_kernel and _RUN_SERIAL is not _batch_kernel_serial:
+            # the ahead-of-time build: the sets split over threads (it releases the GIL)
+            # instead of compiling the parallel kernel; each set's numbers are its own
+            kernel = _threaded(self.threads or numba.get_num_threads())
+        elif kernel is _batch_kernel_serial:
+            kernel = _RUN_SERIAL
         if kernel is _batch_kernel:
             _PARALLEL_PID = os.getpid()
         previous = numba.get_num_threads()

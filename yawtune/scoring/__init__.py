@@ -287,11 +287,14 @@ def score_heading(t: np.ndarray, yaw: np.ndarray, ready: np.ndarray | None, ref:
             out["drift_rate"] = None if slope is None else slope * 60.0
         out["scored_samples"] = len(e)
         return out
+    from .._aot import compiled
     from ._pass import score_pass
 
     values = np.asarray(ref.values, dtype=np.float64)
     ready_all = np.ones(len(t), dtype=np.bool_) if ready is None else np.asarray(ready, dtype=np.bool_)
-    n, drift, s2, mx, _, _, _, _, s2_abs, slope = score_pass(
+    # contiguous float64 (the values unchanged): the one layout the ahead-of-time build takes
+    yaw, t = np.ascontiguousarray(yaw, dtype=np.float64), np.ascontiguousarray(t, dtype=np.float64)
+    n, drift, s2, mx, _, _, _, _, s2_abs, slope = compiled(score_pass)(
         yaw, ready_all, values, np.asarray(ref.mask, dtype=np.bool_), np.zeros(1), False, ref.north_aligned,
         np.empty((2, len(t))) if work is None else work, t, True)
     out["drift"] = float(drift)

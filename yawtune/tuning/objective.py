@@ -13,11 +13,14 @@ from ..filters import FILTERS, run_filter
 from ..filters.batch import (AGGREGATES, CVAR_ALPHA, OBJECTIVES, SECOND_OBJECTIVES, aggregate_logs,  # noqa: F401
                              check_aggregate, check_objectives, objective_of_pass)
 from ..filters.batch import BatchEvaluator, check_continuous, checkpoint_log, objective_of_scores
-from ..scoring._pass import score_pass as _score_pass
+from .._aot import compiled
+from ..scoring._pass import score_pass
 from ..filters.params import FilterParams
 from ..replay import score_run
 from ..scoring import run_heading
 from .logs import TuningLog
+
+_score_pass = compiled(score_pass)  # its ahead-of-time build when installed (yawtune._aot)
 
 
 OBJECTIVE_UNITS = {"rmse": "deg", "rmse_abs": "deg", "drift": "deg", "max_abs": "deg", "not_ready": "fraction",

@@ -36,6 +36,8 @@ from numba import njit, types
 from numba.extending import intrinsic
 from numba.cpython.unsafe.numbers import trailing_zeros
 
+from ..._aot import compiled
+
 BLOCK = 8 << 20  # bytes read and parsed at a time: the text is never held whole
 _SLOW_CAP = 1 << 16  # cells per block left to Python's float; more: the general reader is as fast
 _P10 = np.array([10.0 ** k for k in range(23)])  # exact doubles up to 1e22
@@ -195,6 +197,11 @@ def _close_gaps(flat, n, cap, k):
             flat[dst + j] = flat[src + j]
 
 
+# the entries read_numbers calls: the ahead-of-time builds when installed (yawtune._aot)
+_run_parse_block = compiled(_parse_block)
+_run_close_gaps = compiled(_close_gaps)
+
+
 def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, delimiter: str,
                  decimal: str) -> np.ndarray | None:
     """The (k, n) float64 columns of the file's body from byte ``offset``: one array, each
@@ -230,7 +237,7 @@ def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, deli
                 table = np.empty((k, rows))
             pos = 0
             while True:
-                status, parsed, nslow, pos = _parse_block(array, pos, end, table, row, col_of_field, delim, dec,
+                status, parsed, nslow, pos = _run_parse_block(array, pos, end, table, row, col_of_field, delim, dec,
                                                           _P10, slow)
                 if status == _GIVE_UP:
                     return None
@@ -251,6 +258,6 @@ def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, deli
     if table is None or row == 0:
         return None
     if row < table.shape[1]:
-        _close_gaps(table.reshape(-1), row, table.shape[1], k)
+        _run_close_gaps(table.reshape(-1), row, table.shape[1], k)
         table.resize((k, row), refcheck=False)  # realloc: the unused tail goes back
     return table

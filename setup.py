@@ -1,0 +1,89 @@
+"""Builds ``yawtune._kernels``: the hot numba kernels compiled ahead of time (see yawtune/_aot.py).
+
+Everything else is in pyproject.toml. ``pip install .`` runs this with numba and numpy from
+the build requirements; ``python setup.py build_ext --inplace`` builds it into a checkout.
+A failed build is not a failed install: yawtune then compiles the kernels on first use,
+as it always could.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+import tempfile
+import time
+import types
+from pathlib import Path
+
+from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+
+ROOT = Path(__file__).resolve().parent
+
+
+def _kernel_modules() -> types.ModuleType:
+    """yawtune._aot, with the kernel modules importable without the package's run-time
+    dependencies (pandas and the rest are not build requirements): the io packages on
+    the way to the CSV parser, which import them, are empty stand-ins."""
+    sys.path.insert(0, str(ROOT))
+    for pkg in ("yawtune.io", "yawtune.io.i8quatplay"):
+        stub = types.ModuleType(pkg)
+        stub.__path__ = [str(ROOT / pkg.replace(".", "/"))]
+        sys.modules[pkg] = stub
+    return importlib.import_module("yawtune._aot")
+
+
+def _cc(build_dir: str):
+    os.environ.setdefault("NUMBA_CACHE_DIR", tempfile.mkdtemp(prefix="yawtune-build-numba-"))
+    aot = _kernel_modules()
+    import numba.pycc.compiler as pycc_compiler
+    from numba.pycc import CC
+
+    # the exports release the GIL (as nogil=True does for a JIT kernel), so that the batch
+    # evaluator can run them on several threads; none calls back into Python
+    plain = pycc_compiler.Flags
+
+    def flags():
+        f = plain()
+        f.release_gil = True
+        return f
+
+    pycc_compiler.Flags = flags
+    cc = CC("_kernels", source_module="yawtune._aot")
+    cc.output_dir = build_dir
+    for (module, name), (export, restype, args) in aot.KERNELS.items():
+        jit = getattr(importlib.import_module(module), name)
+        params = ", ".join(f"a{i}" for i in range(len(args)))
+        ns = {"kernel": jit}
+        exec(f"def {export}({params}):\n    return kernel({params})\n", ns)
+        cc.export(export, f"{restype}({', '.join(args)})")(ns[export])
+    digest = aot.source_digest(ROOT / "yawtune")
+
+    def source_digest():
+        return digest
+
+    cc.export("source_digest", "i8()")(source_digest)
+    return cc
+
+
+class BuildKernels(build_ext):
+    """build_ext that compiles the kernels with numba.pycc, and warns instead of failing."""
+
+    def run(self) -> None:
+        for ext in self.extensions:
+            out = Path(self.get_ext_fullpath(ext.name))
+            out.parent.mkdir(parents=True, exist_ok=True)
+            t0 = time.perf_counter()
+            try:
+                cc = _cc(str(out.parent))
+                cc.output_file = out.name
+                cc.compile()
+            except Exception as exc:  # noqa: BLE001 - any failure leaves the JIT path, which always works
+                print(f"warning: yawtune's ahead-of-time kernels were not built ({type(exc).__name__}: {exc}); "
+                      "they will be compiled on first use", file=sys.stderr)
+                continue
+            print(f"built {out} in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+
+
+setup(ext_modules=[Extension("yawtune._kernels", sources=[])], cmdclass={"build_ext": BuildKernels})
