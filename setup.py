@@ -23,14 +23,9 @@ ROOT = Path(__file__).resolve().parent
 
 
 def _kernel_modules() -> types.ModuleType:
-    """yawtune._aot, with the kernel modules importable without the package's run-time
-    dependencies (pandas and the rest are not build requirements): the io packages on
-    the way to the CSV parser, which import them, are empty stand-ins."""
+    """yawtune._aot, the kernel modules importable from this tree (their imports need
+    numba, numpy and pandas, the build requirements)."""
     sys.path.insert(0, str(ROOT))
-    for pkg in ("yawtune.io", "yawtune.io.i8quatplay"):
-        stub = types.ModuleType(pkg)
-        stub.__path__ = [str(ROOT / pkg.replace(".", "/"))]
-        sys.modules[pkg] = stub
     return importlib.import_module("yawtune._aot")
 
 
@@ -57,7 +52,7 @@ def _cc(build_dir: str):
         params = ", ".join(f"a{i}" for i in range(len(args)))
         ns = {"kernel": jit}
         exec(f"def {export}({params}):\n    return kernel({params})\n", ns)
-        cc.export(export, f"{restype}({', '.join(args)})")(ns[export])
+        cc.export(export, f"{restype}({', '.join(aot.numba_type(a) for a in args)})")(ns[export])
     digest = aot.source_digest(ROOT / "yawtune")
 
     def source_digest():

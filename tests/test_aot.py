@@ -46,12 +46,6 @@ def test_sensor_filter_and_score_equal_the_jit_bit_for_bit(monkeypatch):
     from yawtune.filters.thesis._core import _filter_kernel
 
     assert _aot.compiled(_filter_kernel) is _filter_kernel  # without the extension: the JIT itself
-    import yawtune.filters.thesis as thesis
-
-    from yawtune.filters.thesis._sensor import _sensor_kernel
-
-    monkeypatch.setattr(thesis, "_run_filter", _filter_kernel)
-    monkeypatch.setattr(thesis, "_run_sensor", _sensor_kernel)
     _, jit_steps = _steps()
     for name in ("d_norm", "mag_heading", "d_yaw_gyro"):
         assert getattr(steps, name).tobytes() == getattr(jit_steps, name).tobytes(), name

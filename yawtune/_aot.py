@@ -38,7 +38,13 @@ _FILTER = [F, F, F, F, F, "f8", "f8", "f8", "i8", "i8", "f8", "f8", "b1", "b1", 
            F, F, F, F, F, F, B, B, "i1[::1]", "i4[::1]"]
 _BATCH = [F, F, F, F, F, I, F, B, F, B, F, "b1", F, F, F, I, I, F, F, B, B, "i8", F2, "f8[:, :, ::1]"]
 
-#: module, function: (exported name, return type, argument types), in numba's notation
+# the emulator's loop: the vehicle's advance_args (Vehicle.advance_args), the filter's (run_loop)
+_ADVANCE = ("f8", "i8", B, B, F, "b1", *["f8"] * 8, *[F] * 10, F2, "f8", "f8", "i8", "f8", "b1", F2, F2, F, F2, F2, F,
+            *["f8"] * 4, F, F, F2, F2)
+_LOOP = ["i8", "i8", "i8", _ADVANCE, F, F2, F2, F, F2, F, "f8", "f8", F, "f8", F, F2, "i8", F, "b1", "b1",
+         ("f8", "f8", "f8", "i8", "i8", "f8", "f8", "b1", "b1", "i8", F, F, F), *[F] * 13, B, B, "i1[::1]", "i4[::1]"]
+
+#: module, function: (exported name, return type, argument types in numba's notation; a tuple: a tuple's)
 KERNELS: dict[tuple[str, str], tuple[str, str, list[str]]] = {
     ("yawtune.filters.thesis._sensor", "_sensor_kernel"):
         ("sensor_kernel", "none", [F, F2, F2, F, F, F, F, F2, "i8", F, F, F, F]),
@@ -51,11 +57,25 @@ KERNELS: dict[tuple[str, str], tuple[str, str, list[str]]] = {
     ("yawtune.io.i8quatplay._numbers", "_parse_block"):
         ("parse_block", "UniTuple(i8, 4)", ["u1[::1]", "i8", "i8", F2, "i8", I, "i8", "i8", F, "i8[:, ::1]"]),
     ("yawtune.io.i8quatplay._numbers", "_close_gaps"): ("close_gaps", "none", [F, "i8", "i8", "i8"]),
+    ("yawtune.emulator._loop", "_run"): ("emulator_loop", "none", _LOOP),
+    ("yawtune.emulator._iir", "_df2t"): ("df2t", "none", [F, F, F2, F2, F2]),
+    ("yawtune.filters.dcm", "_dcm_kernel"):
+        ("dcm_kernel", "none", [F, F, F2, F2, F2, F, F, F, F2, "f8", "f8", "f8", "f8", "i8", F, B, "f8[:, :, ::1]"]),
+    ("yawtune.filters.madgwick", "madgwick_marg"): ("madgwick_marg", F2, [F, F2, F2, F2, "f8", "f8"]),
 }
 
 #: the sources the kernels are compiled from (their module and every module they inline)
 SOURCES = ("trig.py", "tilt.py", "filters/thesis/_layout.py", "filters/thesis/_core.py",
-           "filters/thesis/_sensor.py", "scoring/_pass.py", "filters/batch.py", "io/i8quatplay/_numbers.py")
+           "filters/thesis/_sensor.py", "scoring/_pass.py", "filters/batch.py", "io/i8quatplay/_numbers.py",
+           "emulator/_loop.py", "emulator/_iir.py", "emulator/firmware.py", "emulator/vehicle.py", "filters/dcm.py",
+           "filters/madgwick.py")
+
+
+def numba_type(token) -> str:
+    """``token`` in numba's signature notation (a tuple of tokens: a Tuple type)."""
+    if isinstance(token, tuple):
+        return f"Tuple(({', '.join(numba_type(t) for t in token)}))"
+    return token
 
 
 def source_digest(package: Path = _PACKAGE) -> int:
@@ -87,6 +107,10 @@ def _check(token: str):
     have compiled for it): arrays of that dtype, rank and C order; scalars of that kind."""
     import numpy as np  # (not at import: the CLI imports this module before any command)
 
+    if isinstance(token, tuple):
+        items = [_check(t) for t in token]
+        return lambda a: (type(a) is tuple and len(a) == len(items)
+                          and all(c(x) for c, x in zip(items, a, strict=True)))
     if "[" in token:
         dtype = np.dtype({"f8": np.float64, "b1": np.bool_, "i8": np.int64, "i1": np.int8, "i4": np.int32,
                           "u1": np.uint8}[token[:2]])
@@ -106,6 +130,8 @@ def compiled(jit):
     """The entry of the JIT kernel ``jit`` for Python callers: its ahead-of-time build
     when there is one and the arguments fit it, else ``jit`` itself."""
     _listen_if_announced()
+    if getattr(jit, "py_func", None) is None:  # not a numba dispatcher (a test's stand-in): as it is
+        return jit
     if jit not in _entries:
         _entries[jit] = _entry(jit)
     return _entries[jit]

@@ -14,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .._aot import compiled
+
 
 @njit(cache=True)
 def _df2t(b, a, x, z, y):
@@ -52,5 +54,5 @@ def lfilter(b, a, x, zi=None) -> np.ndarray:
         zi = np.asarray(zi, dtype=np.float64)
         z[:] = zi.reshape(m - 1, -1) if one_d else zi
     y = np.empty(x2.shape)
-    _df2t(b, a, x2, z, y)
+    compiled(_df2t)(b, a, x2, z, y)  # its ahead-of-time build when installed (yawtune._aot)
     return y[:, 0] if one_d else y

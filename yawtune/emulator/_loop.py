@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .._aot import compiled
 from ..filters.thesis import VARIANTS, log_sample_time, new_filter_state, new_sensor_state, variant_options
 from ..filters.thesis._core import _filter_kernel, _filter_kernel_variants
 from ..filters.thesis._sensor import _field_kernel, _sensor_kernel
@@ -66,6 +67,7 @@ def _run(n, chunk, estimate, advance_args, plant_state, out_gyro, out_mag, t, ac
             plant_state[2] = yaw_gyro[i1 - 1]
 
 
+
 def run_loop(plant, firmware, t: np.ndarray, acc: np.ndarray, chunk: int, estimate: int) -> dict[str, np.ndarray]:
     """The firmware on the plant's readings over the whole log, ``chunk`` samples at a time,
     the controller told the firmware's yaw (``estimate``: ESTIMATE_*) after each chunk.
@@ -98,7 +100,8 @@ def run_loop(plant, firmware, t: np.ndarray, acc: np.ndarray, chunk: int, estima
     scratch = max(1, min(chunk, n))
     db, psi, dpsi = np.empty(scratch), np.empty(scratch), np.empty(scratch)
     norm, vert = (np.empty(scratch), np.empty(scratch)) if with_fields else (np.empty(0), np.empty(0))
-    _run(n, chunk, estimate, plant.advance_args(float(bias[2])), plant.state, plant.out_gyro, plant.out_mag,
+    # compiled(): its ahead-of-time build when installed (yawtune._aot)
+    compiled(_run)(n, chunk, estimate, plant.advance_args(float(bias[2])), plant.state, plant.out_gyro, plant.out_mag,
          np.ascontiguousarray(t, dtype=np.float64), acc, bias, firmware.dt, firmware.k_attitude,
          firmware.attitude_state, 10.0 ** firmware.attitude.decimals, cal.hard_iron, cal.soft_iron,
          TILT_CODES[p.tilt], new_sensor_state(), with_fields, with_variants, filter_args, db, psi, dpsi, norm, vert,

@@ -216,10 +216,7 @@ def _batch_kernel_serial(db, psi_raw, dpsi, norm, vert, bounds, dts, north, ref,
                  th_norm, th_diff, mean_size, period, alpha_max, trust_step, absolute, hold, variant, opts, stats)
 
 
-_RUN_SERIAL = compiled(_batch_kernel_serial)  # its ahead-of-time build when installed (yawtune._aot)
-
-
-def _threaded(threads: int):
+def _threaded(serial, threads: int):
     """:func:`_batch_kernel` over ``threads`` threads running the serial kernel's
     ahead-of-time build on contiguous slices of the sets (per-set arrays and ``stats``
     slice along their first axis)."""
@@ -233,7 +230,7 @@ def _threaded(threads: int):
             sliced = [x[a:b] for x in per_set]
             parts.append((*args[:12], *sliced[:9], args[21], *sliced[9:]))
         with ThreadPoolExecutor(len(parts)) as pool:
-            for _ in pool.map(lambda p: _RUN_SERIAL(*p), parts):
+            for _ in pool.map(lambda p: serial(*p), parts):
                 pass
 
     return run
@@ -389,12 +386,13 @@ class BatchEvaluator:
         global _PARALLEL_PID
         forked = _PARALLEL_PID is not None and os.getpid() != _PARALLEL_PID
         kernel = _batch_kernel_serial if self.threads == 1 or len(sets) == 1 or forked else _batch_kernel
-        if kernel is _batch_kernel and _RUN_SERIAL is not _batch_kernel_serial:
+        serial = compiled(_batch_kernel_serial)  # its ahead-of-time build when installed (yawtune._aot)
+        if kernel is _batch_kernel and serial is not _batch_kernel_serial:
             # the ahead-of-time build: the sets split over threads (it releases the GIL)
             # instead of compiling the parallel kernel; each set's numbers are its own
-            kernel = _threaded(self.threads or numba.get_num_threads())
+            kernel = _threaded(serial, self.threads or numba.get_num_threads())
         elif kernel is _batch_kernel_serial:
-            kernel = _RUN_SERIAL
+            kernel = serial
         if kernel is _batch_kernel:
             _PARALLEL_PID = os.getpid()
         previous = numba.get_num_threads()

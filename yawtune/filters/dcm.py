@@ -47,6 +47,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .._aot import compiled
 from ..geometry import quat_about_z, quat_from_matrix, quat_mul
 from ..log import ACC
 from .params import FilterParams
@@ -218,7 +219,7 @@ def dcm_filter(prepared, params: FilterParams) -> dict[str, np.ndarray]:
     yaw = np.empty(n)
     ready = np.empty(n, dtype=np.bool_)
     dcm = np.empty((n, 3, 3))
-    _dcm_kernel(t, loop_t, gyro, acc, mag, bias, centre, scale, r0, KP_ROLLPITCH, KI_ROLLPITCH, KP_YAW,
+    compiled(_dcm_kernel)(t, loop_t, gyro, acc, mag, bias, centre, scale, r0, KP_ROLLPITCH, KI_ROLLPITCH, KP_YAW,
                 KI_YAW, COMPASS_EVERY, yaw, ready, dcm)
     yaw_deg = np.unwrap(yaw, period=2 * math.pi) * _R2D
     out = {"yaw": yaw_deg, "ready": ready, "mag_angle": steps.mag_heading.copy()}

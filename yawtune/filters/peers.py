@@ -119,6 +119,7 @@ def quat_from_acc_mag(acc: np.ndarray, mag: np.ndarray) -> np.ndarray:
 def run_madgwick(prepared) -> dict[str, np.ndarray]:
     from ahrs.filters import Madgwick
 
+    from .._aot import compiled  # the ahead-of-time build when installed
     from .madgwick import madgwick_marg
 
     gyro, acc, mag = _inputs(prepared)
@@ -131,7 +132,7 @@ def run_madgwick(prepared) -> dict[str, np.ndarray]:
     # step returns the identity for 180° rotations — exactly a level body x-fwd/z-down in
     # its north-west-up frame; so the same loop is run from a TRIAD start
     q0 = quat_mul(quat_conj(Q_NWU_TO_NED), quat_from_acc_mag(acc[0], mag[0]))
-    q = madgwick_marg(np.ascontiguousarray(q0, dtype=np.float64), gyr, accm, magu, float(f.gain), float(f.Dt))
+    q = compiled(madgwick_marg)(np.ascontiguousarray(q0, dtype=np.float64), gyr, accm, magu, float(f.gain), float(f.Dt))
     return _outputs(quat_mul(Q_NWU_TO_NED, q))
 
 

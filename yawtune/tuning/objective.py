@@ -20,8 +20,6 @@ from ..replay import score_run
 from ..scoring import run_heading
 from .logs import TuningLog
 
-_score_pass = compiled(score_pass)  # its ahead-of-time build when installed (yawtune._aot)
-
 
 OBJECTIVE_UNITS = {"rmse": "deg", "rmse_abs": "deg", "drift": "deg", "max_abs": "deg", "not_ready": "fraction",
                    "lag": "s"}
@@ -130,10 +128,11 @@ class Evaluator:
                 per_log[k], not_ready[k] = checkpoint_log(tl.prepared.t, heading, out["ready"], ref, self.objective)
                 continue
             use_rate = self.second == "lag"
-            n, drift, s2, mx, ln, ld, nnr, nst, s2a, _ = _score_pass(heading, out["ready"], ref.values, ref.mask,
-                                                                     tl.rate if use_rate else self._empty, use_rate,
-                                                                     ref.north_aligned, self._work(len(heading)),
-                                                                     self._empty, False)
+            score = compiled(score_pass)  # its ahead-of-time build when installed (yawtune._aot)
+            n, drift, s2, mx, ln, ld, nnr, nst, s2a, _ = score(heading, out["ready"], ref.values, ref.mask,
+                                                               tl.rate if use_rate else self._empty, use_rate,
+                                                               ref.north_aligned, self._work(len(heading)),
+                                                               self._empty, False)
             per_log[k] = objective_of_pass(self.objective, n, drift, s2, mx, s2a)
             lag_num += ln
             lag_den += ld

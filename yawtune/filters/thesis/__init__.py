@@ -113,20 +113,13 @@ class SensorSteps:
             mag3, roll, pitch, calibration, tilt = self.source
             n = roll.shape[0]
             self.norm, self.vertical = np.empty(n), np.empty(n)
-            _run_field(mag3, roll, pitch, calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt],
+            compiled(_field_kernel)(mag3, roll, pitch, calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt],
                           self.norm, self.vertical)
             self.source = None
         return self.norm, self.vertical
 
     def __len__(self) -> int:
         return self.d_norm.shape[0]
-
-
-# the Python callers' entries: the ahead-of-time builds when installed (yawtune._aot)
-_run_sensor = compiled(_sensor_kernel)
-_run_field = compiled(_field_kernel)
-_run_filter = compiled(_filter_kernel)
-_run_filter_variants = compiled(_filter_kernel_variants)
 
 
 def new_sensor_state() -> np.ndarray:
@@ -250,7 +243,8 @@ def sensor_steps(t, gyro, mag, roll, pitch, bias, calibration: Calibration, tilt
     take = _fresh if workspace is None else workspace.take
     out = SensorSteps(take("d_norm", n), take("mag_heading", n), take("d_yaw_gyro", n))
     mag3, roll, pitch = _rows(mag, n), _f64(roll), _f64(pitch)
-    _run_sensor(t, _rows(gyro, n), mag3, roll, pitch, _f64(bias),
+    # compiled(): the kernel's ahead-of-time build when installed (yawtune._aot)
+    compiled(_sensor_kernel)(t, _rows(gyro, n), mag3, roll, pitch, _f64(bias),
                    calibration.hard_iron, calibration.soft_iron, TILT_CODES[tilt], state,
                    out.d_norm, out.mag_heading, out.d_yaw_gyro)
     out.source = (mag3, roll, pitch, calibration, tilt)
@@ -291,7 +285,7 @@ def filter_steps(steps: SensorSteps, params: FilterParams, variant: str = "thesi
         if sample_time is None and params.blend != "thesis":  # only the blend reads dt
             sample_time = steps.log_sample_time()
         options = variant_options(params, sample_time)
-    kernel = _run_filter_variants if params.variants_on else _run_filter
+    kernel = compiled(_filter_kernel_variants if params.variants_on else _filter_kernel)
     kernel(steps.d_norm, steps.mag_heading, steps.d_yaw_gyro, norm, vertical,
                    float(params.th_gyro), float(params.th_norm), float(params.th_diff),
                    int(params.mean_size), int(params.period), float(params.alpha_max),

@@ -197,10 +197,6 @@ def _close_gaps(flat, n, cap, k):
             flat[dst + j] = flat[src + j]
 
 
-# the entries read_numbers calls: the ahead-of-time builds when installed (yawtune._aot)
-_run_parse_block = compiled(_parse_block)
-_run_close_gaps = compiled(_close_gaps)
-
 
 def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, delimiter: str,
                  decimal: str) -> np.ndarray | None:
@@ -216,6 +212,7 @@ def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, deli
     slow = np.empty((_SLOW_CAP, 4), dtype=np.int64)
     delim, dec = ord(delimiter), ord(decimal)
     table = None
+    parse = compiled(_parse_block)  # its ahead-of-time build when installed (yawtune._aot)
     have = row = done = 0  # done: the body's bytes parsed in earlier blocks
     final = False
     with open(path, "rb", buffering=0) as fh:
@@ -237,7 +234,7 @@ def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, deli
                 table = np.empty((k, rows))
             pos = 0
             while True:
-                status, parsed, nslow, pos = _run_parse_block(array, pos, end, table, row, col_of_field, delim, dec,
+                status, parsed, nslow, pos = parse(array, pos, end, table, row, col_of_field, delim, dec,
                                                           _P10, slow)
                 if status == _GIVE_UP:
                     return None
@@ -258,6 +255,6 @@ def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, deli
     if table is None or row == 0:
         return None
     if row < table.shape[1]:
-        _run_close_gaps(table.reshape(-1), row, table.shape[1], k)
+        compiled(_close_gaps)(table.reshape(-1), row, table.shape[1], k)
         table.resize((k, row), refcheck=False)  # realloc: the unused tail goes back
     return table
