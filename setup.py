@@ -23,9 +23,14 @@ ROOT = Path(__file__).resolve().parent
 
 
 def _kernel_modules() -> types.ModuleType:
-    """yawtune._aot, the kernel modules importable from this tree (their imports need
-    numba, numpy and pandas, the build requirements)."""
+    """yawtune._aot, with the kernel modules importable from this tree with the build
+    requirements only (numba, numpy, pandas): the io packages on the way to the CSV
+    parser, whose other modules import pyarrow, are empty stand-ins."""
     sys.path.insert(0, str(ROOT))
+    for pkg in ("yawtune.io", "yawtune.io.i8quatplay"):
+        stub = types.ModuleType(pkg)
+        stub.__path__ = [str(ROOT / pkg.replace(".", "/"))]
+        sys.modules[pkg] = stub
     return importlib.import_module("yawtune._aot")
 
 
