@@ -106,18 +106,43 @@ print(twice(2) + thrice(2))
 """
 
 
+def _run_on_a_terminal(env: dict, cwd: Path) -> tuple[str, str]:
+    """(stdout, stderr) of ``import kern``, stderr on a pseudo-terminal (the line is for a
+    terminal only)."""
+    import pty
+
+    master, slave = pty.openpty()
+    try:
+        res = subprocess.run([sys.executable, "-c", "import kern"], env=env, stdout=subprocess.PIPE, stderr=slave,
+                             text=True, check=True, cwd=cwd, timeout=120)
+    finally:
+        os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:  # EIO: the terminal's other end is closed and everything read
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    return res.stdout, b"".join(chunks).decode()
+
+
 @pytest.mark.slow
 def test_only_a_first_run_says_it_compiles(tmp_path):
     (tmp_path / "kern.py").write_text(textwrap.dedent(_KERNEL))
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
                PYTHONPATH=os.pathsep.join([str(REPO), str(tmp_path)]))
-
-    def run() -> str:
-        res = subprocess.run([sys.executable, "-c", "import kern"], env=env, capture_output=True, text=True,
-                             check=True, cwd=tmp_path)
-        assert res.stdout.strip() == "10"
-        return res.stderr
-
-    first = run()
+    out, first = _run_on_a_terminal(env, tmp_path)
+    assert out.strip() == "10"
     assert first.count(_aot.MESSAGE) == 1  # two kernels compiled, one line
-    assert _aot.MESSAGE not in run()  # both loaded from the cache
+    out, second = _run_on_a_terminal(env, tmp_path)
+    assert out.strip() == "10" and _aot.MESSAGE not in second  # both loaded from the cache
+    # piped, a compile says nothing: logs and golden files do not depend on the cache
+    (tmp_path / "cache2").mkdir()
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "cache2")
+    res = subprocess.run([sys.executable, "-c", "import kern"], env=env, capture_output=True, text=True, check=True,
+                         cwd=tmp_path)
+    assert res.stdout.strip() == "10" and _aot.MESSAGE not in res.stderr

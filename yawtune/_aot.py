@@ -168,7 +168,8 @@ _listening = False
 
 def announce_compiles() -> None:
     """From now on, the first numba compile of this process prints :data:`MESSAGE` on
-    stderr (a compile only happens on an empty cache; loading a cached kernel is silent)."""
+    stderr when stderr is a terminal (a compile only happens on an empty cache; loading a
+    cached kernel is silent)."""
     global _announce
     _announce = True
     if "numba.core.event" in sys.modules:
@@ -188,7 +189,10 @@ def _listen_if_announced() -> None:
         def on_start(self, ev) -> None:
             if not self.said:
                 self.said = True
-                print(f"yawtune: {MESSAGE}", file=sys.stderr, flush=True)
+                # for someone waiting at a terminal: piped output (a log, a golden file, a
+                # test) does not depend on what the cache held
+                if sys.stderr.isatty():
+                    print(f"yawtune: {MESSAGE}", file=sys.stderr, flush=True)
 
         def on_end(self, ev) -> None:
             pass
