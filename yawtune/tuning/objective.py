@@ -13,7 +13,8 @@ from ..filters import FILTERS, run_filter
 from ..filters.batch import (AGGREGATES, CVAR_ALPHA, OBJECTIVES, SECOND_OBJECTIVES, aggregate_logs,  # noqa: F401
                              check_aggregate, check_objectives, objective_of_pass)
 from ..filters.batch import BatchEvaluator, check_continuous, checkpoint_log, objective_of_scores
-from ..scoring._pass import score_pass as _score_pass
+from .._aot import compiled
+from ..scoring._pass import score_pass
 from ..filters.params import FilterParams
 from ..replay import score_run
 from ..scoring import run_heading
@@ -128,10 +129,11 @@ class Evaluator:
                 per_log[k], not_ready[k] = checkpoint_log(tl.prepared.t, heading, out["ready"], ref, self.objective)
                 continue
             use_rate = self.second == "lag"
-            n, drift, s2, mx, ln, ld, nnr, nst, s2a, _, _ = _score_pass(heading, out["ready"], ref.values, ref.mask,
-                                                                        tl.rate if use_rate else self._empty,
-                                                                        use_rate, ref.wrap_abs, ref.find_offset,
-                                                                        self._work(len(heading)), self._empty, False)
+            score = compiled(score_pass)  # its ahead-of-time build when installed (yawtune._aot)
+            n, drift, s2, mx, ln, ld, nnr, nst, s2a, _, _ = score(heading, out["ready"], ref.values, ref.mask,
+                                                                  tl.rate if use_rate else self._empty, use_rate,
+                                                                  ref.wrap_abs, ref.find_offset,
+                                                                  self._work(len(heading)), self._empty, False)
             per_log[k] = objective_of_pass(self.objective, n, drift, s2, mx, s2a)
             lag_num += ln
             lag_den += ld

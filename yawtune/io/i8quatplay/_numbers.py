@@ -37,6 +37,8 @@ from numba import njit, types
 from numba.extending import intrinsic
 from numba.cpython.unsafe.numbers import trailing_zeros
 
+from ..._aot import compiled
+
 BLOCK = 8 << 20  # bytes read and parsed at a time: the text is never held whole
 _SLOW_CAP = 1 << 16  # cells per block left to Python's float; more: the general reader is as fast
 _P10 = np.array([10.0 ** k for k in range(23)])  # exact doubles up to 1e22
@@ -223,6 +225,7 @@ def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, deli
     alt = -1 if alt == delim else alt
     counts = np.zeros(2, dtype=np.int64)
     table = None
+    parse = compiled(_parse_block)  # its ahead-of-time build when installed (yawtune._aot)
     have = row = done = 0  # done: the body's bytes parsed in earlier blocks
     final = False
     with open(path, "rb", buffering=0) as fh:
@@ -244,8 +247,8 @@ def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, deli
                 table = np.empty((k, rows))
             pos = 0
             while True:
-                status, parsed, nslow, pos = _parse_block(array, pos, end, table, row, col_of_field, delim, dec,
-                                                          alt, _P10, slow, counts)
+                status, parsed, nslow, pos = parse(array, pos, end, table, row, col_of_field, delim, dec, alt,
+                                                   _P10, slow, counts)
                 if status == _GIVE_UP:
                     return None
                 for r, c, a, b in slow[:nslow]:
@@ -267,6 +270,6 @@ def read_numbers(path: Path, offset: int, col_of_field: np.ndarray, k: int, deli
     if mixed is not None:
         mixed[:] = counts
     if row < table.shape[1]:
-        _close_gaps(table.reshape(-1), row, table.shape[1], k)
+        compiled(_close_gaps)(table.reshape(-1), row, table.shape[1], k)
         table.resize((k, row), refcheck=False)  # realloc: the unused tail goes back
     return table
