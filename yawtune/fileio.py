@@ -264,14 +264,38 @@ def _unwritable_reason(path: Path) -> str | None:
 
 def check_writable(path: str | Path, *, param: str | None = None) -> Path:
     """Refuse, before any work, an output ``path`` that cannot be written (see
-    :func:`unwritable_reason`), as a one-line :class:`YawtuneError`."""
+    :func:`unwritable_reason`) or that is a study storage (see :func:`study_storage_kind`:
+    the TOML, CSV or PDF would replace every trial), as a one-line :class:`YawtuneError`."""
     path = Path(path)
     reason = unwritable_reason(path)
+    kind = study_storage_kind(path) if reason is None else None
+    if kind is not None:
+        message = f"is {kind}, a study storage; writing there would replace it: give another file name"
+        if param is None:
+            raise YawtuneError(f"{path}: {message}")
+        raise YawtuneError(message, param=param, value=path)
     if reason is None:
         return path
     if param is None:
         raise YawtuneError(f"{path}: cannot write ({reason})")
     raise YawtuneError(f"cannot write ({reason})", param=param, value=path)
+
+
+def study_storage_kind(path: str | Path) -> str | None:
+    """What the existing file ``path`` is when it holds studies, by its first bytes: "a
+    SQLite database" or "an Optuna journal" (None: neither, or no such file). No yawtune
+    output is either, so an output there is a storage named in another spelling, or a
+    storage of another command's."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(64)
+    except OSError:
+        return None
+    if head.startswith(b"SQLite format 3\x00"):
+        return "a SQLite database"
+    if head.startswith(b'{"op_code":'):
+        return "an Optuna journal"
+    return None
 
 
 def check_output(path: str | Path | None, inputs=(), *, param: str | None = None) -> Path | None:

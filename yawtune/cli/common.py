@@ -244,6 +244,14 @@ def _caused_by_interrupt(exc: BaseException) -> bool:
     return False
 
 
+def _library_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` of the CLI: a library's warning (Optuna's, SQLAlchemy's,
+    numpy's) as one line of yawtune's own ``warning: …``, not Python's two lines with the
+    file, line number and source line of the library."""
+    text = " ".join(str(message).split())
+    say(f"warning: {text}", err=True)
+
+
 def main() -> None:
     """Console-script entry point."""
     # At exit, Python collects every object's cycles before it frees the modules: after a
@@ -251,6 +259,9 @@ def main() -> None:
     # nothing. Frozen, they are skipped; the memory goes back with the process all the same.
     atexit.unregister(gc.freeze)  # once, however often main() runs in one process (the tests)
     atexit.register(gc.freeze)
+    import warnings
+
+    shown, warnings.showwarning = warnings.showwarning, _library_warning
     try:
         with signals.ctrl_c_after_compiles():  # never inside numba's compiler: see yawtune.signals
             app()
@@ -271,6 +282,7 @@ def main() -> None:
             err_console.print("yawtune: interrupted", markup=False)
         raise
     finally:
+        warnings.showwarning = shown
         signals.handled()  # the exit status above stands (CPython's exec() quirk: yawtune.signals)
 
 

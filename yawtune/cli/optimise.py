@@ -167,6 +167,7 @@ def optimise(
     from ..tuning.objective import check_aggregate
 
     tuning.check_objective_choice(objective, second_objective)  # before any log is read
+    tuning.check_study_name(study)
     check_aggregate(aggregate)
     if cv is not None:
         check_folds(cv, 2, param="cv")  # K ≥ 2 now; against the number of logs once they are read
@@ -174,6 +175,7 @@ def optimise(
     check_seed(seed, workers=workers)  # before the suite is emulated
     _check_outputs({"out": out}, [*(logs or []), *((holdout or []) if logs else [])], more={
         "storage": tuning.storage_file(storage)})  # a journal named like a log would be appended to
+    tuning.check_storage(storage)  # in memory, read-only, a database of the user's: before the suite is emulated
     reporter = None if (as_json or no_progress) else Reporter(err_console)
     data = tuning.training_set(
         logs,

@@ -33,13 +33,19 @@ def study_list(
          lambda studies: _render_studies(studies, describe_storage(storage)))
 
 
+def objective_label(objective: str | None, aggregate: str | None) -> str:
+    """The objective a study minimises as its lines name it: ``rmse`` (the mean over the
+    logs), ``cvar(rmse)``, ``max(rmse)``."""
+    return f"{aggregate}({objective})" if aggregate not in (None, "mean") else str(objective)
+
+
 def _render_studies(studies, where: str) -> None:
     say(f"studies in {where}")
     table = Table()
     for c in ("study", "objective", "trials", "best", "started"):
         table.add_column(c)
     for st in studies:
-        obj = st.objective or "(not yawtune)"
+        obj = objective_label(st.objective, st.aggregate) if st.objective else "(not yawtune)"
         if st.second_objective:
             obj += f" + {st.second_objective}"
         best = "–" if not st.best else " / ".join(f"{v:.4g}" for v in st.best)
@@ -71,14 +77,18 @@ def _render_study(s) -> None:
     cfg = s.config
     say(f"study {s.study} in {s.storage}: " + ", ".join(f"{k} {v}" for k, v in s.counts.items()))
     if cfg:
-        say(f"filter {cfg.get('filter')}, objective {cfg.get('objective')}"
+        say(f"filter {cfg.get('filter')}, objective {objective_label(cfg.get('objective'), cfg.get('aggregate'))}"
             + (f" + {cfg['second_objective']}" if cfg.get("second_objective") else "")
             + f", {len(cfg.get('train', []))} training logs"
             + (f", suite {cfg['suite']['name']}" if cfg.get("suite") else ""))
     say("best trials:")
     table = Table()
     names = list(s.top[0].params) if s.top else []
-    for c in ["trial", "value(s)"] + names:
+    values = "value(s)"
+    if cfg.get("objective"):  # the objective(s) the values are of
+        values = objective_label(cfg["objective"], cfg.get("aggregate")) + (
+            f" / {cfg['second_objective']}" if cfg.get("second_objective") else "")
+    for c in ["trial", values] + names:
         table.add_column(escape(c), justify="right")
     for t in s.top:
         table.add_row(

@@ -123,8 +123,11 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
             raise YawtuneError("no such file" if not p.exists() else "is not a regular file (the report reads each "
                                "log twice, which a pipe cannot give): save it to a file", param="logs", value=p)
     from ..fileio import check_outputs, check_writable
+    from ..tuning import check_storage, storage_file
 
-    check_outputs({"out": out}, [*logs, params])
+    check_outputs({"out": out}, [*logs, params], storages={"storage": storage_file(storage) if study else None})
+    if study is not None:
+        check_storage(storage, create=False)  # read only, and before the work
     broad_note = "not included: no BROAD directory given (--broad DIR adds it)."
     if broad is not None:
         from ..benchmark import broad_trials

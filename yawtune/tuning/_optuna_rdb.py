@@ -178,7 +178,7 @@ class JournalWriteError(OSError):
     the storage's error, which :func:`storage_errors` turns into one line."""
 
 
-def all_or_nothing_journal_backend(path):
+def all_or_nothing_journal_backend(path, *, repair: bool = True):
     """Optuna's journal file backend, with every append all or nothing.
 
     Optuna appends an operation as one JSON line; a write that fails part-way (a full disk,
@@ -187,7 +187,8 @@ def all_or_nothing_journal_backend(path):
     ``AttributeError``). Here a failed append cuts the file back to its length before the
     append, under the journal's lock, and opening a journal cuts a torn last line left by
     a process killed mid-write: the journal only ever holds whole operations, so a study
-    resumes with every trial that was finished."""
+    resumes with every trial that was finished. ``repair=False`` (a command that only
+    reads) leaves a torn line where it is: the reader skips it."""
     import contextlib
     import os
 
@@ -201,7 +202,8 @@ def all_or_nothing_journal_backend(path):
     class AllOrNothingJournalFileBackend(JournalFileBackend):
         def __init__(self, file_path: str) -> None:
             super().__init__(file_path)
-            self._cut_torn_tail()
+            if repair:
+                self._cut_torn_tail()
 
         def _cut_torn_tail(self) -> None:
             try:

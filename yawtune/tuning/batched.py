@@ -40,6 +40,7 @@ import uuid
 from collections.abc import Callable
 from typing import Any
 
+from ..errors import YawtuneError
 from ..filters.batch import BatchEvaluator
 from . import _optuna_rdb
 from ._optuna_rdb import _within, write_finished
@@ -127,7 +128,7 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
                 tr.set_user_attr(WORKER_ATTR, me)
                 values = evaluate([tr])[0]
                 t0 = time.perf_counter()
-                frozen = shared.tell(tr, values)
+                frozen = _tell(shared, tr, values)
                 parts["write_s"] += time.perf_counter() - t0
             except (optuna.exceptions.UpdateFinishedTrialError, ValueError):
                 # SQLite cannot lock the row: two runners may pop the same enqueued trial,
@@ -143,6 +144,7 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
         # a database counts and writes in one transaction (write_finished); a journal file
         # cannot: there the last trials go one at a time, each after a fresh count
         exact = _optuna_rdb.counts_atomically(shared)
+        failed_in_a_row = 0
         while done < target and not stop():
             last = not exact and target - done <= _ONE_BY_ONE * batch
             k = 1 if last else max(1, min(batch, (target - done) // max(1, workers)))
@@ -151,11 +153,11 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
             parts["sample_s"] += time.perf_counter() - t0
             values = evaluate(trials)
             t0 = time.perf_counter()
-            frozen = []  # each finished (a NaN objective makes it FAIL, as in optimize)
+            frozen = []  # each finished (a NaN objective makes it FAIL, as in optimize: see _tell)
             for tr, v in zip(trials, values, strict=True):
                 tr.set_user_attr(OWNER_ATTR, owner)
                 tr.set_user_attr(WORKER_ATTR, me)
-                frozen.append(mirror.tell(tr, v, skip_if_finished=False))
+                frozen.append(_tell(mirror, tr, v, skip_if_finished=False))
             parts["sample_s"] += time.perf_counter() - t0
             if not exact:
                 allowed = target - sync()
@@ -167,6 +169,10 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
             if on_trial is not None:
                 for f in frozen:
                     on_trial(f)
+            scored = any(f.state == TrialState.COMPLETE for f in frozen)
+            failed_in_a_row = 0 if scored else failed_in_a_row + len(frozen)
+            if failed_in_a_row >= _MAX_FAILED_IN_A_ROW:
+                raise YawtuneError(_NOTHING_SCORED.replace("{n}", str(failed_in_a_row)), also=("items",))
             done = sync()
     finally:
         if timing is not None:
@@ -176,3 +182,25 @@ def run_batched(study_name: str, storage, space: SearchSpace, evaluator: BatchEv
             for key in ("sample_s", "write_s", "sync_s"):
                 timing[key] = timing.get(key, 0.0) + parts[key]
     return written
+
+
+#: a runner stops when this many trials in a row scored nothing: the study's target of
+#: finished trials would never be reached (it ran on, failing trials, until interrupted)
+_MAX_FAILED_IN_A_ROW = 200
+_NOTHING_SCORED = ("the last {n} trials all failed: nothing was scored (their objective is NaN: the filter never "
+                   "becomes ready on a training log, e.g. mean_size plus the period longer than a log); narrow the "
+                   "{items} ranges and run the same command again (the finished trials are kept)")
+
+
+def _tell(study, trial, values: list[float], **kw):
+    """``study.tell(trial, values)``, with a trial whose objective is not finite (a set that
+    is never ready on a log, so nothing is scored) told FAIL directly: what Optuna does with
+    it too, but Optuna says so with a Python warning and its source line on stderr ("The
+    value nan is not acceptable"); the result's count of failed trials says it here."""
+    import math
+
+    from optuna.trial import TrialState
+
+    if all(math.isfinite(v) for v in values):
+        return study.tell(trial, values, **kw)
+    return study.tell(trial, state=TrialState.FAIL, **kw)

@@ -297,6 +297,8 @@ class StudySummary(Record):
     best: list[float | None] | None
     started: str | None
     yawtune: bool
+    #: how the per-log scores combine into the first objective (mean, max, cvar); None: not yawtune's
+    aggregate: str | None = None
 
 
 @dataclass(frozen=True)

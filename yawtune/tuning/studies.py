@@ -32,7 +32,7 @@ def _list_studies(storage: str | None) -> list[StudySummary]:
                         "directions": [d.name.lower() for d in s.directions], "trials": s.n_trials,
                         "best": None if best is None or best.values is None else list(best.values),
                         "started": None if s.datetime_start is None else s.datetime_start.isoformat(timespec="seconds"),
-                        "yawtune": bool(cfg)})
+                        "yawtune": bool(cfg), "aggregate": cfg.get("aggregate", "mean") if cfg else None})
         return [StudySummary(**s) for s in finite(out)]
 
 
@@ -53,7 +53,7 @@ def _best(name: str, storage: str | None) -> tuple[FilterParams, float, str, dic
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.ERROR)
-    with opened_storage(storage, create=False) as st:
+    with storage_errors(storage, "read"), opened_storage(storage, create=False) as st:
         return _best_of(_load_study(name, st, storage), name)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import hashlib
+import re
 import time
 from pathlib import Path
 from collections.abc import Callable
@@ -15,7 +16,7 @@ from .space import SearchSpace, parse_space
 from .suite import SPLIT_TRAIN, SuiteDefinition
 from .logs import TuningLog
 from .objective import Evaluator, resolve_objective
-from .storage import opened_storage, storage_errors, storage_file
+from .storage import check_storage, opened_storage, storage_errors, storage_file
 from .samplers import check_seed, make_sampler
 from .progress import Reporter, stage
 from .progress_bar import _Progress
@@ -27,10 +28,11 @@ from .results import preset_starts, _summarise
 
 
 def _config_of(space: SearchSpace, filter_name: str, objective: str, second: str | None,
-               train: list[TuningLog], suite: SuiteDefinition | None, aggregate: str = "mean") -> dict:
+               train: list[TuningLog], suite: SuiteDefinition | None, aggregate: str = "mean",
+               fingerprints: list[str] | None = None) -> dict:
     """What defines a study: resuming with anything else here is refused. ``aggregate`` is
     stored only when it is not the mean (a study made before it existed is a mean study)."""
-    data = hashlib.sha1("".join(tl.fingerprint() for tl in train).encode()).hexdigest()[:16]
+    data = _data_hash(fingerprints if fingerprints is not None else [tl.fingerprint() for tl in train])
     config = {"filter": filter_name, "objective": objective, "second_objective": second,
               "space": space.to_json(), "train": [tl.label for tl in train], "train_data": data,
               "suite": None if suite is None else suite.to_json()}
@@ -44,14 +46,39 @@ _RESUME_WHAT = {"train": "training logs", "train_data": "training data (the logs
                                                       "other files, or another emulator version)"}
 
 
-def _check_resume(study, config: dict) -> None:
+def _data_hash(fingerprints: list[str]) -> str:
+    """The ``train_data`` of a study: its training logs' fingerprints, in their order."""
+    return hashlib.sha1("".join(fingerprints).encode()).hexdigest()[:16]
+
+
+def _same_logs(stored: dict, config: dict, fingerprints: dict[str, str] | None) -> bool:
+    """Whether this run's training logs are the study's, perhaps given in another order: the
+    same labels, and the study's ``train_data`` recomputed in the study's order of them."""
+    old, new = stored.get("train") or [], config.get("train") or []
+    if sorted(old) != sorted(new) or len(set(new)) != len(new):
+        return False
+    if stored.get("train_data") == config.get("train_data"):
+        return True
+    return fingerprints is not None and _data_hash([fingerprints[label] for label in old]) == stored.get("train_data")
+
+
+def _check_resume(study, config: dict, fingerprints: dict[str, str] | None = None) -> None:
+    """Refuse to resume ``study`` with another configuration than it was made with.
+    ``fingerprints`` (label → :meth:`TuningLog.fingerprint`) lets the same logs in another
+    order count as the same: a study's value is the logs' mean, max or cvar, whatever
+    their order."""
     stored = study.user_attrs.get("yawtune")
     if stored is None:
         if study.trials:
             raise YawtuneError(f"study {study.study_name!r} was not made by yawtune optimise; "
                                "choose another {study_name} name", param="study_name")
         return
+    same_logs = _same_logs(stored, config, fingerprints)
     for key in _RESUME_KEYS:
+        if key in ("train", "train_data") and same_logs:
+            continue
+        if key == "train" and sorted(stored.get(key) or []) == sorted(config.get(key) or []):
+            continue  # the same names in another order: whether their data is the same, train_data says
         if stored.get(key) != config.get(key):
             if key == "aggregate":
                 raise YawtuneError(f"study {study.study_name!r} combines its logs by the "
@@ -61,26 +88,87 @@ def _check_resume(study, config: dict) -> None:
             if key in _RESUME_WHAT:
                 what = f"other {_RESUME_WHAT[key]}"
             else:
-                what = (f"another {key.replace('_', ' ')} ({_short(stored.get(key))}, "
-                        f"now {_short(config.get(key))})")
+                name = "search space" if key == "space" else key.replace("_", " ")
+                what = f"another {name} ({_differences(stored.get(key), config.get(key))})"
             raise YawtuneError(f"study {study.study_name!r} was made with {what}; resume it with the same "
                                "options or choose another {study_name} name", param="study_name")
 
 
-def _short(v) -> str:
-    text = str(v)
-    return text if len(text) <= 80 else text[:77] + "…"
+def _differences(old, new, where: str = "") -> str:
+    """What differs between two configuration values, each difference whole (``search
+    th_gyro 0.01…30 (log) → 0.1…2 (log)``); the parts that are the same are left out. A
+    search space is compared by its parts (search, fixed) and their parameters."""
+    if isinstance(old, dict) and isinstance(new, dict) and where.count(" ") < 1 and not _is_range(old):
+        parts = []
+        for k in dict.fromkeys([*old, *new]):
+            if old.get(k) != new.get(k):
+                parts.append(_differences(old.get(k), new.get(k), f"{where} {k}".strip()))
+        return "; ".join(parts)
+    shown = f"{_value_text(old)} → {_value_text(new)}"
+    return f"{where} {shown}" if where else shown
+
+
+def _is_range(v) -> bool:
+    return isinstance(v, dict) and ("low" in v or "choices" in v)
+
+
+def _value_text(v) -> str:
+    """A configuration value as the search line writes it (a range ``0.01…30 (log)``)."""
+    import json
+
+    if v is None:
+        return "none"
+    if _is_range(v) and "choices" in v:
+        return "|".join(str(c) for c in v["choices"])
+    if _is_range(v):
+        return f"{v['low']:g}…{v['high']:g} ({v.get('scale', 'linear')}{', int' if v.get('type') == 'int' else ''})"
+    return v if isinstance(v, str) else json.dumps(v, separators=(", ", ": "))
 
 
 #: Where ``yawtune optimise`` writes the best set unless told otherwise: one file per study.
 DEFAULT_OUT = "reports/{study}.toml"
 
 
-def file_name(study_name: str) -> str:
-    """``study_name`` as one file name: a name like ``a/b`` or ``../x`` must not pick a folder."""
-    import re
+#: what a study name ``optimise`` creates may hold: it names the file its best set goes to
+#: (``reports/NAME.toml``), so each name is one file name of its own (docs/optimise.md)
+STUDY_NAME_CHARACTERS = "A-Za-z0-9._+-"
+#: at most this many characters: the file name, its ``.toml`` and the temporary name beside
+#: it (``.NAME.toml.PID.XXXXXXXX.tmp``) stay within the 255 bytes of a file name
+STUDY_NAME_MAX = 100
+_UNSAFE = re.compile(f"[^{STUDY_NAME_CHARACTERS}]")
 
-    return re.sub(r"[^A-Za-z0-9._+-]", "_", study_name).lstrip(".") or "study"
+
+def check_study_name(name: str | None) -> str | None:
+    """Refuse (before any work) a study name that is not one file name of its own: empty,
+    longer than :data:`STUDY_NAME_MAX`, starting with ``.`` or holding a character outside
+    :data:`STUDY_NAME_CHARACTERS` (``a b``, ``a/b`` and ``a;b`` would all be written as
+    one file)."""
+    if name is None:
+        return None
+    if not name:
+        raise YawtuneError("give a study name", param="study_name", value="''")
+    if len(name) > STUDY_NAME_MAX:
+        raise YawtuneError(f"the name is {len(name)} characters long; give at most {STUDY_NAME_MAX} (it names "
+                           "the file reports/NAME.toml)", param="study_name", value=f"{name[:20]}…")
+    bad = sorted(set(_UNSAFE.findall(name)))
+    if bad or name.startswith("."):
+        what = ", ".join(repr(c) for c in bad) if bad else "a leading '.'"
+        raise YawtuneError(f"a study name may hold letters A-Z and a-z, digits and . _ + - only, and not start "
+                           f"with '.' (it names the file reports/NAME.toml), not {what}", param="study_name",
+                           value=repr(name))
+    return name
+
+
+def file_name(study_name: str) -> str:
+    """``study_name`` as one file name: itself for a name :func:`check_study_name` takes;
+    any other character (of a study made before names were checked) as ``%XX``, its UTF-8
+    bytes, and a leading ``.`` as ``%2E``, so that two names never share a file and ``a/b``
+    or ``../x`` never picks a folder."""
+    text = "".join(c if not _UNSAFE.match(c) else "".join(f"%{b:02X}" for b in c.encode("utf-8"))
+                   for c in study_name)
+    if text.startswith("."):
+        text = "%2E" + text[1:]
+    return text or "study"
 
 
 def default_study_name(suite: SuiteDefinition | None, objective: str) -> str:
@@ -154,7 +242,8 @@ def _optimise(train, heldout, *, trials, space, filter_name, objective, second, 
                                        aggregate=aggregate)
         if cv is not None:
             assign_folds(train, cv, seed, param="cv")  # refused now, before anything runs
-        study_name = study_name or default_study_name(suite, objective)
+        study_name = check_study_name(study_name) or default_study_name(suite, objective)
+        check_storage(storage)
         out = _checked_out(None if out is None else str(out).replace("{study}", file_name(study_name)), storage)
         reporter = None if console is None else console if isinstance(console, Reporter) else Reporter(console)
         with stage(reporter, "compiling the filter"):  # numba: seconds on a first run, then cached
@@ -166,11 +255,14 @@ def _optimise(train, heldout, *, trials, space, filter_name, objective, second, 
                                        aggregate=aggregate, threads=None if workers == 1 else 1,
                                        progress=reporter, param="cv")
             space = chosen_space(cv_result, space)
-        config = _config_of(space, filter_name, objective, second, train, suite, aggregate)
+        fingerprints = [tl.fingerprint() for tl in train]
+        config = _config_of(space, filter_name, objective, second, train, suite, aggregate, fingerprints)
     except KeyboardInterrupt:
         raise Interrupted(NOTHING_STORED) from None
     with storage_errors(storage, "open"):
-        done_before, best_before = _open_study(study_name, storage, evaluator.n_objectives, config, space)
+        by_label = dict(zip(config["train"], fingerprints, strict=True))
+        done_before, best_before = _open_study(study_name, storage, evaluator.n_objectives, config, space,
+                                               by_label if len(by_label) == len(train) else None)
 
     remaining = max(0, trials - done_before)
     setup = OptimiseSetup(study_name, storage, space, filter_name, objective, second, sampler, seed, trials, build,
@@ -236,7 +328,7 @@ def _warm_up(evaluator: Evaluator, space: SearchSpace, workers: int = 1) -> None
 
 
 def _open_study(study_name: str, storage: str | None, n_objectives: int, config: dict,
-                space: SearchSpace) -> tuple[int, list[float] | None]:
+                space: SearchSpace, fingerprints: dict[str, str] | None = None) -> tuple[int, list[float] | None]:
     """Create the study (the thesis presets enqueued first) or resume it after checking it
     was made the same way. Returns (finished trials before this run, best values among them)."""
     import optuna
@@ -258,7 +350,7 @@ def _open_study(study_name: str, storage: str | None, n_objectives: int, config:
             # with trials and no mark ("not made by yawtune optimise")
             study.set_user_attr("yawtune", {**config, "version": __version__,
                                             "created": _dt.datetime.now().isoformat(timespec="seconds")})
-        _check_resume(study, config)  # (read back: of two runs with other options, one is refused)
+        _check_resume(study, config, fingerprints)  # (read back: of two runs with other options, one is refused)
         fail_orphaned_trials(study)  # RUNNING forever: their process was killed
         if not study.trials:
             for values in preset_starts(space):
