@@ -107,7 +107,7 @@ def test_study_export_of_an_unknown_study_is_one_line(run, study):
 def test_a_study_name_cannot_pick_the_folder_of_its_file():
     from yawtune.tuning.study import file_name
 
-    assert file_name("../../etc/x") == "_.._etc_x" and file_name("thesis-rmse-1") == "thesis-rmse-1"
+    assert file_name("../../etc/x") == "%2E.%2F..%2Fetc%2Fx" and file_name("thesis-rmse-1") == "thesis-rmse-1"
 
 
 # ---- --cv and --aggregate (issue 20) ------------------------------------------------------------
