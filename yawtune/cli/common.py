@@ -154,21 +154,43 @@ def _listing(**kw) -> Table:
     return Table(box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, padding=(0, 1, 0, 0), **kw)
 
 
-def _print_table(table: Table, *, natural: bool = False) -> None:
-    """Print ``table`` to fit the terminal (80 columns when the output is piped): cells wrap at
-    word boundaries and, only where a word is longer than its column, fold, so nothing is cut
-    short with "…". ``natural``: at least the table's natural width (``replay --wide``, for a
-    wide terminal or a pager)."""
+#: the narrowest a label column is made before whole columns are dropped (a label folds below it)
+_LABEL_FLOOR = 10
+
+
+def _print_table(table: Table, *, natural: bool = False, more: str | None = None) -> list[str]:
+    """Print ``table`` to fit the terminal (80 columns when the output is piped), never cutting
+    a number short: a right-justified column (a number) is never wrapped or cut, the leading
+    label columns wrap at word boundaries and, where a word is longer than the column, fold;
+    any other text wraps. A table still too wide loses whole columns from the right (never the
+    labels), which a "more columns:" line then names, with ``more`` (default "every number:
+    --json") after them; when nothing was dropped, ``more`` is the caller's to print.
+    ``natural``: at least the table's natural width (``replay --wide``, for a wide terminal
+    or a pager), nothing dropped. Returns the names of the dropped columns."""
     import io
 
     from rich.cells import cell_len
 
-    for col in table.columns:
-        if col.overflow == "ellipsis":
+    columns = table.columns
+    labels = next((i for i, c in enumerate(columns) if c.justify == "right"), len(columns)) or 1
+    for i, col in enumerate(columns):
+        if col.justify == "right":
+            col.no_wrap = True  # a number shows all its digits or is not shown
+        elif i < labels:
+            col.no_wrap, col.overflow = False, "fold"
+        elif col.overflow == "ellipsis":
             col.overflow = "fold"
+    dropped: list[str] = []
     if not natural:
+        while len(columns) > labels and _least_width(table, labels) > console.width:
+            dropped.append(_column_name(columns.pop()))
+        for i, col in enumerate(columns):
+            col._index = i
         _print_trimmed(console, table)
-        return
+        if dropped:
+            say("more columns: " + ", ".join(reversed(dropped)) + f" (not shown at {console.width} columns); "
+                + (more or "every number: --json"))
+        return dropped[::-1]
     probe = Console(width=10_000, file=io.StringIO(), color_system=None)
     probe.print(table)
     widest = max((cell_len(line.rstrip()) for line in probe.file.getvalue().splitlines()), default=0)
@@ -181,6 +203,39 @@ def _print_table(table: Table, *, natural: bool = False) -> None:
         no_color=console.no_color,
     )
     _print_trimmed(wide, table)
+    return dropped
+
+
+def _least_width(table: Table, labels: int) -> int:
+    """The narrowest ``table`` can be drawn without cutting a cell: every unwrapped column
+    as wide as its widest cell, the labels down to :data:`_LABEL_FLOOR` (they fold), other
+    text to its longest word."""
+    from rich.measure import Measurement
+
+    options = console.options
+    total = table._extra_width
+    for i, col in enumerate(table.columns):
+        col._index = i
+        least = 1
+        for cell in table._get_cells(console, i, col):
+            m = Measurement.get(console, options, cell.renderable)
+            pad = table._get_padding_width(i)
+            if col.no_wrap:
+                least = max(least, m.maximum)
+            elif i < labels:
+                least = max(least, min(m.minimum, _LABEL_FLOOR + pad))
+            else:
+                least = max(least, m.minimum)
+        total += least
+    return total
+
+
+def _column_name(col) -> str:
+    """A column's header as words ("drift [deg]"), for the "more columns:" line."""
+    from rich.text import Text
+
+    header = col.header if isinstance(col.header, str) else getattr(col.header, "plain", str(col.header))
+    return " ".join(Text.from_markup(header).plain.split()) or "(unnamed)"
 
 
 def _check_outputs(outputs: dict[str, Path | None], inputs: list, more: dict[str, Path | None] | None = None) -> None:

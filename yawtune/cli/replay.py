@@ -171,9 +171,9 @@ def _render_replay(result, out, plot, wide: bool = False) -> None:
     for r in result.runs:
         cells = [_replay_cell(key, r.scores.get(key), digits) for key, _h, _u, digits in columns]
         table.add_row(*[escape(c) for c in [r.label, *cells]])
-    _print_table(table, natural=wide)
-    if not wide:
-        say("more columns: --wide; every number: --json")
+    more = "--wide; every number: --json"
+    if not _print_table(table, natural=wide, more=more) and not wide:
+        say(f"more columns: {more}")
     for w in result.warnings:
         say(f"warning: {w}", err=True)
     if not result.reference.validated:
