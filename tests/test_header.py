@@ -3,6 +3,7 @@
 import shutil
 import subprocess
 
+import numpy as np
 import pytest
 
 from yawtune.errors import YawtuneError
@@ -29,11 +30,13 @@ def test_header_round_trips_the_toml(tmp_path):
     params = FilterParams.from_toml(path)
     header = params.to_c_header()
     values = parse_c_header(header)
-    want = {k: v for k, v in params.to_dict().items() if k != "name"}
-    assert values == want  # exactly: floats are written with their round-trip repr
-    assert FilterParams.from_dict(values) == params
+    # each float as the shortest decimal of its C float (float32), which reads back as that float32
+    want = {k: float(str(np.float32(v))) if isinstance(v, float) else v
+            for k, v in params.to_dict().items() if k != "name"}
+    assert values == want
+    assert all(np.float32(values[k]) == np.float32(v) for k, v in params.to_dict().items() if isinstance(v, float))
     # units and the derived sample time of correct_yaw: 7 samples × 10 ms
-    assert "#define YAW_FILTER_TH_DIFF" in header and "1.2345678901234567f" in header
+    assert "#define YAW_FILTER_TH_DIFF" in header and "1.2345679f" in header
     assert "/* deg per filter period" in header and "/* G per filter period" in header
     assert "#define YAW_FILTER_SAMPLE_TIME       70 " in header
     assert "#define YAW_FILTER_MEAN_SIZE         37 " in header

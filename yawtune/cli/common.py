@@ -160,11 +160,11 @@ _LABEL_FLOOR = 10
 
 def _print_table(table: Table, *, natural: bool = False, more: str | None = None) -> list[str]:
     """Print ``table`` to fit the terminal (80 columns when the output is piped), never cutting
-    a number short: a right-justified column (a number) is never wrapped or cut, the leading
-    label columns wrap at word boundaries and, where a word is longer than the column, fold;
-    any other text wraps. A table still too wide loses whole columns from the right (never the
-    labels), which a "more columns:" line then names, with ``more`` (default "every number:
-    --json") after them; when nothing was dropped, ``more`` is the caller's to print.
+    a number short: a right-justified column (a number) is never wrapped or cut, the first
+    (label) column wraps at word boundaries and, where a word is longer than the column, folds;
+    other text wraps as its column allows. A table still too wide loses whole columns from the
+    right (never the leading label columns), which a "more columns:" line then names, with
+    ``more`` (default "every number: --json") after them; when nothing was dropped, ``more`` is the caller's to print.
     ``natural``: at least the table's natural width (``replay --wide``, for a wide terminal
     or a pager), nothing dropped. Returns the names of the dropped columns."""
     import io
@@ -176,13 +176,13 @@ def _print_table(table: Table, *, natural: bool = False, more: str | None = None
     for i, col in enumerate(columns):
         if col.justify == "right":
             col.no_wrap = True  # a number shows all its digits or is not shown
-        elif i < labels:
+        elif i == 0:
             col.no_wrap, col.overflow = False, "fold"
         elif col.overflow == "ellipsis":
             col.overflow = "fold"
     dropped: list[str] = []
     if not natural:
-        while len(columns) > labels and _least_width(table, labels) > console.width:
+        while len(columns) > labels and _least_width(table) > console.width:
             dropped.append(_column_name(columns.pop()))
         for i, col in enumerate(columns):
             col._index = i
@@ -206,10 +206,10 @@ def _print_table(table: Table, *, natural: bool = False, more: str | None = None
     return dropped
 
 
-def _least_width(table: Table, labels: int) -> int:
+def _least_width(table: Table) -> int:
     """The narrowest ``table`` can be drawn without cutting a cell: every unwrapped column
-    as wide as its widest cell, the labels down to :data:`_LABEL_FLOOR` (they fold), other
-    text to its longest word."""
+    as wide as its widest cell, the first column down to :data:`_LABEL_FLOOR` (it folds),
+    other text to its longest word."""
     from rich.measure import Measurement
 
     options = console.options
@@ -222,7 +222,7 @@ def _least_width(table: Table, labels: int) -> int:
             pad = table._get_padding_width(i)
             if col.no_wrap:
                 least = max(least, m.maximum)
-            elif i < labels:
+            elif i == 0:
                 least = max(least, min(m.minimum, _LABEL_FLOOR + pad))
             else:
                 least = max(least, m.minimum)

@@ -7,8 +7,10 @@ werden", and the filter's sample time is set there too. The names below are yawt
 mean-filter size are in samples of the signal processing (``SAMPLE_TIME`` 10 ms), and
 the period is also given in ms (``YAW_FILTER_SAMPLE_TIME``, derived).
 
-Floats are written with Python's shortest round-trip repr and an ``f`` suffix, so
-:func:`parse_c_header` gives back exactly the values written; a value a C ``float`` cannot
+Floats are written as the shortest decimal that gives back the same C ``float`` (IEEE 754
+single: ``0.0049f``, not the double ``0.004900000000000001f``) with an ``f`` suffix, the float
+the firmware runs is the set's value rounded to a ``float``, and :func:`parse_c_header` reads
+back a value that rounds to that same ``float``; a value a C ``float`` cannot
 hold (beyond ±3.4e38, or nonzero below 1.2e-38) is refused, as is an integer beyond 32 bits
 (one beyond 16 bits gets an ``L``: an ``int`` of a small MCU is 16 bits).
 """
@@ -75,7 +77,10 @@ def _float_literal(name: str, v: float) -> str:
         raise YawtuneError(f"parameter {name} = {v!r} does not fit the firmware's float (from {FLT_MIN:.3g} to "
                            f"{FLT_MAX:.3g}): the compiler would make it {'inf' if abs(v) > FLT_MAX else '0'}; "
                            "give a value within that range")
-    return f"{v!r}f"
+    import numpy as np
+
+    # numpy's str of a float32 is its shortest round-trip repr, always with "." or "e"
+    return str(np.float32(v)) + "f"
 
 
 def _int_literal(name: str, v: int) -> str:
