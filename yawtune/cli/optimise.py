@@ -288,6 +288,12 @@ def _print_suite(suite) -> None:
     say(suite.describe())
 
 
+def _count(v) -> str:
+    """A count in samples as it is (36), one in seconds (timing = seconds) to 4 digits: the
+    JSON keeps the whole float."""
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
 def _render_optimise(s) -> None:
     """The result of ``optimise`` (a :class:`~yawtune.tuning.OptimiseResult`) as a table and notes."""
     unit = s.unit
@@ -307,7 +313,7 @@ def _render_optimise(s) -> None:
         p = r.params
         name = r.name + (" (s)" if p.get("timing") == "seconds" else "")
         sets.add_row(*[escape(c) for c in (name, f"{p['th_gyro']:.4g}", f"{p['th_norm']:.4g}",
-                                           f"{p['th_diff']:.4g}", str(p["mean_size"]))])
+                                           f"{p['th_diff']:.4g}", _count(p["mean_size"]))])
     _print_table(sets)
     if s.best is not None:
         from ..filters.params import FilterParams

@@ -119,6 +119,9 @@ class FilterParams:
         specs = PARAMETERS if self.timing != "seconds" else SECONDS_PARAMETERS
         for spec in specs.values():
             spec.check(getattr(self, spec.name))
+        if not self.name.isprintable():  # a row label of every table, a line of the TOML
+            raise YawtuneError(f"parameter set name {self.name!r} has a line break or another control character: "
+                               "give a name on one line")
 
     @functools.cached_property
     def variants_on(self) -> tuple[str, ...]:
@@ -289,7 +292,10 @@ class FilterParams:
             msg = str(exc)
             raise YawtuneError(msg if msg.startswith(f"{path}:") else f"{path}: {msg}") from None
         if "name" not in table:
-            params = dataclasses.replace(params, name=path.stem)
+            try:
+                params = dataclasses.replace(params, name=path.stem)
+            except YawtuneError as exc:
+                raise YawtuneError(f"{str(path)!r}: {exc}; rename the file or give name = \"…\" in it") from None
         return params
 
 

@@ -67,6 +67,7 @@ class ReportProgress:
         self.cpu_seconds: dict[str, float] = {}
         self.fraction = 0.0
         self._stage: str | None = None
+        self._told: str | None = None  # the last stage told to progress
         self._since = time.perf_counter()
         self._cpu_since = _cpu_seconds()
 
@@ -78,9 +79,14 @@ class ReportProgress:
                 self.seconds[self._stage] = self.seconds.get(self._stage, 0.0) + now - self._since
                 self.cpu_seconds[self._stage] = self.cpu_seconds.get(self._stage, 0.0) + cpu - self._cpu_since
             self._stage, self._since, self._cpu_since = stage, now, cpu
+        told = self.fraction
         self.fraction = max(self.fraction, fraction)
         if self.progress and stage is not None:
             self.progress(stage, self.fraction)
+            self._told = stage
+        elif self.progress and self.fraction > told and self._told is not None:
+            # the end (the last page written at 96 %): the bar ends full, under the last stage's name
+            self.progress(self._told, self.fraction)
 
 
 def _cpu_seconds() -> float:

@@ -105,6 +105,8 @@ def recommended_preset(name: str, storage: str | None = None) -> str | None:
 
 def show_study(name: str, storage: str | None = None, top: int = 10) -> StudyDetail:
     """One study read back: its configuration, counts, best set(s), top trials, importances."""
+    if isinstance(top, bool) or not isinstance(top, int) or top < 1:  # done[:0] is empty, done[:-1] drops the worst
+        raise YawtuneError("give how many of the best trials to list, at least 1", param="top", value=top)
     with storage_errors(storage, "read"):
         return _show_study(name, storage, top)
 
