@@ -207,6 +207,20 @@ def same_file(a: str | Path, b: str | Path) -> bool:
     return a.resolve() == b.resolve()
 
 
+def same_bytes(a: str | Path, b: str | Path) -> bool:
+    """Whether two existing regular files hold the same bytes (a copy of a log under another
+    name, which would count twice in a mean as a link would): by size, then by content."""
+    import filecmp
+
+    a, b = Path(a), Path(b)
+    try:
+        if not (a.is_file() and b.is_file()) or a.stat().st_size != b.stat().st_size:
+            return False
+        return filecmp.cmp(a, b, shallow=False)
+    except OSError:
+        return False
+
+
 def check_not_input(path: str | Path, inputs, *, param: str | None = None, what: str = "the input") -> Path:
     """Refuse an output ``path`` that is one of ``inputs`` (the files a command reads:
     logs, their sidecars, parameter and calibration files; ``what`` says what they are,

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from .calibration import Calibration
 from .errors import YawtuneError, read_toml
-from .fileio import same_file
+from .fileio import same_bytes, same_file
 from .records import finite_or_none
 
 SPLITS = ("train", "held-out")
@@ -174,6 +174,9 @@ def read_manifest(path: str | Path) -> Manifest:
         for other in entries:
             if same_file(other.path, e.path):  # a symlink or a hard link to it too
                 raise YawtuneError(f"{where}: the same file as log {other.index}")
+            if same_bytes(other.path, e.path):  # a copy would count twice as well
+                raise YawtuneError(f"{where}: a copy of log {other.index} ({other.path}): the same bytes; list "
+                                   "each log once")
             if other.label == e.label:
                 raise YawtuneError(f"{where}: label {e.label!r} is already log {other.index}'s; give a label = …")
         entries.append(e)

@@ -67,3 +67,48 @@ def test_the_report_progress_ends_at_100():
     stages.step("writing", 0.96)  # the last page written
     stages.step(None, 1.0)
     assert told == [("writing", 96), ("writing", 100)]
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--scenario", "static", "--scenario", "static"], "--scenario 'static': is given twice"),
+    (["--train-seeds", "1,1"], "--train-seeds 1: is given twice"),
+    (["--heldout-seeds", "7,7"], "--heldout-seeds 7: is given twice"),
+])
+def test_a_suite_log_given_twice_is_refused(run, tmp_path, args, needle):
+    code, out, err = run("optimise", *args, "--duration", "5", "--trials", "2", "--cv", "2", "--no-progress",
+                         "--storage", f"sqlite:///{tmp_path}/s.db")
+    _one_line_error(code, err, needle)
+    assert not (tmp_path / "s.db").exists()
+
+
+def test_a_copy_of_a_log_is_refused_as_a_training_and_a_held_out_log(run, tmp_path):
+    copy = tmp_path / "copy.csv"
+    shutil.copy(REPO / "logs" / "static.csv", copy)
+    code, out, err = run("optimise", REPO / "logs" / "static.csv", copy, "--trials", "2", "--no-progress",
+                         "--storage", f"sqlite:///{tmp_path}/s.db")
+    _one_line_error(code, err, f"LOGS {copy}: is given twice (a copy of", "the same bytes")
+    code, out, err = run("optimise", REPO / "logs" / "static.csv", "--holdout", copy, "--trials", "2",
+                         "--no-progress", "--storage", f"sqlite:///{tmp_path}/s.db")
+    _one_line_error(code, err, f"--holdout {copy}: is the training log", "a copy")
+
+
+def test_a_manifest_listing_a_copy_is_refused(tmp_path):
+    from yawtune.errors import YawtuneError
+    from yawtune.manifest import read_manifest
+
+    for name in ("a.csv", "b.csv"):
+        shutil.copy(REPO / "logs" / "static.csv", tmp_path / name)
+    m = tmp_path / "m.toml"
+    m.write_text('[[log]]\npath = "a.csv"\n\n[[log]]\npath = "b.csv"\nsplit = "held-out"\n', encoding="utf-8")
+    with pytest.raises(YawtuneError, match=r"log 2 \(b.csv\): a copy of log 1"):
+        read_manifest(m)
+
+
+def test_report_refuses_a_log_given_twice(run, tmp_path):
+    copy = tmp_path / "copy.csv"
+    shutil.copy(REPO / "logs" / "static.csv", copy)
+    for second, how in ((copy, "a copy of"), (REPO / "logs" / "static.csv", "the same file as")):
+        code, out, err = run("report", "--quick", "--out", tmp_path / "r.pdf", "--logs", REPO / "logs" / "static.csv",
+                             "--logs", second)
+        _one_line_error(code, err, f"--logs {second}: is given twice ({how}")
+    assert not (tmp_path / "r.pdf").exists()

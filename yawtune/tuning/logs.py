@@ -201,23 +201,26 @@ class TrainingSet:
 def check_distinct_logs(paths, holdout) -> None:
     """Refuse a log given twice (it would count twice in the mean) and a held-out log that
     is also a training log (its "held-out" score would be a training score), as the
-    manifest does: by inode, so a symlink or a hard link to a listed log is caught too."""
+    manifest does: by inode, so a symlink or a hard link to a listed log is caught too, and
+    by content, so a byte-identical copy under another name is too."""
     from pathlib import Path
 
-    from ..fileio import same_file
+    from ..fileio import same_bytes, same_file
 
     seen: list[tuple[str, Path]] = []
     for param, given in [("paths", Path(p)) for p in paths] + [("holdout", Path(p)) for p in holdout]:
         for other_param, other in seen:
-            if not same_file(given, other):
+            link = same_file(given, other)
+            if not (link or same_bytes(given, other)):
                 continue
+            what = f"the same file as {other}" if link else f"a copy of {other}: the same bytes"
             if param == other_param == "paths":
-                message = f"is given twice (the same file as {other}); each log counts once"
+                message = f"is given twice ({what}); each log counts once"
             elif param == other_param:
-                message = f"is held out twice (the same file as {other})"
+                message = f"is held out twice ({what})"
             else:
-                message = (f"is the training log {other}; a held-out log must be one the study never saw: hold "
-                           "out another log")
+                message = (f"is the training log {other}{'' if link else ' (a copy: the same bytes)'}; a "
+                           "held-out log must be one the study never saw: hold out another log")
             raise YawtuneError(message, param=param, value=given)
         seen.append((param, given))
 

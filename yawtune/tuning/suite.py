@@ -84,6 +84,13 @@ class SuiteDefinition:
     def check(self) -> None:
         if not self.scenarios:
             raise YawtuneError(f"suite {self.name!r} has no scenarios")
+        # a scenario or seed given twice is one log counted twice in the mean (and one fold of the CV)
+        for param, values in (("scenarios", self.scenarios), ("train_seeds", self.train_seeds),
+                              ("heldout_seeds", self.heldout_seeds), ("holdout", self.holdout_scenarios)):
+            twice = next((v for k, v in enumerate(values) if v in values[:k]), None)
+            if twice is not None:
+                raise YawtuneError("is given twice; each log counts once: give it once", param=param,
+                                   value=repr(twice) if isinstance(twice, str) else twice)
         if not self.train_seeds:
             raise YawtuneError(f"suite {self.name!r}: give at least one training seed")
         both = set(self.train_seeds) & set(self.heldout_seeds)
