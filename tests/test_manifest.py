@@ -25,7 +25,7 @@ label = "bee"
 def folder(tmp_path):
     (tmp_path / "a.csv").write_text("t\n0\n")
     (tmp_path / "sub").mkdir()
-    (tmp_path / "sub" / "b.csv").write_text("t\n0\n")
+    (tmp_path / "sub" / "b.csv").write_text("t\n1\n")  # another log: a copy of a.csv is refused
     (tmp_path / "cal.toml").write_text("[calibration]\nhard_iron = [0.01, -0.02, 0.03]\n")
     return tmp_path
 

@@ -174,11 +174,11 @@ def read_manifest(path: str | Path) -> Manifest:
         for other in entries:
             if same_file(other.path, e.path):  # a symlink or a hard link to it too
                 raise YawtuneError(f"{where}: the same file as log {other.index}")
+            if other.label == e.label:
+                raise YawtuneError(f"{where}: label {e.label!r} is already log {other.index}'s; give a label = …")
             if same_bytes(other.path, e.path):  # a copy would count twice as well
                 raise YawtuneError(f"{where}: a copy of log {other.index} ({other.path}): the same bytes; list "
                                    "each log once")
-            if other.label == e.label:
-                raise YawtuneError(f"{where}: label {e.label!r} is already log {other.index}'s; give a label = …")
         entries.append(e)
     if not any(e.split == "train" for e in entries):
         raise YawtuneError(f"{path}: every log is held-out; mark at least one with split = \"train\"")
