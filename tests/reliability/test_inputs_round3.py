@@ -112,3 +112,93 @@ def test_report_refuses_a_log_given_twice(run, tmp_path):
                              "--logs", second)
         _one_line_error(code, err, f"--logs {second}: is given twice ({how}")
     assert not (tmp_path / "r.pdf").exists()
+
+
+def _log_with_gaps(tmp_path, rows=range(19, 21), jump: float = 0.0) -> Path:
+    """60 samples at 100 Hz whose filter mode goes 0 → 2 and disturbed flag 0 → 1 at row 21,
+    with the time, the mode and the flag empty in ``rows``; ``jump`` s added to the time after them."""
+    lines = ["t,gyro_z,mag_x,mag_y,mag_z,filter_mode,truth_disturbed"]
+    for i in range(60):
+        t = i / 100 + (jump if i > max(rows) else 0.0)
+        mode, flag = (0, 0) if i < 21 else (2, 1)
+        cells = [repr(t), "10.0", "0.202", "-0.01", "0.442", str(mode), str(flag)]
+        if i in rows:
+            cells[0] = cells[5] = cells[6] = ""
+        lines.append(",".join(cells))
+    p = tmp_path / "gaps.csv"
+    p.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return p
+
+
+def test_fix_gaps_holds_the_codes_and_puts_the_time_on_the_step_grid(tmp_path):
+    from yawtune.io import load_log
+
+    log = load_log(_log_with_gaps(tmp_path), fix_gaps=True)
+    d = log.data
+    assert d["filter_mode"].iloc[18:22].tolist() == [0, 0, 0, 2]  # held, never 0.67 or 1.33
+    assert d["truth_disturbed"].iloc[18:22].tolist() == [0, 0, 0, 1]
+    assert d["t"].iloc[18:22].tolist() == pytest.approx([0.18, 0.19, 0.20, 0.21], abs=1e-12)
+    notes = " ".join(log.meta["warnings"])
+    assert "held the previous value in 2 cell(s)" in notes and "0.01 s step grid" in notes
+
+
+def test_fix_gaps_refuses_a_time_gap_off_the_grid(tmp_path):
+    from yawtune.errors import YawtuneError
+    from yawtune.io import load_log
+
+    with pytest.raises(YawtuneError, match=r"column 't' \(the time\) has a gap of 2 empty cell\(s\).*not 3 steps"):
+        load_log(_log_with_gaps(tmp_path, jump=0.5), fix_gaps=True)
+
+
+def test_tau_mag_has_a_lower_bound_that_params_validation_and_the_tuner_share(run):
+    from yawtune.errors import YawtuneError
+    from yawtune.filters.params import PARAMETERS, FilterParams
+    from yawtune.tuning.space import VARIANT_RANGES, parse_space
+
+    with pytest.raises(YawtuneError, match=r"tau_mag = 1e-09 is out of range: it must be a finite number ≥ 0.1 s"):
+        FilterParams(blend="time_constant", tau_mag=1e-9)
+    assert FilterParams(tau_mag=0.1).tau_mag == 0.1
+    with pytest.raises(YawtuneError, match=r"tau_mag = 1e-09 is out of range"):
+        parse_space(["variants=blend", "tau_mag=1e-9:10"])
+    assert PARAMETERS["tau_mag"].ok(VARIANT_RANGES["tau_mag"].low)  # the tuner's own range lies inside
+    code, out, err = run("params", "--json")
+    row = next(r for r in json.loads(out)["parameters"] if r["name"] == "tau_mag")
+    assert row["valid"] == "≥ 0.1"
+
+
+def test_a_tau_mag_shorter_than_the_sample_time_is_refused(run, tmp_path):
+    lines = ["t,gyro_z,mag_x,mag_y,mag_z"] + [f"{i / 5!r},1.0,0.202,-0.01,0.442" for i in range(100)]  # 5 Hz
+    p = tmp_path / "slow.csv"
+    p.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    code, out, err = run("replay", p, "-f", "thesis", "--set", "blend=time_constant", "--set", "tau_mag=0.15")
+    _one_line_error(code, err, "tau_mag = 0.15 s is shorter than the log's sample time 0.2 s")
+
+
+@pytest.mark.parametrize("name", ["f.parquet", "f.h5"])
+def test_emulate_refuses_a_binary_format_suffix(run, tmp_path, name):
+    code, out, err = run("emulate", "static", "--duration", "2", "--out", tmp_path / name)
+    _one_line_error(code, err, f"--out {tmp_path / name}", "give a .csv file name")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("option, value", [("--train-seeds", "-1"), ("--heldout-seeds", "4,-3")])
+def test_a_negative_suite_seed_is_named_by_its_own_option(run, tmp_path, option, value):
+    code, out, err = run("optimise", option, value, "--duration", "2", "--trials", "2", "--no-progress",
+                         "--storage", f"sqlite:///{tmp_path}/s.db")
+    _one_line_error(code, err, f"{option} -", "non-negative integer")
+    assert "--seed " not in err and out == ""  # refused before the suite is announced
+
+
+def test_two_reports_in_one_directory_keep_their_own_figures(tmp_path):
+    from yawtune.report.build import FIGURES_OWNER, figures_dir
+
+    e, q = tmp_path / "e.pdf", tmp_path / "q.pdf"
+    assert figures_dir(e) == tmp_path / "figures"  # the first report there
+    (tmp_path / "figures").mkdir()
+    (tmp_path / "figures" / "00_title.png").write_bytes(b"e's")
+    (tmp_path / "figures" / FIGURES_OWNER).write_text("e.pdf\n", encoding="utf-8")
+    e.write_bytes(b"%PDF e")
+    assert figures_dir(e) == tmp_path / "figures"  # written again: its own
+    assert figures_dir(q) == tmp_path / "q.figures"  # another PDF beside it: not e's PNGs
+    e.unlink()
+    assert figures_dir(q) == tmp_path / "figures"  # e.pdf is gone: figures/ is free

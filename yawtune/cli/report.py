@@ -12,7 +12,8 @@ from .common import app, err_console, fail, say
 @app.command()
 def report(
     out: Annotated[Path, typer.Option("--out", "-o", metavar="FILE",
-                                      help="PDF to write (PNGs go to figures/ beside it).")] = Path(
+                                      help="PDF to write (PNGs go to figures/ beside it, or to NAME.figures/ "
+                                           "where figures/ holds another report's).")] = Path(
         "reports/evaluation.pdf"),
     study: Annotated[str | None, typer.Option("--study", metavar="NAME",
                                               help="Optimised set from this study (in --storage).")] = None,

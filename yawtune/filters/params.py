@@ -73,6 +73,7 @@ class FilterParams:
                                 sample, Ψ ← Ψ + Δψ_gyro − b/period + w·(dt/τ)·wrap(Ψ_mag_raw + offset − Ψ)
                                 (issue 20 item 5; dt the log's median sample time)
     tau_mag      s              time_constant: the time constant τ of the magnetometer's pull
+                                (≥ 0.1 s, and at least the log's sample time: dt/τ ≤ 1)
     gate         bool           time_constant: the plausibility test gates the pull (w = 1 only
                                 while the latest test passed; else w = 1 always)
     timing       samples|seconds the units above (samples, the default: the thesis's, at the
@@ -350,6 +351,13 @@ class ParamSpec:
         raise YawtuneError(f"parameter {self.name} = {value!r} is out of range: it must be {self.must}")
 
 
+#: The shortest tau_mag (s): the pull moves the heading by dt/tau_mag of its distance to the
+#: magnetic heading per sample, which overshoots beyond 1 and diverges beyond 2 (a pull of
+#: 1e-9 s turned a replay's heading into noise); 0.1 s keeps dt/tau_mag ≤ 1 down to 10 Hz
+#: logs, and the filter refuses a log whose sample time is longer than tau_mag.
+TAU_MAG_MIN = 0.1
+
+
 _THRESHOLD = dict(low=0.0, high=math.inf, open_low=True, open_high=True, valid="> 0 (1e9: off)",
                   # finite: an infinite threshold would also make every score table unprintable as JSON
                   must="a finite number > 0 (1e9 disables the criterion)")
@@ -417,9 +425,12 @@ PARAMETERS: dict[str, ParamSpec] = {p.name: p for p in (
     ParamSpec("blend", "choice", " | ".join(BLEND_MODES), "variant: the correction, Glg. 18/19 every period "
               "(thesis) or a per-sample pull towards the raw magnetic heading with time constant tau_mag "
               "(time_constant)", "Glg. 18/19 (yawtune variant, issue 20)", choices=BLEND_MODES),
-    ParamSpec("tau_mag", "s", "> 0", "blend=time_constant: time constant of the magnetometer's pull on the "
-              "heading (dt/tau_mag per sample)", "Glg. 18/19 (yawtune variant, issue 20)", low=0.0,
-              high=math.inf, open_low=True, open_high=True, must="a finite number > 0 (seconds)"),
+    ParamSpec("tau_mag", "s", f"≥ {TAU_MAG_MIN:g}", "blend=time_constant: time constant of the magnetometer's "
+              "pull on the heading (dt/tau_mag per sample; at least one sample time, else the pull overshoots "
+              "and the heading diverges)", "Glg. 18/19 (yawtune variant, issue 20)", low=TAU_MAG_MIN,
+              high=math.inf, open_high=True,
+              must=f"a finite number ≥ {TAU_MAG_MIN:g} s (the sample time of a 10 Hz log: a shorter one "
+                   "pulls the heading past the magnetic one every sample, and it diverges)"),
     ParamSpec("gate", "bool", "true | false", "blend=time_constant: the magnetometer pulls only while the "
               "latest plausibility test passed (ignored with blend=thesis)", "§4.2.2 (yawtune variant, issue 20)"),
     ParamSpec("timing", "choice", " | ".join(TIMINGS), "units of mean_size, period and the thresholds: samples and "

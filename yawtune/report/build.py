@@ -10,7 +10,9 @@ the one filter implementation; a summary cell is the mean ± standard deviation 
 |drift| against the emulator's truth over those n seeds (SPEC §7: ``drift``, error at
 the end of the log minus the error at the first ready sample). The PDF is written to a
 temporary file next to ``out`` and renamed, so an interrupted run leaves an earlier
-report intact. Every figure is also written as PNG to ``reports/figures/``."""
+report intact. Every figure is also written as PNG to ``figures/`` beside the PDF, or to
+``NAME.figures/`` when ``figures/`` holds the PNGs of another report in the same directory
+(:func:`figures_dir`)."""
 
 from __future__ import annotations
 
@@ -97,11 +99,31 @@ def _cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
+#: the file in ``figures/`` that names the PDF whose PNGs it holds
+FIGURES_OWNER = ".report"
+
+
+def figures_dir(out: Path) -> Path:
+    """Where the PNGs of the report ``out`` go: ``figures/`` beside it, unless that holds the
+    PNGs of another report that is still there (two PDFs in one directory), whose figures
+    would be replaced: then ``NAME.figures/`` (``q.pdf`` → ``q.figures/``). ``figures/``
+    names its report in :data:`FIGURES_OWNER`; one without it (an earlier version's) is
+    taken as this report's."""
+    shared = out.parent / "figures"
+    try:
+        owner = (shared / FIGURES_OWNER).read_text(encoding="utf-8").strip()
+    except (OSError, UnicodeDecodeError):
+        return shared
+    if owner in ("", out.name) or "/" in owner or not (out.parent / owner).is_file():
+        return shared
+    return out.parent / f"{out.stem}.figures"
+
+
 def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | None = None,
                  params: str | Path | None = None, logs=(), broad: str | Path | None = None, seed: int = 1,
                  quick: bool = False, progress=None, storage: str | None = None) -> ReportResult:
     """Write the evaluation PDF to ``out`` (atomically) and its figures as PNG to
-    ``<out dir>/figures/``.
+    :func:`figures_dir` (``<out dir>/figures/``, or ``<out dir>/NAME.figures/``).
 
     study / params  the optimised set: a study name (in ``storage``, as ``optimise
                     --storage``: default reports/yawtune.db) or a TOML file;
@@ -143,7 +165,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         trials = broad_trials(broad)  # a missing or empty directory is a one-line error before the work
         broad_note = f"{len(trials)} trials of {broad}, scored with the benchmark's metric (its own page)."
     broad_prepared = check_inputs(logs, trials if broad is not None else [])
-    fig_dir = out.parent / "figures"
+    fig_dir = figures_dir(out)
     check_writable(fig_dir / "00_title.png", param="out")  # the PNGs beside the PDF, before the work too
     n_seeds = 2 if quick else 5
     seeds = tuple(range(seed, seed + n_seeds))
@@ -221,6 +243,10 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         step("writing", 0.85)
         n_own = len(own)
         pngs, titles = pages.finish(own, [figures], lambda k: step("writing", 0.85 + 0.15 * k / n_own))
+    if fig_dir.name == "figures":
+        from ..fileio import write_atomic
+
+        write_atomic(fig_dir / FIGURES_OWNER, out.name + "\n", param="out")
     step(None, 1.0)
     return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt.source],
                         stages.seconds, stages.cpu_seconds)

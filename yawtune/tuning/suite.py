@@ -84,6 +84,10 @@ class SuiteDefinition:
     def check(self) -> None:
         if not self.scenarios:
             raise YawtuneError(f"suite {self.name!r} has no scenarios")
+        for param, seeds in (("train_seeds", self.train_seeds), ("heldout_seeds", self.heldout_seeds)):
+            bad = next((x for x in seeds if isinstance(x, bool) or not isinstance(x, int) or x < 0), None)
+            if bad is not None:  # here, under the option's own name, not as the emulator's --seed later
+                raise YawtuneError("a seed must be a non-negative integer", param=param, value=repr(bad))
         # a scenario or seed given twice is one log counted twice in the mean (and one fold of the CV)
         for param, values in (("scenarios", self.scenarios), ("train_seeds", self.train_seeds),
                               ("heldout_seeds", self.heldout_seeds), ("holdout", self.holdout_scenarios)):

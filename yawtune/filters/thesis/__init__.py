@@ -159,6 +159,10 @@ def variant_options(params: FilterParams, sample_time: float | None = None) -> n
             raise YawtuneError("blend=time_constant needs the log's sample time (dt/tau_mag per sample); these "
                                "sensor steps have none: make them with sensor_steps (at least two samples) or "
                                "give sample_time", param="params")
+        if sample_time > params.tau_mag:  # dt/tau > 1: each sample's pull overshoots the magnetic heading
+            raise YawtuneError(f"tau_mag = {params.tau_mag:g} s is shorter than the log's sample time "
+                               f"{sample_time:g} s: the pull would overshoot every sample and the heading diverge; "
+                               f"give tau_mag ≥ {sample_time:g} s", param="params")
         o[OPT_DT_TAU] = sample_time / params.tau_mag
     return o
 

@@ -78,7 +78,7 @@ def read_i8quatplay(path: str | Path, mapping: Mapping | str | Path | None = Non
             # in place on the reader's array: the columns stay one buffer (the filter's (n, 3) views)
             values = np.multiply(values, c.scale, out=values) if regular else values * c.scale
         if c.canonical and np.isnan(values).any() and fix_gaps:
-            values, note = _fill_gaps(values, max_gap, c.source, path, plan.first_data_line)
+            values, note = _fill_gaps(values, max_gap, c.source, path, plan.first_data_line, kind=_gap_kind(c.name))
             gaps.append(note)
         data[c.name] = values
     df = pd.DataFrame(data, copy=False)  # the columns as read: a long log is not held twice
@@ -251,7 +251,21 @@ def _is_utf8(path: Path) -> bool:
             return False
 
 
-def _fill_gaps(values: np.ndarray, max_gap: int, source: str, path: Path, first_line: int):
+#: columns of codes (the firmware's filter mode, the emulator's disturbed flag): a gap is
+#: held at the code before it, never a code between two (a mode 1.5 the firmware never has)
+_HELD_COLUMNS = ("filter_mode", "truth_disturbed")
+
+
+def _gap_kind(name: str) -> str:
+    return "time" if name == "t" else "held" if name in _HELD_COLUMNS else "interpolated"
+
+
+def _fill_gaps(values: np.ndarray, max_gap: int, source: str, path: Path, first_line: int,
+               kind: str = "interpolated"):
+    """``values`` with each interior run of up to ``max_gap`` NaNs filled: ``kind``
+    "interpolated" linearly, "held" with the value before the run, "time" on the log's
+    step grid (the median step after the sample before the run; a run whose neighbours
+    are not that many steps apart is refused: samples are missing there, not cells)."""
     nan = np.isnan(values)
     idx = np.flatnonzero(nan)
     # runs of consecutive NaNs
@@ -265,5 +279,23 @@ def _fill_gaps(values: np.ndarray, max_gap: int, source: str, path: Path, first_
             )
     good = ~nan
     values = values.copy()
-    values[nan] = np.interp(np.flatnonzero(nan), np.flatnonzero(good), values[good])
-    return values, f"--fix-gaps: interpolated {int(nan.sum())} cell(s) in {len(starts)} gap(s) of column {source!r}"
+    if kind == "interpolated":
+        values[nan] = np.interp(np.flatnonzero(nan), np.flatnonzero(good), values[good])
+        return values, f"--fix-gaps: interpolated {int(nan.sum())} cell(s) in {len(starts)} gap(s) of column {source!r}"
+    if kind == "held":
+        for s, e in zip(starts, ends, strict=True):
+            values[s:e + 1] = values[s - 1]
+        return values, (f"--fix-gaps: held the previous value in {int(nan.sum())} cell(s) in {len(starts)} gap(s) "
+                        f"of column {source!r}")
+    known = values[good]
+    step = float(np.median(np.diff(known))) if len(known) > 1 else 0.0
+    for s, e in zip(starts, ends, strict=True):
+        n = e - s + 1
+        if not (step > 0 and abs(values[e + 1] - values[s - 1] - (n + 1) * step) <= 0.5 * step):
+            raise YawtuneError(
+                f"{path}: column {source!r} (the time) has a gap of {n} empty cell(s) from line {first_line + s} "
+                f"that is not {n + 1} steps of {step:g} s between its neighbours: --fix-gaps cannot place the "
+                "samples there")
+        values[s:e + 1] = values[s - 1] + step * np.arange(1, n + 1)
+    return values, (f"--fix-gaps: filled {int(nan.sum())} time cell(s) in {len(starts)} gap(s) of column "
+                    f"{source!r} on the {step:g} s step grid")

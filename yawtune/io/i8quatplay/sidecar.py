@@ -35,12 +35,23 @@ def _sidecar_data(p: Path) -> dict:
     return {k: v for k, v in data.items() if k != "format"}
 
 
+#: suffixes of binary formats (Parquet, HDF5 as BROAD's, spreadsheets, NumPy, PX4's ULog): a
+#: CSV written under one is a file that neither yawtune (which reads a .h5 as BROAD) nor
+#: the format's own tools read as the user expects
+BINARY_SUFFIXES = (".parquet", ".pq", ".feather", ".arrow", ".hdf5", ".h5", ".xlsx", ".xls", ".npz", ".npy",
+                   ".mat", ".ulg")
+
+
 def check_log_output(path: str | Path, *, param: str | None = None) -> Path:
-    """Refuse, before the work, a CSV name whose sidecar would be the same file (a link)
-    or that cannot be written (see :func:`yawtune.fileio.check_writable`)."""
+    """Refuse, before the work, a CSV name with the suffix of a binary format, one whose
+    sidecar would be the same file (a link) or that cannot be written (see :func:`yawtune.fileio.check_writable`)."""
     from ...fileio import check_not_input, check_writable
 
     path = Path(path)
+    if path.suffix.lower() in BINARY_SUFFIXES:  # the file would be CSV text under a binary format's name
+        message = (f"a {path.suffix} file name promises another format; the log is written as an I8QuatPlay CSV "
+                   "(text): give a .csv file name")
+        raise (YawtuneError(message, param=param, value=path) if param else YawtuneError(f"{path}: {message}"))
     sp = sidecar_path(path)
     try:
         check_not_input(sp, [path])
