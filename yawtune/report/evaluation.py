@@ -33,7 +33,8 @@ class OptimisedSet:
     importances  {parameter: importance} or the reason there are none
     table        the short study's rows against the presets (tuning's typed ResultRow), else []
     train_seeds  the emulated seeds it was trained on, () where not known
-    objective    the study's first objective; train_value its best value on its training logs
+    objective    the study's first objective; train_value its best value on its training logs;
+                 second_objective its second (the Pareto front's y axis), None for one objective
     verdicts     the lines optimise printed of the tuned set against the best preset on logs it
                  was not tuned on (held-out, cross-validated), () where none were judged
     recommendation  the line saying which set optimise recommended and why ("" where unknown)"""
@@ -46,6 +47,7 @@ class OptimisedSet:
     table: list = field(default_factory=list)
     train_seeds: tuple[int, ...] = ()
     objective: str = "rmse"
+    second_objective: str | None = None
     train_value: float | None = None
     verdicts: tuple[str, ...] = ()
     recommendation: str = ""
@@ -84,7 +86,8 @@ def run_optimisation(*, study: str | None, params: str | Path | None, seed: int,
                                           None if shown.cross_validation is None else shown.cross_validation.verdict)
                          if v is not None)
         return OptimisedSet(p, f"study {study!r} in {shown.storage} ({best})", hist, pareto, shown.importances,
-                            objective=objective, train_value=shown.best.values[0], verdicts=verdicts,
+                            objective=objective, second_objective=shown.config.get("second_objective"),
+                            train_value=shown.best.values[0], verdicts=verdicts,
                             recommendation="" if shown.recommendation is None else shown.recommendation.reason)
     trials = 8 if quick else 60
     train_seeds = STUDY_TRAIN_SEEDS[quick]

@@ -228,11 +228,14 @@ def bar_figure(title: str, groups: dict, ylabel: str, caption: str):
 
 
 def optimisation_figure(history, importances, pareto, caption: str, table=None,
-                        title: str = "Optimisation — history, importances, train / held-out table"):
+                        title: str = "Optimisation — history, importances, train / held-out table",
+                        axes: tuple[str, str] = ("objective", "second objective")):
     """History (trial number, value) with the best so far; importances {param: value}
     (or a reason string); the Pareto front [(v1, v2)] when the study had two objectives,
     else the history takes its place as well; ``table`` (header, rows, bold) as in
-    :func:`table_page` under the panels (the parameter sets, train / held-out)."""
+    :func:`table_page` under the panels (the parameter sets, train / held-out). ``axes``:
+    what the first and the second objective are, with their units (the history's y axis,
+    the front's x and y)."""
     fig = plt.figure(figsize=(11.0, 7.2))
     fig.suptitle(title, fontsize=13, x=0.02, ha="left", fontweight="bold")
     # with a table the panels take the upper half of the page and the table the band below
@@ -248,15 +251,15 @@ def optimisation_figure(history, importances, pareto, caption: str, table=None,
             # a few bad trials (45° against a best of 2°) would flatten the best-so-far line
             ax.set_yscale("log")
     ax.set_xlabel("trial number")
-    ax.set_ylabel("objective: rmse vs truth [deg]")
+    ax.set_ylabel(f"objective: {axes[0]}")
     ax.set_title("history", fontsize=10)
     ax.grid(alpha=0.3)
     if pareto:
         ax = fig.add_subplot(gs[0, 1])
         p = np.array(pareto, dtype=float)
         ax.plot(p[:, 0], p[:, 1], "o-", color=COLORS["optimised"])
-        ax.set_xlabel("first objective [deg]")
-        ax.set_ylabel("second objective")
+        ax.set_xlabel(axes[0])
+        ax.set_ylabel(axes[1])
         ax.set_title("Pareto front", fontsize=10)
     ax = fig.add_subplot(gs[0, 2])
     if isinstance(importances, dict) and importances:

@@ -9,11 +9,35 @@ from ..evaluation import THESIS_TUNED, Evaluation, OptimisedSet
 from . import OPT_TITLE
 from .cells import parameter_cell
 
+#: what each objective is, as an axis says it (the scores: yawtune.scoring)
+OBJECTIVE_TEXT = {
+    "rmse": "rmse vs truth (offset removed)",
+    "rmse_abs": "rmse_abs vs truth (no offset removed)",
+    "drift": "|drift| (error at the end − at the start)",
+    "max_abs": "max |error| vs truth",
+    "not_ready": "not ready (share of the samples)",
+    "lag": "lag behind the truth",
+}
+
+
+def objective_axis(objective: str | None) -> str:
+    """An objective as an axis label: what it is and its unit, e.g. "|drift| (…) [deg]"."""
+    from ...tuning.objective import OBJECTIVE_UNITS
+
+    if not objective:
+        return "second objective"
+    unit = OBJECTIVE_UNITS.get(objective)
+    return OBJECTIVE_TEXT.get(objective, objective) + (f" [{unit}]" if unit else "")
+
+
 def optimisation_page(opt: OptimisedSet, ev: Evaluation):
     """The study's history, importances (and Pareto front) over the table of the optimised
     set and the presets, train / held-out."""
+    from ...tuning.objective import OBJECTIVE_UNITS
+
     objective = opt.objective
-    header = ["parameter set", *THESIS_TUNED, f"train {objective} [deg]", f"held-out {objective} [deg]"]
+    unit = OBJECTIVE_UNITS.get(objective, "–")
+    header = ["parameter set", *THESIS_TUNED, f"train {objective} [{unit}]", f"held-out {objective} [{unit}]"]
     rows, bold = [], []
     for r in opt.table:
         rows.append([r.name, *[parameter_cell(k, r.params[k]) for k in THESIS_TUNED],
@@ -35,8 +59,9 @@ def optimisation_page(opt: OptimisedSet, ev: Evaluation):
              f"{ev.seeds[0]}–{ev.seeds[-1]}, never seen")
     return F.optimisation_figure(opt.history, opt.importances, opt.pareto, (
         f"Source: {opt.source}. History: objective of every finished trial and the best so far. Table: "
-        f"{objective} against truth [deg], mean over the logs of each split ({where}); the best per column in "
-        f"bold.{_judged(opt)}"), table=(header, rows, bold), title=OPT_TITLE)
+        f"{objective_axis(objective)}, mean over the logs of each split ({where}); the best per column in "
+        f"bold.{_judged(opt)}"), table=(header, rows, bold), title=OPT_TITLE,
+        axes=(objective_axis(objective), objective_axis(opt.second_objective)))
 
 
 def _judged(opt: OptimisedSet) -> str:
