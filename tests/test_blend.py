@@ -265,12 +265,12 @@ def test_catalogue_switches_and_toml_round_trip(tmp_path):
     path = tmp_path / "blended.toml"
     path.write_text(p.to_toml(annotated=True))
     assert FilterParams.from_toml(path) == p
-    assert "# tau_mag [s; > 0]" in p.to_toml(annotated=True)
+    assert "# tau_mag [s; ≥ 0.1]" in p.to_toml(annotated=True)
     assert FilterParams.from_dict(parse_c_header(c_header(p))) == p
 
 
 @pytest.mark.parametrize("settings, message", [
-    (["tau_mag=0"], "parameter tau_mag = 0.0 is out of range: it must be a finite number > 0 (seconds)"),
+    (["tau_mag=0"], "parameter tau_mag = 0.0 is out of range: it must be a finite number ≥ 0.1 s (the sample"),
     (["tau_mag=-3"], "parameter tau_mag = -3.0 is out of range"),
     (["tau_mag=inf"], "parameter tau_mag = inf is out of range"),
     (["blend=kalman"], "parameter blend = 'kalman': choose one of thesis, time_constant"),
@@ -311,7 +311,7 @@ def test_search_space_of_the_blend():
     assert {"tuned + blend", TIME_CONSTANT.label, TIME_CONSTANT_GATED.label} <= set(labels)
     assert TIME_CONSTANT.label not in [c.label for c in configurations(["guard"])]
     assert labels[-1] == "tuned + all variants"
-    with pytest.raises(YawtuneError, match=r"tau_mag = 0.0 is out of range: it must be a finite number > 0"):
+    with pytest.raises(YawtuneError, match=r"tau_mag = 0.0 is out of range: it must be a finite number ≥ 0.1 s"):
         parse_space(["tau_mag=0:10"])
 
 
