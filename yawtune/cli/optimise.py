@@ -309,11 +309,16 @@ def _render_optimise(s) -> None:
     sets.add_column("set", no_wrap=True)
     for c, u in (("th_gyro", "deg"), ("th_norm", "G"), ("th_diff", "deg"), ("mean_size", "samples")):
         sets.add_column(escape(f"{c}\n[{u}]"), justify="right", no_wrap=True)
-    for r in s.table:
+    # the variant switches of each set (the chosen configuration's, the presets' under them)
+    switched = [r.variants or [] for r in s.table]
+    if any(switched):
+        sets.add_column("variants")
+    for r, on in zip(s.table, switched, strict=True):
         p = r.params
         name = r.name + (" (s)" if p.get("timing") == "seconds" else "")
         sets.add_row(*[escape(c) for c in (name, f"{p['th_gyro']:.4g}", f"{p['th_norm']:.4g}",
-                                           f"{p['th_diff']:.4g}", _count(p["mean_size"]))])
+                                           f"{p['th_diff']:.4g}", _count(p["mean_size"]))],
+                     *([escape(", ".join(on) or "–")] if any(switched) else []))
     _print_table(sets)
     if s.best is not None:
         from ..filters.params import FilterParams

@@ -192,13 +192,23 @@ def cross_validate(logs, folds: int, configurations: Sequence[Configuration] | N
         obj, sp = resolve_objective(objective, logs, sp)
         resolved.append((c, sp))
     objective = obj
-    presets = preset_sets(resolved[0][1])
-    scored = score_sets(presets, logs, filter_name, objective)
-    preset_logs = [_per_log(e, objective) for e in scored]
+    # each configuration against the presets under its own switches (tab3 with the blend
+    # for a blend configuration: preset_sets), as the study's result table compares them
+    def key(p):  # one preset under the same settings is scored once
+        return repr(sorted((k, v) for k, v in p.to_dict().items() if k != "name"))
+
+    scores_of: dict[str, list] = {}
+    presets_of = []
+    for _c, sp in resolved:
+        sets = preset_sets(sp)
+        todo = [p for p in sets if key(p) not in scores_of]
+        for p, e in zip(todo, score_sets(todo, logs, filter_name, objective) if todo else [], strict=True):
+            scores_of[key(p)] = _per_log(e, objective)
+        presets_of.append((sets, [scores_of[key(p)] for p in sets]))
     labels = [tl.label for tl in logs]
     results = []
     with stage(progress, "cross-validating", len(resolved) * len(members) * trials) as bar:
-        for c, sp in resolved:
+        for (c, sp), (_presets, preset_logs) in zip(resolved, presets_of, strict=True):
             held = [math.nan] * len(logs)
             fold_rows = []
             for f, idx in enumerate(members):
@@ -218,7 +228,9 @@ def cross_validate(logs, folds: int, configurations: Sequence[Configuration] | N
                     [_mean([pl[i] for i in idx]) for pl in preset_logs], p.to_dict()))
             results.append(ConfigurationScores(c.label, list(c.variants), ScoreSpread.of(held), _finite(held),
                                                fold_rows))
-    chosen = min(results, key=lambda r: math.inf if r.tuned.mean is None else r.tuned.mean)
+    k = min(range(len(results)), key=lambda i: math.inf if results[i].tuned.mean is None else results[i].tuned.mean)
+    chosen = results[k]
+    presets, preset_logs = presets_of[k]
     v = verdict("cross-validated", objective, chosen.per_log,
                 [(p.name, _finite(pl)) for p, pl in zip(presets, preset_logs, strict=True)])
     return CrossValidation(

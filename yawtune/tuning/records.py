@@ -55,6 +55,8 @@ class ResultRow(Record):
     gap              heldout − train
     by_split         mean objective per split; per_log: one entry per log
     second_by_split  the second objective per split (two-objective studies only)
+    variants         the variant switches the set has on (the study's fixed ones, the
+                     chosen configuration's: its presets have them too), None for none
     """
 
     name: str
@@ -65,7 +67,8 @@ class ResultRow(Record):
     by_split: dict[str, float | None]
     per_log: list[dict[str, Any]]
     second_by_split: dict[str, float | None] | None = None
-    _omit_if_none = ("second_by_split",)
+    variants: list[str] | None = None
+    _omit_if_none = ("second_by_split", "variants")
 
 
 @dataclass(frozen=True)

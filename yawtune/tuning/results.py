@@ -28,13 +28,19 @@ def _tunable(p: FilterParams) -> dict:
 
 
 def preset_sets(space: SearchSpace) -> list[FilterParams]:
-    """tab3…tab6 with the study's fixed non-threshold settings (period, tilt, …). The presets
-    stay in samples (their 100 Hz meaning) in a space in seconds: its settings are taken
-    at 100 Hz."""
+    """tab3…tab6 with the study's fixed non-threshold settings (period, tilt, the variant
+    switches, …): what the study's own set is compared with. A preset with a variant
+    switched on is named for it ("tab3 (+blend)"), so a table never shows two numbers for
+    one "tab3". The presets stay in samples (their 100 Hz meaning) in a space in seconds:
+    its settings are taken at 100 Hz."""
     keep = set(DEFAULT_RANGES)
     settings = {k: v for k, v in dataclasses.asdict(space.base().at_rate(FIRMWARE_RATE_HZ)).items()
                 if k not in keep and k != "name" and k in PARAM_NAMES}
-    return [p.replace(**settings, name=n) for n, p in PRESETS.items()]
+    out = []
+    for n, p in PRESETS.items():
+        q = p.replace(**settings)
+        out.append(q.replace(name=n + (f" (+{'+'.join(q.variants_on)})" if q.variants_on else "")))
+    return out
 
 
 def preset_starts(space: SearchSpace) -> list[dict]:
@@ -144,6 +150,8 @@ def _summarise(study, evaluator: Evaluator, train, heldout, space, suite, out, s
                "by_split": bys, "per_log": entry["per_log"]}
         if "second_by_split" in entry:
             row["second_by_split"] = entry["second_by_split"]
+        if p.variants_on:
+            row["variants"] = list(p.variants_on)
         rows.append(row)
     summary["table"] = rows
     if bt is not None:
