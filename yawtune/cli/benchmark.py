@@ -152,9 +152,10 @@ def _print_group_trials(result, group: str) -> None:
                         for w in _trial_number_and_words(tr, group)[1].split()), default=0)
 
     def fits(filters: list[str]) -> bool:
-        # the numbers never wrap: their table's natural width, and room for the names' longest word
+        # the numbers never wrap: their table's natural width, a column gap (rule and padding) and room for
+        # the names' longest word
         numbers = _trial_table(result, group, filters, names=False)
-        return Measurement.get(console, console.options, numbers).maximum + 1 + longest_word <= console.width
+        return Measurement.get(console, console.options, numbers).maximum + 2 + longest_word <= console.width
 
     chunks: list[list[str]] = []
     for f in (g.filter for g in result.groups if g.group == group):

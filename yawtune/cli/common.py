@@ -234,8 +234,13 @@ def _column_name(col) -> str:
     """A column's header as words ("drift [deg]"), for the "more columns:" line."""
     from rich.text import Text
 
-    header = col.header if isinstance(col.header, str) else getattr(col.header, "plain", str(col.header))
-    return " ".join(Text.from_markup(header).plain.split()) or "(unnamed)"
+    def words(cell) -> str:
+        text = cell if isinstance(cell, str) else getattr(cell, "plain", str(cell))
+        return " ".join(Text.from_markup(text).plain.split())
+
+    # a column without a header (benchmark's "best" marks) is named by what it shows
+    shown = next((words(c) for c in col._cells if words(c)), "")
+    return words(col.header) or (f"the {shown!r} column" if shown else "an empty column")
 
 
 def _check_outputs(outputs: dict[str, Path | None], inputs: list, more: dict[str, Path | None] | None = None) -> None:
