@@ -19,6 +19,7 @@ def _one_line_error(code: int, err: str, *needles: str) -> None:
         assert n in lines[0], err
 
 
+@pytest.mark.slow
 def test_a_seconds_set_shows_its_mean_size_rounded_and_json_keeps_it(run, tmp_path, monkeypatch):
     for f in ("small_de.csv", "small_de.json"):
         shutil.copy(REPO / "tests" / "data" / f, tmp_path)

@@ -14,6 +14,8 @@ import shutil
 import sys
 from pathlib import Path
 
+import pytest
+
 
 REPO = Path(__file__).resolve().parents[2]
 WIDTHS = (40, 55, 70, 80)
@@ -105,6 +107,7 @@ def _widths(run, monkeypatch, args, wide_width: int = 250):
     return wide, outs
 
 
+@pytest.mark.slow
 def test_replay_keeps_every_digit_at_every_width(run, monkeypatch):
     wide, outs = _widths(run, monkeypatch, ["replay", "logs/static_magnet.csv"])
     assert "47.993" in wide and "161.926" in wide and "0.336" in wide
@@ -116,6 +119,7 @@ def test_replay_keeps_every_digit_at_every_width(run, monkeypatch):
     assert "--wide" in outs[40]
 
 
+@pytest.mark.slow
 def test_optimise_and_study_show_keep_every_digit(run, monkeypatch, tmp_path):
     for f in ("small_de.csv", "small_de.json"):
         shutil.copy(REPO / "tests" / "data" / f, tmp_path)
@@ -129,6 +133,7 @@ def test_optimise_and_study_show_keep_every_digit(run, monkeypatch, tmp_path):
     _widths(run, monkeypatch, ["study", "show", "g", "--storage", "sqlite:///study.db"])
 
 
+@pytest.mark.slow
 def test_benchmark_keeps_every_digit(run, monkeypatch, tmp_path):
     sys.path.insert(0, str(REPO / "tests"))
     from broad_synthetic import write_trials
@@ -139,3 +144,35 @@ def test_benchmark_keeps_every_digit(run, monkeypatch, tmp_path):
 
 def test_params_keeps_every_digit(run, monkeypatch):
     _widths(run, monkeypatch, ["params", "--preset", "tab6"])
+
+
+@pytest.mark.parametrize("width", WIDTHS)
+def test_a_squeezed_table_drops_whole_columns_and_folds_its_labels(capsys, monkeypatch, width):
+    """The renderer alone (what replay draws for logs/static_magnet.csv): every number whole."""
+    from rich.table import Table
+
+    from yawtune.cli import common
+
+    monkeypatch.setattr(common.console, "width", width)
+    table = Table()
+    table.add_column("filter", no_wrap=True)
+    for h in ("drift\n[deg]", "rmse\n[deg]", "max_abs\n[deg]", "detections", "not ready"):
+        table.add_column(h, justify="right", no_wrap=True)
+    rows = [("gyro", "3.747", "1.940", "3.790", "–", "–"), ("concept1[firmware]", "3.684", "1.905", "3.727", "261",
+                                                              "97.8 %"),
+            ("reject[firmware]", "-0.192", "47.993", "161.926", "28", "10.5 %")]
+    for r in rows:
+        table.add_row(*r)
+    dropped = common._print_table(table) or []
+    out = capsys.readouterr().out
+    shown = set(_numbers(out))
+    kept = 5 - len(dropped)
+    for r in rows:
+        for cell in r[1:1 + kept]:
+            if cell != "–":
+                assert cell.split()[0] in shown, (cell, out)
+    assert shown <= {c.split()[0] for r in rows for c in r[1:]}  # no number cut short
+    assert all(len(line) <= width for line in out.splitlines() if line.startswith(("│", "┃")))
+    assert (width >= 70) == (not dropped) and kept >= 2  # drift and rmse at 40 columns too
+    if dropped:
+        assert "more columns: " + ", ".join(dropped) in " ".join(out.split())

@@ -40,6 +40,7 @@ def test_the_cross_validation_compares_the_chosen_configuration_with_its_own_pre
     assert abs(own["by_split"]["train"] - plain["by_split"]["train"]) > 1e-3
 
 
+@pytest.mark.slow
 def test_the_sets_table_shows_the_switches(run, tmp_path, monkeypatch):
     for f in ("small_de.csv", "small_de.json"):
         shutil.copy(REPO / "tests" / "data" / f, tmp_path)
