@@ -704,7 +704,8 @@ def test_progress_never_goes_backwards():
         stages.step(stage, frac)
     stages.step(None, 1.0)
     fractions = [f for _, f in told]
-    assert fractions == sorted(fractions) and fractions[-1] == 0.85 and fractions[4] == 0.8
+    assert fractions == sorted(fractions) and fractions[4] == 0.8
+    assert told[-2:] == [("writing", 0.85), ("writing", 1.0)]  # the end is told: the bar ends at 100 %
     assert list(stages.seconds) == ["optimisation", "summary table", "optimisation page", "BROAD", "writing"]
     assert stages.fraction == 1.0 and all(s >= 0.0 for s in stages.seconds.values())
 
