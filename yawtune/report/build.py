@@ -10,7 +10,9 @@ the one filter implementation; a summary cell is the mean ± standard deviation 
 |drift| against the emulator's truth over those n seeds (SPEC §7: ``drift``, error at
 the end of the log minus the error at the first ready sample). The PDF is written to a
 temporary file next to ``out`` and renamed, so an interrupted run leaves an earlier
-report intact. Every figure is also written as PNG to ``reports/figures/``."""
+report intact. Every figure is also written as PNG to ``figures/`` beside the PDF, or to
+``NAME.figures/`` when ``figures/`` holds the PNGs of another report in the same directory
+(:func:`figures_dir`)."""
 
 from __future__ import annotations
 
@@ -69,6 +71,7 @@ class ReportProgress:
         self.cpu_seconds: dict[str, float] = {}
         self.fraction = 0.0
         self._stage: str | None = None
+        self._told: str | None = None  # the last stage told to progress
         self._since = time.perf_counter()
         self._cpu_since = _cpu_seconds()
 
@@ -80,9 +83,14 @@ class ReportProgress:
                 self.seconds[self._stage] = self.seconds.get(self._stage, 0.0) + now - self._since
                 self.cpu_seconds[self._stage] = self.cpu_seconds.get(self._stage, 0.0) + cpu - self._cpu_since
             self._stage, self._since, self._cpu_since = stage, now, cpu
+        told = self.fraction
         self.fraction = max(self.fraction, fraction)
         if self.progress and stage is not None:
             self.progress(stage, self.fraction)
+            self._told = stage
+        elif self.progress and self.fraction > told and self._told is not None:
+            # the end (the last page written at 96 %): the bar ends full, under the last stage's name
+            self.progress(self._told, self.fraction)
 
 
 def _cpu_seconds() -> float:
@@ -93,11 +101,31 @@ def _cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
+#: the file in ``figures/`` that names the PDF whose PNGs it holds
+FIGURES_OWNER = ".report"
+
+
+def figures_dir(out: Path) -> Path:
+    """Where the PNGs of the report ``out`` go: ``figures/`` beside it, unless that holds the
+    PNGs of another report that is still there (two PDFs in one directory), whose figures
+    would be replaced: then ``NAME.figures/`` (``q.pdf`` → ``q.figures/``). ``figures/``
+    names its report in :data:`FIGURES_OWNER`; one without it (an earlier version's) is
+    taken as this report's."""
+    shared = out.parent / "figures"
+    try:
+        owner = (shared / FIGURES_OWNER).read_text(encoding="utf-8").strip()
+    except (OSError, UnicodeDecodeError):
+        return shared
+    if owner in ("", out.name) or "/" in owner or not (out.parent / owner).is_file():
+        return shared
+    return out.parent / f"{out.stem}.figures"
+
+
 def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | None = None,
                  params: str | Path | None = None, logs=(), broad: str | Path | None = None, seed: int = 1,
                  quick: bool = False, progress=None, storage: str | None = None) -> ReportResult:
     """Write the evaluation PDF to ``out`` (atomically) and its figures as PNG to
-    ``<out dir>/figures/``.
+    :func:`figures_dir` (``<out dir>/figures/``, or ``<out dir>/NAME.figures/``).
 
     study / params  the optimised set: a study name (in ``storage``, as ``optimise
                     --storage``: default reports/yawtune.db) or a TOML file;
@@ -124,9 +152,14 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         if not p.is_file():
             raise YawtuneError("no such file" if not p.exists() else "is not a regular file (the report reads each "
                                "log twice, which a pipe cannot give): save it to a file", param="logs", value=p)
-    from ..fileio import check_outputs, check_writable
+    from ..fileio import check_outputs, check_writable, same_bytes, same_file
     from ..tuning import check_storage, storage_file
 
+    for k, p in enumerate(logs):  # a log twice would be two identical pages
+        other = next((o for o in logs[:k] if same_file(o, p) or same_bytes(o, p)), None)
+        if other is not None:
+            how = f"the same file as {other}" if same_file(other, p) else f"a copy of {other}: the same bytes"
+            raise YawtuneError(f"is given twice ({how}); each log gets one page: give it once", param="logs", value=p)
     check_outputs({"out": out}, [*logs, params], storages={"storage": storage_file(storage) if study else None})
     if study is not None:
         check_storage(storage, create=False)  # read only, and before the work
@@ -140,7 +173,7 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
     # the study (its storage, a finished trial) or the TOML (its ranges) now, not after the
     # emulation's seconds
     given = given_set(study=study, params=params, storage=storage)
-    fig_dir = out.parent / "figures"
+    fig_dir = figures_dir(out)
     check_writable(fig_dir / "00_title.png", param="out")  # the PNGs beside the PDF, before the work too
     n_seeds = 2 if quick else 5
     seeds = tuple(range(seed, seed + n_seeds))
@@ -219,6 +252,10 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         step("writing", 0.85)
         n_own = len(own)
         pngs, titles = pages.finish(own, [figures], lambda k: step("writing", 0.85 + 0.15 * k / n_own))
+    if fig_dir.name == "figures":
+        from ..fileio import write_atomic
+
+        write_atomic(fig_dir / FIGURES_OWNER, out.name + "\n", param="out")
     step(None, 1.0)
     return ReportResult(out, pngs, titles, seeds, time.perf_counter() - t0, [broad_note, opt.source],
                         stages.seconds, stages.cpu_seconds, warnings)
