@@ -1,0 +1,23 @@
+site_name: yawtune
+site_description: Replay, score, tune and emulate the AQopter18 magnetic yaw-drift compensation filter
+docs_dir: docs
+site_dir: site
+strict: true
+nav:
+  - Home: index.md
+  - Design: design.md
+  - Emulator: emulator.md
+  - Optimise: optimise.md
+  - Variants: variants.md
+  - Real data: realdata.md
+  - API reference: api.md
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          options:
+            show_source: false
+            docstring_style: sphinx
+            show_root_heading: true
+            members_order: source
