@@ -71,3 +71,18 @@ def test_the_contracts_name_every_module_they_are_about():
     assert emulator_door == _modules(PACKAGE / "tuning", "yawtune.tuning") - {"yawtune.tuning.suite"}
     optuna_door = set(_contract("optuna only inside yawtune.tuning")["source_modules"])
     assert optuna_door == _modules(PACKAGE, "yawtune") - {"yawtune.tuning", "yawtune.__main__"}
+
+
+#: what the top level of the repository holds: the layout the README names, and the files
+#: that configure it (CI, git, the docs site)
+TOP_LEVEL = {"pyproject.toml", "README.md", "yawtune", "logs", "reports", "tests", "benchmarks", "docs",
+             "mkdocs.yml", ".ci", ".gitignore"}
+
+
+def test_the_top_level_holds_only_the_named_layout():
+    root = Path(__file__).resolve().parents[1]
+    if shutil.which("git") is None or not (root / ".git").exists():
+        pytest.skip("not a git checkout: the tracked files cannot be listed")
+    tracked = subprocess.run(["git", "ls-files"], cwd=root, capture_output=True, text=True, check=True).stdout
+    top = {line.split("/", 1)[0] for line in tracked.splitlines() if line}
+    assert top <= TOP_LEVEL, f"files at the top level that the layout does not name: {sorted(top - TOP_LEVEL)}"
