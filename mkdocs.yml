@@ -5,11 +5,16 @@ site_dir: site
 strict: true
 nav:
   - Home: index.md
+  - Command line: cli.md
+  - Logs and mappings: logs.md
   - Design: design.md
+  - Architecture: architecture.md
   - Emulator: emulator.md
   - Optimise: optimise.md
   - Variants: variants.md
   - Real data: realdata.md
+  - Performance: performance.md
+  - Performance, earlier rounds: performance-history.md
   - API reference: api.md
 plugins:
   - search
