@@ -379,16 +379,37 @@ def test_resuming_with_another_search_space_names_only_what_differs_whole(cvar_s
 
 
 # -- library warnings ------------------------------------------------------------------------------------
-def test_trials_that_score_nothing_fail_without_a_python_warning(tmp_path):
-    code, out, err = yawtune("optimise", DATA / "small_de.csv", "-n", "8", "--param", "mean_size=300:700",
-                             "--storage", "s.db", "--study", "s", "--no-progress", "--out", "b.toml", "--seed", "2",
-                             cwd=tmp_path)  # 500 samples: a mean_size above 490 is never ready
+def _nan_for_long_means(monkeypatch, above: float):
+    """Every set is scored on the same samples, so a set that is never ready scores as its
+    gyro (docs/scoring.md) and no real log gives a NaN objective any more; a NaN is stood in
+    for here by the evaluator returning one for the sets whose mean_size is above ``above``."""
+    import numpy as np
+
+    from yawtune.filters.batch import BatchEvaluator
+
+    values = BatchEvaluator.values
+
+    def patched(self, sets, *args, **kwargs):
+        out = np.array(values(self, sets, *args, **kwargs), dtype=float)
+        out[[s.mean_size > above for s in sets]] = np.nan
+        return out
+
+    monkeypatch.setattr(BatchEvaluator, "values", patched)
+
+
+def test_trials_that_score_nothing_fail_without_a_python_warning(run, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    _nan_for_long_means(monkeypatch, 490)
+    code, out, err = run("optimise", DATA / "small_de.csv", "-n", "8", "--param", "mean_size=300:700",
+                         "--storage", "s.db", "--study", "s", "--no-progress", "--out", "b.toml", "--seed", "2")
     assert code == 0 and "Warning" not in err and err == "", err
-    assert re.search(r"study s: 8 finished trials \(8 this run, \d+ failed\)", out), out
+    assert re.search(r"study s: 8 finished trials \(8 this run, [1-9]\d* failed\)", out), out
 
 
-def test_a_space_where_no_trial_scores_stops_with_one_line(tmp_path):
-    code, out, err = yawtune("optimise", DATA / "small_de.csv", "-n", "4", "--param", "mean_size=600:700",
-                             "--storage", "s.db", "--study", "s", "--no-progress", "--out", "b.toml", cwd=tmp_path)
+def test_a_space_where_no_trial_scores_stops_with_one_line(run, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    _nan_for_long_means(monkeypatch, 0)
+    code, out, err = run("optimise", DATA / "small_de.csv", "-n", "4", "--param", "mean_size=600:700",
+                         "--storage", "s.db", "--study", "s", "--no-progress", "--out", "b.toml")
     one_line(code, err, 2, contains=("the last 200 trials all failed: nothing was scored", "narrow the --param ranges"))
     assert "Warning" not in err and not (tmp_path / "b.toml").exists()

@@ -110,12 +110,12 @@ def _widths(run, monkeypatch, args, wide_width: int = 250):
 @pytest.mark.slow
 def test_replay_keeps_every_digit_at_every_width(run, monkeypatch):
     wide, outs = _widths(run, monkeypatch, ["replay", "logs/static_magnet.csv"])
-    assert "47.993" in wide and "161.926" in wide and "0.336" in wide
+    assert "47.935" in wide and "162.167" in wide and "0.354" in wide
     # 40 columns: the first score columns whole, the rest named instead of cropped
-    assert "47.993" in outs[40] and "0.336" in outs[40]
+    assert "47.935" in outs[40] and "0.354" in outs[40]
     assert "more columns: max_abs [deg], detections, not ready (not shown at 40 columns)" in " ".join(
         outs[40].split())
-    assert "161.926" in outs[55] and "161.926" in outs[70]
+    assert "162.167" in outs[55] and "162.167" in outs[70]
     assert "--wide" in outs[40]
 
 

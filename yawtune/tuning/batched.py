@@ -262,14 +262,14 @@ def bounded_mirror(mirror, history: int):
 #: a runner stops when this many trials in a row scored nothing: the study's target of
 #: finished trials would never be reached (it ran on, failing trials, until interrupted)
 _MAX_FAILED_IN_A_ROW = 200
-_NOTHING_SCORED = ("the last {n} trials all failed: nothing was scored (their objective is NaN: the filter never "
-                   "becomes ready on a training log, e.g. mean_size plus the period longer than a log); narrow the "
-                   "{items} ranges and run the same command again (the finished trials are kept)")
+_NOTHING_SCORED = ("the last {n} trials all failed: nothing was scored (their objective is NaN: no sample of a "
+                   "training log could be scored); narrow the {items} ranges and run the same command again (the "
+                   "finished trials are kept)")
 
 
 def _tell(study, trial, values: list[float], **kw):
-    """``study.tell(trial, values)``, with a trial whose objective is not finite (a set that
-    is never ready on a log, so nothing is scored) told FAIL directly: what Optuna does with
+    """``study.tell(trial, values)``, with a trial whose objective is not finite (a log on
+    which nothing could be scored) told FAIL directly: what Optuna does with
     it too, but Optuna says so with a Python warning and its source line on stderr ("The
     value nan is not acceptable"); the result's count of failed trials says it here."""
     import math
