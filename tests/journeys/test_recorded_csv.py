@@ -164,14 +164,23 @@ def test_benchmark_logs_shows_replays_rmse_abs(run, recorded):
 
 @pytest.mark.slow  # a 3-trial study
 def test_optimise_minimises_the_number_replay_shows_on_the_export(run, recorded, tmp_path, monkeypatch):
-    """optimise has no --mapping: it tunes on the same rows in a plain CSV (the turned truth),
-    and replay of the export through its mapping shows the study's best value."""
+    """optimise reads the export through its mapping, as replay does, and replay of the
+    study's set shows the study's best value, bit for bit; the plain CSV of the same rows
+    gives the same study."""
     monkeypatch.chdir(tmp_path)
-    s = _json(run, "optimise", recorded["plain"], "--trials", "3", "--seed", "1", "--storage", tmp_path / "s.db",
-              "--study", "rig", "--out", tmp_path / "best.toml", "--json")
+    s = _json(run, "optimise", recorded["path"], "--mapping", recorded["mapping"], "--trials", "3", "--seed", "1",
+              "--storage", tmp_path / "s.db", "--study", "rig", "--out", tmp_path / "best.toml", "--json")
     assert s["objective"] == "rmse_abs"  # an orientation truth in a frame of unknown heading
     best = s["best"]["values"][0]
     obj = _json(run, "replay", recorded["path"], "--mapping", recorded["mapping"], "--params", tmp_path / "best.toml",
                 "-f", "thesis", "--json")
     (result,) = obj["results"]
-    assert result["scores"][s["objective"]] == best  # the same rows, read through either door: bit for bit
+    assert result["scores"][s["objective"]] == best
+    plain = _json(run, "optimise", recorded["plain"], "--trials", "3", "--seed", "1", "--storage", tmp_path / "p.db",
+                  "--study", "plain", "--out", tmp_path / "plain.toml", "--json")
+    assert plain["best"]["values"][0] == best  # the same rows, read through either door
+
+
+def test_a_mapping_is_refused_without_log_files(run):
+    code, _, err = run("optimise", "--suite", "thesis", "--mapping", "m.toml", "--trials", "2", "--no-progress")
+    assert code == 2 and err.startswith("yawtune: error:") and "--mapping" in err and len(err.splitlines()) == 1, err

@@ -8,8 +8,8 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from .common import (StrictTimeOpt, _check_outputs, _fmt, _print_table, app, emit, err_console, fail, say, say_command,
-                     variants_text)
+from .common import (MappingOpt, StrictTimeOpt, _check_outputs, _fmt, _print_table, app, emit, err_console, fail, say,
+                     say_command, variants_text)
 
 
 def _seeds(text: str | None, option: str) -> list[int] | None:
@@ -154,6 +154,7 @@ def optimise(
         bool, typer.Option("--no-progress", help="No progress (a bar on a terminal, else a line every 5 s).")
     ] = False,
     strict_time: StrictTimeOpt = False,
+    mapping: MappingOpt = None,
 ) -> None:
     """Tune the thresholds and the mean-filter size with Optuna, with held-out scores.
 
@@ -176,7 +177,7 @@ def optimise(
     space = tuning.parse_space(param, period)
     crowded = tuning.check_run(trials, workers)  # --trials 0, --workers 0: refused before the logs load
     check_seed(seed, workers=workers)  # before the suite is emulated
-    _check_outputs({"out": out}, [*(logs or []), *((holdout or []) if logs else [])], more={
+    _check_outputs({"out": out}, [*(logs or []), *((holdout or []) if logs else []), mapping], more={
         "storage": tuning.storage_file(storage)})  # a journal named like a log would be appended to
     tuning.check_storage(storage)  # in memory, read-only, a database of the user's: before the suite is emulated
     reporter = None if (as_json or no_progress) else Reporter(err_console)
@@ -197,6 +198,7 @@ def optimise(
         announce=None if as_json else _print_suite,
         progress=reporter,
         strict_time=strict_time,
+        mapping=mapping,
     )
     train, held = data.train, data.heldout
     objective, space = tuning.resolve_objective(objective, train, space)

@@ -131,6 +131,7 @@ class TrainingSource:
     checkpoints: tuple[tuple[float, float], ...] = ()
     manifest: str | None = None
     strict_time: bool = False
+    mapping: str | None = None  # the column mapping of every file in ``paths``
 
     def __call__(self) -> list[TuningLog]:
         if self.suite is not None:
@@ -140,19 +141,21 @@ class TrainingSource:
 
             return manifest_logs(read_manifest(self.manifest).train, SPLIT_TRAIN, source=self.manifest)
         return file_logs(self.paths, SPLIT_TRAIN, clean=list(self.clean) or None,
-                         checkpoints=list(self.checkpoints) or None, strict_time=self.strict_time)
+                         checkpoints=list(self.checkpoints) or None, strict_time=self.strict_time,
+                         mapping=self.mapping)
 
 
 def file_logs(paths, split: str, *, clean=None, checkpoints=None, progress: Reporter | None = None,
-              label: str = "preparing logs", strict_time: bool = False) -> list[TuningLog]:
+              label: str = "preparing logs", strict_time: bool = False, mapping=None) -> list[TuningLog]:
     """Load log files (any format :func:`yawtune.io.load_log` reads; ``strict_time``: a
-    repeated time stamp refused, not spread) as tuning logs."""
+    repeated time stamp refused, not spread; ``mapping``: the column mapping of CSV exports,
+    docs/logs.md) as tuning logs."""
     from ..io import load_log
 
     out = []
     with stage(progress, label, len(paths)) as bar:
         for p in paths:
-            out.append(tuning_log(load_log(p, strict_time=strict_time), str(p), split, clean=clean,
+            out.append(tuning_log(load_log(p, strict_time=strict_time, mapping=mapping), str(p), split, clean=clean,
                                   checkpoints=checkpoints))
             bar.advance()
     return out
@@ -232,7 +235,7 @@ def training_set(paths=None, *, manifest=None, suite: str | None = None, holdout
                  train_seeds=None,
                  heldout_seeds=None, duration: float | None = None, clean=None, checkpoints=None,
                  announce: Callable[[SuiteDefinition], None] | None = None,
-                 progress: Reporter | None = None, strict_time: bool = False) -> TrainingSet:
+                 progress: Reporter | None = None, strict_time: bool = False, mapping=None) -> TrainingSet:
     """Log files (``paths``, with ``holdout`` files held out), a log ``manifest`` (a TOML
     file, :mod:`yawtune.manifest`: each log with its own split, clean windows, checkpoints
     and calibration) or an emulated suite
@@ -250,14 +253,17 @@ def training_set(paths=None, *, manifest=None, suite: str | None = None, holdout
             return _training_set(paths, manifest=manifest, suite=suite, holdout=holdout, scenarios=scenarios,
                                  train_seeds=train_seeds, heldout_seeds=heldout_seeds, duration=duration,
                                  clean=clean, checkpoints=checkpoints, announce=announce, progress=progress,
-                                 strict_time=strict_time)
+                                 strict_time=strict_time, mapping=mapping)
     except KeyboardInterrupt:
         raise Interrupted(NOTHING_STORED) from None
 
 
 def _training_set(paths, *, manifest, suite, holdout, scenarios, train_seeds, heldout_seeds, duration, clean,
-                  checkpoints, announce, progress, strict_time=False) -> TrainingSet:
+                  checkpoints, announce, progress, strict_time=False, mapping=None) -> TrainingSet:
     windows, marks = list(clean or []), list(checkpoints or [])
+    if mapping is not None and (manifest is not None or not paths):
+        # an emulated suite is read as the emulator wrote it, a manifest's logs as it says
+        raise YawtuneError("{mapping} is for log files given as {paths}", param="mapping", also=("paths",))
     if strict_time and (manifest is not None or not paths):
         # an emulated suite's stamps never repeat, and a manifest's logs are read as it says
         raise YawtuneError("{strict_time} is for log files given as {paths}", param="strict_time", also=("paths",))
@@ -275,10 +281,11 @@ def _training_set(paths, *, manifest, suite, holdout, scenarios, train_seeds, he
                                    param=name, also=("suite", "paths", "holdout"))
         check_distinct_logs(paths, holdout or [])
         train = file_logs(paths, SPLIT_TRAIN, clean=windows, checkpoints=marks, progress=progress,
-                          label="preparing the training logs", strict_time=strict_time)
+                          label="preparing the training logs", strict_time=strict_time, mapping=mapping)
         held = file_logs(holdout or [], SPLIT_HELDOUT, clean=windows, checkpoints=marks, progress=progress,
-                         label="preparing the held-out logs", strict_time=strict_time)
-        source = TrainingSource(tuple(map(str, paths)), None, tuple(windows), tuple(marks), strict_time=strict_time)
+                         label="preparing the held-out logs", strict_time=strict_time, mapping=mapping)
+        source = TrainingSource(tuple(map(str, paths)), None, tuple(windows), tuple(marks), strict_time=strict_time,
+                                mapping=None if mapping is None else str(mapping))
         return TrainingSet(train, held, None, source)
     for name, value in (("clean", windows), ("checkpoints", marks)):
         if value:  # an emulated log is scored against its ground truth: the option would be dropped
