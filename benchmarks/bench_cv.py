@@ -1,5 +1,5 @@
 """What generalises: the aggregate over logs and the number of trials, measured on logs the
-tuning never saw (issue 20, item 3).
+tuning never saw.
 
     python benchmarks/bench_cv.py [--aggregates mean,max,cvar] [--trials 50,150,300]
         [--seeds 0,1,2] [--broad-seeds 0] [--no-emulated] [--no-broad] [--out results.jsonl]
@@ -8,7 +8,7 @@ tuning never saw (issue 20, item 3).
 * Emulated: the thesis suite with the scenarios ``--holdout`` (default flight, quad_tools)
   held out entirely; for each aggregate, trial count and sampler seed one in-memory study
   (:func:`yawtune.tuning.variants.tune`, the trial loop of ``optimise``) on the training
-  split (heading RMSE, SPEC §7), scored on the held-out seeds and the held-out scenarios
+  split (heading RMSE, design §7), scored on the held-out seeds and the held-out scenarios
   with the canonical scoring. Per row: the mean over the held-out logs of a split, then
   mean ± sd of that over the sampler seeds (n seeds).
 * BROAD (``../shared/data/broad``, the four shared trials): leave one trial out

@@ -1,4 +1,4 @@
-"""Benchmark of ``yawtune optimise`` (SPEC §9, issue 4): wall time and trials per second
+"""Benchmark of ``yawtune optimise`` (design §9): wall time and trials per second
 of 1000 trials on the default suite (``thesis``), with 1 and with 2 worker processes.
 
     python benchmarks/bench_optimise.py [--trials 1000] [--workers 1,2] [--storage sqlite|journal|both]
@@ -66,7 +66,7 @@ def _fresh_study(spec: str, space) -> None:
 
 
 def _before(spec, space, ev, seed, target, timing) -> None:
-    """Before issue 13: ``study.optimize``, one trial per call (Evaluator, one set)."""
+    """Before the batched trial loop: ``study.optimize``, one trial per call (Evaluator, one set)."""
     import optuna
     from optuna.trial import TrialState
 

@@ -27,7 +27,7 @@ Printed, in samples per second:
   * VQF 6D+9D ``updateBatch`` (vqf package, C++),
 and ``ratio thesis end to end / VQF: N.Nx`` on its own line, then the time per sample
 that 40x VQF would allow next to the in-cache arithmetic. Then the replay against its
-own floor (issue 21): ``ratio end to end / floor: N.Nx`` for the workspace path (a caller
+own floor: ``ratio end to end / floor: N.Nx`` for the workspace path (a caller
 replaying many logs keeps its outputs in a :class:`~yawtune.filters.thesis.Workspace`),
 where floor = max(the in-cache arithmetic of both kernels, the memory traffic alone into
 outputs allocated once), and the same for a one-shot replay in fresh pages (against the

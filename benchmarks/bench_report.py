@@ -1,4 +1,4 @@
-"""The report's time: ``yawtune report --quick`` and ``yawtune report`` (issue 21 item 4).
+"""The report's time: ``yawtune report --quick`` and ``yawtune report``.
 
     python benchmarks/bench_report.py [--runs 3] [--full] [--baseline DIR]
 

@@ -1,4 +1,4 @@
-"""Start-up: what a person waits for before a command does its work (issue 21).
+"""Start-up: what a person waits for before a command does its work.
 
     python benchmarks/bench_startup.py [--runs 9]
 

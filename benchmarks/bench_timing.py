@@ -1,4 +1,4 @@
-"""Rate-aware parameters (issue 20 item 4) on BROAD: the thesis presets per sample against
+"""Rate-aware parameters on BROAD: the thesis presets per sample against
 the same presets in seconds, and tuned thresholds in samples against tuned in seconds.
 
     python benchmarks/bench_timing.py [--broad DIR] [--trials 100] [--seed 0] [--no-tuned]

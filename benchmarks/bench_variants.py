@@ -1,4 +1,4 @@
-"""The variants beyond the thesis (SPEC §10) against the thesis presets, measured.
+"""The variants beyond the thesis (design §10) against the thesis presets, measured.
 
     python benchmarks/bench_variants.py [--trials 200] [--broad-trials 150] [--seed 0]
         [--holdout flight --holdout quad_tools] [--no-broad] [--broad DIR]
@@ -9,7 +9,7 @@ thresholds + each variant alone; all variants together. Each tuned row is a TPE 
 
 * Emulated: the thesis suite (15 scenarios, training seeds 1,2,3, held-out seeds 101,102),
   with the ``--holdout`` scenarios held out entirely; tuned on the training split; the
-  heading RMSE (SPEC §7) per held-out log, mean ± std (n logs).
+  heading RMSE (design §7) per held-out log, mean ± std (n logs).
 * BROAD (``../shared/data/broad``): leave one trial out — tuned on the other three trials
   with the benchmark's heading metric, scored on the left-out one; per group mean ± std
   (n trials), VQF's row from ``yawtune benchmark broad`` for comparison. With

@@ -1,4 +1,4 @@
-"""The time-constant blend (issue 20 item 5) measured: the tables of docs/variants.md,
+"""The time-constant blend measured: the tables of docs/variants.md,
 section "Time-constant blend".
 
     python benchmarks/blend_table.py [--broad DIR] [--seeds 1,2,3,4,5] [--skip-broad] [--skip-emulated]
@@ -12,7 +12,7 @@ section "Time-constant blend".
    ``blend=time_constant`` with τ = 2 … 80 s, open and gated (the gate's plausibility
    test with tab4's thresholds), the presets tab4/tab6 and VQF in the same run.
 2. **Emulated** long logs with gyro drift and magnets (several seeds): per-log heading
-   RMSE (SPEC §7, the number ``replay`` shows), mean ± sd over the logs (n), per scenario.
+   RMSE (design §7, the number ``replay`` shows), mean ± sd over the logs (n), per scenario.
 3. With ``--loto TRIALS``: BROAD leave one trial out (:func:`yawtune.tuning.variants.compare_broad`,
    the one tuning loop, TRIALS TPE trials per fold, optimiser seeds ``--loto-seeds``) for the
    open blend (τ its one parameter) and the gated one (τ, thresholds and mean_size).
@@ -132,7 +132,7 @@ def emulated_table(seeds: list[int]) -> str:
                 out = run_filter("gyro", prepared, TAB4) if row == "gyro" else run_filter("thesis", prepared, row)
                 v = score_run_heading(prepared.t, out, reference)["rmse"]
                 per[label][scenario, seed] = math.nan if v is None else float(v)
-    lines = [f"Emulated: per-log heading RMSE deg (SPEC §7), seeds {','.join(map(str, seeds))}; "
+    lines = [f"Emulated: per-log heading RMSE deg (design §7), seeds {','.join(map(str, seeds))}; "
              "all: mean ± sd over the logs (n); per scenario: mean over its seeds",
              f"{'row':<28s}{'all':>22s}  " + " ".join(f"{s[:9]:>9s}" for s in EMULATED)]
     for label, _ in rows:

@@ -1,10 +1,11 @@
-"""The architecture as checks (issue 18): Optuna's private modules are reached from one module
+"""The architecture as checks: Optuna's private modules are reached from one module
 only, and no module of the package imports one of the layers above its own (``lint-imports``
 with pyproject.toml's contract; CI runs it too)."""
 
 from __future__ import annotations
 
 import ast
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -86,3 +87,33 @@ def test_the_top_level_holds_only_the_named_layout():
     tracked = subprocess.run(["git", "ls-files"], cwd=root, capture_output=True, text=True, check=True).stdout
     top = {line.split("/", 1)[0] for line in tracked.splitlines() if line}
     assert top <= TOP_LEVEL, f"files at the top level that the layout does not name: {sorted(top - TOP_LEVEL)}"
+
+
+#: what a user of the repository reads: every text file there must cite only documents the user
+#: has (the thesis, docs/), never the specification yawtune was built from nor tracker numbers
+CITED_TREES = ("yawtune", "tests", "docs", "benchmarks")
+CITED_FILES = ("README.md", "mkdocs.yml", "pyproject.toml")
+#: built from pieces so that this line does not match itself
+UNAVAILABLE_CITATION = re.compile("SP" + "EC|iss" + r"ue [0-9]")
+
+
+def _text_files(root: Path):
+    for name in CITED_FILES:
+        yield root / name
+    for tree in CITED_TREES:
+        yield from (p for p in sorted((root / tree).rglob("*"))
+                    if p.is_file() and "__pycache__" not in p.parts)
+
+
+def test_no_citation_of_a_document_the_user_does_not_have():
+    root = Path(__file__).resolve().parents[1]
+    found = []
+    for path in _text_files(root):
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (UnicodeDecodeError, FileNotFoundError):
+            continue  # binary (a PDF, an HDF5 file) or absent: nothing a person reads as text
+        found += [f"{path.relative_to(root)}:{i}: {line.strip()}" for i, line in enumerate(text.splitlines(), 1)
+                  if UNAVAILABLE_CITATION.search(line)]
+    assert not found, ("cite docs/design.md (design §N) or name the feature instead of:\n"
+                       + "\n".join(found))

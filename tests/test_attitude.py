@@ -1,4 +1,4 @@
-"""The 6D path (SPEC §6.1) on a noise-free synthetic rotation with pitch sweeps to ±85°,
+"""The 6D path (design §6.1) on a noise-free synthetic rotation with pitch sweeps to ±85°,
 and the quaternion helpers it rests on."""
 
 import numpy as np

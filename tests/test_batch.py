@@ -160,7 +160,7 @@ def test_a_process_forked_after_the_parallel_kernel_still_evaluates(truth_logs):
 
 
 def variant_sets(k: int, seed: int) -> list[FilterParams]:
-    """Random threshold sets with random variants (SPEC §10) switched on, and their own
+    """Random threshold sets with random variants (design §10) switched on, and their own
     parameters drawn wide."""
     rng = np.random.default_rng(seed)
     out = []

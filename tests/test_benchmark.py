@@ -80,7 +80,7 @@ def test_bad_directories_and_rows(tmp_path):
     assert select_rows(["thesis", "vqf"]) == ["thesis[tab4]", "thesis[tab6]", "vqf"]
 
 
-# vqf 2.1.2 defaults, online updateBatch (issue 9); ±0.05°
+# vqf 2.1.2 defaults, online updateBatch; ±0.05°
 ANCHORS = {"02_undisturbed_slow_rotation_B": 1.31, "07_undisturbed_fast_rotation_B": 1.43,
            "30_disturbed_stationary_magnet_C": 2.25, "32_disturbed_attached_magnet_1cm": 7.65}
 

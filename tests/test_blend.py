@@ -1,4 +1,4 @@
-"""The time-constant blend (issue 20 item 5): ``blend=time_constant`` with ``tau_mag`` and
+"""The time-constant blend: ``blend=time_constant`` with ``tau_mag`` and
 ``gate``, a variant of the one thesis kernel.
 
 Per sample ``Ψ ← Ψ + Δψ_gyro − b/period + w·(dt/τ)·wrap180(Ψ_mag_raw + offset − Ψ)``. The

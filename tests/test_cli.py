@@ -1,4 +1,4 @@
-"""The command line: `yawtune replay` and `yawtune columns`, good and bad input (issue 2).
+"""The command line: `yawtune replay` and `yawtune columns`, good and bad input.
 
 Most cases run the real entry point :func:`yawtune.cli.main` in this process (it is what
 the console script and ``python -m yawtune`` call, and it is what turns a
@@ -319,7 +319,7 @@ def test_replay_of_a_log_without_truth_says_it_scored_against_the_magnetometer(r
     code, out, err = run("replay", DATA / "framed_en.csv", "-f", "thesis")
     assert code == 0
     assert "reference: mag (whole log, not validated" in " ".join(out.split())
-    # (after the warning that the log turns during the first 2000 samples, issue 11)
+    # (after the warning that the log turns during the first 2000 samples)
     # (the note is wrapped to the terminal's width: compare it with its lines joined)
     last = err[err.rindex("note: "):]
     assert " ".join(last.split()).startswith("note: scored against the magnetometer over the whole log; restrict "
@@ -346,7 +346,7 @@ def test_replay_json_is_one_object_with_the_documented_keys(run):
             assert r["scores"][k] == lib[r["label"]].scores[k]
     by = {r["filter"]: r for r in obj["results"]}
     assert by["gyro"]["params"] is None
-    # every FilterParams field: the thesis's, then the variants' (SPEC §10) at their plain defaults
+    # every FilterParams field: the thesis's, then the variants' (design §10) at their plain defaults
     from yawtune.filters.params import PARAMETERS, FilterParams
 
     # (timing is in a set's dict only when it is "seconds": a samples set's JSON is as before)

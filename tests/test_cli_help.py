@@ -1,4 +1,4 @@
-"""Help text a person reads: every command and sub-command, at 80 columns (issue 12).
+"""Help text a person reads: every command and sub-command, at 80 columns.
 
 No type names (typer prints ``<bool>`` beside flags and ``<list[Path]>`` beside arguments
 unless told otherwise), one argument style (upper-case names), an example in each

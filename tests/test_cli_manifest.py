@@ -1,4 +1,4 @@
-"""`yawtune optimise --manifest flights.toml` (issue 9, item 4): the logs of a manifest,
+"""`yawtune optimise --manifest flights.toml`: the logs of a manifest,
 each with its own split, reference and calibration, chosen by tuning.training_set."""
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def test_a_manifest_entry_gives_its_log_clean_windows_checkpoints_and_calibratio
     hall = data.train[0]
     assert hall.reference.kind == "truth"
     assert list(hall.prepared.calibration.hard_iron) == [0.01, -0.02, 0.03]
-    # checkpoints on a log that has truth would be ignored: refused, naming the entry (issue 11)
+    # checkpoints on a log that has truth would be ignored: refused, naming the entry
     flights.write_text(text.replace('label = "hall"', 'label = "hall"\ncheckpoints = [[20, 0]]'), encoding="utf-8")
     with pytest.raises(YawtuneError,
                        match=r"flights\.toml: log 1 \(hall\): .*checkpoints .* would be ignored"):

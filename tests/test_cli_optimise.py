@@ -1,4 +1,4 @@
-"""`yawtune optimise` and `yawtune study …` as a person meets them (issue 12): 80 columns,
+"""`yawtune optimise` and `yawtune study …` as a person meets them: 80 columns,
 one result file per study, a rerun command that can be pasted, `study export`."""
 
 from __future__ import annotations
@@ -110,7 +110,7 @@ def test_a_study_name_cannot_pick_the_folder_of_its_file():
     assert file_name("../../etc/x") == "%2E.%2F..%2Fetc%2Fx" and file_name("thesis-rmse-1") == "thesis-rmse-1"
 
 
-# ---- --cv and --aggregate (issue 20) ------------------------------------------------------------
+# ---- --cv and --aggregate ---------------------------------------------------------------------
 def test_cv_below_two_folds_is_one_line_before_any_log_is_read(run):
     code, out, err = run("optimise", *SMALL, "--cv", "1", "--trials", "4")
     assert code == 2 and out == ""

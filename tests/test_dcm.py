@@ -1,4 +1,4 @@
-"""The Pololu MinIMU-9 DCM (``dcm``, thesis §2.8.1, SPEC §3): true heading on a noise-free
+"""The Pololu MinIMU-9 DCM (``dcm``, thesis §2.8.1, design §3): true heading on a noise-free
 rotation, no rejection of a magnet, the Kp_YAW time constant and the 50 Hz / 6th-loop timing."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The hardware emulator (issue 3, SPEC §8): the checks the issue asks for, each with
+"""The hardware emulator (design §8): its physical checks, each with
 real numbers over several seeds, plus the sidecar contract and replay fidelity.
 
 Thresholds follow the issue: static unfiltered drift 3–8° in 300 s (thesis ≈5°),
@@ -493,7 +493,7 @@ def test_cli_emulate_bad_input(run, tmp_path, monkeypatch, args, match):
     assert list(tmp_path.iterdir()) == []
 
 
-# ---- scenario fidelity (issue 8) ----------------------------------------------------------
+# ---- scenario fidelity -------------------------------------------------------------------
 def test_static_strong_drift_is_strong_in_every_seed():
     """Abb. 32: the board creeps 1.5–2.5° during the bias measurement, either way, so the
     unfiltered drift is several times Abb. 31's ≈5° in every seed (measured seeds 1–10:

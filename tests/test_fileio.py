@@ -61,7 +61,7 @@ def test_json_encoder_takes_numpy_paths_and_results():
     assert json.loads(dumps(obj)) == {"f": 0.5, "i": 3, "b": True, "a": [0, 1, 2], "p": "x/y", "r": {"r": 1}}
     with pytest.raises(TypeError):
         json_default(object())
-    # strict JSON: NaN is never written; it becomes null and the object says where (issue 11)
+    # strict JSON: NaN is never written; it becomes null and the object says where
     assert json.loads(dumps({"x": float("nan")})) == {
         "x": None, "warnings": ["1 non-finite number(s) written as null: x"]}
 

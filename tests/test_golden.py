@@ -71,7 +71,7 @@ CASES: dict[str, list[str]] = {
     "benchmark_broad_7_80.txt": ["benchmark", "broad", "<synthetic BROAD: 7 trials>"],
     "benchmark_broad_39_80.txt": ["benchmark", "broad", "<synthetic BROAD: 39 trials>"],
     "benchmark_broad_7_wide_80.txt": ["benchmark", "broad", "<synthetic BROAD: 7 trials>", "--wide"],
-    # cross-validation (issue 20): one worker and a seed repeat the folds' studies and the study exactly
+    # cross-validation: one worker and a seed repeat the folds' studies and the study exactly
     "optimise_cv_80.txt": ["optimise", "--suite", "thesis", "--scenario", "static", "--scenario", "rotations",
                            "--duration", "10", "--train-seeds", "1,2", "--heldout-seeds", "101", "--trials", "8",
                            "--seed", "1", "--cv", "4", "--storage", "s.db", "--study", "cv",

@@ -1,4 +1,4 @@
-"""The I8QuatPlay importer and writer (SPEC §2.1, yawtune/io/i8quatplay/).
+"""The I8QuatPlay importer and writer (design §2.1, yawtune/io/i8quatplay/).
 
 Every test writes its input into ``tmp_path`` (or reads ``tests/data/``, see
 ``tests/data/make_data.py``) and checks that the file — and its directory — is
@@ -269,7 +269,7 @@ def test_units_in_headers_are_converted(tmp_path):
     assert d["acc_z"].tolist() == [-1000 * 1e-3, 500 * 1e-3]
     assert d["roll"].tolist() == [math.pi * RAD, 0.0]
     assert d["pitch"].tolist() == [10.0, -10.0]
-    # … which are the physical values in the canonical units of SPEC §1
+    # … which are the physical values in the canonical units of design §1
     np.testing.assert_allclose(d["gyro_z"], [57.29577951308232, -28.64788975654116], rtol=1e-15)
     np.testing.assert_allclose(d["gyro_x"], [1.0, -0.5], rtol=1e-15)
     np.testing.assert_allclose(d["mag_x"], [0.486, -0.202], rtol=1e-15)

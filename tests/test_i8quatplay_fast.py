@@ -1,4 +1,4 @@
-"""The reader's paths (issue 21): a plain export is parsed in one pass (``_numbers``), a
+"""The reader's paths: a plain export is parsed in one pass (``_numbers``), a
 regular file is streamed by pyarrow, anything else is read by the checked pandas path.
 All must give the same log, bit for bit, or the same one-line error, so each case here is
 read every way and compared."""

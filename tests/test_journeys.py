@@ -1,4 +1,4 @@
-"""The journeys between commands (issue 17): optimise → study show → study export → replay
+"""The journeys between commands: optimise → study show → study export → replay
 --params → params export --format c → report --study … --storage … → report --params, on an
 emulated file, a BROAD file, a manifest and the emulated suite. At each step the numbers
 must be the previous step's: one number for one set, whichever command shows it.
@@ -65,7 +65,7 @@ def _journey(run, tmp_path, train: list, *, storage: str, logs_args: list, objec
     assert code == 0, err
     exported = FilterParams.from_toml(tmp_path / "set.toml")
     written = FilterParams.from_toml(tmp_path / "optimise.toml")
-    rec = s["recommendation"]  # (issue 20) the tuned set, or the preset it does not beat on unseen logs
+    rec = s["recommendation"]  # the tuned set, or the preset it does not beat on unseen logs
     if rec["set"] == "optimised":
         assert exported.replace(name="x") == written.replace(name="x")
     else:  # optimise wrote the preset; study export still writes the study's tuned set

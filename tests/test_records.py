@@ -80,7 +80,7 @@ def _sphere(n=4000, hard=(0.05, -0.02, 0.01), seed=0):
 
 
 def test_calibration_result_choose_write_and_json(tmp_path):
-    # a tumble of random orientations is never still: the bias is given (issue 11)
+    # a tumble of random orientations is never still: the bias is given
     res = calibrate(_sphere(), np.zeros((4000, 3)) + [0.1, 0.2, 0.3], source="rot.csv", rate=100.0,
                     gyro_bias=[0.1, 0.2, 0.3])
     assert isinstance(res, CalibrationResult) and res.ellipsoid is not None

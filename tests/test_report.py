@@ -1,4 +1,4 @@
-"""The PDF report (issue 8): page titles in order, figures plotting the expected series,
+"""The PDF report: page titles in order, figures plotting the expected series,
 atomic writing (an interrupted run leaves the earlier PDF intact), the CLI."""
 
 from __future__ import annotations
@@ -712,7 +712,7 @@ def test_progress_never_goes_backwards():
 
 
 def test_optimisation_page_says_the_verdicts_and_the_recommendation():
-    """What optimise judged on unseen logs (issue 20) stands in the optimisation page's caption."""
+    """What optimise judged on unseen logs stands in the optimisation page's caption."""
     from yawtune.report.evaluation import OptimisedSet
     from yawtune.report.pages.optimisation import optimisation_page
 

@@ -1,4 +1,4 @@
-"""Start-up (issue 21): the commands that only parse, list or complete load neither pandas
+"""Start-up: the commands that only parse, list or complete load neither pandas
 nor numba. Shell completion runs the program on every TAB, so each of these costs a
 person a wait. Each case runs in a fresh interpreter and reads its ``sys.modules``;
 the time itself is measured by ``benchmarks/bench_startup.py``."""

@@ -1,4 +1,4 @@
-"""Hand-worked sequences through calculate_mag_angle / correct_yaw (SPEC §3).
+"""Hand-worked sequences through calculate_mag_angle / correct_yaw (design §3).
 
 Most cases drive the filter stage directly with hand-made sensor steps
 (|ΔB|, raw magnetic heading, gyro yaw increment) so every number can be worked out

@@ -1,5 +1,5 @@
 """The thesis filter's kernels reproduce, bit for bit, the numbers they computed before
-the speed work of issue 13 (the fixture of tests/data/make_thesis_reference.py)."""
+they were rewritten for speed (the fixture of tests/data/make_thesis_reference.py)."""
 
 import json
 import sys

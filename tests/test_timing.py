@@ -1,4 +1,4 @@
-"""Rate-aware parameters (issue 20 item 4): ``timing = "seconds"`` sets, converted for each
+"""Rate-aware parameters: ``timing = "seconds"`` sets, converted for each
 log's sample rate where a set meets a log (``FilterParams.for_times``), bit for bit the
 per-sample presets at 100 Hz, and seen converted by replay, optimise, benchmark and the
 emulator."""

@@ -1,4 +1,4 @@
-"""The optimiser (SPEC §9): a short study beats tab4, resume after SIGKILL, worker
+"""The optimiser (design §9): a short study beats tab4, resume after SIGKILL, worker
 processes on one journal file, a real PostgreSQL server, bad input.
 
 The logs are small generated ones (two minutes at 100 Hz, ground truth, turns, a
@@ -109,7 +109,7 @@ def test_a_30_trial_study_beats_tab4_on_the_training_logs(tmp_path):
     assert best["heldout"] is not None and best["gap"] == pytest.approx(best["heldout"] - best["train"])
     assert set(s["importances"]) == {"th_gyro", "th_norm", "th_diff", "mean_size"}
     # the TOML is what replay --params reads, and it holds the recommended set: the best set, or
-    # (issue 20) the best preset where the best set does not beat it on the held-out log
+    # the best preset where the best set does not beat it on the held-out log
     verdict = s.heldout_verdict
     assert s.recommendation.set == ("optimised" if verdict.tuned_wins else verdict.best_preset)
     written = rows[s.recommendation.set]

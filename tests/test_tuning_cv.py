@@ -1,5 +1,5 @@
-"""Cross-validation over logs, the honest recommendation and the aggregate over logs
-(issue 20, items 1–3): yawtune/tuning/cv.py, results.recommend, filters.batch.aggregate_logs."""
+"""Cross-validation over logs, the honest recommendation and the aggregate over logs:
+yawtune/tuning/cv.py, results.recommend, filters.batch.aggregate_logs."""
 
 from __future__ import annotations
 

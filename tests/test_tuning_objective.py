@@ -1,4 +1,4 @@
-"""One number on every path (issue 17): the optimiser's two evaluators equal the canonical
+"""One number on every path: the optimiser's two evaluators equal the canonical
 scores of ``replay`` bit for bit, on every kind of log.
 
 The matrix: log kind × objective × second objective × variants off/on. Each log kind is

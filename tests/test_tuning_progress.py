@@ -1,5 +1,5 @@
 """Progress of the long stages (yawtune.tuning.progress): a bar on a terminal, plain lines
-every few seconds without one (issue 12)."""
+every few seconds without one."""
 
 from __future__ import annotations
 

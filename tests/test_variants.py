@@ -1,4 +1,4 @@
-"""The variants beyond the thesis (SPEC §10), each on an emulated case built to show its
+"""The variants beyond the thesis (design §10), each on an emulated case built to show its
 benefit, and the plain filter kept bit for bit with every variant off.
 
 The cases are emulator scenarios registered for these tests only (the emulator's own

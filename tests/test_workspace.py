@@ -1,4 +1,4 @@
-"""The output workspace (issue 21): callers that replay many logs reuse one set of output
+"""The output workspace: callers that replay many logs reuse one set of output
 buffers. The values must be the same bit for bit as with fresh arrays, the buffers must
 really be reused (and grown for a longer log), and a replay that keeps only its scores
 must score exactly as one that keeps the outputs."""

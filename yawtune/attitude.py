@@ -1,7 +1,7 @@
-"""Orientation for logs without roll/pitch: the 6D path (SPEC §6.1), and quaternion helpers.
+"""Orientation for logs without roll/pitch: the 6D path (design §6.1), and quaternion helpers.
 
 Quaternions are [w, x, y, z] (Hamilton), shape (n, 4), and map body to earth
-coordinates: v_earth = q ⊗ v_body ⊗ q*. yawtune's frames (SPEC §1): body x forward,
+coordinates: v_earth = q ⊗ v_body ⊗ q*. yawtune's frames (design §1): body x forward,
 y right, z down; earth north, east, down; heading clockwise seen from above.
 
 The 6D path
@@ -9,7 +9,7 @@ The 6D path
 A log without roll/pitch columns (a BROAD trial, a bare IMU recording) gets its
 orientation from VQF's 6D estimate (gyro + accelerometer, no magnetometer; Laidig &
 Seel 2023). **Decision:** the *online* ``VQF.updateBatch`` (causal, what a flight
-computer could run, and what the anchor figures of issue 9 use), not ``offlineVQF``
+computer could run, and what the BROAD benchmark's anchor figures use), not ``offlineVQF``
 (which would let the tilt at a sample depend on later samples). VQF's 6D earth frame is
 z up with an arbitrary, gyro-defined heading; it is turned into z down by a 180°
 rotation about x. Call that orientation R_i (body → 6D earth frame, z down), ω_i the

@@ -265,7 +265,7 @@ def score_trial(path: str | Path, rows: list[str], params: FilterParams | None =
 
     The heading RMSE is the ``rmse_abs`` of :func:`yawtune.scoring.score_run_heading`
     against the trial's north-aligned truth — the number ``replay`` shows for the same
-    trial and set, and the one ``optimise`` minimises on BROAD trials (SPEC §7, one
+    trial and set, and the one ``optimise`` minimises on BROAD trials (design §7, one
     heading error per reference kind).
 
     ``prepared``: the trial already loaded (:func:`load_trial`) as a

@@ -1,4 +1,4 @@
-"""Quaternions, rotation matrices, Euler angles and the frame constants (SPEC §1).
+"""Quaternions, rotation matrices, Euler angles and the frame constants (design §1).
 
 Quaternions are [w, x, y, z] (Hamilton), shape (n, 4) or (4,), and map body to earth
 coordinates: v_earth = q ⊗ v_body ⊗ q*. yawtune's frames: body x forward, y right,

@@ -1,4 +1,4 @@
-"""A log manifest: one TOML file listing many flights for tuning (issue 9, item 4).
+"""A log manifest: one TOML file listing many flights for tuning.
 
 Each ``[[log]]`` table names one log and what is known about it::
 

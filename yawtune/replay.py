@@ -1,4 +1,4 @@
-"""Replay: run filters over a log offline and score them (SPEC §4).
+"""Replay: run filters over a log offline and score them (design §4).
 
 >>> from yawtune import load_log, replay
 >>> result = replay(load_log("logs/static_magnet.csv"), filters=["gyro", "thesis"])
@@ -29,8 +29,8 @@ class PreparedLog:
     cached per tilt mode, so that many parameter sets replay without recomputing them.
 
     attitude  'auto': the onboard roll/pitch columns when the log has them (the thesis
-              path of SPEC §3/§6, unchanged), else the 6D path when it has an
-              accelerometer, else level; 'vqf6d': the 6D path (SPEC §6.1, see
+              path of design §3/§6, unchanged), else the 6D path when it has an
+              accelerometer, else level; 'vqf6d': the 6D path (design §6.1, see
               :mod:`yawtune.attitude`) even when roll/pitch were logged; 'onboard': the
               Euler path with what the log has (roll/pitch columns, else the
               accelerometer's static tilt, else level).
@@ -113,7 +113,7 @@ class PreparedLog:
         return quat_from_euler(heading, self.pitch, self.roll)
 
     def reference(self, kind: str = "auto", clean=None, checkpoints=None) -> Reference:
-        """What runs over this log are scored against (SPEC §7; kinds as
+        """What runs over this log are scored against (design §7; kinds as
         :func:`~yawtune.scoring.make_reference`). On the 6D path the values are in the yaw
         kernel's frame: a full-orientation truth gives the benchmark's earth-frame heading
         reference (north-aligned), an Euler yaw truth is turned by the 6D orientation's
@@ -242,7 +242,7 @@ def score_run(prepared: PreparedLog, name: str, params: FilterParams | None, out
         scores.update(detection_scores(prepared.t, outputs["failed"], outputs["ready"],
                                        log.array("truth_disturbed"), params.period,
                                        params.mean_size + params.period, prepared.step, span_start(reference)))
-    if "guard_trips" in outputs:  # the worst-case guard (SPEC §10): how often it bounded a correction
+    if "guard_trips" in outputs:  # the worst-case guard (design §10): how often it bounded a correction
         trips = outputs["guard_trips"]
         scores["guard_trips"] = int(trips[-1]) if len(trips) else 0
     if name == "thesis" and log.has("yaw_filtered"):

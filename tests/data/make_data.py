@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-H, Z = 0.202, 0.442  # G: Würzburg horizontal and vertical field (SPEC §8)
+H, Z = 0.202, 0.442  # G: Würzburg horizontal and vertical field (design §8)
 
 
 def _field(yaw_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -10,7 +10,7 @@ thesis_reference.json         SHA-256 digests (first 16 hex digits) of every out
                               array of ``sensor_steps`` (per tilt mode) and of
                               ``filter_steps`` over a grid of variants, heading modes,
                               hold, mean_size and period, computed by the kernels as
-                              they were before the speed work of issue 13.
+                              they were before their rewrite for speed.
 
 Regenerate only to *deliberately* change the filter's numbers: the point of the
 fixture is that a faster kernel must reproduce these digests bit for bit.

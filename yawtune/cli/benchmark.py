@@ -1,4 +1,4 @@
-"""``yawtune benchmark broad``: score filters on BROAD with its own metric (issue 9)."""
+"""``yawtune benchmark broad``: score filters on BROAD with its own metric."""
 
 import math
 from pathlib import Path

@@ -360,7 +360,7 @@ def main() -> None:
 
 
 def variants_text(p) -> str:
-    """The variant switches (SPEC §10) a :class:`~yawtune.filters.params.FilterParams` sets,
+    """The variant switches (design §10) a :class:`~yawtune.filters.params.FilterParams` sets,
     each with its own parameters, e.g. "blend=time_constant (tau_mag 8.582 s, gate true)":
     what a line of the four thesis parameters does not show ("" for the plain filter)."""
     from ..filters.params import PARAMETERS, VARIANT_PARAMS

@@ -1,4 +1,4 @@
-"""``yawtune optimise``: tune the filter with Optuna (SPEC §9; the work is in yawtune.tuning)."""
+"""``yawtune optimise``: tune the filter with Optuna (design §9; the work is in yawtune.tuning)."""
 
 import sys
 from pathlib import Path

@@ -1,4 +1,4 @@
-"""``yawtune report``: write the PDF evaluation report (issue 8)."""
+"""``yawtune report``: write the PDF evaluation report (design §11)."""
 
 from pathlib import Path
 from typing import Annotated

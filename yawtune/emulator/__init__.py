@@ -1,4 +1,4 @@
-"""The hardware emulator (SPEC §8): the MinIMU-9 v2 sensors, the fields around them,
+"""The hardware emulator (design §8): the MinIMU-9 v2 sensors, the fields around them,
 the vehicles and their yaw control, and the AQopter firmware running the thesis filter —
 one seeded scenario per experiment of the thesis, with ground truth.
 

@@ -5,8 +5,8 @@ parameter object into plain values (for the JSON sidecar) and :func:`sources` li
 ``unit — source`` per parameter, so the sidecar says where each number comes from.
 
 Sources are one of: ``datasheet`` (the part's datasheet, named), ``thesis`` (a raw
-measurement the thesis reports, with its section or figure), ``SPEC`` (a decision of
-yawtune's specification) or ``assumption`` (a plausible value, with the reasoning).
+measurement the thesis reports, with its section or figure), ``design §N`` (a decision of
+yawtune's, docs/design.md) or ``assumption`` (a plausible value, with the reasoning).
 """
 
 from __future__ import annotations

@@ -32,13 +32,13 @@ from ._params import document, sources
 from .fields import WUERZBURG_2014, external_field, motor_fields
 from .firmware import OUTPUT_DECIMALS, AttitudeFilter, Firmware, calibrate, filter_mode
 from .scenarios import ASSUMPTIONS, SCENARIOS, Scenario, get_scenario
-from .sensors import (SPEC_SOURCE_OVERRIDES, acc_error, gyro_error, mag_reading, mag_sample_lag, quantise_acc,
+from .sensors import (SENSOR_SOURCE_OVERRIDES, acc_error, gyro_error, mag_reading, mag_sample_lag, quantise_acc,
                       quantise_gyro, temperature_rise)
 from . import sensors as _sensors
 from .vehicle import (HAND_DAMPING, HAND_STIFFNESS, TEST_BOARD, VEHICLE_SOURCES, Moves, Plant, Vehicle, YawControl,
                       calibration_tumble, euler_rates_to_body, ou_process, specific_force_body)
 
-DT = 0.01                    # s, firmware SAMPLE_TIME 10 (SPEC §2.1)
+DT = 0.01                    # s, firmware SAMPLE_TIME 10 (design §2.1)
 RATE = 100                   # Hz
 MAX_DURATION = 3600.0        # s
 MIN_DURATION = 1.0           # s
@@ -98,7 +98,7 @@ def _emulator_meta(vehicle: Vehicle, run: dict, ideal: bool) -> dict:
     src = {f"vehicle.{k}": v for k, v in sources(vehicle).items()}
     for attr in ("gyro", "acc", "mag"):
         spec = getattr(vehicle, attr)
-        for const, over in SPEC_SOURCE_OVERRIDES.items():
+        for const, over in SENSOR_SOURCE_OVERRIDES.items():
             if spec is getattr(_sensors, const):
                 for k, v in over.items():
                     key = f"vehicle.{attr}.{k}"
@@ -109,7 +109,7 @@ def _emulator_meta(vehicle: Vehicle, run: dict, ideal: bool) -> dict:
             src["vehicle." + k.split(".", 1)[1]] = f"G (hard), – (soft) — {v}"
     src.update({f"earth.{k}": v for k, v in sources(WUERZBURG_2014).items()})
     src.update({f"firmware.attitude.{k}": v for k, v in sources(AttitudeFilter()).items()})
-    src["timing"] = "s — SPEC §2.1: SAMPLE_TIME 10 ms, BIAS_SAMPLES 2000 (the calibration precedes the log)"
+    src["timing"] = "s — design §2.1: SAMPLE_TIME 10 ms, BIAS_SAMPLES 2000 (the calibration precedes the log)"
     src["tumble_plane_error_deg"] = ("deg — assumption: by hand, the min/max calibration turns miss the "
                                      "magnetic meridian by up to this (on the vehicle more, §6.2)")
     src["hand"] = f"{HAND_STIFFNESS:g} 1/s², {HAND_DAMPING:g} 1/s — assumption: a hand overpowers the yaw control"

@@ -1,13 +1,13 @@
 """Magnetic fields at the sensor: the Earth's, magnets, tools, the floor, the vehicle.
 
-Frames and units (SPEC §1): world = magnetic NED (north, east, down; x = magnetic north,
+Frames and units (design §1): world = magnetic NED (north, east, down; x = magnetic north,
 so a heading measured from it is a *magnetic* heading), positions in m, fields in gauss
 (1 G = 100 µT), magnetic moments in A·m². Body-frame quantities (vehicle iron, motor
 fields) are in the sensor's x forward / y right / z down frame.
 
 Sources of field at the sensor, all superposed (thesis §2.3.1, superposition):
 
-- :class:`EarthField` — Würzburg 2014 (SPEC §8): 48.6 µT total, 20.2 µT horizontal,
+- :class:`EarthField` — Würzburg 2014 (design §8): 48.6 µT total, 20.2 µT horizontal,
   44.2 µT down (inclination 65.5°), declination +2.3° (east).
 - :class:`Magnet` — a permanent magnet as a point dipole moved along a path
   (:func:`dipole_field`, the analytic dipole formula).
@@ -51,10 +51,10 @@ GAUSS_PER_TESLA = 1e4
 class EarthField:
     """The geomagnetic field at the test site, in the magnetic NED frame."""
 
-    total: float = P(0.486, "G", "SPEC §8: Würzburg 2014, 48.6 µT (IGRF/WMM model value)")
-    horizontal: float = P(0.202, "G", "SPEC §8: Würzburg 2014, 20.2 µT")
-    down: float = P(0.442, "G", "SPEC §8: Würzburg 2014, 44.2 µT")
-    declination: float = P(2.3, "deg", "SPEC §8: Würzburg 2014, +2.3° east; truth_yaw is magnetic, so "
+    total: float = P(0.486, "G", "design §8: Würzburg 2014, 48.6 µT (IGRF/WMM model value)")
+    horizontal: float = P(0.202, "G", "design §8: Würzburg 2014, 20.2 µT")
+    down: float = P(0.442, "G", "design §8: Würzburg 2014, 44.2 µT")
+    declination: float = P(2.3, "deg", "design §8: Würzburg 2014, +2.3° east; truth_yaw is magnetic, so "
                                       "this only converts to true north")
 
     @property

@@ -40,12 +40,12 @@ class GyroSpec:
     """A 3-axis MEMS gyroscope and its error budget. Rates in deg/s (dps)."""
 
     part: str = P("L3G4200D", "-", "thesis §4.3: Pololu MinIMU-9 v2")
-    lsb_num: int = P(70, "mdps", "datasheet L3G4200D: 70 mdps/digit at FS = 2000 dps (SPEC §8)")
+    lsb_num: int = P(70, "mdps", "datasheet L3G4200D: 70 mdps/digit at FS = 2000 dps (design §8)")
     lsb_den: int = P(1000, "-", "(dps = digits · lsb_num / lsb_den)")
-    full_scale: float = P(2000.0, "dps", "SPEC §8: the firmware sets 2000 dps full scale (16-bit output)")
-    odr: float = P(200.0, "Hz", "SPEC §8: firmware sets 200 Hz ODR")
+    full_scale: float = P(2000.0, "dps", "design §8: the firmware sets 2000 dps full scale (16-bit output)")
+    odr: float = P(200.0, "Hz", "design §8: firmware sets 200 Hz ODR")
     cutoff: float = P(50.0, "Hz", "assumption: digital low-pass of the 200 Hz ODR setting (12.5…70 Hz possible)")
-    noise_density: float = P(0.03, "dps/√Hz", "datasheet L3G4200D: rate noise density, typ. (SPEC §8)")
+    noise_density: float = P(0.03, "dps/√Hz", "datasheet L3G4200D: rate noise density, typ. (design §8)")
     turn_on_bias: float = P(1.5, "dps", "assumption: 1σ zero-rate level per run and axis (datasheet bound "
                                        "±75 dps at FS 2000); removed by the calibration")
     temp_coeff: tuple[float, float, float] = P(
@@ -170,15 +170,15 @@ def quantise_gyro(rate, spec: GyroSpec) -> np.ndarray:
 # ---- magnetometer -----------------------------------------------------------------------
 @dataclass(frozen=True)
 class MagSpec:
-    """LSM303DLHC magnetometer with the firmware's settings (SPEC §8)."""
+    """LSM303DLHC magnetometer with the firmware's settings (design §8)."""
 
     part: str = P("LSM303DLHC", "-", "thesis §4.3")
     gain_xy: float = P(400.0, "LSB/G", "datasheet LSM303DLHC: GN = 101 (±4.7 G), x and y")
     gain_z: float = P(355.0, "LSB/G", "datasheet LSM303DLHC: GN = 101 (±4.7 G), z")
-    range: float = P(4.7, "G", "SPEC §8: the firmware selects ±4.7 G")
+    range: float = P(4.7, "G", "design §8: the firmware selects ±4.7 G")
     overflow: int = P(-4096, "digits", "datasheet LSM303DLHC: an axis beyond its range reads −4096")
-    odr: float = P(220.0, "Hz", "SPEC §8: firmware sets 220 Hz ODR")
-    noise: float = P(3.4e-3, "G", "SPEC §8 / thesis Abb. 30: white noise per axis giving ≈1° RMS heading "
+    odr: float = P(220.0, "Hz", "design §8: firmware sets 220 Hz ODR")
+    noise: float = P(3.4e-3, "G", "design §8 / thesis Abb. 30: white noise per axis giving ≈1° RMS heading "
                                   "noise at the Würzburg horizontal field (0.202 G) together with the "
                                   "quantisation (2.5 mG steps)")
 
@@ -262,7 +262,7 @@ def quantise_acc(f, spec: AccSpec) -> np.ndarray:
     return np.round(digits * spec.lsb_num / spec.lsb_den, ACC_DECIMALS)
 
 
-SPEC_SOURCE_OVERRIDES = {
+SENSOR_SOURCE_OVERRIDES = {
     "L3G4200D_ON_QUAD": {"vibration_bias": _QUAD_VIB_SOURCE,
                          "vibration_noise": "assumption: 0.5 dps RMS with the motors at the reference throttle"},
     "MPU6050_GYRO": _MPU_SOURCES,

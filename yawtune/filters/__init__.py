@@ -50,7 +50,7 @@ def check_filter_names(names) -> list[str]:
 
 
 def _on_6d(prepared, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """On the 6D path (SPEC §6.1) the kernel's heading is gimbal-free (the integral of the
+    """On the 6D path (design §6.1) the kernel's heading is gimbal-free (the integral of the
     vertical rate), which is not the Euler yaw once the body rolls at a high pitch. The
     heading is composed with the 6D orientation (``quat_w`` … ``quat_z``, body → NED),
     ``yaw`` becomes that orientation's Euler yaw (unwrapped: comparable to a logged Euler

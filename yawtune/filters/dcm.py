@@ -1,4 +1,4 @@
-"""``dcm``: the Pololu MinIMU-9 AHRS (thesis §2.8.1, SPEC §3) behind the common interface.
+"""``dcm``: the Pololu MinIMU-9 AHRS (thesis §2.8.1, design §3) behind the common interface.
 
 The Pololu firmware (github pololu/minimu-9-ahrs-arduino, after Premerlani & Bizard's
 DCM) keeps a direction cosine matrix R (body → earth, z down) and per 50 Hz loop:
@@ -36,7 +36,7 @@ minutes to level. The min/max scaling is ``(m − centre)/range`` per axis: the 
 is the calibration's hard iron ((max + min)/2, Glg. 14 corrected) and the relative
 ranges are the diagonal of its soft-iron matrix (identity after a min/max calibration,
 so equal ranges; an overall scale does not change a heading). A calibration with a full
-soft-iron matrix (an ellipsoid fit, SPEC §5/§10) is applied whole before the loop
+soft-iron matrix (an ellipsoid fit, design §5/§10) is applied whole before the loop
 (m = S·(raw − h)), with centre 0 and equal ranges, so its off-diagonal terms count too.
 """
 

@@ -21,7 +21,7 @@ import re
 
 from ..errors import YawtuneError
 
-FIRMWARE_SAMPLE_TIME_MS = 10  # SAMPLE_TIME of the AQopter firmware (SPEC §2.1)
+FIRMWARE_SAMPLE_TIME_MS = 10  # SAMPLE_TIME of the AQopter firmware (design §2.1)
 TILT_CODES = {"corrected": 0, "thesis": 1, "off": 2}
 
 # parameter -> (macro, kind, comment)
@@ -37,8 +37,8 @@ MACROS: dict[str, tuple[str, str, str]] = {
     "tilt": ("YAW_FILTER_TILT", "enum", "tilt compensation: 0 corrected, 1 thesis Glg. 16/17, 2 off"),
     "heading": ("YAW_FILTER_HEADING_ABSOLUTE", "bool", "0: start at 0 (relative), 1: at the first magnetic heading"),
     "hold": ("YAW_FILTER_HOLD", "bool", "1: hold the heading between periods, 0: propagate with the gyro"),
-    # the variants beyond the thesis (SPEC §10; not in the thesis firmware: 0 = the plain filter)
-    "bias_estimation": ("YAW_FILTER_BIAS_ESTIMATION", "bool", "1: run-time gyro drift estimate (SPEC 10)"),
+    # the variants beyond the thesis (design §10; not in the thesis firmware: 0 = the plain filter)
+    "bias_estimation": ("YAW_FILTER_BIAS_ESTIMATION", "bool", "1: run-time gyro drift estimate (design §10)"),
     "bias_gain": ("YAW_FILTER_BIAS_GAIN", "float", "- per filter period: low-pass gain of the drift estimate"),
     "bias_max": ("YAW_FILTER_BIAS_MAX", "float", "deg per filter period: bound of the drift estimate"),
     "lag_align": ("YAW_FILTER_LAG_ALIGN", "bool", "1: gyro heading through the same mean filter"),

@@ -2,7 +2,7 @@
 
 Units follow the firmware: every threshold is "per filter period", i.e. a change
 accumulated between two runs of ``correct_yaw``, and ``mean_size``/``period`` count samples
-— at the log's own rate. With ``timing = "seconds"`` (issue 20 item 4) they are given in
+— at the log's own rate. With ``timing = "seconds"`` (the rate-aware parameters) they are given in
 seconds and per second instead, and :meth:`FilterParams.at_rate` converts such a set for a
 log's sample rate into the samples set the kernels run (the rules and their table:
 :mod:`yawtune.filters.timing`).
@@ -43,8 +43,8 @@ class FilterParams:
     heading    relative|absolute      start at 0 (thesis) or at the first magnetic heading
     hold       bool             output the heading of the last period between periods
 
-    Variants beyond the thesis (SPEC §10, docs/variants.md); every default is the plain
-    filter of SPEC §3, bit for bit:
+    Variants beyond the thesis (design §10, docs/variants.md); every default is the plain
+    filter of design §3, bit for bit:
     bias_estimation bool        run-time gyro drift b, learned while the test passes:
                                 b ← b + bias_gain·((ΣΔΨ_gyro − ΔΨ_mag) − b), |b| ≤ bias_max;
                                 the gyro steps become ΣΔΨ_gyro − b (not-ready phases de-drift)
@@ -71,7 +71,7 @@ class FilterParams:
     sum_db       absolute|signed criterion 2 on Σ|ΔB| (default) or |ΣΔB| (signed changes)
     blend        thesis|time_constant  the correction: Glg. 18/19 per period (thesis) or, per
                                 sample, Ψ ← Ψ + Δψ_gyro − b/period + w·(dt/τ)·wrap(Ψ_mag_raw + offset − Ψ)
-                                (issue 20 item 5; dt the log's median sample time)
+                                (the time-constant blend; dt the log's median sample time)
     tau_mag      s              time_constant: the time constant τ of the magnetometer's pull
                                 (≥ 0.1 s, and at least the log's sample time: dt/τ ≤ 1)
     gate         bool           time_constant: the plausibility test gates the pull (w = 1 only
@@ -92,7 +92,7 @@ class FilterParams:
     tilt: str = "corrected"
     heading: str = "relative"
     hold: bool = False
-    # -- variants beyond the thesis (SPEC §10); the defaults are the plain filter
+    # -- variants beyond the thesis (design §10); the defaults are the plain filter
     bias_estimation: bool = False
     bias_gain: float = 0.005
     bias_max: float = 0.05
@@ -110,7 +110,7 @@ class FilterParams:
     blend: str = "thesis"
     tau_mag: float = 20.0
     gate: bool = False
-    # the units of the counts and thresholds (issue 20 item 4); "samples" is the thesis filter
+    # the units of the counts and thresholds (the rate-aware parameters); "samples" is the thesis filter
     timing: str = "samples"
     # Not a filter parameter but part of a set's identity in tables and TOML.
     name: str = field(default="custom", compare=False)
@@ -126,7 +126,7 @@ class FilterParams:
 
     @functools.cached_property
     def variants_on(self) -> tuple[str, ...]:
-        """The names of the variants (SPEC §10) this set switches on, in :data:`VARIANT_SWITCHES` order
+        """The names of the variants (design §10) this set switches on, in :data:`VARIANT_SWITCHES` order
         (worked out once per set: the emulator's firmware asks on every filter period)."""
         return tuple(name for name, off in VARIANT_SWITCHES.items() if getattr(self, name) != off)
 
@@ -154,7 +154,7 @@ class FilterParams:
             return base
         return dataclasses.replace(base, **{k: _coerce(k, v, base.timing) for k, v in changes.items()})
 
-    # -- timing (issue 20 item 4) -------------------------------------------------------
+    # -- timing (the rate-aware parameters) --------------------------------------------
     def at_rate(self, rate_hz: float) -> FilterParams:
         """The samples set the kernels run on a log sampled at ``rate_hz`` Hz: a set with
         ``timing = "seconds"`` converted by :data:`~yawtune.filters.timing.TIMING_RULES`; a
@@ -227,7 +227,7 @@ class FilterParams:
     # -- TOML -------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """Every field; ``timing`` only when it is "seconds", so that a samples set (every
-        set before issue 20) reads and writes as before, in JSON, TOML and sidecars."""
+        set written before the rate-aware parameters) reads and writes as before, in JSON, TOML and sidecars."""
         return {f.name: getattr(self, f.name) for f in fields(self)
                 if not (f.name == "timing" and self.timing == "samples")}
 
@@ -387,7 +387,7 @@ PARAMETERS: dict[str, ParamSpec] = {p.name: p for p in (
               "or at the first magnetic heading (absolute)", "yawtune", choices=HEADING_MODES),
     ParamSpec("hold", "bool", "true | false", "between two periods: hold the last period's heading (true) or "
               "propagate it with the gyro (false)", "yawtune"),
-    # the variants beyond the thesis (SPEC §10, docs/variants.md); their defaults are the plain filter
+    # the variants beyond the thesis (design §10, docs/variants.md); their defaults are the plain filter
     ParamSpec("bias_estimation", "bool", "true | false", "variant: the gyro drift, learned while the test passes, "
               "de-drifts the gyro in the not-ready phases", "§6.2 (yawtune variant)"),
     ParamSpec("bias_gain", "-/period", "(0, 1]", "bias_estimation: low-pass gain of the gyro drift estimate",
@@ -420,19 +420,19 @@ PARAMETERS: dict[str, ParamSpec] = {p.name: p for p in (
     ParamSpec("trust_weight", "choice", " | ".join(TRUST_WEIGHTS), "which weight of Glg. 18 the trust scales: the "
               "gyro's α (as printed) or the magnetometer's 1 − α (§4.2.2)", "§4.2.2, Glg. 18",
               choices=TRUST_WEIGHTS),
-    ParamSpec("sum_db", "choice", " | ".join(SUM_DB_MODES), "criterion 2 sums absolute (SPEC decision) or "
-              "signed changes of |B|", "§4.2.2", choices=SUM_DB_MODES),
+    ParamSpec("sum_db", "choice", " | ".join(SUM_DB_MODES), "criterion 2 sums absolute "
+              "(a yawtune decision, design §3) or signed changes of |B|", "§4.2.2", choices=SUM_DB_MODES),
     ParamSpec("blend", "choice", " | ".join(BLEND_MODES), "variant: the correction, Glg. 18/19 every period "
               "(thesis) or a per-sample pull towards the raw magnetic heading with time constant tau_mag "
-              "(time_constant)", "Glg. 18/19 (yawtune variant, issue 20)", choices=BLEND_MODES),
+              "(time_constant)", "Glg. 18/19 (yawtune variant, design §10)", choices=BLEND_MODES),
     ParamSpec("tau_mag", "s", f"≥ {TAU_MAG_MIN:g}", "blend=time_constant: time constant of the magnetometer's "
               "pull on the heading (dt/tau_mag per sample; at least one sample time, else the pull overshoots "
-              "and the heading diverges)", "Glg. 18/19 (yawtune variant, issue 20)", low=TAU_MAG_MIN,
+              "and the heading diverges)", "Glg. 18/19 (yawtune variant, design §10)", low=TAU_MAG_MIN,
               high=math.inf, open_high=True,
               must=f"a finite number ≥ {TAU_MAG_MIN:g} s (the sample time of a 10 Hz log: a shorter one "
                    "pulls the heading past the magnetic one every sample, and it diverges)"),
     ParamSpec("gate", "bool", "true | false", "blend=time_constant: the magnetometer pulls only while the "
-              "latest plausibility test passed (ignored with blend=thesis)", "§4.2.2 (yawtune variant, issue 20)"),
+              "latest plausibility test passed (ignored with blend=thesis)", "§4.2.2 (yawtune variant, design §10)"),
     ParamSpec("timing", "choice", " | ".join(TIMINGS), "units of mean_size, period and the thresholds: samples and "
               "per period at the log's own rate (the thesis), or seconds and per second, converted for each log's "
               "sample rate", "yawtune", choices=TIMINGS),
@@ -449,7 +449,7 @@ _INT_PARAMS = {"mean_size", "period", "ref_timeout"}
 _BOOL_PARAMS = {"hold", "bias_estimation", "lag_align", "guard", "ref_criterion", "mean_reset", "gate"}
 _STR_PARAMS = {"tilt", "heading", "name", "trust_weight", "sum_db", "blend", "timing"}
 
-# The variants' switches (SPEC §10) and their "off" value (the plain filter of SPEC §3).
+# The variants' switches (design §10) and their "off" value (the plain filter of design §3).
 VARIANT_SWITCHES: dict[str, Any] = {
     "bias_estimation": False, "lag_align": False, "guard": False, "ref_criterion": False,
     "mean_reset": False, "trust_weight": "gyro", "sum_db": "absolute", "blend": "thesis",

@@ -1,4 +1,4 @@
-"""Rate-aware parameters (issue 20 item 4): what ``timing = "seconds"`` means for each
+"""Rate-aware parameters: what ``timing = "seconds"`` means for each
 parameter of :class:`~yawtune.filters.params.FilterParams`, and the arithmetic of converting
 such a set for a log's sample rate into the samples set the kernels run.
 
@@ -43,7 +43,7 @@ from ..errors import YawtuneError
 
 TIMINGS = ("samples", "seconds")
 #: The sample rate at which a set in samples means what the thesis means: the firmware's
-#: SAMPLE_TIME 10 ms (SPEC §2.1). Switching a set's timing keeps its meaning at this rate.
+#: SAMPLE_TIME 10 ms (design §2.1). Switching a set's timing keeps its meaning at this rate.
 FIRMWARE_RATE_HZ = 100.0
 
 #: How each parameter with a time in its unit is converted from ``timing = "seconds"`` at a

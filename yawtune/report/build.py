@@ -1,13 +1,13 @@
-"""The PDF evaluation report (SPEC §11, issue 8): ``build_report(out, …)``.
+"""The PDF evaluation report (design §11): ``build_report(out, …)``.
 
 Pages, in order: title; summary table; one page per reproduced thesis figure (Abb. 8,
 12/13, 15/16, 17/18 analogues, 30–35, 37–42, 44, 45/46); the two errata; the variants
-beyond the thesis (SPEC §10, tuned and held out); the optimisation; the BROAD section
+beyond the thesis (design §10, tuned and held out); the optimisation; the BROAD section
 (only with ``broad``); a page per user log.
 
 Every number comes from emulated scenarios (seeds ``seed … seed+n−1``) replayed with
 the one filter implementation; a summary cell is the mean ± standard deviation of
-|drift| against the emulator's truth over those n seeds (SPEC §7: ``drift``, error at
+|drift| against the emulator's truth over those n seeds (design §7: ``drift``, error at
 the end of the log minus the error at the first ready sample). The PDF is written to a
 temporary file next to ``out`` and renamed, so an interrupted run leaves an earlier
 report intact. Every figure is also written as PNG to ``figures/`` beside the PDF, or to

@@ -146,7 +146,7 @@ class RunKey:
 class FilterRun:
     """One filter replayed on one emulated log: its outputs ({name: (n,) array}, yaw in deg;
     None for a run scored in another process) and its scores against the emulator's truth
-    (SPEC §7, ``drift`` in deg)."""
+    (design §7, ``drift`` in deg)."""
 
     outputs: dict | None
     scores: dict

@@ -1,4 +1,4 @@
-"""Scores of a heading against a reference (SPEC §7).
+"""Scores of a heading against a reference (design §7).
 
 For a filter heading Ψ(t) and a reference R(t) the error is e(t) = Ψ − R − c, unwrapped
 so that no score jumps by 360° when a heading crosses ±180°:
@@ -17,14 +17,14 @@ with the log. A filter's output before it is ready (the gyro-integrated heading,
 firmware outputs it, §4.2.1) is scored as it is, so two sets are always compared on the
 same samples and no set can improve its score by never becoming ready (docs/scoring.md).
 
-**Decision (one heading error per reference kind, SPEC §7).** Every score of a run is
+**Decision (one heading error per reference kind, design §7).** Every score of a run is
 derived from one error, e = Ψ − R, where :func:`run_heading` picks the run's heading Ψ in
 the frame of the reference's values R:
 
 * the thesis path (onboard roll/pitch: emulated logs, I8QuatPlay exports): Ψ is the run's
   Euler yaw and R the Euler truth ``truth_yaw`` (or the magnetic heading), as the thesis
   plots it;
-* the 6D path (no roll/pitch: BROAD, bare IMU recordings; SPEC §6.1): Ψ is the yaw kernel's
+* the 6D path (no roll/pitch: BROAD, bare IMU recordings; design §6.1): Ψ is the yaw kernel's
   gimbal-free heading (``heading_6d``), and R is expressed in that frame. With a
   full-orientation truth (BROAD's optical quaternion, or a complete Euler truth) R is the
   benchmark's earth-frame heading reference (:meth:`~yawtune.attitude.SixD.heading_reference`),
@@ -85,7 +85,7 @@ class Reference:
     checkpoints list of (t s, heading change deg) for kind 'checkpoint'
     validated   False for a magnetic reference over a whole log nobody vouched for
     frame       'euler': ``values`` are compared with a run's Euler yaw (the thesis path);
-                '6d': with the yaw kernel's gimbal-free heading (the 6D path, SPEC §6.1)
+                '6d': with the yaw kernel's gimbal-free heading (the 6D path, design §6.1)
     north_aligned  the truth's frame is declared aligned with north; else (kind 'truth')
                 the heading offset is estimated per run and removed from ``rmse_abs``
     orientation (n, 4) the orientation truth body → reference frame behind the values

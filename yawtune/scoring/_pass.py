@@ -1,4 +1,4 @@
-"""The compiled score pass: the heading error of SPEC §7 and its reductions in one pass
+"""The compiled score pass: the heading error of design §7 and its reductions in one pass
 over a run (:func:`score_pass`), shared by :func:`yawtune.scoring.score_heading` (replay's
 canonical scores), the optimiser's ``Evaluator`` and the batch kernel of
 :mod:`yawtune.filters.batch`, so that every command shows one number for one set.
@@ -83,7 +83,7 @@ def pairwise_sum(a, lo, n):
 
 @njit(cache=True)
 def score_pass(yaw, ready, ref, mask, rate, use_rate, wrap_abs, find_offset, work, t, want_slope):
-    """One pass over a run: the heading error of SPEC §7 and its reductions, exactly as
+    """One pass over a run: the heading error of design §7 and its reductions, exactly as
     :func:`yawtune.scoring.score_heading` computes them — which calls this function for
     every continuous reference, so replay, the optimiser's two evaluators, the benchmark
     and the report share one computation.

@@ -1,4 +1,4 @@
-"""Optimisation of the thesis filter's thresholds with Optuna (SPEC §9).
+"""Optimisation of the thesis filter's thresholds with Optuna (design §9).
 
 The thesis hand-picked four threshold sets (Tab. 3–6). :func:`optimise` searches
 ``th_gyro``, ``th_norm``, ``th_diff`` and ``mean_size`` instead, over many logs at
@@ -32,7 +32,7 @@ or in worker processes), ``progress_bar``, ``results`` (the result table and TOM
 ``study`` (:func:`optimise` itself) and ``studies`` (reading studies back). Everything
 public is re-exported here; import from ``yawtune.tuning``.
 
-Decisions (SPEC §9 leaves them open; each is documented where it is made):
+Decisions (design §9 leaves them open; each is documented where it is made):
 
 - ``--trials N`` is the number of *finished* trials the study should have. A run adds
   trials until the study has N (a rerun of the same command after Ctrl-C or ``kill -9``

@@ -1,4 +1,4 @@
-"""The one door to Optuna's internals (issue 18): everything yawtune does below Optuna's
+"""The one door to Optuna's internals: everything yawtune does below Optuna's
 public API is here, checked against the installed Optuna, with the public API as the
 fallback: the batched write of finished trials (below) and the all-or-nothing journal
 appends (:func:`all_or_nothing_journal_backend`).

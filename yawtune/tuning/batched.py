@@ -1,5 +1,5 @@
 """The trial loop of ``yawtune optimise``: K trials asked, evaluated in one compiled call
-and written in one storage transaction (issue 13).
+and written in one storage transaction.
 
 Why: with Optuna's ``study.optimize`` on SQLite a trial cost ≈ 6 commits (create the
 trial, one per suggested parameter, the result) and a read of the running trials per

@@ -1,5 +1,5 @@
 """Cross-validation over whole logs: does a tuned set beat the thesis presets on logs it
-was not tuned on? (issue 20, items 1–3)
+was not tuned on?
 
 The training logs are split into K folds of whole logs (:func:`assign_folds`). For each
 fold a study is tuned in memory on the other folds — the same search space, objective,

@@ -54,7 +54,7 @@ def tuning_log(log: Log | PreparedLog, label: str, split: str, *, clean=None, ch
     """Prepare ``log`` for tuning with its best reference: truth where the log has it,
     else checkpoints, else the magnetic heading restricted to ``clean`` windows. A log
     with none of these is refused: scoring against the whole-log magnetic heading
-    rewards a filter for copying the magnetometer (SPEC §7). ``calibration`` (a
+    rewards a filter for copying the magnetometer (design §7). ``calibration`` (a
     :class:`~yawtune.calibration.Calibration`) replaces the log's own. A
     :class:`~yawtune.replay.PreparedLog` is used as it is (its sensor steps, already
     computed for a replay, are shared), unless ``calibration`` asks for another."""

@@ -21,7 +21,7 @@ from ..filters.timing import FIRMWARE_RATE_HZ, TIMING_RULES
 #: th_gyro    0.01 … 30 deg per period  (0.1 … 300 deg/s at the default 10-sample period)
 #: th_norm    0.001 … 3 G per period    (Earth field ≈ 0.49 G; sensor noise ≈ 0.004 G/sample)
 #: th_diff    0.01 … 30 deg per period
-#: mean_size  1 … 300 samples           (SPEC §9)
+#: mean_size  1 … 300 samples           (design §9)
 @dataclass(frozen=True)
 class Range:
     """One searched parameter: ``low`` … ``high`` (inclusive), log or linear scale."""
@@ -61,7 +61,7 @@ class Range:
 
 @dataclass(frozen=True)
 class Choice:
-    """One categorical searched parameter: a variant's switch (SPEC §10), e.g.
+    """One categorical searched parameter: a variant's switch (design §10), e.g.
     ``bias_estimation`` over (False, True) or ``trust_weight`` over ("gyro", "mag")."""
 
     name: str
@@ -97,7 +97,7 @@ DEFAULT_RANGES: dict[str, Range] = {
 _SEARCHABLE = {"th_gyro": (True, False), "th_norm": (True, False), "th_diff": (True, False),
                "mean_size": (True, True), "period": (True, True),
                "alpha_max": (False, False), "trust_step": (False, False)}
-#: The variants' own parameters (SPEC §10), searched with their switch by ``variants=…``:
+#: The variants' own parameters (design §10), searched with their switch by ``variants=…``:
 #: bias_gain   1e-4 … 0.1 per period (time constants of 1 s … 17 min at T_f = 100 ms)
 #: bias_max    1e-3 … 0.2 deg per period (0.01 … 2 deg/s)
 #: guard_rate  1e-3 … 1 deg per period (0.01 … 10 deg/s)
@@ -105,7 +105,7 @@ _SEARCHABLE = {"th_gyro": (True, False), "th_norm": (True, False), "th_diff": (T
 #: th_ref_dip  0.2 … 30 deg
 #: ref_gain    1e-5 … 0.05 per period
 #: ref_timeout 0 … 3000 periods (never … 5 min)
-#: tau_mag     1 … 200 s (the time-constant blend; BROAD's best open τ ≈ 20–40 s, issue 20)
+#: tau_mag     1 … 200 s (the time-constant blend; BROAD's best open τ ≈ 20–40 s)
 VARIANT_RANGES: dict[str, Range] = {
     "bias_gain": Range("bias_gain", 1e-4, 0.1, log=True, integer=False),
     "bias_max": Range("bias_max", 1e-3, 0.2, log=True, integer=False),
@@ -125,7 +125,7 @@ UNITS = {name: PARAMETERS[name].unit for name in _SEARCHABLE}
 
 def in_seconds(r: Range, period: int = 10) -> Range:
     """The range ``r`` of a samples space as the range of a space in seconds (``timing=seconds``,
-    issue 20 item 4): its bounds converted at the firmware's 100 Hz with the default
+    the rate-aware parameters): its bounds converted at the firmware's 100 Hz with the default
     period of ``period`` samples (:data:`~yawtune.filters.timing.TIMING_RULES`; counts
     become floats on the same scale). So at 100 Hz the seconds space spans the same filters."""
     rule = TIMING_RULES.get(r.name)
@@ -187,13 +187,13 @@ def parse_space(items: list[str] | None = None, period: int | None = None) -> Se
     :data:`VARIANT_RANGES`); ``name=VALUE`` fixes any parameter, including the four
     searched by default. ``period`` is fixed (default 10 samples) unless given a range.
 
-    The variants (SPEC §10): ``variants=all`` (or ``variants=bias_estimation,guard,…``)
+    The variants (design §10): ``variants=all`` (or ``variants=bias_estimation,guard,…``)
     searches those switches as categorical parameters (off or on) together with their own
     parameters over :data:`VARIANT_RANGES`; ``SWITCH=off|on`` values (e.g.
     ``trust_weight=gyro|mag``, ``guard=false|true``) search one switch alone; ``guard=true``
-    fixes it. By default no variant is searched (the plain filter of SPEC §3).
+    fixes it. By default no variant is searched (the plain filter of design §3).
 
-    ``timing=seconds`` (issue 20 item 4) tunes a set in seconds: mean_size and period in s,
+    ``timing=seconds`` (the rate-aware parameters) tunes a set in seconds: mean_size and period in s,
     the thresholds (and the variants' per-period parameters) per second, every range given
     in those units; the default ranges are the samples ranges at 100 Hz converted
     (:func:`in_seconds`), so at 100 Hz the space spans the same filters, and each log's

@@ -112,7 +112,7 @@ def _seq(xs) -> str:
     return ",".join(str(x) for x in xs) if xs else "none"
 
 
-#: The default suite: every experiment of the thesis (SPEC §8) as emulated, three
+#: The default suite: every experiment of the thesis (design §8) as emulated, three
 #: training seeds and two held-out seeds, each scenario at its own duration.
 THESIS_SUITE = SuiteDefinition(
     name="thesis",

@@ -1,4 +1,4 @@
-"""How far the variants beyond the thesis (SPEC §10) take the filter: a measured comparison.
+"""How far the variants beyond the thesis (design §10) take the filter: a measured comparison.
 
 The configurations compared (:func:`configurations`): the thesis filter with ``tab4`` and
 ``tab6``; tuned thresholds only (the default search space); tuned thresholds + each
@@ -11,7 +11,7 @@ Two evaluations, each scoring only logs the study never saw:
 
 * :func:`compare_emulated` — the emulated suite, tuned on the training split (scenarios ×
   training seeds), scored on held-out seeds of the same scenarios and on held-out
-  scenarios (all their seeds); the objective is SPEC §7's heading RMSE.
+  scenarios (all their seeds); the objective is design §7's heading RMSE.
 * :func:`compare_broad` — the BROAD trials, leave one trial out: tuned on the other trials,
   scored on the left-out one with the benchmark's own heading metric (no offset removed;
   ``rmse_abs`` against the north-aligned truth, the number ``benchmark broad`` shows), so
@@ -64,7 +64,7 @@ class Configuration:
         return dict(tuple(part.strip() for part in item.partition("=")[::2]) for item in self.items)
 
 
-#: The time-constant blend (issue 20 item 5) as two configurations: open, with τ its one
+#: The time-constant blend as two configurations: open, with τ its one
 #: searched parameter (the test is not read: the thresholds stay tab4's), and gated by the
 #: plausibility test, τ searched with the thresholds and mean_size.
 TIME_CONSTANT = Configuration("tuned time_constant (open)", items=(
@@ -176,7 +176,7 @@ def compare_emulated(train, heldout, *, trials: int = 200, seed: int = 0,
                      progress: Callable[[str], None] | None = None) -> list[Row]:
     """Every configuration tuned on ``train`` and scored on ``heldout`` (tuning logs, see
     :func:`yawtune.tuning.suite_logs`), split by their ``split`` (held-out seeds /
-    held-out scenarios). Scores: the per-log heading RMSE (SPEC §7), mean ± std, n."""
+    held-out scenarios). Scores: the per-log heading RMSE (design §7), mean ± std, n."""
     from ..filters.batch import BatchEvaluator
 
     configs = list(configs or configurations())

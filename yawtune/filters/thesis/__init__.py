@@ -9,7 +9,7 @@ threshold sets over the same logs):
    and the gyro yaw increment ``ψ̇_i·(t_i − t_{i−1})`` (deg). This is the
    data-dependent part of ``calculate_mag_angle``.
 2. :func:`filter_steps` — the mean filter, the filter status and ``correct_yaw``
-   every ``period`` samples, exactly as SPEC §3 orders them.
+   every ``period`` samples, exactly as design §3 orders them.
 
 Both stages take and return a small state, so a log can be processed in chunks
 (the emulator's firmware does that inside its control loop) with results identical
@@ -332,7 +332,7 @@ class FilterState:
     mean_count          samples in the mean filter's ring (≤ mean_size)
     mean_sum            deg, their sum; mean_pos: the ring slot written next
 
-    Variants (SPEC §10; 0 while off):
+    Variants (design §10; 0 while off):
     gyro_bias_estimate  deg per period, the run-time gyro drift (bias_estimation)
     ref_norm, ref_dip   G, deg: the learned reference field (ref_criterion)
     guard_trips         corrections the worst-case guard has bounded (guard)

@@ -1,5 +1,5 @@
 """Stage 2 of the thesis filter, compiled: :func:`_filter_core` (mean filter, status,
-correct_yaw, and the variants of SPEC §10) and the three kernels it is inlined into. The
+correct_yaw, and the variants of design §10) and the three kernels it is inlined into. The
 inlined functions are defined before the kernels that use them."""
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
     out: with ``variants`` False every variant's code is gone and the loop is the plain
     filter's (its speed included), and ``opts`` is not read.
 
-    ``opts`` (:data:`N_OPTS`,) switches the variants of SPEC §10 on (see
+    ``opts`` (:data:`N_OPTS`,) switches the variants of design §10 on (see
     :func:`variant_options`); with every one off, each expression the plain filter
     computes is computed unchanged (the variants only add terms that are then exactly
     0, or branches that are not taken), so the outputs are bit for bit the plain ones.
@@ -87,7 +87,7 @@ def _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_
     mean_reset = variants and opts[OPT_MEAN_RESET] != 0.0
     trust_mag = variants and opts[OPT_TRUST_MAG] != 0.0
     sum_signed = variants and opts[OPT_SUM_SIGNED] != 0.0
-    # the time-constant blend (issue 20 item 5): Ψ moves every sample, Glg. 18 is not applied
+    # the time-constant blend: Ψ moves every sample, Glg. 18 is not applied
     use_tc = variants and opts[OPT_BLEND_TC] != 0.0
     dt_tau = opts[OPT_DT_TAU] if variants else 0.0
     use_gate = variants and opts[OPT_GATE] != 0.0
@@ -328,7 +328,7 @@ def _filter_kernel(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mea
                    trust_step, absolute, hold, variant, opts, st, ring,
                    o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed, o_guard):
     """Stage 2 over (n,) sensor steps into the ten (n,) outputs (see :func:`filter_steps`),
-    the plain filter of SPEC §3: ``opts`` is not read (every variant off)."""
+    the plain filter of design §3: ``opts`` is not read (every variant off)."""
     _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
                  trust_step, absolute, hold, variant, opts, st, ring, o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha,
                  o_trust, o_ready, o_passed, o_failed, o_guard, True, False)
@@ -338,7 +338,7 @@ def _filter_kernel(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mea
 def _filter_kernel_variants(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period,
                             alpha_max, trust_step, absolute, hold, variant, opts, st, ring, o_yaw, o_yaw_gyro,
                             o_mag, o_offset, o_alpha, o_trust, o_ready, o_passed, o_failed, o_guard):
-    """:func:`_filter_kernel` with the variants of ``opts`` (SPEC §10): the same core."""
+    """:func:`_filter_kernel` with the variants of ``opts`` (design §10): the same core."""
     _filter_core(db, psi_raw, dpsi, norm, vert, th_gyro, th_norm, th_diff, mean_size, period, alpha_max,
                  trust_step, absolute, hold, variant, opts, st, ring, o_yaw, o_yaw_gyro, o_mag, o_offset, o_alpha,
                  o_trust, o_ready, o_passed, o_failed, o_guard, True, True)

@@ -27,15 +27,15 @@ _S1_SIZE = 5
 # Stage-2 state slots
 (_COUNTDOWN, _ENTERED, _POS, _COUNT, _SUM, _PSI, _SUM_DPSI, _SUM_DB, _PSI_MAG_PREV, _OFFSET,
  _TRUST, _ALPHA, _FIRST_DONE, _PASSED, _FAILED, _YAW_GYRO, _STARTED,
- # the variants of SPEC §10 (all stay 0 with every variant off)
+ # the variants of design §10 (all stay 0 with every variant off)
  _GYRO_SUM, _BIAS, _NORM_PREV, _SUM_NORM, _SUM_VERT, _REF_SET, _REF_NORM, _REF_DIP, _REF_FAILS,
  _GUARD_TRIPS,
- # the time-constant blend (issue 20 item 5): the heading held at the last period (hold),
+ # the time-constant blend: the heading held at the last period (hold),
  # whether the guard bounded a sample's pull in the current period
  _PSI_HELD, _GUARD_HIT) = range(29)
 _S2_SIZE = 29
 
-# Options of the variants (SPEC §10), one float64 array per parameter set: see
+# Options of the variants (design §10), one float64 array per parameter set: see
 # :func:`variant_options`. Switches are 0/1.
 (OPT_BIAS, OPT_BIAS_GAIN, OPT_BIAS_MAX, OPT_LAG, OPT_GUARD, OPT_GUARD_RATE, OPT_REF, OPT_TH_REF_NORM,
  OPT_TH_REF_DIP, OPT_REF_GAIN, OPT_REF_TIMEOUT, OPT_MEAN_RESET, OPT_TRUST_MAG, OPT_SUM_SIGNED,

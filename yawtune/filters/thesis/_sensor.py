@@ -108,7 +108,7 @@ def _sensor_kernel(t, gyro3, mag3, roll, pitch, bias, hard, soft, tilt_mode, st,
 
 @njit(cache=True, error_model="numpy")
 def _field_kernel(mag3, roll, pitch, hard, soft, tilt_mode, out_norm, out_vert):
-    """Per sample, what only the variants read (SPEC §10): |B| G of the calibrated field
+    """Per sample, what only the variants read (design §10): |B| G of the calibrated field
     and its down component G in the level frame (−mx·sinΘ + my·sinΦ·cosΘ + mz·cosΦ·cosΘ;
     mz with tilt off), which with |B| gives the dip angle of the reference criterion.
     ``mag3`` (3, n) raw field. Computed on demand (:meth:`SensorSteps.fields`), so the

@@ -1,6 +1,6 @@
 """I8QuatPlay CSV exports: a tolerant, explicit reader and an exact writer.
 
-The reader (SPEC §2.1 **Decision**) sniffs the delimiter (``,`` ``;`` or tab) and the
+The reader (design §2.1 **Decision**) sniffs the delimiter (``,`` ``;`` or tab) and the
 decimal mark (point or comma, as German Windows exports write; a stray cell of the
 other mark is read and counted), skips a preamble, flattens a header of several lines (a
 group line over a component line, units beneath the names), spreads rounded repeated time

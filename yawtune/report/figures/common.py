@@ -38,7 +38,7 @@ def save_figure(fig, path: str | Path, dpi: int = 120, *, param: str = "path") -
     return path
 
 
-# ---- the thesis figures of the report (issue 8) ------------------------------------------
+# ---- the thesis figures of the report ---------------------------------------------------
 # One colour per filter and per thesis parameter set, on every page.
 COLORS = {"gyro": "#d62728", "concept1": "#9467bd", "reject": "#8c564b", "dcm": "#e377c2",
           "thesis": "#1f77b4", "tab3": "#17becf", "tab4": "#1f77b4", "tab5": "#2ca02c", "tab6": "#bcbd22",

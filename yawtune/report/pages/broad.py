@@ -67,7 +67,7 @@ def broad_page(directory, opt: OptimisedSet, progress=None, *, trials_per_fold: 
     cap = (f"Heading RMSE [deg] per trial of {directory} and per group (mean of its trials). Metric of the "
            "benchmark: q_err = q_est ⊗ q_true⁻¹ in the earth frame, heading error 2·atan(|z/w|), movement samples "
            "only, NaN rows left out, no heading offset removed. The yaw-only filters (gyro, thesis) run on the 6D "
-           "path (VQF 6D tilt, SPEC §6.1) and start from the absolute magnetic heading; dcm and the peers are "
+           "path (VQF 6D tilt, design §6.1) and start from the absolute magnetic heading; dcm and the peers are "
            "scored with their own full orientation. dcm (the Pololu sketch: 50 Hz loop, first-order DCM update, "
            "Kp_ROLLPITCH 0.02, no disturbance rejection) loses its tilt in BROAD's fast turns, and its compass "
            "heading is tilt-compensated with that tilt. thesis[optimised] is the "

@@ -46,6 +46,6 @@ def errata_page(ev: Evaluation, seed: int):
         f"Mean over n = {len(ev.seeds)} seeds; per case the magnetic heading Ψ_mag (100-sample mean) and the thesis "
         f"filter (scenario preset). Glg. 14 prints the hard-iron bias as (Max−Min)/2 (the half-range); the offset is "
         f"(Max+Min)/2 — both from each log's own min/max. Glg. 16/17 print the tilt compensation with roll and "
-        f"pitch exchanged; the corrected formula is SPEC §6. Turned by hand (rotations, quad_calibration) for "
+        f"pitch exchanged; the corrected formula is design §6. Turned by hand (rotations, quad_calibration) for "
         f"Glg. 14; tilted on the ball joint (quad_external_turns) and free flight for Glg. 16/17. yawtune uses the "
         f"corrected forms by default (--tilt thesis selects the printed one)."))

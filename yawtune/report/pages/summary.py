@@ -68,7 +68,7 @@ def summary_page(ev: Evaluation, cells: dict | None = None):
         bold.append({best + 2})
     peers = peer_filters()
     short = [f"'{SHORT_HEADERS[c[0]]}' = {c[0]}" for c in cols if c[0] in SHORT_HEADERS]
-    cap = (f"Cells: |drift| against the emulator's truth [deg] (SPEC §7: error at the end minus the error at the "
+    cap = (f"Cells: |drift| against the emulator's truth [deg] (design §7: error at the end minus the error at the "
            f"first ready sample), mean±sd over n = {len(ev.seeds)} seeds ({ev.seeds[0]}–{ev.seeds[-1]}), every "
            f"filter scored the same way; best (lowest mean over these seeds) per row in bold on green. Columns: "
            f"{', '.join(short)} (the thesis filter with that parameter set). Baselines use the "

@@ -30,8 +30,9 @@ def title_page(seeds, opt: OptimisedSet, broad_note: str, quick: bool, logs):
         f"   optimised set from: {opt.source}.",
         "",
         "Where each number comes from:",
-        "   emulated scenarios (yawtune's hardware emulator, SPEC §8) replayed with yawtune's filters; scores against",
-        "   the emulator's truth (SPEC §7); the thesis's numbers are quoted from its text (§2.4–§5.4).",
+        ("   emulated scenarios (yawtune's hardware emulator, design §8) replayed with yawtune's filters; "
+         "scores against"),
+        "   the emulator's truth (design §7); the thesis's numbers are quoted from its text (§2.4–§5.4).",
         "   Filters: gyro, concept1, reject, dcm (Pololu MinIMU-9 AHRS), thesis (Konzept II) "
         f"with Tab. 3–6; peers: {', '.join(peer_filters()) or 'none registered'}.",
         "   Abb. 17/18 are analogues (Otto 2012's measurements re-enacted with 'reject'), not reproductions.",

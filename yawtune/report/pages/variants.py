@@ -1,4 +1,4 @@
-"""The variants of SPEC §10 page: tuned on the suite, scored held out."""
+"""The variants of design §10 page: tuned on the suite, scored held out."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ VARIANTS_HOLDOUT = ("flight", "quad_tools")
 
 
 def variant_rows(ev, seed: int, quick: bool) -> list:
-    """The variants of SPEC §10 (yawtune.tuning.variants): each row tuned on the training
+    """The variants of design §10 (yawtune.tuning.variants): each row tuned on the training
     seeds of the suite without the held-out scenarios, scored on the report's seeds (held-out
     seeds) and on the held-out scenarios (all seeds); the logs are the report's (``ev``, an
     :class:`~yawtune.report.evaluation.Evaluation`), each scenario at its own duration.
