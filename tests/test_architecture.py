@@ -77,7 +77,7 @@ def test_the_contracts_name_every_module_they_are_about():
 #: what the top level of the repository holds: the layout the README names, and the files
 #: that configure it (CI, git, the docs site)
 TOP_LEVEL = {"pyproject.toml", "README.md", "yawtune", "logs", "reports", "tests", "benchmarks", "docs",
-             "mkdocs.yml", ".ci", ".gitignore"}
+             "mkdocs.yml", "setup.py", ".ci", ".gitignore"}
 
 
 def test_the_top_level_holds_only_the_named_layout():

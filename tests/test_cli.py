@@ -305,7 +305,7 @@ def test_replay_prints_the_table(run):
     for r in lib.runs:
         expect = [f"{r.scores[k]:.3f}" for k in SCORES]
         assert rows[r.label][:5] == expect, r.label
-    # the truth's frame is not declared north-aligned: the offset removed from rmse_abs (docs/logs-frames.md)
+    # the truth's frame is not declared north-aligned: the offset removed from rmse_abs (docs/logs.md §5)
     assert rows["thesis[tab4]"][5] == f"{lib.runs[3].scores['heading_offset']:.2f}" == "0.16"
     # the detection columns: the magnet at 3.5–4 s is found by the thesis filter
     assert rows["thesis[tab4]"][6:] == ["4", "0.25", "1.00", "87.2 %"]

@@ -1,5 +1,5 @@
 """Logs with an orientation truth in a frame turned away from north, made from an emulated
-log (its own truth is north-aligned), for the tests of docs/logs-frames.md."""
+log (its own truth is north-aligned), for the tests of docs/logs.md §5."""
 
 from __future__ import annotations
 

@@ -84,7 +84,7 @@ class TrialScore:
     #: the fraction of the scored span the row was not ready (a filter with thresholds), else None
     not_ready: float | None = None
     #: deg, the truth frame's heading offset removed from the heading and total RMSE (a
-    #: truth not aligned with north, docs/logs-frames.md), else None
+    #: truth not aligned with north, docs/logs.md §5), else None
     heading_offset: float | None = None
 
     def to_json(self) -> dict:
@@ -300,7 +300,7 @@ def score_log(prepared, rows: list[str], trial: str, group: str, params: FilterP
     q_true = reference.orientation
     if q_true is None:
         why = ("its Euler truth is scored as the Euler yaw difference on the thesis path (the log has roll/pitch "
-               "columns, docs/logs-frames.md); give the truth as truth_qw … truth_qz"
+               "columns, docs/logs.md §5); give the truth as truth_qw … truth_qz"
                if log.has("truth_yaw", "truth_pitch", "truth_roll") else
                "no orientation truth (truth_qw … truth_qz, or truth_yaw, truth_pitch and truth_roll)")
         raise YawtuneError(f"{log.source}: {why}; the benchmark scores full orientations")
@@ -410,7 +410,7 @@ def benchmark_logs(paths, filters: list[str] | None = None, params: FilterParams
     or a complete Euler truth): CSV exports (through ``mapping``), BROAD trials, ULog files.
     Each log is scored by :func:`score_log` over its whole truth span (a BROAD trial: its
     movement phase, so its numbers are ``benchmark broad``'s), with the truth frame's heading
-    offset removed per run unless the log declares it north-aligned (docs/logs-frames.md).
+    offset removed per run unless the log declares it north-aligned (docs/logs.md §5).
     ``trial`` is the file's name; BROAD trials keep their groups, other logs are group
     ``logs``. Arguments as :func:`benchmark_broad`."""
     from .filters.thesis import Workspace

@@ -29,7 +29,7 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "filter_mode": ("none", "-"), "trust": ("none", "-"),
     "truth_yaw": ("angle", "deg"), "truth_pitch": ("angle", "deg"), "truth_roll": ("angle", "deg"),
     "truth_disturbed": ("none", "-"),
-    # an orientation truth, body → reference frame (z down), scalar first (docs/logs-frames.md)
+    # an orientation truth, body → reference frame (z down), scalar first (docs/logs.md §5)
     "truth_qw": ("none", "-"), "truth_qx": ("none", "-"), "truth_qy": ("none", "-"), "truth_qz": ("none", "-"),
 }
 GYRO = ("gyro_x", "gyro_y", "gyro_z")

@@ -1,5 +1,5 @@
 """``yawtune benchmark logs``: the benchmark's rows and metric on any log with an orientation
-truth, scored as replay scores it (one function, docs/logs-frames.md)."""
+truth, scored as replay scores it (one function, docs/logs.md §5)."""
 
 from __future__ import annotations
 

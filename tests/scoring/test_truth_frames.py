@@ -1,4 +1,4 @@
-"""An orientation truth in a frame not aligned with north (docs/logs-frames.md): its heading
+"""An orientation truth in a frame not aligned with north (docs/logs.md §5): its heading
 offset is estimated per run and removed from rmse_abs; the relative scores do not change."""
 
 from __future__ import annotations

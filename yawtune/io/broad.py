@@ -177,7 +177,7 @@ def truth_quaternion(log: Log) -> np.ndarray:
     NaN rows kept (a row of zeros is a dropout, as BROAD's). A BROAD trial's columns hold
     the file's opt_quat (sensor → ENU), turned into body → NED here:
     q = q(ENU→NED) ⊗ q_opt ⊗ q(body→sensor); any other log's are canonical already
-    (docs/logs-frames.md). A column without one finite value other than 0, or a row
+    (docs/logs.md §5). A column without one finite value other than 0, or a row
     far from unit length, is refused (one line naming the file, the column or row)."""
     cols = [f"truth_q{c}" for c in "wxyz"]
     if not log.has(*cols):

@@ -1,6 +1,6 @@
 """PX4 flight logs (ULog, ``.ulg``) read as logs, through pyulog.
 
-Topics (docs/logs-ulog.md):
+Topics (docs/logs.md §4):
 
 * gyro and accelerometer from ``sensor_combined`` (``gyro_rad`` rad/s → deg/s,
   ``accelerometer_m_s2`` m/s² → g); its rows are the log's rows, its ``timestamp`` (µs

@@ -43,7 +43,7 @@ mapping's ``truth_frame = "north"``), the constant heading offset between the tr
 frame and the filter's is estimated per run as the circular mean of Ψ − R over the scored
 samples and removed before ``rmse_abs`` (``heading_offset`` in the scores); the relative
 scores (drift, rmse, max_abs: ``c`` at the first scored sample) do not change
-(docs/logs-frames.md).
+(docs/logs.md §5).
 
 The compiled objective of the optimiser (:func:`yawtune.scoring._pass.score_pass`) runs
 exactly these expressions on the same Ψ and R.

@@ -93,7 +93,7 @@ def score_pass(yaw, ready, ref, mask, rate, use_rate, wrap_abs, find_offset, wor
     orientation truth), wrapped per sample (the benchmark's heading error). With
     ``find_offset`` (a truth frame not declared north-aligned) the absolute error is
     taken after removing the constant heading offset, the circular mean of Ψ − R over
-    the scored samples (docs/logs-frames.md); else the offset is 0. Sums of squares are
+    the scored samples (docs/logs.md §5); else the offset is 0. Sums of squares are
     pairwise (:func:`pairwise_sum`), as numpy's mean.
 
     yaw, ref, rate (n,) float64 deg, deg, deg/s; ready, mask (n,) bool. ``yaw`` is the

@@ -267,7 +267,7 @@ def vectorised_tpe_tails() -> bool:
     mass of each candidate under each of the study's trials, and Optuna 5 does that one
     Python call per number: 24 candidates × every trial, per suggestion, which made the
     sampler cost grow with the square of the trials (28 s of 45 s for 1000 trials, see
-    docs/performance-optim.md). scipy's function is the same quantity; it is checked here
+    docs/performance.md). scipy's function is the same quantity; it is checked here
     against Optuna's on its whole range (both tails and the series below −20) and not
     used when they differ or the private function is not where it was."""
     try:
@@ -298,7 +298,7 @@ def batch_tpe_sampler(batch: int, **options):
     Why: a fit (Parzen estimators of the good and the other trials, the acquisition of its
     candidates) costs ≈ 14 ms whatever the trials, more than the objective of a trial
     (≈ 12 ms): the sampler was the larger part of a study and did not get cheaper per trial
-    with more workers (docs/performance-optim.md). Here the first suggestion of a batch
+    with more workers (docs/performance.md). Here the first suggestion of a batch
     fits once, draws ``batch`` groups of the usual 24 candidates from the good trials'
     estimator and takes the best of each group: each proposal is one TPE would make from
     that model, the batch's others are the other groups' best. The model is refitted as

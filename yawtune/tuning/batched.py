@@ -53,7 +53,7 @@ BATCH_SIZE = 8  # K: with 8 the sampler's constant liar sees few running trials,
 #: rebuilt from the H/4 best and the latest of the rest (H in all): a fit costs in
 #: proportion to the trials it sees, so without a bound each suggestion of a 1000-trial
 #: study fitted on up to 1000 trials and the sampler's time grew with the square of the
-#: trials, the same in every worker (docs/performance-optim.md). With 2·H = 200 a study of
+#: trials, the same in every worker (docs/performance.md). With 2·H = 200 a study of
 #: up to 200 trials (the README's) is sampled exactly as on the whole history; TPE splits
 #: off at most 25 trials as the good ones (Optuna's default gamma), all among the kept best.
 HISTORY = 100

@@ -50,7 +50,7 @@ class Mapping:
     #: the order of the truth quaternion's four columns in the file: "wxyz" or "xyzw" (scalar last)
     quaternion: str = "wxyz"
     #: "north": the truth's reference frame is aligned with north (else its heading offset is
-    #: estimated per run, docs/logs-frames.md)
+    #: estimated per run, docs/logs.md §5)
     truth_frame: str | None = None
 
     def truth_meta(self) -> dict:
