@@ -16,26 +16,32 @@ benchmark_app = typer.Typer(help="Score filters on benchmark data with the bench
 app.add_typer(benchmark_app, name="benchmark")
 
 
+#: the options both benchmarks take: the rows to score, one more thesis set, JSON
+RowsOpt = Annotated[
+    list[str] | None,
+    typer.Option("--filter", "-f", metavar="NAME",
+                 help="Row to score (repeatable): thesis (tab4, tab6), gyro, dcm, vqf, fusion, madgwick. "
+                      "Default: all."),
+]
+ParamsRowOpt = Annotated[
+    Path | None, typer.Option("--params", metavar="FILE", help="Parameter TOML: one more thesis row.")
+]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")]
+
+
 @benchmark_app.command("broad")
 def benchmark_broad_cmd(
     directory: Annotated[
         Path, typer.Argument(metavar="DIR", help="Directory of BROAD .hdf5 trials.", show_default=False)
     ],
-    filter: Annotated[
-        list[str] | None,
-        typer.Option("--filter", "-f", metavar="NAME",
-                     help="Row to score (repeatable): thesis (tab4, tab6), gyro, dcm, vqf, fusion, madgwick. "
-                          "Default: all."),
-    ] = None,
-    params: Annotated[
-        Path | None, typer.Option("--params", metavar="FILE", help="Parameter TOML: one more thesis row.")
-    ] = None,
+    filter: RowsOpt = None,
+    params: ParamsRowOpt = None,
     calibration: Annotated[
         Path | None, typer.Option("--calibration", metavar="FILE",
                                   help="Calibration TOML (yawtune calibrate; hard + soft iron) for every trial "
                                        "and filter.")
     ] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")] = False,
+    as_json: JsonOpt = False,
     wide: Annotated[bool, typer.Option("--wide", help="One table per group, a column per trial, at its natural "
                                                       "width (for a wide terminal or a pager).")] = False,
 ) -> None:
@@ -79,21 +85,14 @@ def benchmark_logs_cmd(
     mapping: Annotated[
         Path | None, typer.Option("--mapping", metavar="MAP", help="Column-mapping TOML for the CSV logs.")
     ] = None,
-    filter: Annotated[
-        list[str] | None,
-        typer.Option("--filter", "-f", metavar="NAME",
-                     help="Row to score (repeatable): thesis (tab4, tab6), gyro, dcm, vqf, fusion, madgwick. "
-                          "Default: all."),
-    ] = None,
-    params: Annotated[
-        Path | None, typer.Option("--params", metavar="FILE", help="Parameter TOML: one more thesis row.")
-    ] = None,
+    filter: RowsOpt = None,
+    params: ParamsRowOpt = None,
     calibration: Annotated[
         Path | None, typer.Option("--calibration", metavar="FILE",
                                   help="Calibration TOML (yawtune calibrate; hard + soft iron) for every log "
                                        "and filter (else each log's own).")
     ] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")] = False,
+    as_json: JsonOpt = False,
 ) -> None:
     """Heading, inclination and total RMSE per log (the BROAD metric) on any logs with an orientation truth.
 
