@@ -91,7 +91,7 @@ def test_the_top_level_holds_only_the_named_layout():
 
 #: what a user of the repository reads: every text file there must cite only documents the user
 #: has (the thesis, docs/), never the specification yawtune was built from nor tracker numbers
-CITED_TREES = ("yawtune", "tests", "docs", "benchmarks")
+CITED_TREES = ("yawtune", "tests", "docs", "benchmarks", "logs")
 CITED_FILES = ("README.md", "mkdocs.yml", "pyproject.toml")
 #: built from pieces so that this line does not match itself
 UNAVAILABLE_CITATION = re.compile("SP" + "EC|iss" + r"ue [0-9]")

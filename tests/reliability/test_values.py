@@ -145,7 +145,7 @@ def test_5_replay_warns_when_its_first_2000_samples_are_not_still():
     p = DATA / "framed_en.csv"  # no calibration with it: the bias comes from its start, which turns
     code, out, err = yawtune("replay", p, "-f", "thesis", "--clean", "0:2")
     # the bias warning comes first; the set's not-ready warning follows (docs/scoring.md)
-    first, _, rest = err.partition("\nwarning: ")
+    first, _, rest = err.partition("\nwarning:")  # (a long path may wrap right after the word)
     assert "not ready for" in rest, err
     line = one_message(code, first + "\n", 0, contains=("warning: the gyro bias is the mean of the first 2000 samples",
                                                          "not still"))
