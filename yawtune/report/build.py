@@ -8,7 +8,7 @@ beyond the thesis (design §10, tuned and held out); the optimisation; the BROAD
 Every number comes from emulated scenarios (seeds ``seed … seed+n−1``) replayed with
 the one filter implementation; a summary cell is the mean ± standard deviation of
 |drift| against the emulator's truth over those n seeds (design §7: ``drift``, error at
-the end of the log minus the error at the first ready sample). The PDF is written to a
+the end of the log minus the error at the first scored sample). The PDF is written to a
 temporary file next to ``out`` and renamed, so an interrupted run leaves an earlier
 report intact. Every figure is also written as PNG to ``figures/`` beside the PDF, or to
 ``NAME.figures/`` when ``figures/`` holds the PNGs of another report in the same directory

@@ -69,7 +69,8 @@ def summary_page(ev: Evaluation, cells: dict | None = None):
     peers = peer_filters()
     short = [f"'{SHORT_HEADERS[c[0]]}' = {c[0]}" for c in cols if c[0] in SHORT_HEADERS]
     cap = (f"Cells: |drift| against the emulator's truth [deg] (design §7: error at the end minus the error at the "
-           f"first ready sample), mean±sd over n = {len(ev.seeds)} seeds ({ev.seeds[0]}–{ev.seeds[-1]}), every "
+           f"first scored sample, the same for every set), mean±sd over n = {len(ev.seeds)} seeds "
+           f"({ev.seeds[0]}–{ev.seeds[-1]}), every "
            f"filter scored the same way; best (lowest mean over these seeds) per row in bold on green. Columns: "
            f"{', '.join(short)} (the thesis filter with that parameter set). Baselines use the "
            f"scenario's thesis preset; 'optimised held-out' = the optimised set on these seeds, which the study "
