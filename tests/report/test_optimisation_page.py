@@ -13,8 +13,8 @@ def _labels(fig) -> list[tuple[str, str]]:
 
 @pytest.mark.parametrize("objective, says", [
     ("drift", "objective: |drift| (error at the end − at the start) [deg]"),
-    ("rmse_abs", "objective: rmse_abs vs truth (absolute heading) [deg]"),
-    ("rmse", "objective: rmse vs truth (relative to the first scored sample) [deg]"),
+    ("rmse_abs", "objective: rmse_abs vs truth (absolute) [deg]"),
+    ("rmse", "objective: rmse vs truth (relative to its start) [deg]"),
 ])
 def test_the_history_axis_names_the_objective(objective, says):
     import matplotlib.pyplot as plt

@@ -11,8 +11,8 @@ from .cells import parameter_cell
 
 #: what each objective is, as an axis says it (the scores: yawtune.scoring)
 OBJECTIVE_TEXT = {
-    "rmse": "rmse vs truth (relative to the first scored sample)",
-    "rmse_abs": "rmse_abs vs truth (absolute heading)",
+    "rmse": "rmse vs truth (relative to its start)",
+    "rmse_abs": "rmse_abs vs truth (absolute)",
     "drift": "|drift| (error at the end − at the start)",
     "max_abs": "max |error| vs truth",
     "not_ready": "not ready (share of the samples)",
