@@ -221,6 +221,17 @@ def same_bytes(a: str | Path, b: str | Path) -> bool:
         return False
 
 
+
+def duplicate_of(path: str | Path, other: str | Path) -> str | None:
+    """How ``path`` repeats ``other`` (for the one-line refusal of a log given twice), or
+    None: "the same file as OTHER" (a link too, :func:`same_file`) or "a copy of OTHER: the
+    same bytes" (:func:`same_bytes`)."""
+    if same_file(path, other):
+        return f"the same file as {other}"
+    if same_bytes(path, other):
+        return f"a copy of {other}: the same bytes"
+    return None
+
 def check_not_input(path: str | Path, inputs, *, param: str | None = None, what: str = "the input") -> Path:
     """Refuse an output ``path`` that is one of ``inputs`` (the files a command reads:
     logs, their sidecars, parameter and calibration files; ``what`` says what they are,

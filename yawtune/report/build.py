@@ -152,13 +152,12 @@ def build_report(out: str | Path = "reports/evaluation.pdf", *, study: str | Non
         if not p.is_file():
             raise YawtuneError("no such file" if not p.exists() else "is not a regular file (the report reads each "
                                "log twice, which a pipe cannot give): save it to a file", param="logs", value=p)
-    from ..fileio import check_outputs, check_writable, same_bytes, same_file
+    from ..fileio import check_outputs, check_writable, duplicate_of
     from ..tuning import check_storage, storage_file
 
     for k, p in enumerate(logs):  # a log twice would be two identical pages
-        other = next((o for o in logs[:k] if same_file(o, p) or same_bytes(o, p)), None)
-        if other is not None:
-            how = f"the same file as {other}" if same_file(other, p) else f"a copy of {other}: the same bytes"
+        how = next((h for o in logs[:k] if (h := duplicate_of(p, o))), None)
+        if how is not None:
             raise YawtuneError(f"is given twice ({how}); each log gets one page: give it once", param="logs", value=p)
     check_outputs({"out": out}, [*logs, params], storages={"storage": storage_file(storage) if study else None})
     if study is not None:

@@ -211,15 +211,15 @@ def check_distinct_logs(paths, holdout) -> None:
     by content, so a byte-identical copy under another name is too."""
     from pathlib import Path
 
-    from ..fileio import same_bytes, same_file
+    from ..fileio import duplicate_of, same_file
 
     seen: list[tuple[str, Path]] = []
     for param, given in [("paths", Path(p)) for p in paths] + [("holdout", Path(p)) for p in holdout]:
         for other_param, other in seen:
-            link = same_file(given, other)
-            if not (link or same_bytes(given, other)):
+            what = duplicate_of(given, other)
+            if what is None:
                 continue
-            what = f"the same file as {other}" if link else f"a copy of {other}: the same bytes"
+            link = same_file(given, other)  # (the held-out message says which)
             if param == other_param == "paths":
                 message = f"is given twice ({what}); each log counts once"
             elif param == other_param:
